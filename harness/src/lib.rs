@@ -1,0 +1,3 @@
+//! Library side of the `debrisflow` harness, so integration tests can drive it.
+
+pub mod info;

@@ -1,0 +1,497 @@
+//! Rheology of the mud: friction slopes and the implicit friction update.
+//!
+//! # Equations
+//! The depth-averaged momentum equations (paper eqs 2-3) lose momentum to the bed through
+//! the friction slope `S_f`. In conservative form, with `q = H V` the unit discharge,
+//!
+//! ```text
+//! ∂q/∂t + … = −g H S_f(H, V) · V/|V|
+//! ```
+//!
+//! The paper writes its slopes per component (eqs 5-6, 9-10), which makes the yield term
+//! act on each axis with no sign; like `methods.md` §0 we apply every law along the
+//! velocity direction with the speed `|V|` (isotropic, frame independent):
+//!
+//! | kind | `S_f(H, V)` | source |
+//! |---|---|---|
+//! | [`RheologyKind::Manning`] | `n² V² / H^{4/3}` | Manning |
+//! | [`RheologyKind::Newtonian`] | `3 μ V / (ρ g H²) + n² V² / H^{4/3}` | laminar sheet + Manning |
+//! | [`RheologyKind::Bingham`] | `τy / (ρ g H) + 3 μ V / (ρ g H²) + n² V² / H^{4/3}` | paper eq 5-6 (O'Brien & Julien 1985) |
+//! | [`RheologyKind::Cross`] | `μ_eff(γ̇) γ̇ / (ρ g H) + n² V² / H^{4/3}`, `γ̇ = 3V/H` | paper eqs 9-11 |
+//!
+//! with the Cross viscosity (paper eq 11, 11b)
+//! `μ_eff = (μ0 + μ∞ K_B γ̇) / (1 + K_B γ̇)`, `K_B = μ0/τy`, `μ∞ = μ`, `μ0 = 1000 μ`.
+//!
+//! Properties follow from the volume concentration by O'Brien & Julien (1988) (paper eqs
+//! 7-8): `μ = α1 exp(β1 Cv)`, `τy = α2 exp(β2 Cv)`; the paper prints "β2 = 17.3" for what
+//! is β1 (methods §0). [`ConcentrationLaw::PAPER_KAOLINITE`] reproduces the paper's Table 1.
+//!
+//! # The friction update
+//! Friction is integrated implicitly (methods §4, "Stopping"): given the momentum `q*`
+//! after the explicit part of a stage of length `Δt`, the new momentum keeps the direction
+//! of `q*` and its magnitude `s` solves
+//!
+//! ```text
+//! s + Δt · D(s) = |q*| − Δt τy/ρ,     D(s) = τ_visc(s/H)/ρ + g n² s² / H^{7/3}
+//! ```
+//!
+//! with `s = 0` when the right side is not positive. `D` is zero at rest and increasing,
+//! so the root is unique and lies in `[0, |q*|]`: friction can stop a flow (the yield
+//! stress arrests it exactly) but can never reverse it or speed it up, whatever `H`, `Δt`
+//! or the parameters. For Manning, Newtonian and Bingham `D` is a quadratic and the root
+//! is closed form; for Cross it is found by a safeguarded Newton iteration with a fixed
+//! iteration cap (deterministic). In a steady state the update reproduces the friction law
+//! exactly, so uniform flow on a slope runs at the law's own speed
+//! ([`Rheology::uniform_speed`]).
+
+use crate::error::{Error, Result};
+use crate::real::Real;
+
+/// Standard gravity, m/s².
+pub const GRAVITY: f64 = 9.81;
+
+/// O'Brien & Julien (1988) property laws, paper eqs 7-8 (SI units).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct ConcentrationLaw {
+    /// α1, Pa·s.
+    pub alpha1: f64,
+    /// β1, dimensionless.
+    pub beta1: f64,
+    /// α2, Pa.
+    pub alpha2: f64,
+    /// β2, dimensionless.
+    pub beta2: f64,
+}
+
+impl ConcentrationLaw {
+    /// The kaolinite-water coefficients of the paper's flume experiments:
+    /// α1 = 0.621e-3 Pa·s, β1 = 17.3, α2 = 0.002 Pa, β2 = 40.2.
+    pub const PAPER_KAOLINITE: ConcentrationLaw = ConcentrationLaw {
+        alpha1: 0.621e-3,
+        beta1: 17.3,
+        alpha2: 0.002,
+        beta2: 40.2,
+    };
+
+    /// Dynamic viscosity μ(Cv) = α1 exp(β1 Cv), Pa·s (paper eq 7). `cv` is a fraction.
+    pub fn viscosity<R: Real>(&self, cv: R) -> R {
+        R::from_f64(self.alpha1) * (R::from_f64(self.beta1) * cv).exp()
+    }
+
+    /// Yield stress τy(Cv) = α2 exp(β2 Cv), Pa (paper eq 8). `cv` is a fraction.
+    pub fn yield_stress<R: Real>(&self, cv: R) -> R {
+        R::from_f64(self.alpha2) * (R::from_f64(self.beta2) * cv).exp()
+    }
+}
+
+/// Which friction law the fluid obeys.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RheologyKind {
+    /// Turbulent Manning friction only (clear water).
+    Manning,
+    /// Laminar Newtonian sheet plus Manning.
+    Newtonian,
+    /// Bingham plastic plus Manning (paper eqs 5-6).
+    Bingham,
+    /// Cross-regularised Bingham plus Manning (paper eqs 9-11).
+    Cross,
+}
+
+impl RheologyKind {
+    /// Lower-case name as used in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            RheologyKind::Manning => "manning",
+            RheologyKind::Newtonian => "newtonian",
+            RheologyKind::Bingham => "bingham",
+            RheologyKind::Cross => "cross",
+        }
+    }
+}
+
+/// Parameters of a friction law, all SI.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Rheology<R> {
+    /// The law.
+    pub kind: RheologyKind,
+    /// Mixture density ρ, kg/m³.
+    pub density: R,
+    /// Dynamic viscosity μ (Bingham plastic viscosity, Cross μ∞), Pa·s.
+    pub viscosity: R,
+    /// Yield stress τy, Pa (Bingham; Cross uses it only through `K_B`).
+    pub yield_stress: R,
+    /// Manning roughness n, s/m^{1/3}; 0 disables the turbulent term.
+    pub manning_n: R,
+    /// Cross zero-shear viscosity μ0, Pa·s (default 1000 μ, paper eq 11b).
+    pub cross_mu0: R,
+    /// Cross infinite-shear viscosity μ∞, Pa·s (default μ).
+    pub cross_mu_inf: R,
+    /// Cross time constant K_B, s (default μ0/τy).
+    pub cross_kb: R,
+    /// Gravity g, m/s².
+    pub gravity: R,
+}
+
+/// Largest number of Newton iterations of the Cross friction update. The iteration is
+/// bracketed, so this bounds the cost, not the correctness; 60 halvings reach f64
+/// resolution from any bracket.
+const CROSS_MAX_ITER: usize = 60;
+
+impl<R: Real> Rheology<R> {
+    fn base(kind: RheologyKind, density: R, viscosity: R, yield_stress: R, manning_n: R) -> Self {
+        let mu0 = viscosity * R::from_f64(1000.0);
+        let kb = if yield_stress > R::ZERO {
+            mu0 / yield_stress
+        } else {
+            R::ZERO
+        };
+        Rheology {
+            kind,
+            density,
+            viscosity,
+            yield_stress,
+            manning_n,
+            cross_mu0: mu0,
+            cross_mu_inf: viscosity,
+            cross_kb: kb,
+            gravity: R::from_f64(GRAVITY),
+        }
+    }
+
+    /// Manning friction only; `density` only scales reported stresses.
+    pub fn manning(density: R, manning_n: R) -> Self {
+        Self::base(RheologyKind::Manning, density, R::ZERO, R::ZERO, manning_n)
+    }
+
+    /// Laminar Newtonian plus Manning.
+    pub fn newtonian(density: R, viscosity: R, manning_n: R) -> Self {
+        Self::base(
+            RheologyKind::Newtonian,
+            density,
+            viscosity,
+            R::ZERO,
+            manning_n,
+        )
+    }
+
+    /// Bingham plastic plus Manning (paper eqs 5-6).
+    pub fn bingham(density: R, viscosity: R, yield_stress: R, manning_n: R) -> Self {
+        Self::base(
+            RheologyKind::Bingham,
+            density,
+            viscosity,
+            yield_stress,
+            manning_n,
+        )
+    }
+
+    /// Cross plus Manning (paper eqs 9-11) with the paper's defaults μ0 = 1000 μ,
+    /// μ∞ = μ, K_B = μ0/τy; override the public fields to change them.
+    pub fn cross(density: R, viscosity: R, yield_stress: R, manning_n: R) -> Self {
+        Self::base(
+            RheologyKind::Cross,
+            density,
+            viscosity,
+            yield_stress,
+            manning_n,
+        )
+    }
+
+    /// Checks that every parameter is finite and in range for the chosen law.
+    pub fn validate(&self) -> Result<()> {
+        let fields = [
+            (self.density, "density"),
+            (self.viscosity, "viscosity"),
+            (self.yield_stress, "yield_stress"),
+            (self.manning_n, "manning_n"),
+            (self.cross_mu0, "cross_mu0"),
+            (self.cross_mu_inf, "cross_mu_inf"),
+            (self.cross_kb, "cross_kb"),
+            (self.gravity, "gravity"),
+        ];
+        for (i, (v, name)) in fields.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(Error::NonFinite {
+                    what: name,
+                    index: i,
+                });
+            }
+            if *v < R::ZERO {
+                return Err(Error::BadParameter {
+                    what: name,
+                    expected: "a value >= 0",
+                });
+            }
+        }
+        if !(self.density > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "density",
+                expected: "a value > 0 kg/m^3",
+            });
+        }
+        if !(self.gravity > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "gravity",
+                expected: "a value > 0 m/s^2",
+            });
+        }
+        if self.kind == RheologyKind::Cross && !(self.cross_mu0 > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "cross_mu0",
+                expected: "a value > 0 Pa s (cross rheology needs a viscosity)",
+            });
+        }
+        Ok(())
+    }
+
+    /// Whether the law has a yield stress that can arrest the flow exactly.
+    pub fn has_yield(&self) -> bool {
+        self.kind == RheologyKind::Bingham && self.yield_stress > R::ZERO
+    }
+
+    /// Depth-averaged shear rate γ̇ = 3V/H, 1/s (paper eq 9).
+    #[inline]
+    pub fn shear_rate(h: R, speed: R) -> R {
+        R::from_f64(3.0) * speed / h
+    }
+
+    /// Cross effective viscosity μ_eff(γ̇), Pa·s (paper eq 11). Finite for every γ̇ ≥ 0,
+    /// including γ̇ → 0 (μ0) and γ̇ → ∞ (μ∞).
+    #[inline]
+    pub fn cross_viscosity(&self, gamma: R) -> R {
+        let kg = self.cross_kb * gamma;
+        if kg <= R::ONE {
+            (self.cross_mu0 + self.cross_mu_inf * kg) / (R::ONE + kg)
+        } else {
+            // Same expression divided through by K_B γ̇, which stays finite as γ̇ → ∞.
+            let r = R::ONE / kg;
+            (self.cross_mu0 * r + self.cross_mu_inf) / (r + R::ONE)
+        }
+    }
+
+    /// Viscous bed shear stress τ_visc(H, V), Pa, excluding yield and Manning parts.
+    #[inline]
+    fn viscous_stress(&self, h: R, speed: R) -> R {
+        match self.kind {
+            RheologyKind::Manning => R::ZERO,
+            RheologyKind::Newtonian | RheologyKind::Bingham => {
+                R::from_f64(3.0) * self.viscosity * speed / h
+            }
+            RheologyKind::Cross => {
+                let gamma = Self::shear_rate(h, speed);
+                self.cross_viscosity(gamma) * gamma
+            }
+        }
+    }
+
+    /// `H^{4/3}`, m^{4/3}, as `H · cbrt(H)`.
+    #[inline]
+    fn h43(h: R) -> R {
+        h * h.cbrt()
+    }
+
+    /// Friction slope magnitude `S_f(H, V)` along the velocity (see the module table),
+    /// dimensionless. `h` > 0 m, `speed` = |V| ≥ 0 m/s. For Bingham at rest it returns the
+    /// yield part τy/(ρgH), the largest slope the deposit can hold.
+    pub fn friction_slope(&self, h: R, speed: R) -> R {
+        let rg = self.density * self.gravity;
+        let yield_part = if self.kind == RheologyKind::Bingham {
+            self.yield_stress / (rg * h)
+        } else {
+            R::ZERO
+        };
+        let turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
+        yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent
+    }
+
+    /// Bed shear stress τ_b = ρ g H S_f, Pa.
+    pub fn bed_stress(&self, h: R, speed: R) -> R {
+        self.density * self.gravity * h * self.friction_slope(h, speed)
+    }
+
+    /// Momentum sink `D(s)` of the module doc for the unit discharge `s = |q|`, m²/s².
+    #[inline]
+    fn sink(&self, h: R, s: R, c2: R) -> R {
+        self.viscous_stress(h, s / h) / self.density + c2 * s * s
+    }
+
+    /// The implicit friction update: returns `f ∈ [0, 1]` such that the new momentum is
+    /// `f · q*` (see the module doc). `h` is the depth, m; `s_star = |q*|`, m²/s; `dt` the
+    /// stage length, s. The same factor applies to the velocity in the paper's velocity
+    /// form. Never NaN: a dry node (`h ≤ 0`) or a non-finite input returns 0 (arrest),
+    /// `dt ≤ 0` or `s_star = 0` returns 1.
+    pub fn friction_factor(&self, h: R, s_star: R, dt: R) -> R {
+        if !(s_star > R::ZERO) || !(dt > R::ZERO) {
+            return R::ONE;
+        }
+        if !(h > R::ZERO) || !h.is_finite() || !s_star.is_finite() || !dt.is_finite() {
+            return R::ZERO;
+        }
+        // Yield stress: the impulse Δt τy/ρ can cancel the momentum but not reverse it.
+        let r = if self.kind == RheologyKind::Bingham {
+            s_star - dt * self.yield_stress / self.density
+        } else {
+            s_star
+        };
+        if !(r > R::ZERO) {
+            return R::ZERO;
+        }
+        let c2 = if self.manning_n > R::ZERO {
+            self.gravity * self.manning_n * self.manning_n / (h * Self::h43(h))
+        } else {
+            R::ZERO
+        };
+        let s = match self.kind {
+            RheologyKind::Manning | RheologyKind::Newtonian | RheologyKind::Bingham => {
+                let c1 = if self.kind == RheologyKind::Manning {
+                    R::ZERO
+                } else {
+                    R::from_f64(3.0) * self.viscosity / (self.density * h * h)
+                };
+                // s (1 + Δt c1) + Δt c2 s² = r: the positive root in the cancellation-free
+                // form 2r / (b + sqrt(b² + 4 a r)). Overflow to ∞ gives s = 0, not NaN.
+                let b = R::ONE + dt * c1;
+                let a = dt * c2;
+                let two = R::from_f64(2.0);
+                two * r / (b + (b * b + R::from_f64(4.0) * a * r).sqrt())
+            }
+            RheologyKind::Cross => self.cross_root(h, r, dt, c2),
+        };
+        let f = s / s_star;
+        if f.is_finite() {
+            f.clamp_to(R::ZERO, R::ONE)
+        } else {
+            R::ZERO
+        }
+    }
+
+    /// Root of `s + Δt D(s) = r` on `[0, r]` for the Cross law: Newton steps kept inside
+    /// a shrinking bracket, bisection when a step leaves it or is not finite.
+    fn cross_root(&self, h: R, r: R, dt: R, c2: R) -> R {
+        let mut lo = R::ZERO;
+        let mut hi = r;
+        // Start from the low-shear (μ0) linear solution, which is the answer for creeping
+        // flow and a lower bound otherwise.
+        let c1_0 = R::from_f64(3.0) * self.cross_mu0 / (self.density * h * h);
+        let mut s = r / (R::ONE + dt * c1_0);
+        if !s.is_finite() {
+            s = R::ZERO;
+        }
+        let half = R::from_f64(0.5);
+        for _ in 0..CROSS_MAX_ITER {
+            let g = s + dt * self.sink(h, s, c2) - r;
+            if g.is_finite() && g < R::ZERO {
+                lo = s;
+            } else {
+                hi = s;
+            }
+            // Derivative of g by a forward difference at the bracket's resolution would
+            // not be deterministic across precisions; use the analytic one.
+            let gamma = Self::shear_rate(h, s / h);
+            let kg = self.cross_kb * gamma;
+            let one_kg = R::ONE + kg;
+            let dtau_dgamma = (self.cross_mu0 + self.cross_mu_inf * kg * (R::from_f64(2.0) + kg))
+                / (one_kg * one_kg);
+            let dgamma_ds = R::from_f64(3.0) / (h * h);
+            let dg =
+                R::ONE + dt * (dtau_dgamma * dgamma_ds / self.density + R::from_f64(2.0) * c2 * s);
+            let next = s - g / dg;
+            let next = if next.is_finite() && next > lo && next < hi {
+                next
+            } else {
+                half * (lo + hi)
+            };
+            if next == s || hi - lo <= R::EPSILON * hi {
+                return next;
+            }
+            s = next;
+        }
+        s
+    }
+
+    /// Speed V, m/s, of steady uniform flow of depth `h` on a bed of slope `slope`
+    /// (`S_f(h, V) = slope`): the law's own solution, which the fluid solver must
+    /// reproduce. Zero when the layer is below its yield depth. Computed in `f64`.
+    pub fn uniform_speed(&self, h: f64, slope: f64) -> f64 {
+        let rg = self.density.to_f64() * self.gravity.to_f64();
+        let tau_y = if self.kind == RheologyKind::Bingham {
+            self.yield_stress.to_f64()
+        } else {
+            0.0
+        };
+        let s_rest = tau_y / (rg * h);
+        if slope <= s_rest {
+            return 0.0;
+        }
+        // Bisection on the monotone S_f(h, V) − slope; bracket grown from 1 m/s.
+        let wide = self.to_f64();
+        let f = |v: f64| wide.friction_slope(h, v) - slope;
+        let mut lo = 0.0;
+        let mut hi = 1.0;
+        while f(hi) < 0.0 && hi < 1e6 {
+            lo = hi;
+            hi *= 2.0;
+        }
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+            if hi - lo <= 1e-15 * hi {
+                break;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// The same law in `f64`.
+    pub fn to_f64(&self) -> Rheology<f64> {
+        Rheology {
+            kind: self.kind,
+            density: self.density.to_f64(),
+            viscosity: self.viscosity.to_f64(),
+            yield_stress: self.yield_stress.to_f64(),
+            manning_n: self.manning_n.to_f64(),
+            cross_mu0: self.cross_mu0.to_f64(),
+            cross_mu_inf: self.cross_mu_inf.to_f64(),
+            cross_kb: self.cross_kb.to_f64(),
+            gravity: self.gravity.to_f64(),
+        }
+    }
+
+    /// Yield depth on a slope, τy/(ρ g S), m: a uniform Bingham layer thinner than this
+    /// never moves (methods §3.1). Infinite for a horizontal bed, zero without yield.
+    pub fn yield_depth(&self, slope: R) -> R {
+        if !self.has_yield() {
+            return R::ZERO;
+        }
+        if !(slope > R::ZERO) {
+            return R::MAX;
+        }
+        self.yield_stress / (self.density * self.gravity * slope)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cross_viscosity_limits() {
+        let r = Rheology::<f64>::cross(1410.0, 0.0362, 25.34, 0.0);
+        assert_eq!(r.cross_viscosity(0.0), 36.2);
+        let big = r.cross_viscosity(1e300);
+        assert!((big - 0.0362).abs() < 1e-12);
+    }
+
+    #[test]
+    fn factor_bounds() {
+        let r = Rheology::<f64>::bingham(1410.0, 0.0362, 25.34, 0.02);
+        let f = r.friction_factor(0.05, 0.01, 1e-3);
+        assert!((0.0..=1.0).contains(&f));
+        assert_eq!(r.friction_factor(0.0, 0.01, 1e-3), 0.0);
+        assert_eq!(r.friction_factor(0.05, 0.0, 1e-3), 1.0);
+    }
+}
