@@ -33,6 +33,8 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+// `!(x > 0)` is the kernel's NaN-safe guard: it is true for NaN, `x <= 0` is not.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod digest;
 pub mod error;

@@ -2,29 +2,33 @@
 //!
 //! Three backends, chosen by the caller at run time (the harness's `--precision`):
 //!
-//! | type     | storage | `+ − × ÷`   | `sqrt`            | `exp`, `ln`, `powf`, `cbrt`, trig |
-//! |----------|---------|-------------|-------------------|-----------------------------------|
-//! | `f64`    | 8 bytes | IEEE 754    | `libm` (exact)    | `libm`                            |
-//! | `f32`    | 4 bytes | IEEE 754    | `libm` (exact)    | `libm`                            |
-//! | [`Fast32`] (feature `fast-math`) | 4 bytes | IEEE 754 | `micromath` | `micromath` |
+//! | type     | storage | `+ − × ÷ √`            | `exp`, `ln`, `powf`, trig | `cbrt`            |
+//! |----------|---------|------------------------|---------------------------|-------------------|
+//! | `f64`    | 8 bytes | IEEE 754, √ via `libm` | `libm`                    | `libm`            |
+//! | `f32`    | 4 bytes | IEEE 754, √ via `libm` | `libm`                    | `libm`            |
+//! | [`Fast32`] (feature `fast-math`) | 4 bytes | IEEE 754, √ via `libm` | `micromath` | bit guess + 2 Newton steps |
 //!
 //! Every transcendental goes through an explicit `libm` (or `micromath`) call, never an
 //! inherent method whose result could come from the platform's C library, so results do
 //! not depend on the target. Arithmetic is plain IEEE 754 (Rust never contracts `a*b+c`
 //! into an FMA and never reassociates), so the bits do not depend on the build profile.
+//! Square root is a basic IEEE operation, correctly rounded in every backend (micromath's
+//! approximation is 6 % off, which would put 3 % on every wave speed).
 //!
-//! Measured accuracy against `f64`/`libm` (relative error, maximum over the sweeps of
-//! `tests/backends.rs`, which also asserts these bounds):
+//! Measured error against `f64`/`libm` (maximum over the sweeps of `tests/backends.rs`,
+//! which asserts the bounds in brackets; `f64` is `libm` bit for bit):
 //!
-//! | function | domain swept | `f32` bound | `Fast32` bound |
-//! |---|---|---|---|
-//! | `sqrt` | 1e-12 … 1e6 | 6.0e-8 (correctly rounded) | 1.0e-3 |
-//! | `exp` | −40 … 40 | 1.2e-7 | 1.0e-3 |
-//! | `powf(h, 4/3)` | 1e-9 … 1e3 | 3.6e-7 | 1.5e-2 |
-//! | `ln` | 1e-9 … 1e6 | 1.2e-7 (absolute error over |ln|) | 1.0e-3 |
+//! | function | domain swept | norm | `f32` | `Fast32` |
+//! |---|---|---|---|---|
+//! | `sqrt` | 1e-12 … 1e6 | relative | 5.7e-8 [6e-8] | 5.7e-8 [6e-8] |
+//! | `exp` | −30 … 30 | relative | 6.3e-8 [1.2e-7] | 2.4e-3 [3e-3] |
+//! | `powf(h, 4/3)` | 1e-9 … 1e3 | relative | 6.3e-8 [1.2e-7] | 1.5e-1 [0.2] |
+//! | `cbrt` | 1e-12 … 1e3 | relative | 5.9e-8 [1.2e-7] | 1.7e-6 [5e-6] |
+//! | `ln` | 1e-9 … 1 | absolute | 9.7e-7 [2e-6] | 1.2e-1 [0.15] |
 //!
-//! The exact figures are in the crate README and the issue notes; the bounds above are
-//! the ones the tests enforce.
+//! micromath's `ln` and `powf` are crude; the solver therefore computes `H^{4/3}` as
+//! `H · cbrt(H)` and derives parameters that need `ln` (restitution → damping) once, in
+//! `f64`, before converting them to the run's precision.
 
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -347,7 +351,10 @@ mod fast {
         }
         #[inline]
         fn sqrt(self) -> Self {
-            Fast32(F32Ext::sqrt(self.0))
+            // Square root is a basic IEEE operation (one instruction on a Cortex-M4F), not a
+            // transcendental: micromath's approximation is 6 % off, which would put a 3 %
+            // error on every wave speed. Correctly rounded here, as in `f32`.
+            Fast32(libm::sqrtf(self.0))
         }
         #[inline]
         fn exp(self) -> Self {
@@ -363,14 +370,18 @@ mod fast {
         }
         #[inline]
         fn cbrt(self) -> Self {
-            // micromath has no cube root: x^(1/3) through its powf.
-            if self.0 == 0.0 {
-                self
-            } else if self.0 < 0.0 {
-                Fast32(-F32Ext::powf(-self.0, 1.0 / 3.0))
-            } else {
-                Fast32(F32Ext::powf(self.0, 1.0 / 3.0))
+            // micromath has no cube root, and its powf(x, 1/3) is 4 % off. A bit-level
+            // first guess (exponent divided by three) refined by two Newton steps
+            // y ← y − (y³ − x)/(3y²): plain f32 arithmetic, deterministic, ~1e-5.
+            let x = self.0;
+            if x == 0.0 || !x.is_finite() {
+                return self;
             }
+            let a = libm::fabsf(x);
+            let mut y = f32::from_bits(a.to_bits() / 3 + 709_921_077);
+            y = y - (y * y * y - a) / (3.0 * y * y);
+            y = y - (y * y * y - a) / (3.0 * y * y);
+            Fast32(if x < 0.0 { -y } else { y })
         }
         #[inline]
         fn sin(self) -> Self {

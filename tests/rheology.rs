@@ -1,0 +1,255 @@
+//! Rheology: the paper's Table 1, friction slopes against hand-computed values, and the
+//! implicit friction update at the extremes and over seeded random inputs.
+//!
+//! Evidence kinds: reference values (Table 1, hand computations done independently of the
+//! kernel with the formulas of paper eqs 5-11 and `methods.md` §0), behaviour (the update
+//! never reverses or accelerates the flow, stops it exactly under the yield stress), and
+//! exactness (the update reproduces the friction law in a steady state).
+
+use debrisflow_kernel::real::{Fast32, Real};
+use debrisflow_kernel::rheology::{ConcentrationLaw, Rheology, RheologyKind};
+
+/// Relative difference.
+fn rel(a: f64, b: f64) -> f64 {
+    ((a - b) / b).abs()
+}
+
+/// Rounds to `n` significant digits.
+fn sig(x: f64, n: i32) -> f64 {
+    let e = libm::floor(libm::log10(x.abs())) as i32;
+    let p = libm::pow(10.0, (n - 1 - e) as f64);
+    libm::round(x * p) / p
+}
+
+/// Paper Table 1: μ and τy from Cv by eqs 7-8 with the paper's kaolinite coefficients,
+/// to 3 significant digits (the table prints 3-4).
+#[test]
+fn table_1_reproduced() {
+    let law = ConcentrationLaw::PAPER_KAOLINITE;
+    let rows = [(0.235, 0.0362, 25.34), (0.265, 0.0608, 84.64)];
+    for (cv, mu, tau) in rows {
+        let m: f64 = law.viscosity(cv);
+        let t: f64 = law.yield_stress(cv);
+        assert_eq!(sig(m, 3), sig(mu, 3), "mu at Cv = {cv}: {m}");
+        assert_eq!(sig(t, 3), sig(tau, 3), "tau_y at Cv = {cv}: {t}");
+        // The f32 backend agrees to the same digits.
+        let m32: f32 = law.viscosity(cv as f32);
+        assert_eq!(sig(m32 as f64, 3), sig(mu, 3));
+    }
+}
+
+/// Friction slopes for stated inputs against values computed by hand (Python, the
+/// formulas of the module table), relative error ≤ 1e-12 in f64.
+#[test]
+fn friction_slopes_hand_computed() {
+    let cases: [(Rheology<f64>, f64, f64, f64); 4] = [
+        // Manning n = 0.03, H = 0.5 m, V = 2 m/s: n²V²/H^{4/3}.
+        (
+            Rheology::manning(1000.0, 0.03),
+            0.5,
+            2.0,
+            0.009071431559243085,
+        ),
+        // Newtonian ρ = 1000, μ = 0.5 Pa·s, n = 0.02, H = 0.2, V = 1.5.
+        (
+            Rheology::newtonian(1000.0, 0.5, 0.02),
+            0.2,
+            1.5,
+            0.013428836714173576,
+        ),
+        // Bingham, Exp 1 mud (ρ 1410, μ 0.0362, τy 25.34), n = 0.02, H = 0.05, V = 0.5.
+        (
+            Rheology::bingham(1410.0, 0.0362, 25.34, 0.02),
+            0.05,
+            0.5,
+            0.043638506938859956,
+        ),
+        // Cross, same mud, μ0 = 1000 μ, K_B = μ0/τy: γ̇ = 30 1/s, μ_eff = 0.86078 Pa·s.
+        (
+            Rheology::cross(1410.0, 0.0362, 25.34, 0.02),
+            0.05,
+            0.5,
+            0.04276727663938214,
+        ),
+    ];
+    for (r, h, v, expected) in cases {
+        let s = r.friction_slope(h, v);
+        assert!(
+            rel(s, expected) <= 1e-12,
+            "{}: {s} vs {expected}",
+            r.kind.name()
+        );
+    }
+    let c = Rheology::<f64>::cross(1410.0, 0.0362, 25.34, 0.0);
+    assert!(rel(c.cross_viscosity(30.0), 0.8607817589576547) <= 1e-12);
+}
+
+/// All four laws with the given mud parameters.
+fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 4] {
+    let (rho, mu, tau, n) = (
+        R::from_f64(rho),
+        R::from_f64(mu),
+        R::from_f64(tau),
+        R::from_f64(n),
+    );
+    [
+        Rheology::manning(rho, n),
+        Rheology::newtonian(rho, mu, n),
+        Rheology::bingham(rho, mu, tau, n),
+        Rheology::cross(rho, mu, tau, n),
+    ]
+}
+
+/// The invariants of the update: finite, in [0, 1] (never reverses, never accelerates).
+fn assert_factor_ok<R: Real>(r: &Rheology<R>, h: f64, s: f64, dt: f64) -> f64 {
+    let f = r.friction_factor(R::from_f64(h), R::from_f64(s), R::from_f64(dt));
+    let f64v = f.to_f64();
+    assert!(
+        f.is_finite() && (0.0..=1.0).contains(&f64v),
+        "{} {}: factor {f64v} at h={h:e} s={s:e} dt={dt:e}",
+        R::NAME,
+        r.kind.name()
+    );
+    f64v
+}
+
+fn extremes<R: Real>() {
+    let depths = [1e-12, 1e-9, 1e-6, 1e-3, 0.1, 10.0, 1e3];
+    let speeds = [1e-15, 1e-9, 1e-3, 1.0, 30.0];
+    let dts = [1e-9, 1e-3, 1.0, 1e3];
+    let muds = [
+        (1410.0, 0.0362, 25.34, 0.02),
+        (1531.0, 0.11, 1e6, 0.5), // τy = 1e6 Pa, n = 0.5
+        (1000.0, 1e-3, 0.0, 0.0), // water, no roughness
+        (2000.0, 10.0, 1e5, 0.3),
+    ];
+    for (rho, mu, tau, n) in muds {
+        for r in all_laws::<R>(rho, mu, tau, n) {
+            r.validate().unwrap();
+            for &h in &depths {
+                for &v in &speeds {
+                    for &dt in &dts {
+                        assert_factor_ok(&r, h, v * h, dt);
+                    }
+                }
+                // Cross at vanishing shear rate: μ_eff → μ0, finite.
+                if r.kind == RheologyKind::Cross {
+                    let mu_eff = r.cross_viscosity(R::from_f64(1e-30)).to_f64();
+                    assert!(mu_eff.is_finite() && rel(mu_eff, 1000.0 * mu) < 1e-5);
+                }
+            }
+        }
+    }
+}
+
+/// At the extremes (H = 1e-12 m, |u| = 1e-15 m/s, Cross shear rate → 0, τy = 1e6 Pa,
+/// n = 0.5, Δt = 1e3 s and combinations) the update is finite and in [0, 1] in every
+/// backend: it never reverses the velocity and never increases |u|.
+#[test]
+fn update_at_the_extremes() {
+    extremes::<f64>();
+    extremes::<f32>();
+    extremes::<Fast32>();
+}
+
+/// Seeded generator (SplitMix64), so failures reproduce; the seed is printed.
+struct SplitMix(u64);
+impl SplitMix {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Log-uniform in [lo, hi].
+    fn log_uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        libm::exp(libm::log(lo) + (libm::log(hi) - libm::log(lo)) * self.next())
+    }
+}
+
+/// Property test over 20,000 seeded random inputs per backend: the update stays in
+/// [0, 1]; in f64 it stops the flow exactly iff |q*| ≤ Δt τy/ρ (Bingham), and otherwise
+/// the new magnitude s solves the implicit equation s + Δt D(s) = |q*| − Δt τy/ρ with a
+/// relative residual ≤ 1e-9.
+#[test]
+fn update_properties_random() {
+    let seed = 0x5eed_2026_u64;
+    println!("seed = {seed:#x}");
+    let mut rng = SplitMix(seed);
+    for _ in 0..20_000 {
+        let rho = 1000.0 + 1000.0 * rng.next();
+        let mu = rng.log_uniform(1e-3, 10.0);
+        let tau = rng.log_uniform(1e-2, 1e5);
+        let n = 0.3 * rng.next();
+        let h = rng.log_uniform(1e-12, 100.0);
+        let s = h * rng.log_uniform(1e-15, 30.0);
+        let dt = rng.log_uniform(1e-6, 1e3);
+        for r in all_laws::<f32>(rho, mu, tau, n) {
+            assert_factor_ok(&r, h, s, dt);
+        }
+        for r in all_laws::<Fast32>(rho, mu, tau, n) {
+            assert_factor_ok(&r, h, s, dt);
+        }
+        for r in all_laws::<f64>(rho, mu, tau, n) {
+            let f = assert_factor_ok(&r, h, s, dt);
+            let yield_impulse = if r.kind == RheologyKind::Bingham {
+                dt * tau / rho
+            } else {
+                0.0
+            };
+            if s <= yield_impulse {
+                assert_eq!(f, 0.0, "Bingham must stop under the yield impulse");
+                continue;
+            }
+            // Residual of the implicit equation, where it is numerically meaningful.
+            let s_new = f * s;
+            let speed = s_new / h;
+            if s_new > 1e-250 && speed.is_finite() {
+                let sink = r.bed_stress(h, speed) / rho - yield_impulse / dt;
+                let lhs = s_new + dt * sink + yield_impulse;
+                let res = rel(lhs, s);
+                assert!(
+                    res <= 1e-9 || !lhs.is_finite(),
+                    "{}: residual {res:e} (h={h:e} s={s:e} dt={dt:e})",
+                    r.kind.name()
+                );
+            }
+        }
+    }
+}
+
+/// Steady uniform flow: with q the law's own uniform-flow discharge on slope S, the
+/// explicit gravity impulse q* = q + Δt g H S followed by the update returns q, relative
+/// error ≤ 1e-9 (f64), for every law and Δt from 1e-4 to 10 s.
+#[test]
+fn update_is_exact_in_steady_uniform_flow() {
+    let slope = 0.05;
+    let h = 0.08;
+    for r in all_laws::<f64>(1410.0, 0.0362, 25.34, 0.02) {
+        let v = r.uniform_speed(h, slope);
+        assert!(
+            v > 0.0,
+            "{}: layer above yield depth must flow",
+            r.kind.name()
+        );
+        // uniform_speed solves S_f(h, v) = S.
+        assert!(rel(r.friction_slope(h, v), slope) < 1e-12);
+        let q = h * v;
+        for dt in [1e-4, 1e-2, 1.0, 10.0] {
+            let q_star = q + dt * 9.81 * h * slope;
+            let q_new = r.friction_factor(h, q_star, dt) * q_star;
+            assert!(
+                rel(q_new, q) <= 1e-9,
+                "{} dt={dt}: {q_new} vs {q}",
+                r.kind.name()
+            );
+        }
+    }
+    // Below the yield depth a Bingham layer has no uniform flow at all.
+    let b = Rheology::<f64>::bingham(1410.0, 0.0362, 25.34, 0.0);
+    let h0 = b.yield_depth(slope);
+    assert_eq!(b.uniform_speed(0.99 * h0, slope), 0.0);
+    assert!(b.uniform_speed(1.01 * h0, slope) > 0.0);
+}
