@@ -36,6 +36,8 @@
 
 pub mod digest;
 pub mod error;
+pub mod fluid;
+pub mod mesh;
 pub mod real;
 pub mod rheology;
 pub mod storage;

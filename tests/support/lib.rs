@@ -1,1 +1,10 @@
 //! Shared helpers for the cross-crate verification tests in `tests/`.
+//!
+//! - [`grid`]: structured triangle meshes of rectangles (strips and squares) with their
+//!   boundary tags;
+//! - [`exact`]: exact solutions (Ritter, Stoker, Thacker planar, Bingham deposits);
+//! - [`run`]: small drivers and norms shared by the fluid tests.
+
+pub mod exact;
+pub mod grid;
+pub mod run;
