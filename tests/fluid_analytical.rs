@@ -1,0 +1,194 @@
+//! Fluid verification, kind **analytical**: dam breaks and Thacker's planar oscillation
+//! against exact solutions, on ≥ 3 resolutions with the observed order.
+//!
+//! Norm everywhere: relative L1 of the depth, Σ M_L |H − H_ex| / Σ M_L H_ex (the
+//! prototypes' norm). Thresholds are the 2D/1D prototypes' measured values (match or
+//! beat, see each test), settings e = 0.8, Cr = 0.5, conservative momentum.
+
+use debrisflow_kernel::fluid::{FluidParams, Forcing, MomentumForm};
+use debrisflow_suite::exact::{
+    ritter, stoker, stoker_states, thacker, thacker_bed, thacker_omega, StokerSystem,
+};
+use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
+
+const G: f64 = 9.81;
+
+/// Ritter dry-bed dam break on a strip [0, 1] × [0, 4/nx] (4 cells across), h_l = 1 m,
+/// x0 = 0.5, t = 0.05 s, h_min = 1e-3: L1 at nx = 100/200/400 must match or beat the 2D
+/// prototype (1.50e-2 / 7.83e-3 / 4.31e-3, ×1.01 for its 3-digit rounding) and the order must be > 0.8; volume exact to 1e-12.
+#[test]
+fn ritter_dry_dam_break() {
+    // The prototype printed 3 digits: ×1.01 covers its rounding.
+    let limits = [1.50e-2 * 1.01, 7.83e-3 * 1.01, 4.31e-3 * 1.01];
+    let mut errs = Vec::new();
+    for (k, nx) in [100usize, 200, 400].into_iter().enumerate() {
+        let g = rect(
+            0.0,
+            1.0,
+            0.0,
+            4.0 / nx as f64,
+            nx,
+            4,
+            Diagonal::Slash,
+            [0; 4],
+        );
+        let zb = vec![0.0; g.nodes()];
+        let params = FluidParams::<f64> {
+            h_min: 1e-3,
+            ..FluidParams::default()
+        };
+        let (l1, front, mass, steps) = with_fluid(&g, &zb, params, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = if g.x[i] <= 0.5 { 1.0 } else { 0.0 };
+            }
+            let v0 = fl.volume();
+            let (t, steps) = run_to(fl, 0.0, 0.05, &Forcing::default(), |_, _| {}).unwrap();
+            let l1 = rel_l1(fl, |x, _| ritter(x, t, 1.0, 0.5, G).0);
+            let mut xf: f64 = 0.0;
+            for i in 0..g.nodes() {
+                if fl.depth()[i] > 0.01 {
+                    xf = xf.max(g.x[i]);
+                }
+            }
+            let xf_ex = 0.5 + (2.0 * G.sqrt() - 3.0 * (G * 0.01).sqrt()) * t;
+            (l1, xf - xf_ex, (fl.volume() - v0) / v0, steps)
+        });
+        println!("ritter nx={nx}: steps {steps}, L1 {l1:.4e} (limit {:.3e}), 1 cm front error {front:+.4} m, mass {mass:+.1e}", limits[k]);
+        assert!(
+            l1 <= limits[k],
+            "Ritter nx={nx}: L1 {l1:e} > {:e}",
+            limits[k]
+        );
+        assert!(mass.abs() <= 1e-12);
+        errs.push(l1);
+    }
+    let o = orders(&errs);
+    println!("ritter orders {o:?}");
+    assert!(o.iter().all(|&v| v > 0.8), "orders {o:?}");
+}
+
+fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
+    let g = rect(
+        0.0,
+        1.0,
+        0.0,
+        4.0 / nx as f64,
+        nx,
+        4,
+        Diagonal::Slash,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        momentum: form,
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            h[i] = if g.x[i] <= 0.5 { 1.0 } else { 0.1 };
+        }
+        let (t, _) = run_to(fl, 0.0, 0.1, &Forcing::default(), |_, _| {}).unwrap();
+        let l1 = rel_l1(fl, |x, _| {
+            stoker(x, t, 1.0, 0.1, 0.5, G, StokerSystem::ShallowWater).0
+        });
+        let l1v = rel_l1(fl, |x, _| {
+            stoker(x, t, 1.0, 0.1, 0.5, G, StokerSystem::VelocityForm).0
+        });
+        // plateau: median depth over the middle 40 % of the exact plateau
+        let (_, _, s, cm) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
+        let xb = 0.5 + (2.0 * G.sqrt() - 3.0 * cm) * t;
+        let xc = 0.5 + s * t;
+        let mut v: Vec<f64> = (0..g.nodes())
+            .filter(|&i| g.x[i] > xb + 0.3 * (xc - xb) && g.x[i] < xb + 0.7 * (xc - xb))
+            .map(|i| fl.depth()[i])
+            .collect();
+        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        (l1, l1v, v[v.len() / 2])
+    })
+}
+
+/// Stoker wet-bed dam break (h_r/h_l = 0.1, t = 0.1 s) on the Ritter strip, conservative
+/// form: L1 at nx = 200/400/800 must beat the 1D prototype at the same nodes per metre
+/// (e = 0.8: 1.09e-2 / 5.91e-3 / 3.20e-3, ×1.05: a 2D strip was not measured by the
+/// prototypes); order > 0.75; plateau within 1 % of 0.3962.
+#[test]
+fn stoker_wet_dam_break_conservative() {
+    let limits = [1.09e-2 * 1.05, 5.91e-3 * 1.05, 3.20e-3 * 1.05];
+    let mut errs = Vec::new();
+    let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
+    for (k, nx) in [200usize, 400, 800].into_iter().enumerate() {
+        let (l1, _, plateau) = stoker_run(nx, MomentumForm::Conservative);
+        println!(
+            "stoker cons nx={nx}: L1 {l1:.4e} (limit {:.2e}), plateau {plateau:.4} (exact {hm:.4})",
+            limits[k]
+        );
+        assert!(l1 <= limits[k], "Stoker nx={nx}: L1 {l1:e}");
+        assert!((plateau - hm).abs() <= 0.01 * hm);
+        errs.push(l1);
+    }
+    let o = orders(&errs);
+    println!("stoker orders {o:?}");
+    assert!(o.iter().all(|&v| v > 0.75), "orders {o:?}");
+}
+
+/// The paper's velocity form on Stoker converges to the (h, u)-system's weak solution:
+/// its plateau is pinned at 0.447 ± 0.005 (exact shallow-water 0.396), nx = 400.
+#[test]
+fn stoker_velocity_form_wrong_plateau() {
+    let (hm_v, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::VelocityForm);
+    let (l1, l1v, plateau) = stoker_run(400, MomentumForm::Velocity);
+    println!("stoker velocity form nx=400: plateau {plateau:.4} ((h,u) system {hm_v:.4}), L1 vs SWE {l1:.3e}, vs (h,u) system {l1v:.3e}");
+    assert!((plateau - 0.447).abs() <= 0.005, "plateau {plateau}");
+    assert!(
+        l1 > 2.0 * l1v,
+        "velocity form should be closer to the (h,u) system"
+    );
+}
+
+/// Thacker's planar oscillation (a = 1, h0 = 0.1, σ = 0.5) on [−2, 2]², h_min = 1e-4,
+/// N = 50/100/200 cells per side: L1 after one period must match or beat the 2D
+/// prototype (0.110 / 0.055 / 0.0274 ×1.02), order > 0.85, volume exact to 1e-12.
+#[test]
+fn thacker_planar() {
+    let (a, h0, sigma) = (1.0, 0.1, 0.5);
+    let period = 2.0 * std::f64::consts::PI / thacker_omega(a, h0, G);
+    let limits = [0.110 * 1.02, 0.055 * 1.02, 0.0274 * 1.02];
+    let mut errs = Vec::new();
+    for (k, n) in [50usize, 100, 200].into_iter().enumerate() {
+        let g = rect(-2.0, 2.0, -2.0, 2.0, n, n, Diagonal::Slash, [0; 4]);
+        let zb: Vec<f64> = (0..g.nodes())
+            .map(|i| thacker_bed(g.x[i], g.y[i], a, h0))
+            .collect();
+        let params = FluidParams::<f64> {
+            h_min: 1e-4,
+            ..FluidParams::default()
+        };
+        let (l4, l1, mass, steps) = with_fluid(&g, &zb, params, |fl| {
+            let (h, qx, qy) = fl.state_mut();
+            for i in 0..h.len() {
+                let (hh, u, v) = thacker(g.x[i], g.y[i], 0.0, a, h0, sigma, G);
+                h[i] = hh;
+                qx[i] = hh * u;
+                qy[i] = hh * v;
+            }
+            let v0 = fl.volume();
+            let f = Forcing::default();
+            let (t4, s1) = run_to(fl, 0.0, period / 4.0, &f, |_, _| {}).unwrap();
+            let l4 = rel_l1(fl, |x, y| thacker(x, y, t4, a, h0, sigma, G).0);
+            let (t, s2) = run_to(fl, t4, period, &f, |_, _| {}).unwrap();
+            let l1 = rel_l1(fl, |x, y| thacker(x, y, t, a, h0, sigma, G).0);
+            (l4, l1, (fl.volume() - v0) / v0, s1 + s2)
+        });
+        println!("thacker N={n}: steps {steps}, L1(T/4) {l4:.4e}, L1(T) {l1:.4e} (limit {:.3e}), mass {mass:+.1e}", limits[k]);
+        assert!(l1 <= limits[k], "Thacker N={n}: L1 {l1:e}");
+        assert!(mass.abs() <= 1e-12);
+        errs.push(l1);
+    }
+    let o = orders(&errs);
+    println!("thacker orders {o:?}");
+    assert!(o.iter().all(|&v| v > 0.85), "orders {o:?}");
+}
