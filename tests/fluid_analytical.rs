@@ -5,6 +5,9 @@
 //! prototypes' norm). Thresholds are the 2D/1D prototypes' measured values (match or
 //! beat, see each test), settings e = 0.8, Cr = 0.5, conservative momentum.
 
+// Tests index node arrays of the mesh and the fluid by the same node number.
+#![allow(clippy::needless_range_loop)]
+
 use debrisflow_kernel::fluid::{FluidParams, Forcing, MomentumForm};
 use debrisflow_suite::exact::{
     ritter, stoker, stoker_states, thacker, thacker_bed, thacker_omega, StokerSystem,
@@ -24,10 +27,7 @@ fn ritter_dry_dam_break() {
     let mut errs = Vec::new();
     for (k, nx) in [100usize, 200, 400].into_iter().enumerate() {
         let g = rect(
-            0.0,
-            1.0,
-            0.0,
-            4.0 / nx as f64,
+            [0.0, 1.0, 0.0, 4.0 / nx as f64],
             nx,
             4,
             Diagonal::Slash,
@@ -71,10 +71,7 @@ fn ritter_dry_dam_break() {
 
 fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
     let g = rect(
-        0.0,
-        1.0,
-        0.0,
-        4.0 / nx as f64,
+        [0.0, 1.0, 0.0, 4.0 / nx as f64],
         nx,
         4,
         Diagonal::Slash,
@@ -159,7 +156,7 @@ fn thacker_planar() {
     let limits = [0.110 * 1.02, 0.055 * 1.02, 0.0274 * 1.02];
     let mut errs = Vec::new();
     for (k, n) in [50usize, 100, 200].into_iter().enumerate() {
-        let g = rect(-2.0, 2.0, -2.0, 2.0, n, n, Diagonal::Slash, [0; 4]);
+        let g = rect([-2.0, 2.0, -2.0, 2.0], n, n, Diagonal::Slash, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes())
             .map(|i| thacker_bed(g.x[i], g.y[i], a, h0))
             .collect();

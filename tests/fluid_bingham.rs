@@ -10,6 +10,9 @@
 //! | `layer_above_yield_depth_moves` | max |u| | > 1e-3 m/s |
 //! | `steady_uniform_flow_matches_law` | |V − uniform_speed| / uniform_speed | ≤ 1e-6 |
 
+// Tests index node arrays of the mesh and the fluid by the same node number.
+#![allow(clippy::needless_range_loop)]
+
 use debrisflow_kernel::fluid::{FluidParams, Forcing};
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_suite::exact::bingham_flat;
@@ -48,10 +51,7 @@ fn flat_run(
     t_end: f64,
 ) -> (f64, f64, f64, f64) {
     let g = rect(
-        0.0,
-        0.6,
-        0.0,
-        0.6 * 4.0 / nx as f64,
+        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
         nx,
         4,
         Diagonal::Alternating,
@@ -147,7 +147,7 @@ fn slump_arrests_on_flat_bed() {
 fn slope_run(h_layer: f64, steps: usize) -> (f64, f64) {
     let s = 0.05;
     let tau = 25.34;
-    let g = rect(0.0, 2.0, 0.0, 1.0, 40, 20, Diagonal::Alternating, [0; 4]);
+    let g = rect([0.0, 2.0, 0.0, 1.0], 40, 20, Diagonal::Alternating, [0; 4]);
     let zb: Vec<f64> = (0..g.nodes()).map(|i| s * (2.0 - g.x[i])).collect();
     let params = FluidParams {
         h_min: 1e-4,
@@ -216,7 +216,13 @@ fn steady_uniform_flow_matches_law() {
     ];
     for (name, rh, h, s) in cases {
         let vu = rh.uniform_speed(h, s);
-        let g = rect(0.0, 240.0, 0.0, 2.0, 240, 2, Diagonal::Alternating, [0; 4]);
+        let g = rect(
+            [0.0, 240.0, 0.0, 2.0],
+            240,
+            2,
+            Diagonal::Alternating,
+            [0; 4],
+        );
         let zb: Vec<f64> = (0..g.nodes()).map(|i| s * (240.0 - g.x[i])).collect();
         let params = FluidParams {
             h_min: 1e-4,

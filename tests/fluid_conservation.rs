@@ -6,6 +6,9 @@
 //! | `closed_basin_sloshing` | |V(t) − V(0)|/V(0) and min H every step | 1e-12, H ≥ 0 |
 //! | `open_boundaries_balance` | |V(t) − V(0) − Σin + Σout| / V(0) every step | 1e-12 |
 
+// Tests index node arrays of the mesh and the fluid by the same node number.
+#![allow(clippy::needless_range_loop)]
+
 use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{run_to, with_fluid};
@@ -20,7 +23,7 @@ fn lake_bed(x: f64, y: f64) -> f64 {
 #[test]
 fn lake_at_rest_bumps_and_island() {
     for diag in [Diagonal::Slash, Diagonal::Alternating] {
-        let g = rect(0.0, 1.0, 0.0, 1.0, 50, 50, diag, [0; 4]);
+        let g = rect([0.0, 1.0, 0.0, 1.0], 50, 50, diag, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
         let eta0 = 0.5;
         let params = FluidParams::<f64> {
@@ -66,7 +69,7 @@ fn lake_at_rest_bumps_and_island() {
 /// 1e-12 relative and H ≥ 0 at every step (continuity as limited transfers).
 #[test]
 fn closed_basin_sloshing() {
-    let g = rect(0.0, 2.0, 0.0, 1.0, 60, 30, Diagonal::Alternating, [0; 4]);
+    let g = rect([0.0, 2.0, 0.0, 1.0], 60, 30, Diagonal::Alternating, [0; 4]);
     let zb: Vec<f64> = (0..g.nodes())
         .map(|i| 0.2 * g.x[i] + 0.05 * (6.0 * g.y[i]).sin())
         .collect();
@@ -101,7 +104,7 @@ fn closed_basin_sloshing() {
 #[test]
 fn open_boundaries_balance() {
     use debrisflow_kernel::fluid::Hydrograph;
-    let g = rect(0.0, 4.0, 0.0, 1.0, 80, 20, Diagonal::Slash, [1, 2, 0, 3]);
+    let g = rect([0.0, 4.0, 0.0, 1.0], 80, 20, Diagonal::Slash, [1, 2, 0, 3]);
     let zb: Vec<f64> = (0..g.nodes()).map(|i| 0.02 * (4.0 - g.x[i])).collect();
     let mut params = FluidParams::<f64> {
         h_min: 1e-4,

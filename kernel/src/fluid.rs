@@ -61,6 +61,11 @@
 //! [`Fluid::velocity_at`] interpolates nodal velocities with the shape functions (methods
 //! §7).
 
+// `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Structure-of-arrays loops index several arrays by the same node or element number.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, StorageLen, BOUNDARY, MAX_TAGS, NODE_CORNER};
 use crate::real::Real;

@@ -38,6 +38,11 @@
 //! The mesh borrows the caller's node coordinates and carves everything else from two
 //! caller buffers, sized exactly by [`Mesh::storage_len`].
 
+// `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Structure-of-arrays loops index several arrays by the same node or element number.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 use crate::real::Real;
 use crate::storage::{Carve, Tally};
@@ -174,7 +179,9 @@ impl<'a, R: Real> Mesh<'a, R> {
                 index: nn,
             });
         }
-        if nn < 3 || tri.len() < 3 || tri.len() % 3 != 0 {
+        #[allow(clippy::manual_is_multiple_of)] // MSRV 1.80
+        let bad_len = tri.len() % 3 != 0;
+        if nn < 3 || tri.len() < 3 || bad_len {
             return Err(Error::BadMesh {
                 what: "need at least 3 nodes and a multiple of 3 triangle indices",
                 index: tri.len(),

@@ -48,13 +48,10 @@ impl Grid {
     }
 }
 
-/// Rectangle mesh; boundary tags `[left (x = x0), right (x = x1), bottom (y = y0), top
+/// Rectangle mesh of `[x0, x1, y0, y1]`; boundary tags `[left (x = x0), right (x = x1), bottom (y = y0), top
 /// (y = y1)]`.
 pub fn rect(
-    x0: f64,
-    x1: f64,
-    y0: f64,
-    y1: f64,
+    [x0, x1, y0, y1]: [f64; 4],
     nx: usize,
     ny: usize,
     diag: Diagonal,

@@ -1,5 +1,8 @@
 //! Drivers and norms shared by the fluid tests.
 
+// Tests index node arrays of the mesh and the fluid by the same node number.
+#![allow(clippy::needless_range_loop)]
+
 use crate::grid::Grid;
 use debrisflow_kernel::fluid::{Fluid, FluidParams, Forcing, Ledger};
 use debrisflow_kernel::mesh::Mesh;
