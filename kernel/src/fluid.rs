@@ -479,8 +479,11 @@ impl<'a, R: Real> Fluid<'a, R> {
             }
         }
         for i in 0..nn {
-            let l = (bnx[i].sq() + bny[i].sq()).sqrt();
+            let n2 = bnx[i].sq() + bny[i].sq();
+            let mut l = n2.sqrt();
             if l > R::ZERO {
+                // One Newton step: unit length to round-off even with an approximate sqrt.
+                l = R::from_f64(0.5) * (l + n2 / l);
                 bnx[i] /= l;
                 bny[i] /= l;
             }
@@ -749,7 +752,13 @@ impl<'a, R: Real> Fluid<'a, R> {
         if role & ROLE_CORNER != 0 {
             return (R::ZERO, R::ZERO);
         }
-        let vt = -vx * ny + vy * nx;
+        // Divide by |n|² so that an approximate square root in the normal's normalisation
+        // (Fast32) cannot make the projection amplify the velocity.
+        let n2 = nx * nx + ny * ny;
+        if !(n2 > R::ZERO) {
+            return (vx, vy);
+        }
+        let vt = (-vx * ny + vy * nx) / n2;
         (-slip * vt * ny, slip * vt * nx)
     }
 

@@ -40,7 +40,9 @@ pub fn run_to<R: Real>(
     mut each: impl FnMut(&Fluid<'_, R>, &Ledger),
 ) -> Result<(f64, usize)> {
     let mut n = 0;
-    while t < t_end - 1e-12 * t_end.abs().max(1.0) {
+    // Stop within a few ulps of the precision in use (the kernel sees times in R).
+    let tol = (64.0 * R::EPSILON.to_f64()).max(1e-12) * t_end.abs().max(1.0);
+    while t < t_end - tol {
         let l = fluid.advance(R::from_f64(t), R::from_f64(t_end), forcing)?;
         t += l.dt_s;
         n += 1;
