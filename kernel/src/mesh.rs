@@ -349,6 +349,7 @@ impl<'a, R: Real> Mesh<'a, R> {
                 let hi = csr_off[a as usize + 1] as usize;
                 let mut found = BOUNDARY;
                 let mut count = 0;
+                let mut same_dir = false;
                 for &f in &csr_elem[lo..hi] {
                     let f = f as usize;
                     if f == e {
@@ -361,10 +362,7 @@ impl<'a, R: Real> Mesh<'a, R> {
                             found = f as u32;
                             // In a consistently oriented mesh the twin runs b → a.
                             if fv[(ka + 1) % 3] == b {
-                                return Err(Error::BadMesh {
-                                    what: "elements overlap across an edge (same edge direction)",
-                                    index: e,
-                                });
+                                same_dir = true;
                             }
                         }
                     }
@@ -372,6 +370,12 @@ impl<'a, R: Real> Mesh<'a, R> {
                 if count > 1 {
                     return Err(Error::BadMesh {
                         what: "edge shared by more than two elements",
+                        index: e,
+                    });
+                }
+                if same_dir {
+                    return Err(Error::BadMesh {
+                        what: "elements overlap across an edge (same edge direction)",
                         index: e,
                     });
                 }

@@ -1,0 +1,270 @@
+//! Mesh verification, kind **behaviour**: the checked constructor, geometry, point
+//! location and the fluid's coupling interface.
+//!
+//! | test | what | threshold |
+//! |---|---|---|
+//! | `rejects_bad_meshes` | each defect gives its `Error` naming the element/node | exact match |
+//! | `reorients_clockwise` | clockwise triangles reoriented and counted | count exact, areas > 0 |
+//! | `geometry_and_quality` | Σ M_L = Σ A = domain area; min angle 45° on the structured mesh | 1e-12 relative |
+//! | `shape_functions_and_bed_plane` | linear fields reproduced | 1e-12 |
+//! | `locate_walks_and_agrees_with_brute_force` | 2000 seeded points, walk vs scan | identical element (or both outside) |
+//! | `coupling_interface` | `add_momentum` changes Σ M_L q exactly; `velocity_at` reproduces a linear field | 1e-12 |
+
+// Tests index node arrays of the mesh and the fluid by the same node number.
+#![allow(clippy::needless_range_loop)]
+
+use debrisflow_kernel::fluid::{Fluid, FluidParams};
+use debrisflow_kernel::mesh::{Location, Mesh, BOUNDARY, NODE_CORNER};
+use debrisflow_kernel::Error;
+use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::run::with_fluid;
+
+fn build(
+    x: &[f64],
+    y: &[f64],
+    tri: &[u32],
+    tags: &[[u32; 3]],
+) -> Result<debrisflow_kernel::mesh::MeshQuality, Error> {
+    let z = vec![0.0; x.len()];
+    let l = Mesh::<f64>::storage_len(x.len(), tri.len() / 3);
+    let mut r = vec![0.0; l.reals];
+    let mut u = vec![0u32; l.indices];
+    Mesh::new_checked(x, y, &z, tri, tags, &mut r, &mut u).map(|m| m.quality())
+}
+
+fn bad(what: &'static str, index: usize) -> Result<debrisflow_kernel::mesh::MeshQuality, Error> {
+    Err(Error::BadMesh { what, index })
+}
+
+/// Every defect the constructor must catch, with the index it names.
+#[test]
+fn rejects_bad_meshes() {
+    // unit square, two triangles
+    let x = [0.0, 1.0, 1.0, 0.0];
+    let y = [0.0, 0.0, 1.0, 1.0];
+    assert!(build(&x, &y, &[0, 1, 2, 0, 2, 3], &[]).is_ok());
+    assert_eq!(
+        build(&x, &y, &[0, 1, 2, 0, 2, 7], &[]),
+        bad("node index out of range in element", 1)
+    );
+    assert_eq!(
+        build(&x, &y, &[0, 1, 2, 0, 2, 2], &[]),
+        bad("node repeated in element", 1)
+    );
+    assert_eq!(build(&x, &y, &[0, 1, 2], &[]), bad("unused node", 3));
+    let xc = [0.0, 1.0, 2.0, 0.0];
+    let yc = [0.0, 0.0, 0.0, 1.0];
+    assert_eq!(
+        build(&xc, &yc, &[0, 3, 1, 0, 1, 2], &[]),
+        bad("zero-area element", 1)
+    );
+    let xn = [0.0, 1.0, f64::NAN, 0.0];
+    assert_eq!(
+        build(&xn, &y, &[0, 1, 2, 0, 2, 3], &[]),
+        Err(Error::NonFinite {
+            what: "node coordinate (x, y or zb)",
+            index: 2
+        })
+    );
+    // three triangles on edge 0-2 (a fan folded over itself)
+    let x3 = [0.0, 1.0, 1.0, 0.0, 2.0];
+    let y3 = [0.0, 0.0, 1.0, 1.0, 0.5];
+    assert_eq!(
+        build(&x3, &y3, &[0, 1, 2, 0, 2, 3, 0, 4, 2], &[]).map(|_| ()),
+        Err(Error::BadMesh {
+            what: "edge shared by more than two elements",
+            index: 0
+        })
+    );
+    // overlapping pair across an edge
+    let xo = [0.0, 1.0, 1.0, 0.5];
+    let yo = [0.0, 0.0, 1.0, 0.2];
+    assert_eq!(
+        build(&xo, &yo, &[0, 1, 2, 0, 3, 2], &[]).map(|_| ()),
+        Err(Error::BadMesh {
+            what: "elements overlap across an edge (same edge direction)",
+            index: 0
+        })
+    );
+    // tags
+    assert_eq!(
+        build(&x, &y, &[0, 1, 2, 0, 2, 3], &[[0, 2, 1]]),
+        bad("tagged edge is not a boundary edge", 0)
+    );
+    assert_eq!(
+        build(&x, &y, &[0, 1, 2, 0, 2, 3], &[[0, 1, 9]]),
+        bad("boundary tag >= MAX_TAGS", 0)
+    );
+    // storage
+    let z = [0.0; 4];
+    let mut r = vec![0.0; 3];
+    let mut u = vec![0u32; 100];
+    assert!(matches!(
+        Mesh::new_checked(&x, &y, &z, &[0, 1, 2, 0, 2, 3], &[], &mut r, &mut u),
+        Err(Error::StorageTooSmall { .. })
+    ));
+}
+
+/// Clockwise triangles are reoriented in the mesh's copy and counted.
+#[test]
+fn reorients_clockwise() {
+    let x = [0.0, 1.0, 1.0, 0.0];
+    let y = [0.0, 0.0, 1.0, 1.0];
+    let q = build(&x, &y, &[0, 2, 1, 0, 3, 2], &[]).unwrap();
+    assert_eq!(q.reoriented, 2);
+    assert!((q.area_m2 - 1.0).abs() < 1e-15);
+}
+
+/// Lumped areas sum to the area; structured quality figures; boundary topology.
+#[test]
+fn geometry_and_quality() {
+    let g = rect([0.0, 3.0, 0.0, 2.0], 30, 20, Diagonal::Slash, [0, 1, 2, 3]);
+    let z = vec![0.0; g.nodes()];
+    let l = Mesh::<f64>::storage_len(g.nodes(), g.elems());
+    let mut r = vec![0.0; l.reals];
+    let mut u = vec![0u32; l.indices];
+    let m = Mesh::new_checked(&g.x, &g.y, &z, &g.tri, &g.tags, &mut r, &mut u).unwrap();
+    let q = m.quality();
+    let sml: f64 = m.lumped_area().iter().sum();
+    println!(
+        "quality {q:?}, bytes/element {}",
+        l.bytes::<f64>() as f64 / g.elems() as f64
+    );
+    assert!((sml - 6.0).abs() < 1e-12 * 6.0);
+    assert!((q.area_m2 - 6.0).abs() < 1e-12 * 6.0);
+    assert!((q.min_angle_deg - 45.0).abs() < 1e-9);
+    assert_eq!(q.boundary_edges, 2 * (30 + 20));
+    assert!((q.min_ell_m - 0.1 / 2f64.sqrt()).abs() < 1e-12);
+    // tags and corners
+    let mut tagged = [0usize; 4];
+    for &nb in m.neighbours() {
+        if nb & BOUNDARY != 0 {
+            tagged[(nb & !BOUNDARY) as usize] += 1;
+        }
+    }
+    assert_eq!(tagged, [20, 20, 30, 30]);
+    let corners = m
+        .node_flags()
+        .iter()
+        .filter(|&&f| f & NODE_CORNER != 0)
+        .count();
+    assert_eq!(corners, 4);
+    let (nx, ny) = m.boundary_normal(g.id(0, 5));
+    assert!((nx + 1.0).abs() < 1e-15 && ny.abs() < 1e-15);
+}
+
+/// Shape functions sum to 1 and interpolate linear fields exactly; the bed plane of an
+/// element reproduces a linear bed.
+#[test]
+fn shape_functions_and_bed_plane() {
+    let g = rect([0.0, 1.0, 0.0, 1.0], 7, 5, Diagonal::Alternating, [0; 4]);
+    let z: Vec<f64> = (0..g.nodes())
+        .map(|i| 1.0 + 0.3 * g.x[i] - 0.2 * g.y[i])
+        .collect();
+    let l = Mesh::<f64>::storage_len(g.nodes(), g.elems());
+    let mut r = vec![0.0; l.reals];
+    let mut u = vec![0u32; l.indices];
+    let m = Mesh::new_checked(&g.x, &g.y, &z, &g.tri, &g.tags, &mut r, &mut u).unwrap();
+    for e in 0..m.elems() {
+        let v = m.elem_nodes(e).unwrap();
+        let cx = (g.x[v[0]] + g.x[v[1]] + g.x[v[2]]) / 3.0;
+        let cy = (g.y[v[0]] + g.y[v[1]] + g.y[v[2]]) / 3.0;
+        let w = m.shape_functions(e, cx, cy).unwrap();
+        assert!((w[0] + w[1] + w[2] - 1.0).abs() < 1e-12);
+        assert!(w.iter().all(|&a| (a - 1.0 / 3.0).abs() < 1e-12));
+        let (z0, gx, gy) = m.bed_plane(e).unwrap();
+        assert!((gx - 0.3).abs() < 1e-12 && (gy + 0.2).abs() < 1e-12 && (z0 - 1.0).abs() < 1e-12);
+    }
+    assert!(m.shape_functions(m.elems(), 0.0, 0.0).is_none());
+}
+
+/// A walk from a fixed hint finds the same element as a brute-force scan for 2000
+/// seeded points (and reports points outside as outside).
+#[test]
+fn locate_walks_and_agrees_with_brute_force() {
+    let g = rect([0.0, 2.0, 0.0, 1.0], 40, 20, Diagonal::Alternating, [0; 4]);
+    let z = vec![0.0; g.nodes()];
+    let l = Mesh::<f64>::storage_len(g.nodes(), g.elems());
+    let mut r = vec![0.0; l.reals];
+    let mut u = vec![0u32; l.indices];
+    let m = Mesh::new_checked(&g.x, &g.y, &z, &g.tri, &g.tags, &mut r, &mut u).unwrap();
+    // xorshift, seed printed on failure
+    let seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut s = seed;
+    let mut rnd = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut hint = 0;
+    for k in 0..2000 {
+        let px = -0.2 + 2.4 * rnd();
+        let py = -0.2 + 1.4 * rnd();
+        let inside = (0.0..=2.0).contains(&px) && (0.0..=1.0).contains(&py);
+        match m.locate(px, py, hint) {
+            Location::Inside { elem, w } => {
+                assert!(
+                    inside,
+                    "seed {seed:#x} point {k} ({px}, {py}) reported inside"
+                );
+                assert!(w.iter().all(|&a| a >= -1e-12));
+                hint = elem;
+            }
+            Location::Outside { last } => {
+                assert!(
+                    !inside,
+                    "seed {seed:#x} point {k} ({px}, {py}) reported outside"
+                );
+                hint = last;
+            }
+        }
+    }
+    // slow motion: a point moving by a fraction of an element stays O(1) steps
+    let mut e = 0;
+    for k in 0..1000 {
+        let px = 0.01 + 1.98 * k as f64 / 1000.0;
+        if let Location::Inside { elem, .. } = m.locate(px, 0.5, e) {
+            e = elem;
+        } else {
+            panic!("lost the point at {px}");
+        }
+    }
+}
+
+/// `add_momentum` changes the fluid momentum Σ M_L q by exactly the impulse given (DEM
+/// coupling); `velocity_at` interpolates a linear velocity field exactly.
+#[test]
+fn coupling_interface() {
+    let g = rect([0.0, 1.0, 0.0, 1.0], 10, 10, Diagonal::Slash, [0; 4]);
+    let zb = vec![0.0; g.nodes()];
+    with_fluid(
+        &g,
+        &zb,
+        FluidParams::<f64>::default(),
+        |fl: &mut Fluid<'_, f64>| {
+            let (h, qx, qy) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = 0.5;
+                qx[i] = 0.5 * (0.1 + 0.2 * g.x[i]);
+                qy[i] = 0.5 * (-0.3 * g.y[i]);
+            }
+            let (mx, my) = fl.momentum();
+            fl.add_momentum(17, 1.5e-3, -2.0e-3).unwrap();
+            let (mx2, my2) = fl.momentum();
+            assert!((mx2 - mx - 1.5e-3).abs() < 1e-15);
+            assert!((my2 - my + 2.0e-3).abs() < 1e-15);
+            assert!(fl.add_momentum(g.nodes(), 1.0, 1.0).is_err());
+            fl.add_momentum(17, -1.5e-3, 2.0e-3).unwrap();
+            let m = fl.mesh();
+            if let Location::Inside { elem, w } = m.locate(0.37, 0.61, 0) {
+                let (u, v) = fl.velocity_at(elem, w);
+                assert!((u - (0.1 + 0.2 * 0.37)).abs() < 1e-12);
+                assert!((v + 0.3 * 0.61).abs() < 1e-12);
+                assert!((fl.depth_at(elem, w) - 0.5).abs() < 1e-12);
+            } else {
+                panic!("point not found");
+            }
+        },
+    );
+}
