@@ -54,6 +54,20 @@ pub enum Error {
         /// Simulated time at which it was detected, s.
         t: f64,
     },
+    /// A particle has more simultaneous contacts than its contact list holds.
+    TooManyContacts {
+        /// The particle's index.
+        particle: usize,
+        /// Capacity of its contact list.
+        capacity: usize,
+    },
+    /// A particle's data are invalid (what is wrong, and which particle).
+    BadParticle {
+        /// What is wrong.
+        what: &'static str,
+        /// The particle's index.
+        particle: usize,
+    },
     /// A binary scene image is corrupt or of an unknown version.
     BadImage {
         /// What is wrong.
@@ -80,6 +94,11 @@ impl fmt::Display for Error {
             Error::Unstable { what, index, t } => {
                 write!(f, "unstable: {what} at index {index}, t = {t} s")
             }
+            Error::TooManyContacts { particle, capacity } => write!(
+                f,
+                "particle {particle} has more than {capacity} simultaneous contacts"
+            ),
+            Error::BadParticle { what, particle } => write!(f, "particle {particle}: {what}"),
             Error::BadImage { what, offset } => {
                 write!(f, "bad scene image: {what} at byte {offset}")
             }

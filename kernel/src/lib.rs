@@ -28,12 +28,15 @@
 //! - [`real`]: the scalar trait and its three backends;
 //! - [`rheology`]: friction slopes (paper eqs 5-11), properties from concentration (eqs
 //!   7-8), and the implicit friction update;
+//! - [`dem`]: the solid phase — DEM boulders (paper eqs 12-21), contacts, neighbour
+//!   grid, sub-cycled integration and the drag impulses for the coupling (eq 4);
 //! - [`storage`], [`digest`], [`error`]: caller-owned memory, state fingerprints, errors.
 
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod dem;
 pub mod digest;
 pub mod error;
 pub mod real;

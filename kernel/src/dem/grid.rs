@@ -1,0 +1,239 @@
+//! Neighbour search: a uniform cell grid filled by a counting sort over borrowed storage.
+//!
+//! Each sub-step the grid spans the bounding box of the particles that take part, with a
+//! cell edge `h` equal to the largest diameter, so two spheres in contact always lie in the
+//! same or in adjacent cells (27-cell stencil). When the box would need more cells than the
+//! caller's storage holds, `h` is doubled until it fits: the search stays correct, only
+//! slower. Build and query are O(N) per step, allocation-free, and deterministic: the
+//! counting sort is stable (particles of a cell in index order) and the stencil is visited
+//! in a fixed order. The kernel further sorts each particle's contacts by index, so the
+//! forces do not depend on the search at all (see [`PairSearch`]).
+
+use crate::error::{Error, Result};
+use crate::real::Real;
+
+/// A read-only view of the particle arrays a [`PairSearch`] needs.
+#[derive(Copy, Clone, Debug)]
+pub struct ParticleView<'v, R> {
+    /// Positions, m, interleaved `x, y, z` (length ≥ `3 len`).
+    pub position: &'v [R],
+    /// Radii, m.
+    pub radius: &'v [R],
+    /// Whether each particle takes part in contacts (moving or deposited, not exited).
+    pub active: &'v [u32],
+    /// Number of particles.
+    pub len: usize,
+}
+
+impl<R: Real> ParticleView<'_, R> {
+    /// Whether particle `i` takes part (not exited).
+    #[inline]
+    pub fn is_active(&self, i: usize) -> bool {
+        self.active[i] != super::STATE_EXITED
+    }
+}
+
+/// Source of candidate contact pairs for the DEM.
+///
+/// `candidates(i, f)` must call `f(j)` at least once for every active `j > i` whose sphere
+/// overlaps sphere `i`, and at most once for any `j`; it may also report pairs that do not
+/// touch. The kernel tests each candidate for overlap and processes the contacts of `i`
+/// sorted by `j`, so any two correct searches give bit-identical results. [`CellGrid`]
+/// is the O(N) implementation; a test may pass an all-pairs oracle instead.
+pub trait PairSearch<R: Real> {
+    /// Prepares for the current positions (called once per sub-step).
+    fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()>;
+    /// Reports the candidates `j > i` of particle `i`.
+    fn candidates<F: FnMut(usize)>(&self, i: usize, f: F);
+}
+
+/// Marker in `cell_of` for a particle that is not in the grid.
+const NO_CELL: u32 = u32::MAX;
+/// Largest number of cell-size doublings tried before giving up (h grows 2^60-fold).
+const MAX_GROW: u32 = 60;
+
+/// The uniform cell grid over borrowed storage.
+pub struct CellGrid<'a, R> {
+    /// `start[c] .. start[c + 1]` indexes `items` for cell `c` (length `cell_capacity + 1`).
+    start: &'a mut [u32],
+    /// Particle indices sorted by cell (length = particle capacity).
+    items: &'a mut [u32],
+    /// Cell of each particle, or `NO_CELL` (length = particle capacity).
+    cell_of: &'a mut [u32],
+    dims: [u32; 3],
+    origin: [R; 3],
+    h: R,
+}
+
+impl<'a, R: Real> CellGrid<'a, R> {
+    /// `u32` words the grid needs for `capacity` particles and `cell_capacity` cells.
+    pub const fn words(capacity: usize, cell_capacity: usize) -> usize {
+        cell_capacity + 1 + 2 * capacity
+    }
+
+    /// A grid over `words` (at least [`CellGrid::words`] long).
+    pub fn new(capacity: usize, cell_capacity: usize, words: &'a mut [u32]) -> Result<Self> {
+        if cell_capacity == 0 {
+            return Err(Error::BadParameter {
+                what: "cell_capacity",
+                expected: "at least 1 cell",
+            });
+        }
+        let mut carve = crate::storage::Carve::new(words);
+        let start = carve.take(cell_capacity + 1, "grid cell starts")?;
+        let items = carve.take(capacity, "grid items")?;
+        let cell_of = carve.take(capacity, "grid cell of particle")?;
+        Ok(CellGrid {
+            start,
+            items,
+            cell_of,
+            dims: [0; 3],
+            origin: [R::ZERO; 3],
+            h: R::ONE,
+        })
+    }
+
+    /// Cell edge length used in the last build, m.
+    pub fn cell_size(&self) -> R {
+        self.h
+    }
+
+    /// Number of cells along x, y, z in the last build.
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    #[inline]
+    fn coord(&self, x: R, k: usize) -> u32 {
+        let q = ((x - self.origin[k]) / self.h).to_f64();
+        // `as` saturates (NaN → 0); positions are checked finite by the kernel.
+        let c = q as u32;
+        c.min(self.dims[k].saturating_sub(1))
+    }
+}
+
+impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
+    fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()> {
+        let n = view.len.min(self.items.len());
+        let mut lo = [R::MAX; 3];
+        let mut hi = [-R::MAX; 3];
+        let mut rmax = R::ZERO;
+        let mut any = false;
+        for i in 0..n {
+            self.cell_of[i] = NO_CELL;
+            if !view.is_active(i) {
+                continue;
+            }
+            any = true;
+            for k in 0..3 {
+                let x = view.position[3 * i + k];
+                lo[k] = lo[k].min(x);
+                hi[k] = hi[k].max(x);
+            }
+            rmax = rmax.max(view.radius[i]);
+        }
+        let ncap = self.start.len() - 1;
+        if !any {
+            self.dims = [0; 3];
+            for s in self.start.iter_mut() {
+                *s = 0;
+            }
+            return Ok(());
+        }
+        let mut h = rmax + rmax;
+        if h <= R::ZERO {
+            h = R::ONE;
+        }
+        let mut dims = [1u32; 3];
+        let mut fits = false;
+        for _ in 0..MAX_GROW {
+            let mut total: u64 = 1;
+            for k in 0..3 {
+                let q = ((hi[k] - lo[k]) / h).to_f64();
+                let d = if q < (u32::MAX / 2) as f64 {
+                    q as u32 + 1
+                } else {
+                    u32::MAX / 2
+                };
+                dims[k] = d;
+                total = total.saturating_mul(d as u64);
+            }
+            if total <= ncap as u64 {
+                fits = true;
+                break;
+            }
+            h = h + h;
+        }
+        if !fits {
+            return Err(Error::CapacityExceeded {
+                what: "grid cells",
+                capacity: ncap,
+            });
+        }
+        self.h = h;
+        self.origin = lo;
+        self.dims = dims;
+        let ncell = (dims[0] * dims[1] * dims[2]) as usize;
+        for s in self.start[..=ncell].iter_mut() {
+            *s = 0;
+        }
+        // Counting sort, stable in particle index.
+        for i in 0..n {
+            if !view.is_active(i) {
+                continue;
+            }
+            let cx = self.coord(view.position[3 * i], 0);
+            let cy = self.coord(view.position[3 * i + 1], 1);
+            let cz = self.coord(view.position[3 * i + 2], 2);
+            let c = cx + dims[0] * (cy + dims[1] * cz);
+            self.cell_of[i] = c;
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.start[c + 1] += self.start[c];
+        }
+        for i in 0..n {
+            let c = self.cell_of[i];
+            if c == NO_CELL {
+                continue;
+            }
+            let slot = &mut self.start[c as usize];
+            self.items[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        // Each start[c] now holds the end of cell c: shift back by one.
+        for c in (1..=ncell).rev() {
+            self.start[c] = self.start[c - 1];
+        }
+        self.start[0] = 0;
+        Ok(())
+    }
+
+    fn candidates<F: FnMut(usize)>(&self, i: usize, mut f: F) {
+        let Some(&c) = self.cell_of.get(i) else {
+            return;
+        };
+        if c == NO_CELL {
+            return;
+        }
+        let [nx, ny, nz] = self.dims;
+        let cx = c % nx;
+        let cy = (c / nx) % ny;
+        let cz = c / (nx * ny);
+        for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
+            for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
+                let row = nx * (y + ny * z);
+                let x0 = cx.saturating_sub(1);
+                let x1 = (cx + 1).min(nx - 1);
+                let a = self.start[(row + x0) as usize] as usize;
+                let b = self.start[(row + x1) as usize + 1] as usize;
+                // Cells x0..=x1 of a row are contiguous in `items`.
+                for &j in &self.items[a..b] {
+                    if j as usize > i {
+                        f(j as usize);
+                    }
+                }
+            }
+        }
+    }
+}

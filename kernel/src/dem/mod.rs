@@ -1,0 +1,1238 @@
+//! The solid phase: spherical boulders tracked in 3D by the discrete element method.
+//!
+//! ## Equations (paper eqs 12-21, no rotation)
+//! Newton's law for particle `i` of mass `m_i` (eq 12):
+//! `m_i dv/dt = F_E + Σ F_N + Σ F_T`, with the external force `F_E = F_B + F_FD` (eq 13):
+//! - `F_B`, the buoyant weight (eq 14), `(ρ V_sub − m) g` along −z, with the submerged
+//!   volume `V_sub` of a sphere cut by the free surface (a spherical cap; plain weight
+//!   where the particle is out of the fluid) — [`forces::submerged_cap`];
+//! - `F_FD = ½ A_w C_d ρ |u − v| (u − v)` (eq 15), with the depth-averaged fluid velocity
+//!   `u = (ū, v̄, 0)` at the particle and the wetted frontal area `A_w` (`πR²` when
+//!   submerged); `C_d` from [`DragLaw`] (methods §6);
+//! - the normal contact force `F_N = K_N δ + C_N δ̇` (eqs 16, 18, 19) with `C_N` from a
+//!   coefficient of restitution (methods §5);
+//! - the tangential force `F_T = −K_T ξ` (eqs 17, 20), `ξ` the tangential displacement
+//!   accumulated since first contact and projected on the contact plane, capped by
+//!   **`μ_f F_NC = μ_f K_N δ`, the elastic normal part, as in eq 21** (LIGGGHTS caps with
+//!   the total normal force instead; with the elastic cap the tangential impulse of a
+//!   sliding impact is exactly `μ_f (1 + e) m* v_n`, methods §5). No tangential damping
+//!   (`F_TD = 0`, as in the paper).
+//!
+//! Contacts are particle–particle, particle–bed (the terrain's triangles near the
+//! particle, one-sided, with shared edges and vertices counted once: [`geometry`]) and
+//! particle–wall (vertical planes through wall edges, [`Terrain::for_each_wall`]).
+//!
+//! ## Time integration (methods §5)
+//! Semi-implicit (symplectic) Euler, `v ← v + Δt F/m`, `x ← x + Δt v`, with the drag
+//! linearised about the current relative velocity and taken at the mean of the old and
+//! new velocities (trapezoidal, A-stable): `F_FD = D (u − (vⁿ + vⁿ⁺¹)/2)`,
+//! `D = ½ A_w C_d ρ |uⁿ − vⁿ|`. The DEM sub-cycles inside each fluid step with the flow
+//! held fixed: the sub-step is `factor × min(t_c, τ_d)`, where `t_c` is the contact
+//! duration of the lightest pair (methods §5) and `τ_d = m/(dF/d|w|)` the shortest drag
+//! relaxation time, and the sub-steps partition the fluid step exactly.
+//!
+//! ## Coupling output (eq 4, methods §7)
+//! Over each [`Dem::advance`] the kernel accumulates, per particle, the drag impulse
+//! `J = Σ F_FD Δt` (N·s, 3D) it actually applied, with the element and position the
+//! particle had at the start of the fluid step ([`Dem::drag_impulse`]). The fluid must
+//! lose exactly `−J` (distributed to the element's nodes by its shape functions at that
+//! position); the vertical component is the lead's to decide (a depth-averaged fluid has
+//! no vertical momentum).
+//!
+//! ## Storage
+//! Everything lives in three caller buffers sized by [`DemLayout`]: scalars `R`, `u32`
+//! words, and one fixed-capacity contact-history list per particle ([`ContactList`]).
+
+pub mod forces;
+pub mod geometry;
+pub mod grid;
+
+pub use forces::DragLaw;
+pub use grid::{CellGrid, PairSearch, ParticleView};
+
+use crate::error::{Error, Result};
+use crate::real::Real;
+use crate::storage::Carve;
+use forces::{norm, pi, sphere_volume, NormalModel};
+use nalgebra::Vector3;
+
+/// Default capacity of each particle's contact list.
+pub const DEFAULT_CONTACTS: usize = 16;
+
+/// Result of walking the mesh to a point.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Locate {
+    /// The point lies in this element.
+    Inside(u32),
+    /// The point has left the domain; `last` is the last element crossed.
+    Outside {
+        /// Last element inside the domain.
+        last: u32,
+    },
+}
+
+/// The terrain seen by particles: a triangulated bed and vertical walls.
+///
+/// The lead implements this for the real mesh. All coordinates are in m, z up.
+pub trait Terrain<R: Real> {
+    /// The element containing `(x, y)`, walking from `hint` (the particle's last element);
+    /// `Outside { last }` when the point has left the domain. O(1) for a slow particle.
+    fn locate(&self, x: R, y: R, hint: u32) -> Locate;
+    /// Calls `f(id, [v0, v1, v2])` for every bed triangle that a sphere of radius `reach`
+    /// centred above `(x, y)` (in element `elem`) may touch — at least the element itself
+    /// and its edge neighbours, more when `reach` exceeds the element size. Vertices are
+    /// 3D `[x, y, z]`; triangles sharing a mesh node must give it bit-identical coordinates
+    /// (so shared edges are recognised). The order must be fixed (e.g. by element id).
+    fn for_each_bed_triangle<F: FnMut(u32, [[R; 3]; 3])>(
+        &self,
+        elem: u32,
+        x: R,
+        y: R,
+        reach: R,
+        f: F,
+    );
+    /// Calls `f(id, a, b)` for every wall segment within `reach` of `(x, y)`: a vertical,
+    /// infinite plane through the 2D points `a → b`, the domain lying on its left (a
+    /// counter-clockwise boundary). Fixed order.
+    fn for_each_wall<F: FnMut(u32, [R; 2], [R; 2])>(&self, elem: u32, x: R, y: R, reach: R, f: F);
+}
+
+/// The fluid at a point, as the particles see it.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct FlowSample<R> {
+    /// Depth H, m.
+    pub depth: R,
+    /// Free-surface elevation η, m.
+    pub eta: R,
+    /// Depth-averaged velocity ū, m/s.
+    pub u: R,
+    /// Depth-averaged velocity v̄, m/s.
+    pub v: R,
+}
+
+/// The fluid seen by particles, frozen during the DEM sub-steps of one fluid step.
+pub trait FlowField<R: Real> {
+    /// Depth, surface elevation and depth-averaged velocity at `(x, y)` in element `elem`
+    /// (for the FE mesh: the linear interpolant `Σ N_i(x, y) U_i`, methods §7).
+    fn sample(&self, elem: u32, x: R, y: R) -> FlowSample<R>;
+}
+
+/// How the normal stiffness is set (methods §5; §0 for the magnitudes).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Stiffness<R> {
+    /// The same `K_N` (N/m) for every contact; `C_N` follows from `e` and the contact's
+    /// reduced mass.
+    Constant {
+        /// `K_N`, N/m.
+        k_n: R,
+    },
+    /// Mass-scaled stiffness giving every contact the duration `t_c` (s):
+    /// `K_N = m* (π² + ln²e)/t_c²`, `C_N = −2 m* ln e / t_c`.
+    ContactDuration {
+        /// `t_c`, s.
+        t_c: R,
+    },
+}
+
+/// Parameters of the solid phase.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct DemParams<R> {
+    /// Gravity magnitude g, m/s², acting along −z.
+    pub gravity: R,
+    /// Fluid density ρ, kg/m³.
+    pub fluid_density: R,
+    /// Depth (m) at or below which the fluid is absent for the particles (no buoyancy,
+    /// no drag): the fluid solver's dry threshold.
+    pub dry_depth: R,
+    /// Drag law of eq 15.
+    pub drag: DragLaw<R>,
+    /// Normal stiffness.
+    pub stiffness: Stiffness<R>,
+    /// Coefficient of restitution e, in (0, 1].
+    pub restitution: R,
+    /// `K_T / K_N` (dimensionless, > 0).
+    pub kt_ratio: R,
+    /// Friction coefficient μ_f between particles.
+    pub mu_particle: R,
+    /// Friction coefficient μ_f between a particle and the bed.
+    pub mu_bed: R,
+    /// Friction coefficient μ_f between a particle and a wall.
+    pub mu_wall: R,
+    /// DEM sub-step factor: `Δt = factor × min(t_c, τ_drag)`, in (0, 0.5].
+    pub substep_factor: R,
+    /// Largest number of sub-steps one [`Dem::advance`] may take before it fails.
+    pub max_substeps: u32,
+    /// Speed (m/s) below which a particle touching the bed is labelled deposited.
+    pub deposit_speed: R,
+}
+
+impl<R: Real> DemParams<R> {
+    /// Parameters with the given stiffness and restitution, and defaults elsewhere:
+    /// g = 9.81 m/s², water (1000 kg/m³, dry below 1 mm), `C_d = 0.44`, `K_T/K_N = 2/7`,
+    /// μ_f = 0.5 everywhere, sub-step factor 0.05 (t_c/20), at most 10⁶ sub-steps,
+    /// deposited below 1 mm/s.
+    pub fn new(stiffness: Stiffness<R>, restitution: R) -> Self {
+        let f = R::from_f64;
+        DemParams {
+            gravity: f(crate::rheology::GRAVITY),
+            fluid_density: f(1000.0),
+            dry_depth: f(1e-3),
+            drag: DragLaw::Constant { cd: f(0.44) },
+            stiffness,
+            restitution,
+            kt_ratio: f(2.0 / 7.0),
+            mu_particle: f(0.5),
+            mu_bed: f(0.5),
+            mu_wall: f(0.5),
+            substep_factor: f(0.05),
+            max_substeps: 1_000_000,
+            deposit_speed: f(1e-3),
+        }
+    }
+
+    /// Checks every parameter's range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |what, expected| Err(Error::BadParameter { what, expected });
+        let fin = |x: R| x.is_finite();
+        if !fin(self.gravity) || self.gravity < R::ZERO {
+            return bad("gravity", "finite, >= 0 m/s^2");
+        }
+        if !fin(self.fluid_density) || self.fluid_density < R::ZERO {
+            return bad("fluid_density", "finite, >= 0 kg/m^3");
+        }
+        if !fin(self.dry_depth) || self.dry_depth < R::ZERO {
+            return bad("dry_depth", "finite, >= 0 m");
+        }
+        match self.drag {
+            DragLaw::Constant { cd } if !(fin(cd) && cd >= R::ZERO) => {
+                return bad("drag cd", "finite, >= 0")
+            }
+            DragLaw::Stokes { viscosity } | DragLaw::SchillerNaumann { viscosity }
+                if !(fin(viscosity) && viscosity > R::ZERO) =>
+            {
+                return bad("drag viscosity", "finite, > 0 Pa s")
+            }
+            DragLaw::Bingham {
+                viscosity,
+                yield_stress,
+            } if !(fin(viscosity)
+                && viscosity > R::ZERO
+                && fin(yield_stress)
+                && yield_stress >= R::ZERO) =>
+            {
+                return bad("drag Bingham", "viscosity > 0 Pa s, yield stress >= 0 Pa")
+            }
+            _ => {}
+        }
+        match self.stiffness {
+            Stiffness::Constant { k_n } if !(fin(k_n) && k_n > R::ZERO) => {
+                return bad("k_n", "finite, > 0 N/m")
+            }
+            Stiffness::ContactDuration { t_c } if !(fin(t_c) && t_c > R::ZERO) => {
+                return bad("t_c", "finite, > 0 s")
+            }
+            _ => {}
+        }
+        if !(fin(self.restitution) && self.restitution > R::ZERO && self.restitution <= R::ONE) {
+            return bad("restitution", "in (0, 1]");
+        }
+        if !(fin(self.kt_ratio) && self.kt_ratio > R::ZERO) {
+            return bad("kt_ratio", "finite, > 0");
+        }
+        for (mu, what) in [
+            (self.mu_particle, "mu_particle"),
+            (self.mu_bed, "mu_bed"),
+            (self.mu_wall, "mu_wall"),
+        ] {
+            if !(fin(mu) && mu >= R::ZERO) {
+                return bad(what, "finite, >= 0");
+            }
+        }
+        if !(fin(self.substep_factor)
+            && self.substep_factor > R::ZERO
+            && self.substep_factor <= R::from_f64(0.5))
+        {
+            return bad("substep_factor", "in (0, 0.5]");
+        }
+        if self.max_substeps == 0 {
+            return bad("max_substeps", ">= 1");
+        }
+        if !(fin(self.deposit_speed) && self.deposit_speed >= R::ZERO) {
+            return bad("deposit_speed", "finite, >= 0 m/s");
+        }
+        Ok(())
+    }
+}
+
+/// A particle to insert.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct NewParticle<R> {
+    /// Centre, m.
+    pub position: [R; 3],
+    /// Velocity, m/s.
+    pub velocity: [R; 3],
+    /// Radius, m (> 0).
+    pub radius: R,
+    /// Density ρ_p, kg/m³ (> 0); the mass is `ρ_p 4/3 π R³`.
+    pub density: R,
+    /// Element to start the locator's walk from.
+    pub element_hint: u32,
+}
+
+/// Where a particle is in its life.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum ParticleState<R> {
+    /// Moving with the flow or under gravity.
+    Moving,
+    /// Touching the bed and slower than [`DemParams::deposit_speed`] at the end of the
+    /// last fluid step (still simulated: it can be entrained again).
+    Deposited,
+    /// Left the mesh; no longer simulated.
+    Exited {
+        /// Time of exit, s.
+        t: R,
+        /// Position where it was found outside, m.
+        position: [R; 3],
+        /// Last element it was in.
+        last_element: u32,
+    },
+}
+
+pub(crate) const STATE_MOVING: u32 = 0;
+pub(crate) const STATE_DEPOSITED: u32 = 1;
+pub(crate) const STATE_EXITED: u32 = 2;
+
+/// Kinds of contact partner, in the top bits of a [`Contact`] key.
+const KIND_PARTICLE: u64 = 0;
+const KIND_BED: u64 = 1;
+const KIND_WALL: u64 = 2;
+
+/// One entry of a particle's contact history.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Contact<R> {
+    key: u64,
+    xi: [R; 3],
+}
+
+impl<R: Copy> Contact<R> {
+    /// Whom the contact is with: `(kind, id)`, kind 0 = particle, 1 = bed triangle,
+    /// 2 = wall edge.
+    pub fn partner(&self) -> (u32, u32) {
+        ((self.key >> 32) as u32, self.key as u32)
+    }
+    /// Accumulated tangential displacement ξ, m.
+    pub fn displacement(&self) -> [R; 3] {
+        self.xi
+    }
+}
+
+/// The contact history of one particle: contacts with the bed, walls and particles of a
+/// higher index. Capacity `C`; more simultaneous contacts is an error.
+pub type ContactList<R, const C: usize> = heapless::Vec<Contact<R>, C>;
+
+/// Scalars per particle: position 3, velocity 3, force 3, fluid velocity 3, drag
+/// coefficient 1, radius 1, mass 1, density 1, drag impulse 3, drag position 3, exit
+/// time 1.
+pub const REALS_PER_PARTICLE: usize = 23;
+/// `u32` words per particle outside the grid: state, element, drag element.
+pub const WORDS_PER_PARTICLE: usize = 3;
+
+/// Buffer sizes for a particle capacity and a grid cell capacity.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct DemLayout {
+    /// Maximum number of particles.
+    pub capacity: usize,
+    /// Maximum number of grid cells (the grid coarsens to fit; 2–8 × `capacity` is ample).
+    pub cell_capacity: usize,
+}
+
+impl DemLayout {
+    /// A layout.
+    pub const fn new(capacity: usize, cell_capacity: usize) -> Self {
+        DemLayout {
+            capacity,
+            cell_capacity,
+        }
+    }
+    /// Length of the `R` buffer.
+    pub const fn reals(&self) -> usize {
+        REALS_PER_PARTICLE * self.capacity
+    }
+    /// Length of the `u32` buffer.
+    pub const fn words(&self) -> usize {
+        WORDS_PER_PARTICLE * self.capacity + grid_words(self.capacity, self.cell_capacity)
+    }
+    /// Length of the contact-list buffer.
+    pub const fn contact_lists(&self) -> usize {
+        self.capacity
+    }
+    /// Total bytes of the three buffers for scalar `R` and contact capacity `C`.
+    pub const fn bytes<R: Real, const C: usize>(&self) -> usize {
+        self.reals() * core::mem::size_of::<R>()
+            + self.words() * 4
+            + self.contact_lists() * core::mem::size_of::<ContactList<R, C>>()
+    }
+    /// Bytes of state per particle (everything except the grid's per-cell words).
+    pub const fn bytes_per_particle<R: Real, const C: usize>() -> usize {
+        REALS_PER_PARTICLE * core::mem::size_of::<R>()
+            + (WORDS_PER_PARTICLE + 2) * 4
+            + core::mem::size_of::<ContactList<R, C>>()
+    }
+}
+
+const fn grid_words(capacity: usize, cell_capacity: usize) -> usize {
+    cell_capacity + 1 + 2 * capacity
+}
+
+/// What one [`Dem::advance`] did.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct DemStepReport<R> {
+    /// Sub-steps taken.
+    pub substeps: u32,
+    /// Smallest and largest sub-step, s.
+    pub dt_min: R,
+    /// Largest sub-step, s.
+    pub dt_max: R,
+    /// Particles that left the mesh during this step.
+    pub exited: u32,
+    /// Largest number of simultaneous contacts in a sub-step.
+    pub contacts: u32,
+    /// Largest overlap over the step as a fraction of the smaller diameter in contact.
+    pub max_overlap_ratio: R,
+}
+
+/// Constants derived once from [`DemParams`].
+#[derive(Copy, Clone, Debug)]
+struct Derived<R> {
+    ln_e: R,
+    /// `2|ln e| / √(π² + ln²e)`: `C_N = this × √(m* K_N)`.
+    c_factor: R,
+    /// `(π² + ln²e)` for the contact-duration stiffness.
+    pi2_ln2: R,
+}
+
+/// The particle store and the DEM stepper, over caller-owned storage.
+///
+/// `C` is the capacity of each particle's contact list.
+pub struct Dem<'a, R: Real, const C: usize = DEFAULT_CONTACTS> {
+    params: DemParams<R>,
+    derived: Derived<R>,
+    store: Store<'a, R, C>,
+    grid: CellGrid<'a, R>,
+}
+
+/// The particle arrays (structure of arrays; vector fields interleaved `x, y, z`).
+struct Store<'a, R, const C: usize> {
+    cap: usize,
+    len: usize,
+    pos: &'a mut [R],
+    vel: &'a mut [R],
+    force: &'a mut [R],
+    uflow: &'a mut [R],
+    dcoef: &'a mut [R],
+    radius: &'a mut [R],
+    mass: &'a mut [R],
+    density: &'a mut [R],
+    jdrag: &'a mut [R],
+    dpos: &'a mut [R],
+    exit_t: &'a mut [R],
+    state: &'a mut [u32],
+    elem: &'a mut [u32],
+    delem: &'a mut [u32],
+    contacts: &'a mut [ContactList<R, C>],
+}
+
+#[inline]
+fn v3<R: Real>(a: &[R], i: usize) -> Vector3<R> {
+    Vector3::new(a[3 * i], a[3 * i + 1], a[3 * i + 2])
+}
+
+#[inline]
+fn set3<R: Real>(a: &mut [R], i: usize, v: &Vector3<R>) {
+    a[3 * i] = v.x;
+    a[3 * i + 1] = v.y;
+    a[3 * i + 2] = v.z;
+}
+
+#[inline]
+fn add3<R: Real>(a: &mut [R], i: usize, v: &Vector3<R>) {
+    a[3 * i] += v.x;
+    a[3 * i + 1] += v.y;
+    a[3 * i + 2] += v.z;
+}
+
+impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
+    /// A store for `layout.capacity` particles over the three buffers (lengths from
+    /// [`DemLayout`]); fails on bad parameters or short buffers.
+    pub fn new(
+        params: DemParams<R>,
+        layout: DemLayout,
+        reals: &'a mut [R],
+        words: &'a mut [u32],
+        contacts: &'a mut [ContactList<R, C>],
+    ) -> Result<Self> {
+        params.validate()?;
+        if C == 0 {
+            return Err(Error::BadParameter {
+                what: "contact list capacity C",
+                expected: ">= 1",
+            });
+        }
+        let n = layout.capacity;
+        if n > u32::MAX as usize / 4 {
+            return Err(Error::BadParameter {
+                what: "particle capacity",
+                expected: "< 2^30",
+            });
+        }
+        let mut cr = Carve::new(reals);
+        let pos = cr.take(3 * n, "particle positions")?;
+        let vel = cr.take(3 * n, "particle velocities")?;
+        let force = cr.take(3 * n, "particle forces")?;
+        let uflow = cr.take(3 * n, "fluid velocity at particles")?;
+        let dcoef = cr.take(n, "drag coefficients")?;
+        let radius = cr.take(n, "particle radii")?;
+        let mass = cr.take(n, "particle masses")?;
+        let density = cr.take(n, "particle densities")?;
+        let jdrag = cr.take(3 * n, "drag impulses")?;
+        let dpos = cr.take(3 * n, "drag positions")?;
+        let exit_t = cr.take(n, "exit times")?;
+        let mut cw = Carve::new(words);
+        let state = cw.take(n, "particle states")?;
+        let elem = cw.take(n, "particle elements")?;
+        let delem = cw.take(n, "drag elements")?;
+        let gw = cw.take(grid_words(n, layout.cell_capacity), "grid")?;
+        let grid = CellGrid::new(n, layout.cell_capacity, gw)?;
+        if contacts.len() < n {
+            return Err(Error::StorageTooSmall {
+                what: "contact lists",
+                needed: n,
+                got: contacts.len(),
+            });
+        }
+        let contacts = &mut contacts[..n];
+        for c in contacts.iter_mut() {
+            c.clear();
+        }
+        let ln_e = params.restitution.ln();
+        let pi2_ln2 = pi::<R>() * pi::<R>() + ln_e * ln_e;
+        let derived = Derived {
+            ln_e,
+            c_factor: R::from_f64(2.0) * ln_e.abs() / pi2_ln2.sqrt(),
+            pi2_ln2,
+        };
+        Ok(Dem {
+            params,
+            derived,
+            store: Store {
+                cap: n,
+                len: 0,
+                pos,
+                vel,
+                force,
+                uflow,
+                dcoef,
+                radius,
+                mass,
+                density,
+                jdrag,
+                dpos,
+                exit_t,
+                state,
+                elem,
+                delem,
+                contacts,
+            },
+            grid,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &DemParams<R> {
+        &self.params
+    }
+
+    /// Number of particles inserted so far (exited ones included).
+    pub fn len(&self) -> usize {
+        self.store.len
+    }
+
+    /// Whether no particle has been inserted.
+    pub fn is_empty(&self) -> bool {
+        self.store.len == 0
+    }
+
+    /// Maximum number of particles.
+    pub fn capacity(&self) -> usize {
+        self.store.cap
+    }
+
+    /// Inserts a particle (possibly mid-run) and returns its index. Fails — and inserts
+    /// nothing — when the store is full, the data are not finite or not positive, or the
+    /// position is outside the mesh.
+    pub fn insert<T: Terrain<R>>(&mut self, terrain: &T, p: NewParticle<R>) -> Result<usize> {
+        let s = &mut self.store;
+        let i = s.len;
+        if i >= s.cap {
+            return Err(Error::CapacityExceeded {
+                what: "particles",
+                capacity: s.cap,
+            });
+        }
+        let bad = |what| Err(Error::BadParticle { what, particle: i });
+        if !p.position.iter().all(|x| x.is_finite()) {
+            return bad("position not finite");
+        }
+        if !p.velocity.iter().all(|x| x.is_finite()) {
+            return bad("velocity not finite");
+        }
+        if !(p.radius.is_finite() && p.radius > R::ZERO) {
+            return bad("radius not finite and > 0 m");
+        }
+        if !(p.density.is_finite() && p.density > R::ZERO) {
+            return bad("density not finite and > 0 kg/m^3");
+        }
+        let e = match terrain.locate(p.position[0], p.position[1], p.element_hint) {
+            Locate::Inside(e) => e,
+            Locate::Outside { .. } => return bad("position outside the mesh"),
+        };
+        let mass = p.density * sphere_volume(p.radius);
+        if !(mass.is_finite() && mass > R::ZERO) {
+            return bad("mass not finite and > 0 kg");
+        }
+        for k in 0..3 {
+            s.pos[3 * i + k] = p.position[k];
+            s.vel[3 * i + k] = p.velocity[k];
+            s.force[3 * i + k] = R::ZERO;
+            s.uflow[3 * i + k] = R::ZERO;
+            s.jdrag[3 * i + k] = R::ZERO;
+            s.dpos[3 * i + k] = p.position[k];
+        }
+        s.dcoef[i] = R::ZERO;
+        s.radius[i] = p.radius;
+        s.mass[i] = mass;
+        s.density[i] = p.density;
+        s.exit_t[i] = R::ZERO;
+        s.state[i] = STATE_MOVING;
+        s.elem[i] = e;
+        s.delem[i] = e;
+        s.contacts[i].clear();
+        s.len = i + 1;
+        Ok(i)
+    }
+
+    /// Position of particle `i`, m (`None` if `i` is out of range).
+    pub fn position(&self, i: usize) -> Option<[R; 3]> {
+        (i < self.store.len).then(|| {
+            let p = &self.store.pos;
+            [p[3 * i], p[3 * i + 1], p[3 * i + 2]]
+        })
+    }
+
+    /// Velocity of particle `i`, m/s.
+    pub fn velocity(&self, i: usize) -> Option<[R; 3]> {
+        (i < self.store.len).then(|| {
+            let p = &self.store.vel;
+            [p[3 * i], p[3 * i + 1], p[3 * i + 2]]
+        })
+    }
+
+    /// Sets the velocity of particle `i` (m/s), e.g. to launch it.
+    pub fn set_velocity(&mut self, i: usize, v: [R; 3]) -> Result<()> {
+        if i >= self.store.len {
+            return Err(Error::BadParticle {
+                what: "index out of range",
+                particle: i,
+            });
+        }
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(Error::BadParticle {
+                what: "velocity not finite",
+                particle: i,
+            });
+        }
+        for (k, x) in v.iter().enumerate() {
+            self.store.vel[3 * i + k] = *x;
+        }
+        Ok(())
+    }
+
+    /// Radius of particle `i`, m.
+    pub fn radius(&self, i: usize) -> Option<R> {
+        (i < self.store.len).then(|| self.store.radius[i])
+    }
+
+    /// Mass of particle `i`, kg.
+    pub fn mass(&self, i: usize) -> Option<R> {
+        (i < self.store.len).then(|| self.store.mass[i])
+    }
+
+    /// Density of particle `i`, kg/m³.
+    pub fn density(&self, i: usize) -> Option<R> {
+        (i < self.store.len).then(|| self.store.density[i])
+    }
+
+    /// Element that holds particle `i` (the last one, if it has exited).
+    pub fn element(&self, i: usize) -> Option<u32> {
+        (i < self.store.len).then(|| self.store.elem[i])
+    }
+
+    /// State of particle `i`.
+    pub fn state(&self, i: usize) -> Option<ParticleState<R>> {
+        (i < self.store.len).then(|| match self.store.state[i] {
+            STATE_MOVING => ParticleState::Moving,
+            STATE_DEPOSITED => ParticleState::Deposited,
+            _ => {
+                let p = &self.store.pos;
+                ParticleState::Exited {
+                    t: self.store.exit_t[i],
+                    position: [p[3 * i], p[3 * i + 1], p[3 * i + 2]],
+                    last_element: self.store.elem[i],
+                }
+            }
+        })
+    }
+
+    /// Contact history of particle `i` (bed, walls, and particles of higher index).
+    pub fn contacts(&self, i: usize) -> Option<&[Contact<R>]> {
+        (i < self.store.len).then(|| self.store.contacts[i].as_slice())
+    }
+
+    /// The drag impulse of the last [`Dem::advance`] on particle `i`: `(J, element,
+    /// position)` with `J = Σ F_FD Δt` (N·s) exactly as applied to the particle over the
+    /// fluid step, and the element and position (m) it had at the step's start. The fluid
+    /// must receive `−J` (eq 4).
+    pub fn drag_impulse(&self, i: usize) -> Option<([R; 3], u32, [R; 3])> {
+        (i < self.store.len).then(|| {
+            let j = &self.store.jdrag;
+            let p = &self.store.dpos;
+            (
+                [j[3 * i], j[3 * i + 1], j[3 * i + 2]],
+                self.store.delem[i],
+                [p[3 * i], p[3 * i + 1], p[3 * i + 2]],
+            )
+        })
+    }
+
+    /// Kinetic energy of the particles still in the domain, J.
+    pub fn kinetic_energy(&self) -> R {
+        let s = &self.store;
+        let mut e = R::ZERO;
+        for i in 0..s.len {
+            if s.state[i] != STATE_EXITED {
+                let v = v3(s.vel, i);
+                e += R::from_f64(0.5) * s.mass[i] * v.dot(&v);
+            }
+        }
+        e
+    }
+
+    /// FNV-1a digest of positions, velocities, states and drag impulses (determinism
+    /// checks and golden files).
+    pub fn digest(&self) -> u64 {
+        let s = &self.store;
+        let n = s.len;
+        let mut d = crate::digest::Digest::new();
+        d.reals(&s.pos[..3 * n])
+            .reals(&s.vel[..3 * n])
+            .reals(&s.jdrag[..3 * n]);
+        for &x in &s.state[..n] {
+            d.u64(x as u64);
+        }
+        d.value()
+    }
+
+    /// Advances the particles over one fluid step `dt_fluid` (s) starting at time `t` (s),
+    /// with the flow held fixed, using the built-in cell grid for neighbour search.
+    pub fn advance<T: Terrain<R>, F: FlowField<R>>(
+        &mut self,
+        terrain: &T,
+        flow: &F,
+        dt_fluid: R,
+        t: R,
+    ) -> Result<DemStepReport<R>> {
+        step(
+            &self.params,
+            &self.derived,
+            &mut self.store,
+            terrain,
+            flow,
+            dt_fluid,
+            t,
+            &mut self.grid,
+        )
+    }
+
+    /// As [`Dem::advance`], with a caller-provided pair search (e.g. a test oracle).
+    pub fn advance_with<T: Terrain<R>, F: FlowField<R>, S: PairSearch<R>>(
+        &mut self,
+        terrain: &T,
+        flow: &F,
+        dt_fluid: R,
+        t: R,
+        search: &mut S,
+    ) -> Result<DemStepReport<R>> {
+        step(
+            &self.params,
+            &self.derived,
+            &mut self.store,
+            terrain,
+            flow,
+            dt_fluid,
+            t,
+            search,
+        )
+    }
+
+    /// The sub-step limit from contacts alone, s: `factor × t_c` of the lightest pair
+    /// (`m* = m_min/2`), or `None` with no particle in the domain.
+    pub fn contact_substep(&self) -> Option<R> {
+        contact_dt(&self.params, &self.derived, &self.store)
+    }
+}
+
+/// `factor × t_c` for the lightest pair.
+fn contact_dt<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    derived: &Derived<R>,
+    s: &Store<'_, R, C>,
+) -> Option<R> {
+    let mut m_min = R::MAX;
+    let mut any = false;
+    for i in 0..s.len {
+        if s.state[i] != STATE_EXITED {
+            any = true;
+            m_min = m_min.min(s.mass[i]);
+        }
+    }
+    if !any {
+        return None;
+    }
+    let t_c = match params.stiffness {
+        Stiffness::Constant { k_n } => {
+            forces::contact_duration(k_n, m_min * R::from_f64(0.5), derived.ln_e)
+        }
+        Stiffness::ContactDuration { t_c } => t_c,
+    };
+    Some(params.substep_factor * t_c)
+}
+
+/// One contact found for particle `i` in a sub-step.
+#[derive(Copy, Clone, Debug)]
+struct Cand<R: Real> {
+    key: u64,
+    /// Unit normal pointing towards particle `i`.
+    normal: Vector3<R>,
+    overlap: R,
+    /// The other particle, for a particle–particle contact.
+    other: Option<usize>,
+}
+
+/// A bed hit with its triangle, kept until shadowed features are removed.
+type BedCands<R, const C: usize> = heapless::Vec<(geometry::BedHit<R>, [[R; 3]; 3]), C>;
+
+#[allow(clippy::too_many_arguments)]
+fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: PairSearch<R>>(
+    params: &DemParams<R>,
+    derived: &Derived<R>,
+    s: &mut Store<'_, R, C>,
+    terrain: &T,
+    flow: &F,
+    dt_fluid: R,
+    t: R,
+    search: &mut S,
+) -> Result<DemStepReport<R>> {
+    if !(dt_fluid.is_finite() && dt_fluid >= R::ZERO) {
+        return Err(Error::BadParameter {
+            what: "dt_fluid",
+            expected: "finite, >= 0 s",
+        });
+    }
+    if !t.is_finite() {
+        return Err(Error::BadParameter {
+            what: "t",
+            expected: "finite s",
+        });
+    }
+    let n = s.len;
+    // Start of the fluid step: reset the coupling accumulators.
+    for i in 0..n {
+        for k in 0..3 {
+            s.jdrag[3 * i + k] = R::ZERO;
+            s.dpos[3 * i + k] = s.pos[3 * i + k];
+        }
+        s.delem[i] = s.elem[i];
+    }
+    let mut rep = DemStepReport {
+        substeps: 0,
+        dt_min: R::MAX,
+        dt_max: R::ZERO,
+        exited: 0,
+        contacts: 0,
+        max_overlap_ratio: R::ZERO,
+    };
+    let Some(dt_c) = contact_dt(params, derived, s) else {
+        rep.dt_min = R::ZERO;
+        return Ok(rep);
+    };
+    let mut remaining = dt_fluid;
+    let mut elapsed = R::ZERO;
+    while remaining > R::ZERO {
+        if rep.substeps >= params.max_substeps {
+            return Err(Error::Unstable {
+                what: "DEM sub-steps exceed max_substeps",
+                index: 0,
+                t: (t + elapsed).to_f64(),
+            });
+        }
+        // 1. Body forces (eqs 13-15) and the drag relaxation limit.
+        let tau = body_forces(params, s, flow);
+        let mut dt_lim = dt_c;
+        if let Some(tau) = tau {
+            dt_lim = dt_lim.min(params.substep_factor * tau);
+        }
+        let q = (remaining / dt_lim).to_f64();
+        let mut nsteps = if q < 4.0e9 { q as u64 } else { 4_000_000_000 };
+        if (nsteps as f64) < q {
+            nsteps += 1;
+        }
+        let dt = if nsteps <= 1 {
+            remaining
+        } else {
+            remaining / R::from_f64(nsteps as f64)
+        };
+        // 2. Contacts (eqs 16-21).
+        search.build(&ParticleView {
+            position: &s.pos[..3 * n],
+            radius: &s.radius[..n],
+            active: &s.state[..n],
+            len: n,
+        })?;
+        let (ncontacts, ovl) = contact_forces(params, derived, s, terrain, search, dt)?;
+        rep.contacts = rep.contacts.max(ncontacts);
+        rep.max_overlap_ratio = rep.max_overlap_ratio.max(ovl);
+        // 3. Integration and location.
+        elapsed += dt;
+        rep.exited += integrate(s, terrain, dt, t + elapsed)?;
+        remaining = if nsteps <= 1 { R::ZERO } else { remaining - dt };
+        rep.substeps += 1;
+        rep.dt_min = rep.dt_min.min(dt);
+        rep.dt_max = rep.dt_max.max(dt);
+    }
+    if rep.substeps == 0 {
+        rep.dt_min = R::ZERO;
+    }
+    // Deposited: slow and touching the bed.
+    for i in 0..n {
+        if s.state[i] == STATE_EXITED {
+            continue;
+        }
+        let v = v3(s.vel, i);
+        let on_bed = s.contacts[i].iter().any(|c| c.key >> 32 == KIND_BED);
+        let slow = v.dot(&v) < params.deposit_speed * params.deposit_speed;
+        s.state[i] = if on_bed && slow {
+            STATE_DEPOSITED
+        } else {
+            STATE_MOVING
+        };
+    }
+    Ok(rep)
+}
+
+/// Gravity, buoyancy and the drag coefficient of every particle; returns the shortest
+/// drag relaxation time `m/(dF/d|w|)` (s), if any particle is wet.
+fn body_forces<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    flow: &F,
+) -> Option<R> {
+    let mut tau_min: Option<R> = None;
+    for i in 0..s.len {
+        s.force[3 * i] = R::ZERO;
+        s.force[3 * i + 1] = R::ZERO;
+        s.force[3 * i + 2] = R::ZERO;
+        s.dcoef[i] = R::ZERO;
+        if s.state[i] == STATE_EXITED {
+            continue;
+        }
+        let x = v3(s.pos, i);
+        let r = s.radius[i];
+        let m = s.mass[i];
+        let fs = flow.sample(s.elem[i], x.x, x.y);
+        let wet = fs.depth > params.dry_depth && fs.depth.is_finite() && fs.eta.is_finite();
+        let (vol, area) = if wet {
+            forces::submerged_cap(r, x.z, fs.eta)
+        } else {
+            (R::ZERO, R::ZERO)
+        };
+        // Eq 14 (plain weight when dry).
+        s.force[3 * i + 2] = forces::buoyant_weight(m, params.fluid_density, vol, params.gravity);
+        s.uflow[3 * i] = fs.u;
+        s.uflow[3 * i + 1] = fs.v;
+        s.uflow[3 * i + 2] = R::ZERO;
+        if area > R::ZERO {
+            // Eq 15 as F = D (u − v).
+            let u = Vector3::new(fs.u, fs.v, R::ZERO);
+            let w = u - v3(s.vel, i);
+            let wn = norm(&w);
+            let dc = forces::drag_coefficient(&params.drag, area, r + r, params.fluid_density, wn);
+            s.dcoef[i] = dc.d;
+            if dc.slope > R::ZERO {
+                let tau = m / dc.slope;
+                tau_min = Some(match tau_min {
+                    Some(t0) => t0.min(tau),
+                    None => tau,
+                });
+            }
+        }
+    }
+    tau_min
+}
+
+/// Normal stiffness and damping of a contact with reduced mass `m_star`.
+#[inline]
+fn normal_model<R: Real>(params: &DemParams<R>, derived: &Derived<R>, m_star: R) -> NormalModel<R> {
+    match params.stiffness {
+        Stiffness::Constant { k_n } => NormalModel {
+            k_n,
+            c_n: derived.c_factor * (m_star * k_n).sqrt(),
+        },
+        Stiffness::ContactDuration { t_c } => NormalModel {
+            k_n: m_star * derived.pi2_ln2 / (t_c * t_c),
+            c_n: -R::from_f64(2.0) * m_star * derived.ln_e / t_c,
+        },
+    }
+}
+
+/// Contact forces of every particle, in index order; contacts of `i` are bed, walls, then
+/// particles `j > i` sorted by `j`. Returns the number of contacts and the largest
+/// overlap over the smaller diameter.
+fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
+    params: &DemParams<R>,
+    derived: &Derived<R>,
+    s: &mut Store<'_, R, C>,
+    terrain: &T,
+    search: &S,
+    dt: R,
+) -> Result<(u32, R)> {
+    let n = s.len;
+    let mut count: u32 = 0;
+    let mut max_ovl = R::ZERO;
+    for i in 0..n {
+        if s.state[i] == STATE_EXITED {
+            continue;
+        }
+        let xi_pos = v3(s.pos, i);
+        let ri = s.radius[i];
+        let mut cands: heapless::Vec<Cand<R>, C> = heapless::Vec::new();
+        let mut full = false;
+        // Bed triangles.
+        let mut bed: BedCands<R, C> = heapless::Vec::new();
+        terrain.for_each_bed_triangle(s.elem[i], xi_pos.x, xi_pos.y, ri, |id, tri| {
+            if let Some(hit) = geometry::bed_contact(id, &xi_pos, ri, &tri) {
+                if bed.push((hit, tri)).is_err() {
+                    full = true;
+                }
+            }
+        });
+        for (a, (hit, _)) in bed.iter().enumerate() {
+            let shadowed = bed
+                .iter()
+                .enumerate()
+                .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, o.id, o.dist, tri));
+            if shadowed {
+                continue;
+            }
+            let c = Cand {
+                key: (KIND_BED << 32) | hit.id as u64,
+                normal: hit.normal,
+                overlap: hit.overlap,
+                other: None,
+            };
+            if cands.push(c).is_err() {
+                full = true;
+            }
+        }
+        // Walls.
+        terrain.for_each_wall(s.elem[i], xi_pos.x, xi_pos.y, ri, |id, a, b| {
+            if let Some((normal, overlap)) = geometry::wall_contact(&xi_pos, ri, a, b) {
+                let c = Cand {
+                    key: (KIND_WALL << 32) | id as u64,
+                    normal,
+                    overlap,
+                    other: None,
+                };
+                if cands.push(c).is_err() {
+                    full = true;
+                }
+            }
+        });
+        // Particles j > i, in index order.
+        let first_pair = cands.len();
+        {
+            let pos = &*s.pos;
+            let radius = &*s.radius;
+            let state = &*s.state;
+            search.candidates(i, |j| {
+                if j >= n || j <= i || state[j] == STATE_EXITED {
+                    return;
+                }
+                let d = xi_pos - v3(pos, j);
+                let rs = ri + radius[j];
+                let d2 = d.dot(&d);
+                if d2 >= rs * rs {
+                    return;
+                }
+                let dist = d2.sqrt();
+                let normal = if dist > R::ZERO {
+                    d / dist
+                } else {
+                    Vector3::new(R::ZERO, R::ZERO, R::ONE)
+                };
+                let c = Cand {
+                    key: (KIND_PARTICLE << 32) | j as u64,
+                    normal,
+                    overlap: rs - dist,
+                    other: Some(j),
+                };
+                if cands.push(c).is_err() {
+                    full = true;
+                }
+            });
+        }
+        if full {
+            return Err(Error::TooManyContacts {
+                particle: i,
+                capacity: C,
+            });
+        }
+        // Insertion sort of the pair contacts by partner index.
+        for a in first_pair + 1..cands.len() {
+            let mut b = a;
+            while b > first_pair && cands[b - 1].key > cands[b].key {
+                cands.swap(b - 1, b);
+                b -= 1;
+            }
+        }
+        if cands.is_empty() && s.contacts[i].is_empty() {
+            continue;
+        }
+        // History: match by key, let a new bed contact inherit an ended bed contact's ξ
+        // (a particle sliding across a triangle edge keeps its spring), else start at 0.
+        let old = &s.contacts[i];
+        let mut used = [false; C];
+        let mut hist: heapless::Vec<Contact<R>, C> = heapless::Vec::new();
+        for c in cands.iter() {
+            let mut xi = [R::ZERO; 3];
+            if let Some(k) = old.iter().position(|o| o.key == c.key) {
+                used[k] = true;
+                xi = old[k].xi;
+            }
+            // Capacity equals `cands`' capacity: this push cannot fail.
+            let _ = hist.push(Contact { key: c.key, xi });
+        }
+        for (h, c) in hist.iter_mut().zip(cands.iter()) {
+            if c.key >> 32 != KIND_BED || old.iter().any(|o| o.key == c.key) {
+                continue;
+            }
+            if let Some(k) = (0..old.len()).find(|&k| !used[k] && old[k].key >> 32 == KIND_BED) {
+                used[k] = true;
+                h.xi = old[k].xi;
+            }
+        }
+        // Forces.
+        let vi = v3(s.vel, i);
+        let mi = s.mass[i];
+        for (h, c) in hist.iter_mut().zip(cands.iter()) {
+            let (v_rel, m_star, mu, dmin) = match c.other {
+                Some(j) => {
+                    let mj = s.mass[j];
+                    (
+                        vi - v3(s.vel, j),
+                        mi * mj / (mi + mj),
+                        params.mu_particle,
+                        (ri.min(s.radius[j])) * R::from_f64(2.0),
+                    )
+                }
+                None if c.key >> 32 == KIND_BED => (vi, mi, params.mu_bed, ri + ri),
+                None => (vi, mi, params.mu_wall, ri + ri),
+            };
+            let model = normal_model(params, derived, m_star);
+            let rate = -v_rel.dot(&c.normal);
+            let (f_nc, f_n) = forces::normal_force(&model, c.overlap, rate);
+            let mut xi = Vector3::new(h.xi[0], h.xi[1], h.xi[2]);
+            let f_t = forces::tangential_force(
+                &mut xi,
+                &v_rel,
+                &c.normal,
+                dt,
+                params.kt_ratio * model.k_n,
+                mu * f_nc,
+            );
+            h.xi = [xi.x, xi.y, xi.z];
+            let f = c.normal * f_n + f_t;
+            add3(s.force, i, &f);
+            if let Some(j) = c.other {
+                add3(s.force, j, &(-f));
+            }
+            max_ovl = max_ovl.max(c.overlap / dmin);
+        }
+        count += cands.len() as u32;
+        s.contacts[i] = hist;
+    }
+    Ok((count, max_ovl))
+}
+
+/// Semi-implicit Euler with trapezoidal drag; locates every particle; returns how many
+/// exited. `t_end` is the time at the end of this sub-step (s).
+fn integrate<R: Real, const C: usize, T: Terrain<R>>(
+    s: &mut Store<'_, R, C>,
+    terrain: &T,
+    dt: R,
+    t_end: R,
+) -> Result<u32> {
+    let half = R::from_f64(0.5);
+    let mut exited = 0;
+    for i in 0..s.len {
+        if s.state[i] == STATE_EXITED {
+            continue;
+        }
+        let m = s.mass[i];
+        let d = s.dcoef[i];
+        let v = v3(s.vel, i);
+        let u = v3(s.uflow, i);
+        let f = v3(s.force, i);
+        // m Δv = Δt (F + D (u − v − Δv/2))  ⇒  Δv = Δt (F + D(u − v)) / (m + D Δt/2).
+        let dv = (f + (u - v) * d) * (dt / (m + half * d * dt));
+        let v_new = v + dv;
+        let drag = (u - (v + dv * half)) * d;
+        add3(s.jdrag, i, &(drag * dt));
+        let x_new = v3(s.pos, i) + v_new * dt;
+        if !(x_new.x.is_finite()
+            && x_new.y.is_finite()
+            && x_new.z.is_finite()
+            && v_new.x.is_finite()
+            && v_new.y.is_finite()
+            && v_new.z.is_finite())
+        {
+            return Err(Error::Unstable {
+                what: "particle position or velocity",
+                index: i,
+                t: t_end.to_f64(),
+            });
+        }
+        set3(s.vel, i, &v_new);
+        set3(s.pos, i, &x_new);
+        match terrain.locate(x_new.x, x_new.y, s.elem[i]) {
+            Locate::Inside(e) => s.elem[i] = e,
+            Locate::Outside { last } => {
+                s.elem[i] = last;
+                s.state[i] = STATE_EXITED;
+                s.exit_t[i] = t_end;
+                s.contacts[i].clear();
+                exited += 1;
+            }
+        }
+    }
+    Ok(exited)
+}
