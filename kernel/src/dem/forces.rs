@@ -248,9 +248,11 @@ pub fn normal_force<R: Real>(model: &NormalModel<R>, overlap: R, overlap_rate: R
 ///
 /// `v_rel` is the relative velocity of the particle with respect to the other body (m/s),
 /// `n` the unit contact normal, `dt` the sub-step (s), `k_t` the tangential stiffness
-/// (N/m), `cap` the Coulomb limit `μ_f F_NC` (N). Steps: `ξ += v_t dt` with
-/// `v_t = v_rel − (v_rel·n) n`; `ξ −= (ξ·n) n`; `F_T = −K_T ξ`; if `|F_T| > cap`,
-/// `F_T ← cap F_T/|F_T|` and `ξ ← −F_T/K_T`. Returns `F_T` (N) on the particle.
+/// (N/m), `c_t` an optional tangential dashpot (N·s/m; the paper has none, `F_TD = 0`),
+/// `cap` the Coulomb limit `μ_f F_NC` (N). Steps: `ξ += v_t dt` with
+/// `v_t = v_rel − (v_rel·n) n`; `ξ −= (ξ·n) n`; `F_T = −K_T ξ − C_T v_t`; if
+/// `|F_T| > cap`, `F_T ← cap F_T/|F_T|` and `ξ ← −(F_T + C_T v_t)/K_T`. Returns `F_T` (N)
+/// on the particle.
 #[inline]
 pub fn tangential_force<R: Real>(
     xi: &mut Vector3<R>,
@@ -258,18 +260,19 @@ pub fn tangential_force<R: Real>(
     n: &Vector3<R>,
     dt: R,
     k_t: R,
+    c_t: R,
     cap: R,
 ) -> Vector3<R> {
     let v_t = v_rel - n * v_rel.dot(n);
     *xi += v_t * dt;
     *xi -= n * xi.dot(n);
-    let mut f_t = *xi * (-k_t);
+    let mut f_t = *xi * (-k_t) - v_t * c_t;
     let mag2 = f_t.dot(&f_t);
     let cap = cap.max(R::ZERO);
     if mag2 > cap * cap {
         let mag = mag2.sqrt();
         f_t *= cap / mag;
-        *xi = f_t * (-R::ONE / k_t);
+        *xi = (f_t + v_t * c_t) * (-R::ONE / k_t);
     }
     f_t
 }

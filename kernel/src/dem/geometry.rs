@@ -4,7 +4,6 @@
 //! through a boundary edge, one-sided towards the domain (the left of the edge walked from
 //! its first to its second endpoint, i.e. a counter-clockwise boundary).
 
-use crate::dem::forces::norm;
 use crate::real::Real;
 use nalgebra::Vector3;
 
@@ -103,14 +102,18 @@ pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) ->
     let v = |k: usize| Vector3::new(tri[k][0], tri[k][1], tri[k][2]);
     let (a, b, c) = (v(0), v(1), v(2));
     let mut nt = (b - a).cross(&(c - a));
-    let len = norm(&nt);
-    if len <= R::ZERO {
-        return None;
-    }
-    nt /= len;
     if nt.z < R::ZERO {
         nt = -nt;
     }
+    // Cheap rejection before any square root: a centre at least `r` above the plane (or
+    // `r` below it) cannot touch the triangle.
+    let s_un = (p - a).dot(&nt);
+    let l2 = nt.dot(&nt);
+    if l2 <= R::ZERO || s_un * s_un >= r * r * l2 {
+        return None;
+    }
+    let len = l2.sqrt();
+    nt /= len;
     let (q, feature) = closest_point_on_triangle(p, &a, &b, &c);
     match feature {
         Feature::Face => {
@@ -199,6 +202,12 @@ pub fn wall_contact<R: Real>(
     let py = p.y - a[1];
     let t = px * ex + py * ey;
     if t < R::ZERO || t > l2 {
+        return None;
+    }
+    // Signed distance times the length, compared before any square root.
+    let s_un = ey * px - ex * py;
+    let s_un = -s_un;
+    if s_un * s_un >= r * r * l2 {
         return None;
     }
     let l = l2.sqrt();

@@ -16,7 +16,8 @@
 //!   **`μ_f F_NC = μ_f K_N δ`, the elastic normal part, as in eq 21** (LIGGGHTS caps with
 //!   the total normal force instead; with the elastic cap the tangential impulse of a
 //!   sliding impact is exactly `μ_f (1 + e) m* v_n`, methods §5). No tangential damping
-//!   (`F_TD = 0`, as in the paper).
+//!   by default (`F_TD = 0`, as in the paper); [`DemParams::ct_ratio`] adds a dashpot
+//!   `F_TD = −C_T v_t` inside the cap, which a deposit needs to come fully to rest.
 //!
 //! Contacts are particle–particle, particle–bed (the terrain's triangles near the
 //! particle, one-sided, with shared edges and vertices counted once: [`geometry`]) and
@@ -152,6 +153,10 @@ pub struct DemParams<R> {
     pub restitution: R,
     /// `K_T / K_N` (dimensionless, > 0).
     pub kt_ratio: R,
+    /// `C_T / C_N` (dimensionless, ≥ 0): an optional tangential dashpot. The paper has
+    /// none (`F_TD = 0`, ratio 0, the default); without it a sticking contact's tangential
+    /// spring oscillates undamped, so a deposit never comes fully to rest.
+    pub ct_ratio: R,
     /// Friction coefficient μ_f between particles.
     pub mu_particle: R,
     /// Friction coefficient μ_f between a particle and the bed.
@@ -169,7 +174,7 @@ pub struct DemParams<R> {
 impl<R: Real> DemParams<R> {
     /// Parameters with the given stiffness and restitution, and defaults elsewhere:
     /// g = 9.81 m/s², water (1000 kg/m³, dry below 1 mm), `C_d = 0.44`, `K_T/K_N = 2/7`,
-    /// μ_f = 0.5 everywhere, sub-step factor 0.05 (t_c/20), at most 10⁶ sub-steps,
+    /// no tangential dashpot, μ_f = 0.5 everywhere, sub-step factor 0.05 (t_c/20), at most 10⁶ sub-steps,
     /// deposited below 1 mm/s.
     pub fn new(stiffness: Stiffness<R>, restitution: R) -> Self {
         let f = R::from_f64;
@@ -181,6 +186,7 @@ impl<R: Real> DemParams<R> {
             stiffness,
             restitution,
             kt_ratio: f(2.0 / 7.0),
+            ct_ratio: R::ZERO,
             mu_particle: f(0.5),
             mu_bed: f(0.5),
             mu_wall: f(0.5),
@@ -238,6 +244,9 @@ impl<R: Real> DemParams<R> {
         }
         if !(fin(self.kt_ratio) && self.kt_ratio > R::ZERO) {
             return bad("kt_ratio", "finite, > 0");
+        }
+        if !(fin(self.ct_ratio) && self.ct_ratio >= R::ZERO) {
+            return bad("ct_ratio", "finite, >= 0");
         }
         for (mu, what) in [
             (self.mu_particle, "mu_particle"),
@@ -1167,6 +1176,7 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
                 &c.normal,
                 dt,
                 params.kt_ratio * model.k_n,
+                params.ct_ratio * model.c_n,
                 mu * f_nc,
             );
             h.xi = [xi.x, xi.y, xi.z];
@@ -1178,7 +1188,11 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
             max_ovl = max_ovl.max(c.overlap / dmin);
         }
         count += cands.len() as u32;
-        s.contacts[i] = hist;
+        // Copy only the live entries (assigning the whole list would copy its capacity).
+        let list = &mut s.contacts[i];
+        list.clear();
+        // Same capacity: cannot fail.
+        let _ = list.extend_from_slice(&hist);
     }
     Ok((count, max_ovl))
 }

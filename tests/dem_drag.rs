@@ -1,0 +1,217 @@
+//! Drag and buoyancy (paper eqs 14-15, methods §6). Kind of evidence: **analytical**
+//! (terminal velocities from the force balance, exponential and hyperbolic relaxation)
+//! and **conservation** (the drag impulse handed to the coupling is exactly the one
+//! applied).
+
+use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
+use debrisflow_suite::dem_scenes::{DemBuffers, FlatPlane, UniformFlow};
+use std::f64::consts::PI;
+
+const R: f64 = 0.005;
+const RHO_P: f64 = 2500.0;
+const RHO: f64 = 1000.0;
+const G: f64 = 9.81;
+
+fn params(drag: DragLaw<f64>, gravity: f64) -> DemParams<f64> {
+    let mut p = DemParams::new(Stiffness::ContactDuration { t_c: 1e-3 }, 0.5);
+    p.drag = drag;
+    p.gravity = gravity;
+    p.fluid_density = RHO;
+    p
+}
+
+fn mass() -> f64 {
+    RHO_P * 4.0 / 3.0 * PI * R.powi(3)
+}
+
+/// One particle at mid-depth of a 1000 m deep fluid moving at `(u, 0)`, run for `t_end`
+/// with fluid steps `dt`; returns the samples `(t, v)`.
+fn run(p: DemParams<f64>, u: f64, v0: [f64; 3], dt: f64, t_end: f64) -> Vec<(f64, [f64; 3])> {
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
+    let mut dem: Dem<'_, f64, 16> = buf.dem(p).unwrap();
+    let plane = FlatPlane::new(0.0, 1e4);
+    let flow = UniformFlow::new(1000.0, 1000.0, u, 0.0);
+    dem.insert(
+        &plane,
+        NewParticle {
+            position: [0.0, 0.0, 500.0],
+            velocity: v0,
+            radius: R,
+            density: RHO_P,
+            element_hint: 0,
+        },
+    )
+    .unwrap();
+    let mut out = vec![(0.0, v0)];
+    let mut t = 0.0;
+    let n = (t_end / dt).round() as usize;
+    for _ in 0..n {
+        dem.advance(&plane, &flow, dt, t).unwrap();
+        t += dt;
+        out.push((t, dem.velocity(0).unwrap()));
+    }
+    out
+}
+
+/// Settling speed from `(ρ_p − ρ) V g = ½ π R² C_d(w) ρ w²` by bisection.
+fn terminal(cd: impl Fn(f64) -> f64) -> f64 {
+    let w_force = (RHO_P - RHO) * 4.0 / 3.0 * PI * R.powi(3) * G;
+    let (mut lo, mut hi) = (1e-9, 100.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if 0.5 * PI * R * R * cd(mid) * RHO * mid * mid > w_force {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Terminal settling velocity in still water for a constant C_d = 0.44, Schiller–Naumann
+/// (μ = 0.02 Pa·s, Re ≈ 260) and Bingham-corrected Schiller–Naumann (μ = 0.05 Pa·s, τ_y = 1 Pa;
+/// Y = τ_y/(g d Δρ) = 0.007, below the static yield criterion). Norm: `|v_z/v_t + 1|`
+/// after 3 s of settling, below 0.5 %.
+#[test]
+fn terminal_settling_velocity() {
+    let sn = |mu: f64, tau_y: f64| {
+        move |w: f64| {
+            let d = 2.0 * R;
+            let re = RHO * w * d / (mu + 7.0 * PI / 24.0 * tau_y * d / w);
+            if re > 1000.0 {
+                0.44
+            } else {
+                24.0 / re * (1.0 + 0.15 * re.powf(0.687))
+            }
+        }
+    };
+    let cases: [(&str, DragLaw<f64>, f64); 3] = [
+        (
+            "constant Cd",
+            DragLaw::Constant { cd: 0.44 },
+            terminal(|_| 0.44),
+        ),
+        (
+            "Schiller-Naumann",
+            DragLaw::SchillerNaumann { viscosity: 0.02 },
+            terminal(sn(0.02, 0.0)),
+        ),
+        (
+            "Bingham SN",
+            DragLaw::Bingham {
+                viscosity: 0.05,
+                yield_stress: 1.0,
+            },
+            terminal(sn(0.05, 1.0)),
+        ),
+    ];
+    for (name, law, vt) in cases {
+        let out = run(params(law, G), 0.0, [0.0; 3], 0.01, 3.0);
+        let vz = out.last().unwrap().1[2];
+        let err = (vz / vt + 1.0).abs();
+        println!("{name}: v_z = {vz:.6} m/s, terminal {vt:.6} (err {err:.2e})");
+        assert!(err < 5e-3, "{name}: {vz} vs {vt}");
+    }
+}
+
+/// Relaxation to a uniform flow u = 1 m/s from rest, no gravity. Stokes drag
+/// (μ = 1 Pa·s): `w(t) = w₀ exp(−t/τ)`, `τ = m/(3πμd)`; constant C_d = 0.44:
+/// `w(t) = w₀/(1 + t/T)`, `T = 2m/(ρ π R² C_d w₀)`. Norms: the time constant from
+/// `ln(w/w₀)` at t = τ, 2τ, 3τ within 0.5 % of τ; for C_d the largest deviation
+/// `|w/w₀ − 1/(1 + t/T)|` over t ≤ 5T below 0.5 %. Default sub-step factor (0.05).
+#[test]
+fn relaxation_to_uniform_flow() {
+    let mu = 1.0;
+    let tau = mass() / (3.0 * PI * mu * 2.0 * R);
+    let dt = tau / 10.0;
+    let out = run(
+        params(DragLaw::Stokes { viscosity: mu }, 0.0),
+        1.0,
+        [0.0; 3],
+        dt,
+        3.0 * tau,
+    );
+    for k in 1..=3 {
+        let (t, v) = out[10 * k];
+        let w = 1.0 - v[0];
+        let tau_fit = -t / w.ln();
+        println!("Stokes: t = {k} tau, tau_fit/tau = {:.6}", tau_fit / tau);
+        assert!((tau_fit / tau - 1.0).abs() < 5e-3);
+    }
+    let cd = 0.44;
+    let tt = 2.0 * mass() / (RHO * PI * R * R * cd * 1.0);
+    let out = run(
+        params(DragLaw::Constant { cd }, 0.0),
+        1.0,
+        [0.0; 3],
+        tt / 20.0,
+        5.0 * tt,
+    );
+    let worst = out
+        .iter()
+        .map(|(t, v)| ((1.0 - v[0]) - 1.0 / (1.0 + t / tt)).abs())
+        .fold(0.0, f64::max);
+    println!("constant Cd: T = {tt:.4e} s, max |w/w0 - 1/(1+t/T)| = {worst:.2e}");
+    assert!(worst < 5e-3);
+}
+
+/// The drag impulse reported for the coupling is the one applied: over each fluid step,
+/// `m Δv = J + F_B Δt` (F_B: the constant buoyant weight of a submerged particle) for
+/// three particles in a uniform flow, with the start-of-step element and position.
+/// Norm: `|m Δv − F_B Δt − J| / |m Δv|` per component below 1e-12 (f64 round-off of
+/// ~10³ sub-steps); a particle above the surface reports J = 0 exactly.
+#[test]
+fn drag_impulse_is_exact() {
+    let p = params(DragLaw::SchillerNaumann { viscosity: 1e-3 }, G);
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(4, 64));
+    let mut dem: Dem<'_, f64, 16> = buf.dem(p).unwrap();
+    let plane = FlatPlane::new(0.0, 1e4);
+    let flow = UniformFlow::new(10.0, 10.0, 0.7, -0.3);
+    let starts = [
+        ([0.0, 0.0, 5.0], [0.0, 0.0, 0.0]),
+        ([1.0, 0.0, 5.0], [2.0, 1.0, 0.5]),
+        ([2.0, 0.0, 8.0], [-1.0, 0.3, -0.2]),
+        ([3.0, 0.0, 50.0], [0.1, 0.0, 0.0]),
+    ];
+    for (x, v) in starts {
+        dem.insert(
+            &plane,
+            NewParticle {
+                position: x,
+                velocity: v,
+                radius: R,
+                density: RHO_P,
+                element_hint: 0,
+            },
+        )
+        .unwrap();
+    }
+    let m = mass();
+    let fb = (RHO * 4.0 / 3.0 * PI * R.powi(3) - m) * G;
+    let dt = 0.01;
+    let mut t = 0.0;
+    let mut worst: f64 = 0.0;
+    for _ in 0..20 {
+        let v0: Vec<[f64; 3]> = (0..4).map(|i| dem.velocity(i).unwrap()).collect();
+        let x0: Vec<[f64; 3]> = (0..4).map(|i| dem.position(i).unwrap()).collect();
+        let rep = dem.advance(&plane, &flow, dt, t).unwrap();
+        t += dt;
+        for i in 0..3 {
+            let (j, e, pos) = dem.drag_impulse(i).unwrap();
+            assert_eq!(e, 0);
+            assert_eq!(pos, x0[i]);
+            let v1 = dem.velocity(i).unwrap();
+            for k in 0..3 {
+                let mdv = m * (v1[k] - v0[i][k]);
+                let body = if k == 2 { fb * dt } else { 0.0 };
+                let err = (mdv - body - j[k]).abs() / mdv.abs().max(1e-300);
+                worst = worst.max(err);
+            }
+        }
+        let (j3, _, _) = dem.drag_impulse(3).unwrap();
+        assert_eq!(j3, [0.0; 3]);
+        assert!(rep.substeps > 1);
+    }
+    println!("drag impulse: worst relative mismatch {worst:.2e}");
+    assert!(worst < 1e-12);
+}
