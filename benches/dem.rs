@@ -1,0 +1,141 @@
+//! DEM step benchmarks (criterion): 10,000 particles, dilute and densely packed, one DEM
+//! sub-step per iteration; the throughput is reported in particle-steps per second.
+//!
+//! - **dilute**: a 100 × 100 lattice (spacing 3 d) of 25 mm spheres sliding on a flat bed
+//!   under a 0.5 m/s, 5 cm deep uniform flow: one bed contact each, no pair contacts;
+//! - **dense**: a 20 × 20 × 25 simple-cubic block at spacing 0.999 d in a box, under
+//!   gravity: six particle contacts each (plus bed and walls at the faces).
+//!
+//! Also prints the bytes of state per particle. Run: `cargo bench --bench dem`.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
+use debrisflow_kernel::Real;
+use debrisflow_suite::dem_scenes::{hash01, BoxTerrain, DemBuffers, UniformFlow};
+use std::hint::black_box;
+
+const N: usize = 10_000;
+const R: f64 = 0.0125;
+const D: f64 = 2.0 * R;
+
+fn params<T: Real>() -> DemParams<T> {
+    let mut p = DemParams::new(
+        Stiffness::Constant {
+            k_n: T::from_f64(1e5),
+        },
+        T::from_f64(0.3),
+    );
+    p.drag = DragLaw::SchillerNaumann {
+        viscosity: T::from_f64(0.05),
+    };
+    p.ct_ratio = T::ONE;
+    p
+}
+
+fn dilute<T: Real>(dem: &mut Dem<'_, T, 16>, bx: &BoxTerrain<T>) {
+    for k in 0..N {
+        let (ix, iy) = (k % 100, k / 100);
+        let j = (hash01(k as u64) - 0.5) * 0.2 * D;
+        let p = [
+            2.0 * D + ix as f64 * 3.0 * D + j,
+            2.0 * D + iy as f64 * 3.0 * D,
+            R * 0.9999,
+        ];
+        dem.insert(
+            bx,
+            NewParticle {
+                position: p.map(T::from_f64),
+                velocity: [T::ZERO; 3],
+                radius: T::from_f64(R),
+                density: T::from_f64(2500.0),
+                element_hint: 0,
+            },
+        )
+        .unwrap();
+    }
+}
+
+fn dense<T: Real>(dem: &mut Dem<'_, T, 16>, bx: &BoxTerrain<T>) {
+    for k in 0..N {
+        let (ix, iy, iz) = (k % 20, (k / 20) % 20, k / 400);
+        let s = 0.999 * D;
+        let p = [
+            R + ix as f64 * s,
+            R + iy as f64 * s,
+            R * 0.9999 + iz as f64 * s,
+        ];
+        dem.insert(
+            bx,
+            NewParticle {
+                position: p.map(T::from_f64),
+                velocity: [T::ZERO; 3],
+                radius: T::from_f64(R),
+                density: T::from_f64(2500.0),
+                element_hint: 0,
+            },
+        )
+        .unwrap();
+    }
+}
+
+fn bench_case<T: Real>(c: &mut Criterion, name: &str, is_dense: bool) {
+    let side = if is_dense {
+        20.0 * 0.999 * D + D * 1.0001
+    } else {
+        304.0 * D
+    };
+    let bx = BoxTerrain::<T>::new(side, side);
+    let flow = if is_dense {
+        UniformFlow::<T>::dry()
+    } else {
+        UniformFlow::<T>::new(0.05, 0.05, 0.5, 0.0)
+    };
+    let mut buf = DemBuffers::<T, 16>::new(DemLayout::new(N, 4 * N));
+    let mut dem = buf.dem(params()).unwrap();
+    if is_dense {
+        dense(&mut dem, &bx);
+    } else {
+        dilute(&mut dem, &bx);
+    }
+    let dt = dem.contact_substep().unwrap();
+    let mut t = T::ZERO;
+    // Warm up the contact histories.
+    for _ in 0..50 {
+        let rep = dem.advance(&bx, &flow, dt, t).unwrap();
+        t += dt;
+        black_box(rep);
+    }
+    let rep = dem.advance(&bx, &flow, dt, t).unwrap();
+    println!(
+        "{name} [{}]: {} contacts per sub-step ({:.2} per particle), sub-step {:.3e} s",
+        T::NAME,
+        rep.contacts,
+        rep.contacts as f64 / N as f64,
+        dt.to_f64()
+    );
+    let mut g = c.benchmark_group("dem_step");
+    g.throughput(Throughput::Elements(N as u64));
+    g.bench_function(format!("{name}_{}", T::NAME), |b| {
+        b.iter(|| {
+            let rep = dem.advance(&bx, &flow, dt, t).unwrap();
+            t += dt;
+            black_box(rep)
+        })
+    });
+    g.finish();
+}
+
+fn dem_benches(c: &mut Criterion) {
+    println!(
+        "bytes of state per particle (C = 16 contacts): f64 {}, f32 {}; grid adds 4 bytes per cell",
+        DemLayout::bytes_per_particle::<f64, 16>(),
+        DemLayout::bytes_per_particle::<f32, 16>()
+    );
+    bench_case::<f64>(c, "dilute", false);
+    bench_case::<f64>(c, "dense", true);
+    bench_case::<f32>(c, "dilute", false);
+    bench_case::<f32>(c, "dense", true);
+}
+
+criterion_group!(benches, dem_benches);
+criterion_main!(benches);
