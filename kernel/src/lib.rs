@@ -28,6 +28,8 @@
 //! - [`real`]: the scalar trait and its three backends;
 //! - [`rheology`]: friction slopes (paper eqs 5-11), properties from concentration (eqs
 //!   7-8), and the implicit friction update;
+//! - [`dem`]: the solid phase — DEM boulders (paper eqs 12-21), contacts, neighbour
+//!   grid, sub-cycled integration and the drag impulses for the coupling (eq 4);
 //! - [`storage`], [`digest`], [`error`]: caller-owned memory, state fingerprints, errors.
 
 #![no_std]
@@ -36,6 +38,7 @@
 // `!(x > 0)` is the kernel's NaN-safe guard: it is true for NaN, `x <= 0` is not.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod dem;
 pub mod digest;
 pub mod error;
 pub mod fluid;

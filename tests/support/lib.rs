@@ -3,8 +3,10 @@
 //! - [`grid`]: structured triangle meshes of rectangles (strips and squares) with their
 //!   boundary tags;
 //! - [`exact`]: exact solutions (Ritter, Stoker, Thacker planar, Bingham deposits);
-//! - [`run`]: small drivers and norms shared by the fluid tests.
+//! - [`run`]: small drivers and norms shared by the fluid tests;
+//! - [`dem_scenes`]: analytic terrains and flows for the DEM tests.
 
+pub mod dem_scenes;
 pub mod exact;
 pub mod grid;
 pub mod run;
