@@ -38,6 +38,7 @@
 // `!(x > 0)` is the kernel's NaN-safe guard: it is true for NaN, `x <= 0` is not.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod coupling;
 pub mod dem;
 pub mod digest;
 pub mod error;
@@ -45,6 +46,7 @@ pub mod fluid;
 pub mod mesh;
 pub mod real;
 pub mod rheology;
+pub mod sim;
 pub mod storage;
 
 pub use error::{Error, Result};

@@ -1,0 +1,76 @@
+//! The coupled step: fluid, then boulders in the new flow, then the drag reaction.
+//!
+//! One call of [`Coupled::advance`] is one fluid step (paper: "forces on each particle are
+//! evaluated at each time step"):
+//! 1. the fluid takes a step of `Δt = min(stable Δt, t_end − t)` (if it fails, its state
+//!    is rolled back and nothing else has moved);
+//! 2. the DEM sub-cycles over the same `Δt` in the new flow, held fixed (methods §5);
+//! 3. with [`CouplingMode::TwoWay`], the drag impulses are taken out of the fluid momentum
+//!    (paper eq 4, [`coupling::apply_drag_reaction`]).
+//!
+//! A scene without particles has `dem: None` and pays nothing for the solid phase: no
+//! storage, no neighbour search, no sampling, not even a branch inside the fluid loops.
+
+use crate::coupling::{self, CouplingMode, FluidFlow, MeshTerrain};
+use crate::dem::{Dem, DemStepReport, DEFAULT_CONTACTS};
+use crate::error::Result;
+use crate::fluid::{Fluid, Forcing, Ledger};
+use crate::real::Real;
+
+/// What one coupled step did.
+#[derive(Copy, Clone, Debug)]
+pub struct StepReport<R> {
+    /// The fluid's ledger (time, Δt, volumes, …).
+    pub ledger: Ledger,
+    /// The DEM's report, when there are particles.
+    pub dem: Option<DemStepReport<R>>,
+}
+
+/// A fluid, optionally carrying particles.
+pub struct Coupled<'a, R: Real, const C: usize = DEFAULT_CONTACTS> {
+    /// The fluid phase.
+    pub fluid: Fluid<'a, R>,
+    /// The solid phase, absent in a fluid-only scene.
+    pub dem: Option<Dem<'a, R, C>>,
+    /// Whether the fluid feels the drag reaction.
+    pub mode: CouplingMode,
+}
+
+impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
+    /// A fluid-only simulation.
+    pub fn fluid_only(fluid: Fluid<'a, R>) -> Self {
+        Coupled {
+            fluid,
+            dem: None,
+            mode: CouplingMode::OneWay,
+        }
+    }
+
+    /// One coupled step from `t` towards `t_end`, s (see the module doc).
+    pub fn advance(&mut self, t: R, t_end: R, forcing: &Forcing<R>) -> Result<StepReport<R>> {
+        let ledger = self.fluid.advance(t, t_end, forcing)?;
+        let dt = R::from_f64(ledger.dt_s);
+        let dem = self.advance_particles(t, dt)?;
+        Ok(StepReport { ledger, dem })
+    }
+
+    /// Steps 2-3 of the module doc on their own (the harness times them separately).
+    pub fn advance_particles(&mut self, t: R, dt: R) -> Result<Option<DemStepReport<R>>> {
+        let Some(dem) = self.dem.as_mut() else {
+            return Ok(None);
+        };
+        if dem.is_empty() {
+            return Ok(None);
+        }
+        let report = {
+            let terrain = MeshTerrain::new(self.fluid.mesh(), &self.fluid.params().boundary);
+            let flow = FluidFlow::new(&self.fluid);
+            dem.advance(&terrain, &flow, dt, t)?
+        };
+        if self.mode == CouplingMode::TwoWay {
+            let rho = dem.params().fluid_density;
+            coupling::apply_drag_reaction(dem, &mut self.fluid, rho)?;
+        }
+        Ok(Some(report))
+    }
+}
