@@ -1,0 +1,299 @@
+//! Mesh readers (round trip and malformed files) and generators.
+
+use debrisflow::error::Location;
+use debrisflow::mesh_io::generate::{
+    self, FanParams, FlumeParams, PlatformEdges, SideTags, StripParams,
+};
+use debrisflow::mesh_io::{gmsh, read_mesh, triangle, HostMesh};
+use std::path::Path;
+
+fn small() -> HostMesh {
+    let mut m = generate::strip(&StripParams {
+        x0: 0.0,
+        y0: -1.0,
+        lx: 3.0,
+        ly: 2.0,
+        nx: 3,
+        ny: 2,
+        tags: SideTags {
+            left: "inflow".into(),
+            right: "outflow".into(),
+            bottom: "wall".into(),
+            top: "wall".into(),
+        },
+    })
+    .expect("strip");
+    for i in 0..m.x.len() {
+        m.z[i] = 0.1 * m.x[i] + 1.0 / 3.0;
+    }
+    m
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("debrisflow-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d.join(name)
+}
+
+#[test]
+fn strip_tags_and_counts() {
+    let m = small();
+    assert_eq!(m.x.len(), 12);
+    assert_eq!(m.triangles.len(), 12);
+    let names: Vec<&str> = m.tag_names.values().map(|s| s.as_str()).collect();
+    assert_eq!(names, ["inflow", "outflow", "wall"]);
+    let counts = m.tag_counts();
+    assert_eq!(counts[&m.tag_by_name("inflow").unwrap()], 2);
+    assert_eq!(counts[&m.tag_by_name("outflow").unwrap()], 2);
+    assert_eq!(counts[&m.tag_by_name("wall").unwrap()], 6);
+    let q = m.quality();
+    assert!((q.min_angle_deg - 45.0).abs() < 1e-9);
+    assert!((q.area - 6.0).abs() < 1e-12);
+}
+
+#[test]
+fn gmsh_22_and_41_round_trip() {
+    let m = small();
+    for (name, text) in [
+        ("a22.msh", gmsh::write_msh22(&m)),
+        ("a41.msh", gmsh::write_msh41(&m)),
+    ] {
+        let p = tmp(name);
+        std::fs::write(&p, text).unwrap();
+        let r = read_mesh(&p).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.x, m.x, "{name}");
+        assert_eq!(r.y, m.y);
+        assert_eq!(
+            r.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            m.z.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        assert_eq!(r.triangles, m.triangles);
+        let mut a = r.boundary.clone();
+        let mut b = m.boundary.clone();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        assert_eq!(r.tag_names, m.tag_names);
+    }
+}
+
+#[test]
+fn triangle_round_trip_with_poly_and_markers() {
+    let m = small();
+    let (node, ele, poly) = triangle::write_triangle(&m);
+    let p = tmp("t.node");
+    std::fs::write(&p, &node).unwrap();
+    std::fs::write(p.with_extension("ele"), &ele).unwrap();
+    std::fs::write(p.with_extension("poly"), &poly).unwrap();
+    let r = read_mesh(&p).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(r.x, m.x);
+    assert_eq!(r.triangles, m.triangles);
+    let mut a = r.boundary.clone();
+    let mut b = m.boundary.clone();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b);
+    // Node markers instead of a .poly: tags from the markers of both end nodes.
+    let node_m = "4 2 0 1\n0 0 0 5\n1 1 0 5\n2 1 1 7\n3 0 1 7\n";
+    let ele_m = "2 3 0\n0 0 1 2\n1 0 2 3\n";
+    let r = triangle::parse_triangle(
+        (Path::new("m.node"), node_m),
+        (Path::new("m.ele"), ele_m),
+        None,
+    )
+    .unwrap();
+    let mut tags: Vec<_> = r.boundary.iter().map(|e| e.2).collect();
+    tags.sort();
+    assert_eq!(tags, [5, 7, 7, 7]);
+}
+
+fn gmsh_err(text: &str) -> debrisflow::error::InputError {
+    gmsh::parse_msh(Path::new("bad.msh"), text).expect_err("should fail")
+}
+
+const GOOD22: &str = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$PhysicalNames\n1\n1 3 \"wall\"\n$EndPhysicalNames\n$Nodes\n3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n$EndNodes\n$Elements\n2\n1 1 2 3 1 1 2\n2 2 2 1 1 1 2 3\n$EndElements\n";
+
+#[test]
+fn gmsh_errors_name_file_and_line() {
+    assert!(gmsh::parse_msh(Path::new("ok.msh"), GOOD22).is_ok());
+    let cases: Vec<(String, usize, &str)> = vec![
+        (
+            GOOD22.replace("2\n1 1 2 3 1 1 2\n", "3\n1 1 2 3 1 1 2\n"),
+            18,
+            "ends early",
+        ),
+        (GOOD22.replace("2 1 0 0\n", "2 NaN 0 0\n"), 11, "finite"),
+        (
+            GOOD22.replace("2 2 2 1 1 1 2 3", "2 2 2 1 1 1 2 9"),
+            0,
+            "node 9",
+        ),
+        (
+            GOOD22.replace("2 2 2 1 1 1 2 3", "2 3 2 1 1 1 2 3 4"),
+            17,
+            "unsupported element type 3",
+        ),
+        (GOOD22.replace("3\n1 0 0 0", "4\n1 0 0 0"), 0, "ends early"),
+        (GOOD22.replace("2.2 0 8", "2.2 1 8"), 2, "binary"),
+        (GOOD22.replace("2.2 0 8", "3.0 0 8"), 2, "version"),
+        (GOOD22[..GOOD22.len() - 40].to_string(), 16, "fields"),
+        (
+            GOOD22.replace("1 1 2 3 1 1 2", "1 1 2 3 1 1 9"),
+            16,
+            "no triangle uses",
+        ),
+    ];
+    for (text, line, needle) in cases {
+        let e = gmsh_err(&text);
+        let s = e.to_string();
+        assert!(s.starts_with("bad.msh"), "{s}");
+        assert!(s.contains(needle), "expected `{needle}` in: {s}");
+        if line > 0 {
+            assert_eq!(e.location, Location::Line(line), "{s}");
+        }
+    }
+}
+
+#[test]
+fn triangle_errors() {
+    let node = "3 2 0 0\n1 0 0\n2 1 0\n3 0 1\n";
+    let ele = "1 3 0\n1 1 2 3\n";
+    let ok = triangle::parse_triangle((Path::new("a.node"), node), (Path::new("a.ele"), ele), None);
+    assert!(ok.is_ok());
+    let bad = [
+        (
+            "4 2 0 0\n1 0 0\n2 1 0\n3 0 1\n",
+            ele,
+            "a.node",
+            "ends early",
+        ),
+        ("3 2 0 0\n1 0 0\n2 1 0\n3 0 inf\n", ele, "a.node", "finite"),
+        (
+            "3 2 0 0\n1 0 0\n3 1 0\n4 0 1\n",
+            ele,
+            "a.node",
+            "expected vertex number 2",
+        ),
+        (node, "1 3 0\n1 1 2 4\n", "a.ele", "out of range"),
+        (node, "1 4 0\n1 1 2 3 4\n", "a.ele", "3 or 6"),
+        (node, "2 3 0\n1 1 2 3\n", "a.ele", "ends early"),
+        (
+            node,
+            "1 3 0\n1 1 2 3\n2 1 2 3\n",
+            "a.ele",
+            "more triangle records",
+        ),
+    ];
+    for (n, e, file, needle) in bad {
+        let err = triangle::parse_triangle((Path::new("a.node"), n), (Path::new("a.ele"), e), None)
+            .expect_err(needle)
+            .to_string();
+        assert!(err.starts_with(file) && err.contains(needle), "{err}");
+    }
+    let poly_bad = "0 2 0 0\n1 1\n1 1 7 1\n0\n";
+    let err = triangle::parse_triangle(
+        (Path::new("a.node"), node),
+        (Path::new("a.ele"), ele),
+        Some((Path::new("a.poly"), poly_bad)),
+    )
+    .expect_err("bad vertex")
+    .to_string();
+    assert!(
+        err.starts_with("a.poly:3:") && err.contains("out of range"),
+        "{err}"
+    );
+}
+
+#[test]
+fn flume_geometry_and_release() {
+    for (h, min_cells) in [(0.03, 1_000), (0.01, 15_000)] {
+        let p = FlumeParams {
+            h,
+            slope_deg: 9.54,
+            ..Default::default()
+        };
+        let m = generate::flume(&p).unwrap();
+        let q = m.quality();
+        assert!(q.min_angle_deg >= 30.0, "min angle {}", q.min_angle_deg);
+        assert!(q.max_edge <= h * 2f64.sqrt() + 1e-12);
+        assert!(m.triangles.len() > min_cells, "{}", m.triangles.len());
+        let area = 1.9 * 0.19 + 0.75 * 0.95;
+        assert!((q.area - area).abs() < 1e-9, "area {}", q.area);
+        let wall = m.tag_by_name("wall").unwrap();
+        let out = m.tag_by_name("outflow").unwrap();
+        let len = |tag: u32| -> f64 {
+            m.boundary
+                .iter()
+                .filter(|e| e.2 == tag)
+                .map(|e| {
+                    (m.x[e.0 as usize] - m.x[e.1 as usize])
+                        .hypot(m.y[e.0 as usize] - m.y[e.1 as usize])
+                })
+                .sum()
+        };
+        assert!((len(wall) - (2.0 * 1.9 + 0.19)).abs() < 1e-9);
+        assert!((len(out) - (0.95 - 0.19 + 2.0 * 0.75 + 0.95)).abs() < 1e-9);
+        // Back wall is the highest point, platform flat.
+        let zmax = m.z.iter().cloned().fold(0.0, f64::max);
+        assert!((zmax - 1.9 * 9.54f64.to_radians().tan()).abs() < 1e-12);
+    }
+    let p = FlumeParams {
+        slope_deg: 4.0,
+        platform_edges: PlatformEdges::Wall,
+        ..Default::default()
+    };
+    let m = generate::flume(&p).unwrap();
+    assert_eq!(m.tag_names.len(), 1);
+    // Release: exact wedge volume at the stage found, both regimes.
+    for litres in [0.5, 6.3, 6.4, 11.1] {
+        let r = p.release_level(litres).unwrap();
+        assert!(
+            (r.volume - litres * 1e-3).abs() < 1e-15,
+            "{litres}: {}",
+            r.volume
+        );
+    }
+    // 6.3 L on 4°: the surface covers the whole reservoir; check against the closed form.
+    let r = p.release_level(6.3).unwrap();
+    let t = 4f64.to_radians().tan();
+    let mean_bed = (1.9 - 0.2) * t;
+    assert!((r.stage - (mean_bed + 6.3e-3 / (0.19 * 0.4))).abs() < 1e-12);
+    // A small volume makes a wedge: V = W (g - x*) d / 2 with d = (g - x*) tan.
+    let r = p.release_level(0.5).unwrap();
+    assert_eq!(r.depth_at_back, 0.0);
+    let wet = r.depth_at_gate / t;
+    assert!((0.5 * 0.19 * wet * r.depth_at_gate - 0.5e-3).abs() < 1e-15);
+    assert!(generate::flume(&FlumeParams {
+        h: 0.2,
+        ..Default::default()
+    })
+    .is_err());
+    assert!(p.release_level(-1.0).is_err());
+}
+
+#[test]
+fn caraballeda_synthetic_fan() {
+    let p = FanParams::default();
+    let m = generate::caraballeda_fan(&p).unwrap();
+    assert_eq!(m.triangles.len(), 22_400);
+    let q = m.quality();
+    assert!((q.min_angle_deg - 45.0).abs() < 1e-9);
+    assert!((q.mean_edge - 12.0 * (2.0 + 2f64.sqrt()) / 3.0).abs() < 1e-6);
+    for t in ["inflow", "shoreline", "wall"] {
+        assert!(m.tag_by_name(t).is_some(), "{t}");
+    }
+    // Central slope 4° along the axis away from the channel; shoreline at z = 0.
+    let s = 4f64.to_radians().tan();
+    assert!((p.fan_surface(600.0, 0.0) - s * 600.0).abs() < 1e-9);
+    assert!(m.z.iter().all(|&z| z >= 0.0));
+    // The channel is steeper than the fan: its centre line falls at the channel slope.
+    let a = p.channel_angle_deg.to_radians();
+    let zc = |s: f64| p.bed(s * a.cos(), s * a.sin());
+    let slope = (zc(20.0) - zc(200.0)) / 180.0;
+    assert!(
+        (slope - 5.75f64.to_radians().tan()).abs() < 1e-9,
+        "{}",
+        slope.atan().to_degrees()
+    );
+    assert!(p.steep_reach_end() > 200.0, "{}", p.steep_reach_end());
+}
