@@ -1,0 +1,235 @@
+//! Golden-file comparison of CSV outputs.
+//!
+//! Two CSV files match when their headers are equal, they have the same number of rows,
+//! and every cell matches: cells that both parse as f64 are compared by their bits
+//! (exact mode, the default) or within `|a − b| ≤ atol + rtol · max(|a|, |b|)`; other
+//! cells must be equal text. NaN matches NaN. A mismatch names the file, the row
+//! (1-based data row, and its line), the column, both values and their difference.
+
+use crate::error::{InputError, Result};
+use crate::inputs::csv_err;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// How close two numbers must be.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Tolerance {
+    /// Relative tolerance (0 with `atol` 0: bit-exact).
+    pub rtol: f64,
+    /// Absolute tolerance, in the column's unit.
+    pub atol: f64,
+}
+
+impl Tolerance {
+    /// Bit-exact comparison.
+    pub const EXACT: Tolerance = Tolerance {
+        rtol: 0.0,
+        atol: 0.0,
+    };
+
+    /// Whether this is the bit-exact mode.
+    pub fn is_exact(&self) -> bool {
+        self.rtol == 0.0 && self.atol == 0.0
+    }
+
+    /// Whether `a` and `b` match.
+    pub fn matches(&self, a: f64, b: f64) -> bool {
+        if a.is_nan() || b.is_nan() {
+            return a.is_nan() && b.is_nan();
+        }
+        if self.is_exact() {
+            return a.to_bits() == b.to_bits();
+        }
+        if a == b {
+            return true; // also equal infinities
+        }
+        (a - b).abs() <= self.atol + self.rtol * a.abs().max(b.abs())
+    }
+}
+
+/// One difference between a golden CSV and a produced one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mismatch {
+    /// The produced file.
+    pub file: PathBuf,
+    /// 1-based data row (`None` for a whole-file difference).
+    pub row: Option<usize>,
+    /// Line in the produced file.
+    pub line: Option<usize>,
+    /// Column name.
+    pub column: Option<String>,
+    /// The golden value (or what was expected).
+    pub expected: String,
+    /// The produced value.
+    pub actual: String,
+    /// `actual − expected` when both are numbers.
+    pub diff: Option<f64>,
+}
+
+impl fmt::Display for Mismatch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+        }
+        if let Some(r) = self.row {
+            write!(f, ": row {r}")?;
+        }
+        if let Some(c) = &self.column {
+            write!(f, ", column `{c}`")?;
+        }
+        write!(f, ": expected {}, found {}", self.expected, self.actual)?;
+        if let Some(d) = self.diff {
+            write!(f, " (difference {d:e})")?;
+        }
+        Ok(())
+    }
+}
+
+/// A header and rows tagged with their line numbers.
+type Table = (Vec<String>, Vec<(usize, Vec<String>)>);
+
+fn read(path: &Path) -> Result<Table> {
+    let mut rd = csv::ReaderBuilder::new()
+        .flexible(true)
+        .from_path(path)
+        .map_err(|e| csv_err(path, &e))?;
+    let head = rd
+        .headers()
+        .map_err(|e| csv_err(path, &e))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let mut rows = Vec::new();
+    for r in rd.records() {
+        let r = r.map_err(|e| csv_err(path, &e))?;
+        let line = r.position().map_or(0, |p| p.line() as usize);
+        rows.push((line, r.iter().map(String::from).collect()));
+    }
+    Ok((head, rows))
+}
+
+/// Compares `actual` against `golden`; returns at most `limit` mismatches (all if 0).
+pub fn compare_csv(
+    golden: &Path,
+    actual: &Path,
+    tol: Tolerance,
+    limit: usize,
+) -> Result<Vec<Mismatch>> {
+    let (gh, grows) = read(golden)?;
+    let (ah, arows) = read(actual)?;
+    let whole = |expected: String, actual_s: String| Mismatch {
+        file: actual.to_path_buf(),
+        row: None,
+        line: None,
+        column: None,
+        expected,
+        actual: actual_s,
+        diff: None,
+    };
+    if gh != ah {
+        return Ok(vec![whole(
+            format!("header `{}`", gh.join(",")),
+            format!("`{}`", ah.join(",")),
+        )]);
+    }
+    let mut out = Vec::new();
+    if grows.len() != arows.len() {
+        out.push(whole(
+            format!("{} rows", grows.len()),
+            format!("{} rows", arows.len()),
+        ));
+    }
+    'rows: for (k, ((_, g), (line, a))) in grows.iter().zip(arows.iter()).enumerate() {
+        let n = g.len().max(a.len());
+        for c in 0..n {
+            let column = gh.get(c).cloned().unwrap_or_else(|| format!("#{}", c + 1));
+            let (gv, av) = (
+                g.get(c).map(String::as_str).unwrap_or(""),
+                a.get(c).map(String::as_str).unwrap_or(""),
+            );
+            let (gp, ap) = (gv.parse::<f64>(), av.parse::<f64>());
+            let (ok, diff) = match (gp, ap) {
+                (Ok(x), Ok(y)) => (tol.matches(x, y), Some(y - x)),
+                _ => (gv == av, None),
+            };
+            if !ok {
+                out.push(Mismatch {
+                    file: actual.to_path_buf(),
+                    row: Some(k + 1),
+                    line: Some(*line),
+                    column: Some(column),
+                    expected: gv.to_string(),
+                    actual: av.to_string(),
+                    diff,
+                });
+                if limit > 0 && out.len() >= limit {
+                    break 'rows;
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Compares every `*.csv` of `golden_dir` (in name order) with the file of the same name
+/// in `actual_dir`; a missing produced file is a mismatch. At most `limit_per_file`
+/// mismatches per file (all if 0).
+pub fn compare_dirs(
+    golden_dir: &Path,
+    actual_dir: &Path,
+    tol: Tolerance,
+    limit_per_file: usize,
+) -> Result<Vec<Mismatch>> {
+    let rd = std::fs::read_dir(golden_dir).map_err(|e| InputError::io(golden_dir, &e))?;
+    let mut names: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .collect();
+    names.sort();
+    if names.is_empty() {
+        return Err(InputError::file(
+            golden_dir,
+            "no golden `.csv` files in this directory",
+        ));
+    }
+    let mut out = Vec::new();
+    for g in names {
+        let Some(name) = g.file_name() else { continue };
+        let a = actual_dir.join(name);
+        if !a.is_file() {
+            out.push(Mismatch {
+                file: a,
+                row: None,
+                line: None,
+                column: None,
+                expected: "the file".into(),
+                actual: "none".into(),
+                diff: None,
+            });
+            continue;
+        }
+        out.extend(compare_csv(&g, &a, tol, limit_per_file)?);
+    }
+    Ok(out)
+}
+
+/// Copies every `*.csv` of `actual_dir` into `golden_dir` (creating it): `bless`.
+pub fn bless(actual_dir: &Path, golden_dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(golden_dir).map_err(|e| InputError::io(golden_dir, &e))?;
+    let rd = std::fs::read_dir(actual_dir).map_err(|e| InputError::io(actual_dir, &e))?;
+    let mut names: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .collect();
+    names.sort();
+    let mut written = Vec::new();
+    for p in names {
+        let Some(name) = p.file_name() else { continue };
+        let dst = golden_dir.join(name);
+        let bytes = std::fs::read(&p).map_err(|e| InputError::io(&p, &e))?;
+        crate::output::write_atomic(&dst, &bytes)?;
+        written.push(dst);
+    }
+    Ok(written)
+}

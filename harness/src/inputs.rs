@@ -1,0 +1,324 @@
+//! CSV inputs: inflow hydrographs and particle lists.
+//!
+//! Both are comma-separated with a header row; `#` starts a comment line; cells are
+//! trimmed. Every value must be finite; errors name the file and line.
+//!
+//! - Hydrograph: columns `t,Q` or `t,Q,Cv` (case-insensitive) — time s (strictly
+//!   increasing), discharge m³/s (≥ 0), volume concentration (fraction in [0, 1)).
+//! - Particles: columns `x,y,d` required, `z,density,vx,vy,vz,id` optional, any order —
+//!   position m, diameter m (> 0), density kg/m³ (> 0), velocity m/s. An `id` column
+//!   must hold distinct non-negative integers.
+
+use crate::error::{InputError, Location, Result};
+use std::path::Path;
+
+/// An inflow hydrograph, linear between samples and constant beyond the ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hydrograph {
+    /// Times, s.
+    pub t: Vec<f64>,
+    /// Discharge, m³/s.
+    pub q: Vec<f64>,
+    /// Volume concentration per sample (fraction), if the file has a `Cv` column.
+    pub cv: Option<Vec<f64>>,
+}
+
+fn interp(t: &[f64], v: &[f64], at: f64) -> f64 {
+    if at <= t[0] {
+        return v[0];
+    }
+    let n = t.len();
+    if at >= t[n - 1] {
+        return v[n - 1];
+    }
+    let k = t.partition_point(|&ti| ti <= at);
+    let (t0, t1) = (t[k - 1], t[k]);
+    let w = (at - t0) / (t1 - t0);
+    v[k - 1] + w * (v[k] - v[k - 1])
+}
+
+impl Hydrograph {
+    /// Discharge at time `at`, m³/s.
+    pub fn discharge(&self, at: f64) -> f64 {
+        interp(&self.t, &self.q, at)
+    }
+
+    /// Concentration at time `at` (fraction), if given.
+    pub fn concentration(&self, at: f64) -> Option<f64> {
+        self.cv.as_ref().map(|c| interp(&self.t, c, at))
+    }
+
+    /// Total volume over the samples (trapezoid rule), m³.
+    pub fn volume(&self) -> f64 {
+        self.t
+            .windows(2)
+            .zip(self.q.windows(2))
+            .map(|(t, q)| 0.5 * (q[0] + q[1]) * (t[1] - t[0]))
+            .sum()
+    }
+
+    /// Sediment volume ∫ Q·Cv dt (trapezoid on the product), m³; 0 without `Cv`.
+    pub fn sediment_volume(&self) -> f64 {
+        let Some(cv) = &self.cv else { return 0.0 };
+        (1..self.t.len())
+            .map(|k| {
+                0.5 * (self.q[k - 1] * cv[k - 1] + self.q[k] * cv[k]) * (self.t[k] - self.t[k - 1])
+            })
+            .sum()
+    }
+
+    /// The same hydrograph with every discharge multiplied by `factor`.
+    pub fn scaled(&self, factor: f64) -> Hydrograph {
+        Hydrograph {
+            t: self.t.clone(),
+            q: self.q.iter().map(|q| q * factor).collect(),
+            cv: self.cv.clone(),
+        }
+    }
+}
+
+/// One particle read from a CSV list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleRecord {
+    /// Identifier (the row index from 0 when the file has no `id` column).
+    pub id: u64,
+    /// Position x, m.
+    pub x: f64,
+    /// Position y, m.
+    pub y: f64,
+    /// Position z, m (`None`: resting on the bed or the fluid, as the solver decides).
+    pub z: Option<f64>,
+    /// Diameter, m.
+    pub d: f64,
+    /// Density, kg/m³ (`None`: the scene's default).
+    pub density: Option<f64>,
+    /// Initial velocity, m/s.
+    pub v: [f64; 3],
+}
+
+fn reader(path: &Path) -> Result<csv::Reader<std::fs::File>> {
+    csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .flexible(false)
+        .from_path(path)
+        .map_err(|e| csv_err(path, &e))
+}
+
+/// Maps a csv crate error to an [`InputError`] with the line when known.
+pub(crate) fn csv_err(path: &Path, e: &csv::Error) -> InputError {
+    let location = match e.position() {
+        Some(p) => Location::Line(p.line() as usize),
+        None => Location::File,
+    };
+    let message = match e.kind() {
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => {
+            format!("expected {expected_len} fields like the header, found {len}")
+        }
+        csv::ErrorKind::Io(io) => format!("cannot read: {io}"),
+        csv::ErrorKind::Utf8 { .. } => "not valid UTF-8".to_string(),
+        _ => e.to_string(),
+    };
+    InputError {
+        file: path.to_path_buf(),
+        location,
+        message,
+    }
+}
+
+fn cell(path: &Path, line: usize, col: &str, raw: &str) -> Result<f64> {
+    let v: f64 = raw.parse().map_err(|_| {
+        InputError::line(
+            path,
+            line,
+            format!("column `{col}`: expected a number, found `{raw}`"),
+        )
+    })?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(InputError::line(
+            path,
+            line,
+            format!("column `{col}`: expected a finite number, found `{raw}`"),
+        ))
+    }
+}
+
+/// Reads a hydrograph CSV (`t,Q[,Cv]`).
+pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
+    let mut rd = reader(path)?;
+    let head: Vec<String> = rd
+        .headers()
+        .map_err(|e| csv_err(path, &e))?
+        .iter()
+        .map(|h| h.to_ascii_lowercase())
+        .collect();
+    let with_cv = match head
+        .iter()
+        .map(|s| s.as_str())
+        .collect::<Vec<_>>()
+        .as_slice()
+    {
+        ["t", "q"] => false,
+        ["t", "q", "cv"] => true,
+        _ => {
+            return Err(InputError::line(
+                path,
+                1,
+                format!(
+                    "expected the header `t,Q` or `t,Q,Cv` (s, m^3/s, fraction), found `{}`",
+                    head.join(",")
+                ),
+            ))
+        }
+    };
+    let mut h = Hydrograph {
+        t: Vec::new(),
+        q: Vec::new(),
+        cv: with_cv.then(Vec::new),
+    };
+    for rec in rd.records() {
+        let rec = rec.map_err(|e| csv_err(path, &e))?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let t = cell(path, line, "t", &rec[0])?;
+        let q = cell(path, line, "Q", &rec[1])?;
+        if let Some(&prev) = h.t.last() {
+            if t <= prev {
+                return Err(InputError::line(
+                    path,
+                    line,
+                    format!("column `t`: times must increase strictly, {t} follows {prev}"),
+                ));
+            }
+        }
+        if q < 0.0 {
+            return Err(InputError::line(
+                path,
+                line,
+                format!("column `Q`: expected a discharge >= 0 m^3/s, found {q}"),
+            ));
+        }
+        if let Some(c) = h.cv.as_mut() {
+            let cv = cell(path, line, "Cv", &rec[2])?;
+            if !(0.0..1.0).contains(&cv) {
+                return Err(InputError::line(
+                    path,
+                    line,
+                    format!("column `Cv`: expected a volume fraction in [0, 1), found {cv}"),
+                ));
+            }
+            c.push(cv);
+        }
+        h.t.push(t);
+        h.q.push(q);
+    }
+    if h.t.is_empty() {
+        return Err(InputError::file(
+            path,
+            "no data rows: expected at least one `t,Q` row",
+        ));
+    }
+    Ok(h)
+}
+
+/// Reads a particle CSV (see the module doc for the columns).
+pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
+    const KNOWN: [&str; 9] = ["id", "x", "y", "z", "d", "density", "vx", "vy", "vz"];
+    let mut rd = reader(path)?;
+    let head: Vec<String> = rd
+        .headers()
+        .map_err(|e| csv_err(path, &e))?
+        .iter()
+        .map(|h| h.to_ascii_lowercase())
+        .collect();
+    let mut col = [None; 9];
+    for (i, h) in head.iter().enumerate() {
+        let k = KNOWN.iter().position(|k| k == h).ok_or_else(|| {
+            InputError::line(path, 1, format!("unknown column `{h}`: expected x, y, d and optionally z, density, vx, vy, vz, id"))
+        })?;
+        if col[k].is_some() {
+            return Err(InputError::line(
+                path,
+                1,
+                format!("column `{h}` appears twice"),
+            ));
+        }
+        col[k] = Some(i);
+    }
+    for req in [1, 2, 4] {
+        if col[req].is_none() {
+            return Err(InputError::line(
+                path,
+                1,
+                format!("missing column `{}` (required: x, y, d)", KNOWN[req]),
+            ));
+        }
+    }
+    let mut out: Vec<ParticleRecord> = Vec::new();
+    let mut ids = std::collections::BTreeSet::new();
+    for (row, rec) in rd.records().enumerate() {
+        let rec = rec.map_err(|e| csv_err(path, &e))?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let get = |k: usize| -> Result<Option<f64>> {
+            match col[k] {
+                Some(i) => cell(path, line, KNOWN[k], &rec[i]).map(Some),
+                None => Ok(None),
+            }
+        };
+        let id = match col[0] {
+            Some(i) => rec[i].parse::<u64>().map_err(|_| {
+                InputError::line(
+                    path,
+                    line,
+                    format!(
+                        "column `id`: expected a non-negative integer, found `{}`",
+                        &rec[i]
+                    ),
+                )
+            })?,
+            None => row as u64,
+        };
+        if !ids.insert(id) {
+            return Err(InputError::line(
+                path,
+                line,
+                format!("column `id`: {id} appears twice"),
+            ));
+        }
+        let d = get(4)?.unwrap_or(0.0);
+        if d <= 0.0 {
+            return Err(InputError::line(
+                path,
+                line,
+                format!("column `d`: expected a diameter > 0 m, found {d}"),
+            ));
+        }
+        let density = get(5)?;
+        if let Some(r) = density {
+            if r <= 0.0 {
+                return Err(InputError::line(
+                    path,
+                    line,
+                    format!("column `density`: expected > 0 kg/m^3, found {r}"),
+                ));
+            }
+        }
+        out.push(ParticleRecord {
+            id,
+            x: get(1)?.unwrap_or(0.0),
+            y: get(2)?.unwrap_or(0.0),
+            z: get(3)?,
+            d,
+            density,
+            v: [
+                get(6)?.unwrap_or(0.0),
+                get(7)?.unwrap_or(0.0),
+                get(8)?.unwrap_or(0.0),
+            ],
+        });
+    }
+    Ok(out)
+}
