@@ -14,4 +14,5 @@ pub mod info;
 pub mod inputs;
 pub mod mesh_io;
 pub mod output;
+pub mod scene;
 pub mod topo;

@@ -1,0 +1,267 @@
+//! Scene files: the fixtures load and resolve; malformed scenes give errors naming the
+//! file, the key and what was expected.
+
+use debrisflow::error::Location;
+use debrisflow::scene::{BoundaryCondition, MeshSource, Precision, Scene, Stiffness};
+use debrisflow_kernel::rheology::RheologyKind;
+use std::path::{Path, PathBuf};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../fixtures/io")
+        .join(name)
+}
+
+fn exp2_text() -> String {
+    std::fs::read_to_string(fixture("exp2.toml")).unwrap()
+}
+
+#[test]
+fn exp2_resolves() {
+    let s = Scene::load(&fixture("exp2.toml")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.name, "exp2");
+    assert!(matches!(s.mesh_source, MeshSource::Flume(_)));
+    let r = &s.fluid.rheology;
+    assert_eq!(r.kind, RheologyKind::Bingham);
+    // Paper Table 1: mu(0.235) = 0.0362 Pa s, tau_y = 25.34 Pa.
+    assert!((r.viscosity - 0.0362).abs() < 5e-5, "{}", r.viscosity);
+    assert!((r.yield_stress - 25.34).abs() < 5e-3, "{}", r.yield_stress);
+    let rel = s.initial.release.unwrap();
+    assert!((rel.volume - 6.4e-3).abs() < 1e-15);
+    assert!(s.initial.mean_depth > 0.0);
+    assert!((s.fluid.h_min - 1e-3 * s.initial.mean_depth).abs() < 1e-18);
+    // The nodal (lumped) volume differs from the exact wedge by the half cell past the gate.
+    assert!(
+        (s.initial.volume / 6.4e-3 - 1.0).abs() < 0.1,
+        "{}",
+        s.initial.volume
+    );
+    assert_eq!(s.particles.len(), 14);
+    assert!(s
+        .particles
+        .iter()
+        .all(|p| p.density == 2500.0 && p.d == 0.025));
+    assert_eq!(s.sizes().particle_capacity, 14);
+    assert!(matches!(s.dem.as_ref().unwrap().stiffness, Stiffness::Constant(k) if k == 1e6));
+    assert_eq!(s.probes.len(), 2);
+    assert_eq!(s.boundaries.len(), 2);
+    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { slip } if slip == 0.9));
+    assert_eq!(s.run.precision, Precision::F64);
+}
+
+#[test]
+fn caraballeda_resolves_with_relative_hydrograph() {
+    let s = Scene::load(&fixture("caraballeda.toml")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.mesh.triangles.len(), 22_400);
+    assert_eq!(s.particles.len(), 1600);
+    assert_eq!(s.initial_particles().count(), 50);
+    assert!(s
+        .particles
+        .windows(2)
+        .all(|w| w[0].time <= w[1].time && w[0].id < w[1].id));
+    assert!(s.particles.iter().all(|p| (1.0..=6.0).contains(&p.d)));
+    assert!(s
+        .particles
+        .iter()
+        .all(|p| p.x >= 0.0 && p.x <= 60.0 && p.y.abs() <= 24.0));
+    let inflow = s
+        .boundaries
+        .iter()
+        .find(|b| b.name.as_deref() == Some("inflow"))
+        .unwrap();
+    assert!(
+        matches!(&inflow.condition, BoundaryCondition::Inflow { hydrograph, .. } if hydrograph.t.len() == 4)
+    );
+    assert_eq!(s.sizes().particle_capacity, 1600);
+    // Deterministic: same bits twice.
+    let t = Scene::load(&fixture("caraballeda.toml")).unwrap();
+    assert_eq!(s.particles, t.particles);
+}
+
+#[test]
+fn strip_from_file_with_piecewise_bed() {
+    let s = Scene::load(&fixture("strip_file.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let t = 10f64.to_radians().tan();
+    for i in 0..s.mesh.x.len() {
+        let want = if s.mesh.x[i] < 1.0 {
+            (1.0 - s.mesh.x[i]) * t
+        } else {
+            0.0
+        };
+        assert!((s.mesh.z[i] - want).abs() < 1e-15);
+        let h = s.initial.h[i];
+        if s.mesh.x[i] <= 1.0 {
+            assert!((h - (0.5 - s.mesh.z[i]).max(0.0)).abs() < 1e-15);
+        } else {
+            assert_eq!(h, 0.0);
+        }
+    }
+    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Stage(z) if z == 0.0));
+    assert_eq!(s.sizes().particle_capacity, 0);
+    assert!(s.dem.is_none());
+}
+
+fn err_of(text: &str) -> debrisflow::error::InputError {
+    Scene::from_toml(&fixture("bad.toml"), text).expect_err("should fail")
+}
+
+fn key_err(text: &str, key: &str, needle: &str) {
+    let e = err_of(text);
+    let s = e.to_string();
+    assert_eq!(e.location, Location::Key(key.into()), "{s}");
+    assert!(
+        s.contains("bad.toml") && s.contains(needle),
+        "expected `{needle}` in {s}"
+    );
+}
+
+#[test]
+fn schema_errors_name_the_key() {
+    let base = exp2_text();
+    // Unknown key: serde names it, with line and column.
+    let e = err_of(&base.replace("wall_slip = 0.9", "wall_slip = 0.9\nwal_slip = 0.9"));
+    let s = e.to_string();
+    assert!(
+        matches!(e.location, Location::LineCol(_, _)) && s.contains("unknown field `wal_slip`"),
+        "{s}"
+    );
+    // Missing required key.
+    let s = err_of(&base.replace("density = 1410.0\n", "")).to_string();
+    assert!(s.contains("missing field `density`"), "{s}");
+    // Wrong type.
+    let s = err_of(&base.replace("end_time = 3.0", "end_time = \"3 s\"")).to_string();
+    assert!(
+        s.contains("bad.toml:62:") && s.contains("expected f64"),
+        "{s}"
+    );
+    // Unknown enum value.
+    let s = err_of(&base.replace("rheology = \"bingham\"", "rheology = \"herschel\"")).to_string();
+    assert!(s.contains("herschel") && s.contains("bingham"), "{s}");
+    // Ranges.
+    key_err(
+        &base.replace("wall_slip = 0.9", "wall_slip = 1.5"),
+        "fluid.wall_slip",
+        "[0, 1]",
+    );
+    key_err(
+        &base.replace("courant = 0.5", "courant = 0.0"),
+        "fluid.courant",
+        "(0, 2.85]",
+    );
+    key_err(
+        &base.replace("cv = 0.235", "cv = 1.2"),
+        "fluid.cv",
+        "(0, 1)",
+    );
+    key_err(
+        &base.replace("output_interval = 0.1", "output_interval = 10.0"),
+        "run.output_interval",
+        "at most end_time",
+    );
+    key_err(
+        &base.replace("volume_litres = 6.4", "volume_litres = -1"),
+        "initial.release.volume_litres",
+        "> 0",
+    );
+    // Inconsistent settings.
+    key_err(
+        &base.replace("cv = 0.235", "cv = 0.235\nviscosity = 0.03"),
+        "fluid.viscosity",
+        "not both",
+    );
+    key_err(
+        &base.replace(
+            "h_min_relative = 0.001",
+            "h_min_relative = 0.001\nh_min = 0.001",
+        ),
+        "fluid.h_min",
+        "exactly one",
+    );
+    key_err(
+        &base.replace("tag = \"outflow\"", "tag = \"inflow\""),
+        "boundary[1].tag",
+        "no tag named `inflow`",
+    );
+    key_err(
+        &base.replace("tag = \"outflow\"", "tag = 7"),
+        "boundary[1].tag",
+        "tag 7",
+    );
+    key_err(
+        &base.replace("kind = \"outflow\"", "kind = \"inflow\""),
+        "boundary[1].hydrograph",
+        "needs a hydrograph",
+    );
+    key_err(
+        &base.replace("kind = \"outflow\"", "kind = \"outflow\"\nstage = 1.0"),
+        "boundary[1].stage",
+        "not used",
+    );
+    key_err(
+        &base.replace("tag = \"outflow\"", "tag = \"wall\""),
+        "boundary[1].tag",
+        "already has",
+    );
+    key_err(
+        &base.replace("x = 2.2", "x = 5.0"),
+        "probe[1]",
+        "outside the mesh",
+    );
+    key_err(
+        &base.replace(
+            "[dem]\nstiffness = 1.0e6",
+            "[dem]\nstiffness = 1.0e6\ncontact_duration = 0.01",
+        ),
+        "dem.stiffness",
+        "exactly one",
+    );
+    key_err(
+        &base.replace(
+            "{ x = 0.3475, y = -0.0800, d = 0.025 }",
+            "{ x = 0.3475, y = -0.5, d = 0.025 }",
+        ),
+        "particles.list[0]",
+        "outside the mesh",
+    );
+    let no_dem = base.split("[dem]").next().unwrap().to_string()
+        + "[run]\nend_time = 1.0\noutput_interval = 0.1\n";
+    key_err(&no_dem, "dem", "[dem] table is required");
+    key_err(
+        &base.replace("rheology = \"bingham\"", "rheology = \"manning\""),
+        "fluid.cv",
+        "not used",
+    );
+    key_err(
+        &base.replace(
+            "[mesh.flume]",
+            "[topography]\nkind = \"plane\"\ndzdx = 0.1\n\n[mesh.flume]",
+        ),
+        "topography",
+        "set their own bed",
+    );
+    // A missing referenced file names that file.
+    let s = Scene::from_toml(
+        &fixture("bad.toml"),
+        &std::fs::read_to_string(fixture("caraballeda.toml"))
+            .unwrap()
+            .replace("hydrograph.csv", "nope.csv"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(s.contains("nope.csv"), "{s}");
+}
+
+#[test]
+fn strip_and_release_requirements() {
+    let text = "[mesh.strip]\nlx = 2.0\nly = 1.0\nnx = 4\nny = 2\n[fluid]\nrheology = \"newtonian\"\ndensity = 1000.0\nviscosity = 0.001\nh_min = 1e-4\n[initial.release]\nvolume_litres = 1.0\n[run]\nend_time = 1.0\noutput_interval = 0.1\n";
+    key_err(text, "initial.release", "flume generator");
+    let text = text
+        .replace("[initial.release]\nvolume_litres = 1.0\n", "")
+        .replace("h_min = 1e-4", "h_min_relative = 0.01");
+    key_err(&text, "fluid.h_min_relative", "starts dry");
+    let text = text.replace("h_min_relative = 0.01", "h_min = 1e-4")
+        + "[[boundary]]\ntag = \"left\"\nkind = \"wall\"\nslip = 0.0\n";
+    let s = Scene::from_toml(Path::new("ok.toml"), &text).unwrap();
+    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { slip } if slip == 0.0));
+    assert_eq!(s.name, "ok");
+}
