@@ -1,0 +1,226 @@
+//! Output writers: VTK, ESRI ASCII rasterisation, PNG pictures, completion marker.
+
+use debrisflow::mesh_io::generate::{self, FlumeParams, SideTags, StripParams};
+use debrisflow::output::png::{depth_map, line_plot, DepthMapOptions, Dot, Series};
+use debrisflow::output::vtk::{
+    fluid_vtu, particles_vtu, ParticleSnapshot, ParticleState, PvdSeries,
+};
+use debrisflow::output::{asc, is_complete, OutputDir};
+use debrisflow::topo::parse_asc;
+use std::path::{Path, PathBuf};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("debrisflow-out-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn between<'a>(s: &'a str, name: &str) -> Vec<&'a str> {
+    let start = s.find(&format!("Name=\"{name}\"")).unwrap();
+    let body = &s[start..];
+    let open = body.find('>').unwrap() + 1;
+    let close = body.find("</DataArray>").unwrap();
+    body[open..close].split_whitespace().collect()
+}
+
+#[test]
+fn vtu_and_pvd() {
+    let m = generate::strip(&StripParams {
+        x0: 0.0,
+        y0: 0.0,
+        lx: 2.0,
+        ly: 1.0,
+        nx: 2,
+        ny: 1,
+        tags: SideTags::default(),
+    })
+    .unwrap();
+    let n = m.node_count();
+    let h: Vec<f64> = (0..n).map(|i| 0.1 * i as f64).collect();
+    let z = vec![0.0; n];
+    let s = fluid_vtu(&m, &h, &z, &z);
+    assert!(s.contains("NumberOfPoints=\"6\" NumberOfCells=\"4\""));
+    assert_eq!(between(&s, "h").len(), n);
+    assert_eq!(between(&s, "eta")[5], "0.5");
+    assert_eq!(between(&s, "Points").len(), 3 * n);
+    assert_eq!(between(&s, "connectivity").len(), 12);
+    assert_eq!(between(&s, "types"), ["5"; 4]);
+    let p = particles_vtu(&[ParticleSnapshot {
+        id: 7,
+        pos: [1.0, 0.5, 0.1],
+        vel: [0.0; 3],
+        d: 0.025,
+        state: ParticleState::Deposited,
+    }]);
+    assert_eq!(between(&p, "state"), ["1.0"]);
+    assert_eq!(between(&p, "types"), ["1"]);
+    let mut pvd = PvdSeries::new();
+    pvd.push(0.0, 0, "fluid_0000.vtu");
+    pvd.push(0.0, 1, "particles_0000.vtu");
+    pvd.push(0.1, 0, "fluid_0001.vtu");
+    let x = pvd.to_xml();
+    assert_eq!(x.matches("<DataSet").count(), 3);
+    assert!(x.contains("timestep=\"0.1\" group=\"\" part=\"0\" file=\"fluid_0001.vtu\""));
+}
+
+#[test]
+fn asc_rasterises_linear_fields_exactly_and_nodata_outside() {
+    let m = generate::flume(&FlumeParams {
+        h: 0.05,
+        ..Default::default()
+    })
+    .unwrap();
+    let f: Vec<f64> = (0..m.node_count())
+        .map(|i| 2.0 * m.x[i] - 3.0 * m.y[i] + 1.0)
+        .collect();
+    let g = asc::rasterise(&m, &f, 0.05);
+    let mut inside = 0;
+    for j in 0..g.nrows {
+        for i in 0..g.ncols {
+            let (x, y) = g.center(i, j);
+            let v = g.at(i, j);
+            let in_mesh = (x < 1.9 && y.abs() < 0.095) || (x > 1.9 && y.abs() < 0.475);
+            if in_mesh {
+                assert!(
+                    (v - (2.0 * x - 3.0 * y + 1.0)).abs() < 1e-12,
+                    "({x}, {y}): {v}"
+                );
+                inside += 1;
+            } else if (x - 1.9).abs() > 0.03 && (y.abs() - 0.095).abs() > 0.03 {
+                assert_eq!(v, g.nodata, "({x}, {y})");
+            }
+        }
+    }
+    assert!(inside > 300);
+    // NaN nodal values (never reached) give NODATA; the file reads back bit for bit.
+    let mut f2 = f.clone();
+    f2[0] = f64::NAN;
+    let g2 = asc::rasterise(&m, &f2, 0.05);
+    assert!(
+        g2.data.iter().filter(|v| **v == g2.nodata).count()
+            > g.data.iter().filter(|v| **v == g.nodata).count()
+    );
+    let p = tmp("max_depth.asc");
+    asc::write_asc(&p, &g).unwrap();
+    let back = parse_asc(&p, &std::fs::read_to_string(&p).unwrap()).unwrap();
+    assert_eq!(
+        back.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        g.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+}
+
+fn decode(p: &Path) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(p).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    (info.width, info.height, buf)
+}
+
+#[test]
+fn pngs_depth_map_and_line_plot() {
+    let m = generate::flume(&FlumeParams {
+        h: 0.03,
+        ..Default::default()
+    })
+    .unwrap();
+    let h: Vec<f64> = (0..m.node_count())
+        .map(|i| {
+            if m.x[i] < 1.0 {
+                0.05 * (1.0 - m.x[i])
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let dots = [
+        Dot {
+            x: 0.5,
+            y: 0.0,
+            d: 0.025,
+        },
+        Dot {
+            x: 2.2,
+            y: 0.3,
+            d: 0.025,
+        },
+    ];
+    let c = depth_map(
+        &m,
+        &h,
+        &dots,
+        &DepthMapOptions {
+            width: 600,
+            title: "EXP 2 T = 1.6 S".into(),
+            ..Default::default()
+        },
+    );
+    let p = tmp("depth.png");
+    c.write(&p).unwrap();
+    let (w, hh, buf) = decode(&p);
+    assert_eq!((w as usize, hh as usize), (c.width, c.height));
+    assert_eq!(buf.len(), 3 * c.width * c.height);
+    // Same inputs, same bytes.
+    assert_eq!(
+        c.encode().unwrap(),
+        depth_map(
+            &m,
+            &h,
+            &dots,
+            &DepthMapOptions {
+                width: 600,
+                title: "EXP 2 T = 1.6 S".into(),
+                ..Default::default()
+            }
+        )
+        .encode()
+        .unwrap()
+    );
+    let series = [
+        Series {
+            label: "bingham".into(),
+            points: (0..30)
+                .map(|k| {
+                    (
+                        0.1 * k as f64,
+                        0.4 + 1.05 * (1.0 - (-(k as f64) / 8.0).exp()),
+                    )
+                })
+                .collect(),
+        },
+        Series {
+            label: "cross".into(),
+            points: (0..30)
+                .map(|k| {
+                    (
+                        0.1 * k as f64,
+                        0.4 + 1.2 * (1.0 - (-(k as f64) / 10.0).exp()),
+                    )
+                })
+                .collect(),
+        },
+    ];
+    let c = line_plot(&series, "T (S)", "FRONT (M)", 640, 400);
+    let p = tmp("front.png");
+    c.write(&p).unwrap();
+    let (w, hh, _) = decode(&p);
+    assert_eq!((w, hh), (640, 400));
+    let black = c.pixels.iter().filter(|p| **p == [0, 0, 0]).count();
+    assert!(black > 500, "axes and labels drawn: {black}");
+}
+
+#[test]
+fn output_dir_is_complete_only_after_finish() {
+    let d = tmp("run1");
+    let o = OutputDir::create(&d).unwrap();
+    o.write("summary.csv", b"a\n1\n").unwrap();
+    assert!(!is_complete(&d));
+    assert!(!d.join(".summary.csv.partial").exists());
+    o.finish("scene exp2\n").unwrap();
+    assert!(is_complete(&d));
+    // Re-opening for a new run removes the marker at once.
+    let o = OutputDir::create(&d).unwrap();
+    assert!(!is_complete(&d));
+    drop(o);
+    assert!(!is_complete(&d));
+}
