@@ -187,6 +187,20 @@ struct RawRegion {
 #[serde(deny_unknown_fields)]
 struct RawRelease {
     volume_litres: f64,
+    fit: Option<ReleaseFit>,
+}
+
+/// Which volume the flume release level is fitted to.
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq, Debug, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ReleaseFit {
+    /// The exact volume of the water body behind the gate on the sloping bed (default).
+    #[default]
+    Wedge,
+    /// The volume of the nodal depths with lumped weights (what the solver's mass
+    /// counts): the linear elements past the gate are included, so the run starts with
+    /// exactly the requested volume.
+    Nodal,
 }
 
 #[derive(Deserialize, Clone, Debug, PartialEq, Eq)]
@@ -411,7 +425,8 @@ pub struct InitialState {
     pub mean_depth: f64,
     /// Volume of the nodal depths with lumped (area/3) weights, m³.
     pub volume: f64,
-    /// The flume release, if the scene asked for one.
+    /// The flume release, if the scene asked for one (its `volume` is the exact volume
+    /// behind the gate at that stage, whichever fit was asked for).
     pub release: Option<ReleaseLevel>,
 }
 
@@ -1146,17 +1161,21 @@ fn resolve_initial(
             let MeshSource::Flume(fp) = src else {
                 return Err(cx.err("initial.release", "a release by volume needs the flume generator ([mesh.flume]); use [[initial.region]] otherwise"));
             };
-            let level = fp
+            let mut level = fp
                 .release_level(rel.volume_litres)
                 .map_err(|e| cx.err("initial.release.volume_litres", e))?;
             let poly = fp.reservoir_polygon();
             let tol = 1e-9 * fp.channel_length;
-            for i in 0..n {
-                if point_in_polygon(&poly, mesh.x[i], mesh.y[i], tol) {
-                    st.h[i] = (level.stage - mesh.z[i]).max(0.0);
-                    st.u[i] = 0.0;
-                    st.v[i] = 0.0;
-                }
+            let inside: Vec<usize> = (0..n)
+                .filter(|&i| point_in_polygon(&poly, mesh.x[i], mesh.y[i], tol))
+                .collect();
+            if rel.fit == Some(ReleaseFit::Nodal) {
+                level = fit_nodal(fp, mesh, &inside, rel.volume_litres * 1e-3, level.stage);
+            }
+            for &i in &inside {
+                st.h[i] = (level.stage - mesh.z[i]).max(0.0);
+                st.u[i] = 0.0;
+                st.v[i] = 0.0;
             }
             st.release = Some(level);
         }
@@ -1172,6 +1191,55 @@ fn resolve_initial(
         st.volume += tri.iter().map(|&i| a * st.h[i as usize]).sum::<f64>();
     }
     Ok(st)
+}
+
+/// The stage at which the lumped nodal volume of the reservoir nodes equals `target`
+/// (m³), by bisection (the volume is monotone in the stage).
+fn fit_nodal(
+    fp: &FlumeParams,
+    mesh: &HostMesh,
+    inside: &[usize],
+    target: f64,
+    guess: f64,
+) -> ReleaseLevel {
+    // Lumped weight of each node: a third of the areas of its triangles.
+    let mut w = vec![0.0; mesh.node_count()];
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let a = mesh.signed_area(t).abs() / 3.0;
+        for &i in tri {
+            w[i as usize] += a;
+        }
+    }
+    let vol = |stage: f64| -> f64 {
+        inside
+            .iter()
+            .map(|&i| w[i] * (stage - mesh.z[i]).max(0.0))
+            .sum()
+    };
+    let zmin = inside
+        .iter()
+        .map(|&i| mesh.z[i])
+        .fold(f64::INFINITY, f64::min);
+    let area: f64 = inside.iter().map(|&i| w[i]).sum();
+    let (mut lo, mut hi) = (zmin, guess.max(zmin) + target / area.max(f64::MIN_POSITIVE));
+    // At most 200 halvings: any f64 bracket collapses to adjacent floats before that.
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if vol(mid) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    ReleaseLevel {
+        stage: hi,
+        depth_at_gate: hi - fp.bed(fp.gate_x()),
+        depth_at_back: (hi - fp.bed(0.0)).max(0.0),
+        volume: fp.volume_below(hi),
+    }
 }
 
 fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<FluidParams> {

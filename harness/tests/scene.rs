@@ -265,3 +265,34 @@ fn strip_and_release_requirements() {
     assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { slip } if slip == 0.0));
     assert_eq!(s.name, "ok");
 }
+
+#[test]
+fn release_fit_nodal_gives_the_exact_nodal_volume() {
+    let text = exp2_text().replace(
+        "volume_litres = 6.4",
+        "volume_litres = 6.4\nfit = \"nodal\"",
+    );
+    let s = Scene::from_toml(&fixture("exp2.toml"), &text).unwrap();
+    assert!(
+        (s.initial.volume - 6.4e-3).abs() < 1e-14,
+        "{}",
+        s.initial.volume
+    );
+    let w = Scene::load(&fixture("exp2.toml")).unwrap();
+    assert!(w.initial.volume > 6.4e-3);
+    assert!(s.initial.release.unwrap().stage < w.initial.release.unwrap().stage);
+}
+
+#[test]
+fn docs_example_loads() {
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scenes.md"))
+            .unwrap();
+    let start = doc.find("## A complete example").unwrap();
+    let body = &doc[start..];
+    let a = body.find("```toml\n").unwrap() + 8;
+    let b = body[a..].find("```").unwrap() + a;
+    let s = Scene::from_toml(Path::new("docs/scenes.md"), &body[a..b])
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.particles.len(), 2);
+}
