@@ -297,3 +297,75 @@ fn caraballeda_synthetic_fan() {
     );
     assert!(p.steep_reach_end() > 200.0, "{}", p.steep_reach_end());
 }
+
+#[test]
+fn gmsh_41_hand_written() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/io/square41.msh");
+    let m = read_mesh(&p).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.x, [0.0, 1.0, 1.0, 0.0]);
+    assert_eq!(m.z, [0.5, 0.25, 0.25, 0.5]);
+    assert_eq!(m.triangles, [[0, 1, 2], [0, 2, 3]]);
+    assert_eq!(m.boundary, [(3, 0, 5)]);
+    assert_eq!(m.tag_by_name("inflow"), Some(5));
+    assert_eq!(m.tag_names.len(), 1);
+    let text = std::fs::read_to_string(&p).unwrap();
+    let bad = [
+        (
+            text.replace("1 1 1 1\n1 40 10", "1 7 1 1\n1 40 10"),
+            "curve 7",
+        ),
+        (text.replace("3 4 1 4", "3 5 1 4"), "header says 5 elements"),
+        (
+            text.replace("2 5 10 99", "2 6 10 99"),
+            "header says 6 nodes",
+        ),
+        (
+            text.replace("3 10 20 30", "3 10 20 30 40"),
+            "expected 4 fields",
+        ),
+        (text.replace("3 10 20 30", "3 10 20 20"), "repeated node"),
+        (text.replace("1 1 0.25\n", "1 1\n"), "x y z"),
+    ];
+    for (t, needle) in bad {
+        let e = gmsh::parse_msh(Path::new("h.msh"), &t)
+            .expect_err(needle)
+            .to_string();
+        assert!(
+            e.starts_with("h.msh") && e.contains(needle),
+            "expected `{needle}` in {e}"
+        );
+    }
+}
+
+#[test]
+fn element_errors_point_at_their_line() {
+    let e = gmsh::parse_msh(
+        Path::new("g.msh"),
+        &GOOD22.replace("2 2 2 1 1 1 2 3", "2 2 2 1 1 1 2 2"),
+    )
+    .unwrap_err();
+    assert_eq!(e.location, Location::Line(17), "{e}");
+    let node = "4 2 0 0\n1 0 0\n2 1 0\n3 0 1\n4 2 0\n";
+    let ele = "2 3 0\n1 1 2 3\n2 1 2 4\n";
+    let e = triangle::parse_triangle((Path::new("a.node"), node), (Path::new("a.ele"), ele), None)
+        .unwrap_err();
+    assert_eq!(e.location, Location::Line(3), "{e}");
+    assert!(
+        e.to_string().starts_with("a.ele:3: triangle 1: degenerate"),
+        "{e}"
+    );
+    let node = "4 2 0 0\n1 0 0\n2 1 0\n3 0 1\n4 1 1\n";
+    let ele = "2 3 0\n1 1 2 3\n2 2 4 3\n";
+    let poly = "0 2 0 0\n1 1\n1 2 3 4\n0\n";
+    let e = triangle::parse_triangle(
+        (Path::new("a.node"), node),
+        (Path::new("a.ele"), ele),
+        Some((Path::new("a.poly"), poly)),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("a.poly:3: segment 2-3 is not an edge on the mesh boundary"),
+        "{e}"
+    );
+}

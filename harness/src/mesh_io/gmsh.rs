@@ -453,7 +453,9 @@ fn assemble(path: &Path, raw: Raw) -> Result<HostMesh> {
         }
     }
     mesh.tag_names = raw.names;
-    mesh.validate(path)?;
+    let tri_lines: Vec<usize> = raw.triangles.iter().map(|t| t.1).collect();
+    let edge_lines: Vec<usize> = raw.lines.iter().map(|e| e.2).collect();
+    mesh.validate_at(path, &tri_lines, &edge_lines)?;
     Ok(mesh)
 }
 

@@ -115,6 +115,22 @@ impl HostMesh {
     /// edge of exactly one triangle. Reorients clockwise triangles. `file` names the
     /// source in errors.
     pub fn validate(&mut self, file: &Path) -> Result<()> {
+        self.validate_at(file, &[], &[])
+    }
+
+    /// [`Self::validate`] for a mesh read from a file: `tri_lines[t]` and
+    /// `edge_lines[k]` are the lines of triangle `t` and boundary edge `k` (empty slices
+    /// when unknown), so that errors point at the line.
+    pub fn validate_at(
+        &mut self,
+        file: &Path,
+        tri_lines: &[usize],
+        edge_lines: &[usize],
+    ) -> Result<()> {
+        let at = |lines: &[usize], k: usize, item: String, msg: String| match lines.get(k) {
+            Some(&l) => InputError::line(file, l, format!("{item}: {msg}")),
+            None => InputError::item(file, item, msg),
+        };
         let n = self.x.len();
         if self.y.len() != n || self.z.len() != n {
             return Err(InputError::file(
@@ -122,7 +138,8 @@ impl HostMesh {
                 "node arrays x, y, z have different lengths",
             ));
         }
-        if n < 3 || self.triangles.is_empty() {
+        // A valid triangle needs three distinct nodes, checked below.
+        if self.triangles.is_empty() {
             return Err(InputError::file(
                 file,
                 format!(
@@ -149,8 +166,9 @@ impl HostMesh {
             let tri = self.triangles[t];
             for &v in &tri {
                 if v as usize >= n {
-                    return Err(InputError::item(
-                        file,
+                    return Err(at(
+                        tri_lines,
+                        t,
                         format!("triangle {t}"),
                         format!("node index {v} out of range (mesh has {n} nodes)"),
                     ));
@@ -158,8 +176,9 @@ impl HostMesh {
                 used[v as usize] = true;
             }
             if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
-                return Err(InputError::item(
-                    file,
+                return Err(at(
+                    tri_lines,
+                    t,
                     format!("triangle {t}"),
                     format!("repeated node in {tri:?}"),
                 ));
@@ -169,8 +188,9 @@ impl HostMesh {
                 .edge_len(tri[0], tri[1])
                 .max(self.edge_len(tri[1], tri[2]));
             if !(a.abs() > 1e-12 * scale * scale) {
-                return Err(InputError::item(
-                    file,
+                return Err(at(
+                    tri_lines,
+                    t,
                     format!("triangle {t}"),
                     format!("degenerate (area {a} m^2)"),
                 ));
@@ -193,15 +213,17 @@ impl HostMesh {
             .collect();
         for (k, &(a, b, tag)) in self.boundary.iter().enumerate() {
             if a as usize >= n || b as usize >= n {
-                return Err(InputError::item(
-                    file,
+                return Err(at(
+                    edge_lines,
+                    k,
                     format!("boundary edge {k}"),
                     format!("node index out of range in ({a}, {b}), mesh has {n} nodes"),
                 ));
             }
             if !edges.contains(&(a.min(b), a.max(b))) {
-                return Err(InputError::item(
-                    file,
+                return Err(at(
+                    edge_lines,
+                    k,
                     format!("boundary edge {k} (tag {tag})"),
                     format!("nodes ({a}, {b}) are not an edge on the mesh boundary"),
                 ));

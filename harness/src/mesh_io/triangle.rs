@@ -69,6 +69,7 @@ pub fn parse_triangle(
         ));
     }
     let mut ebase = None;
+    let mut tri_lines = Vec::with_capacity(count);
     for k in 0..count {
         let (l, t) = el.tokens(&format!("triangle {} of {count}", k + 1))?;
         if t.len() != 1 + npt + nattr {
@@ -105,12 +106,18 @@ pub fn parse_triangle(
             *v = i as u32;
         }
         mesh.triangles.push(tri);
+        tri_lines.push(l);
     }
     if !el.at_end() {
         let l = el.next("")?.0;
         return Err(el.err(l, format!("more triangle records than the count {count}")));
     }
 
+    let outer: std::collections::BTreeSet<(u32, u32)> = mesh
+        .boundary_edges()
+        .into_iter()
+        .map(|(a, b)| (a.min(b), a.max(b)))
+        .collect();
     match poly {
         Some((pp, ptext)) => {
             let mut pl = Lines::new(pp, ptext, Some('#'));
@@ -168,6 +175,17 @@ pub fn parse_triangle(
                     ));
                 }
                 if marker > 0 {
+                    let key = (ab[0].min(ab[1]), ab[0].max(ab[1]));
+                    if !outer.contains(&key) {
+                        return Err(pl.err(
+                            l,
+                            format!(
+                                "segment {}-{} is not an edge on the mesh boundary",
+                                ab[0] as i64 + pbase,
+                                ab[1] as i64 + pbase
+                            ),
+                        ));
+                    }
                     mesh.boundary.push((ab[0], ab[1], marker as u32));
                 }
             }
@@ -193,7 +211,7 @@ pub fn parse_triangle(
             }
         }
     }
-    mesh.validate(node.0)?;
+    mesh.validate_at(ele.0, &tri_lines, &[])?;
     Ok(mesh)
 }
 
