@@ -19,3 +19,56 @@ pub fn kernel_info() -> String {
     );
     s
 }
+
+/// Active physics, sizes and the exact bytes of kernel state `scene` needs per precision.
+pub fn scene_info(scene: &crate::scene::Scene) -> String {
+    use crate::run::state_bytes;
+    use debrisflow_kernel::real::Fast32;
+    let mut s = String::new();
+    let sz = scene.sizes();
+    let r = &scene.fluid.rheology;
+    let _ = writeln!(s, "scene {}: {}", scene.name, scene.description);
+    let _ = writeln!(
+        s,
+        "physics: fluid {} (rho {} kg/m3, mu {} Pa s, tau_y {} Pa, n {}), momentum {:?}, lumping e = {}, Courant {}, h_min {} m",
+        r.kind.name(),
+        r.density,
+        r.viscosity,
+        r.yield_stress,
+        r.manning_n,
+        scene.fluid.momentum,
+        scene.fluid.lumping,
+        scene.fluid.courant,
+        scene.fluid.h_min
+    );
+    match &scene.dem {
+        Some(d) if sz.particle_capacity > 0 => {
+            let _ = writeln!(
+                s,
+                "particles: {} (capacity), stiffness {:?}, restitution {}, drag {:?}, coupling {:?}",
+                sz.particle_capacity, d.stiffness, d.restitution, d.drag, d.coupling
+            );
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "particles: none (fluid-only path: no DEM storage, no DEM work)"
+            );
+        }
+    }
+    let q = scene.mesh.quality();
+    let _ = writeln!(
+        s,
+        "sizes: {} nodes, {} triangles, {} boundary edges, {} probes; min angle {:.1} deg, shortest edge {:.4} m",
+        sz.nodes, sz.triangles, sz.boundary_edges, sz.probes, q.min_angle_deg, q.min_edge
+    );
+    let _ = writeln!(s, "kernel state bytes (mesh + fluid + particles = total):");
+    for (name, (m, f, d)) in [
+        ("f64", state_bytes::<f64>(scene)),
+        ("f32", state_bytes::<f32>(scene)),
+        ("fast32", state_bytes::<Fast32>(scene)),
+    ] {
+        let _ = writeln!(s, "  {name:<6} {m} + {f} + {d} = {}", m + f + d);
+    }
+    s
+}

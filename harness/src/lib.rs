@@ -14,5 +14,6 @@ pub mod info;
 pub mod inputs;
 pub mod mesh_io;
 pub mod output;
+pub mod run;
 pub mod scene;
 pub mod topo;

@@ -82,6 +82,9 @@ impl<'m, 'a, R: Real> MeshTerrain<'m, 'a, R> {
                 let Some(n) = self.mesh.neighbour(e, k) else {
                     continue;
                 };
+                if n & BOUNDARY != 0 || (n as usize) >= ne {
+                    continue;
+                }
                 if out.contains(&n) || !self.within(n as usize, x, y, reach) {
                     continue;
                 }

@@ -1,0 +1,886 @@
+//! `debrisflow run`: builds the kernel's state from a resolved [`Scene`], drives the time
+//! loop, and writes every output.
+//!
+//! Storage is sized from the scene: the kernel's mesh, fluid and (only when the scene has
+//! particles) DEM buffers are allocated once, with exactly the lengths the kernel's
+//! `storage_len`/`DemLayout` functions give, before the time loop; nothing is allocated
+//! per step except the host-side output rows at output times.
+
+use crate::error::InputError;
+use crate::mesh_io::HostMesh;
+use crate::output::csvfmt::{Cell, CsvTable};
+use crate::output::{asc, png, vtk, OutputDir};
+use crate::scene::{self, BoundaryCondition, Precision, Scene};
+use debrisflow_kernel as k;
+use debrisflow_kernel::coupling::{CouplingMode, MeshTerrain};
+use debrisflow_kernel::dem::{
+    ContactList, Dem, DemLayout, DemParams, DragLaw, NewParticle, ParticleState, Stiffness,
+    DEFAULT_CONTACTS,
+};
+use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, MomentumForm};
+use debrisflow_kernel::mesh::{Mesh, MAX_TAGS};
+use debrisflow_kernel::real::Fast32;
+use debrisflow_kernel::rheology::Rheology;
+use debrisflow_kernel::sim::Coupled;
+use debrisflow_kernel::Real;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Options of a run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output directory.
+    pub out: PathBuf,
+    /// Precision override (the scene's otherwise).
+    pub precision: Option<Precision>,
+    /// End-time override, s.
+    pub until: Option<f64>,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// Why a run failed.
+#[derive(Debug)]
+pub enum RunError {
+    /// Bad input (scene, mesh, CSV…).
+    Input(InputError),
+    /// The kernel refused the scene or became unstable.
+    Kernel {
+        /// The kernel's error.
+        error: k::Error,
+        /// Simulated time, s.
+        t: f64,
+        /// What the harness was doing.
+        during: &'static str,
+    },
+}
+
+impl fmt::Display for RunError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RunError::Input(e) => write!(f, "{e}"),
+            RunError::Kernel { error, t, during } => {
+                write!(f, "kernel error while {during} at t = {t} s: {error}")
+            }
+        }
+    }
+}
+
+impl From<InputError> for RunError {
+    fn from(e: InputError) -> Self {
+        RunError::Input(e)
+    }
+}
+
+fn kerr(during: &'static str, t: f64) -> impl Fn(k::Error) -> RunError {
+    move |error| RunError::Kernel { error, t, during }
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// Output directory.
+    pub out: PathBuf,
+    /// Fluid steps.
+    pub steps: usize,
+    /// Simulated time reached, s.
+    pub t: f64,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Final-state digest (FNV-1a over the canonical bits of H, qx, qy and the particles).
+    pub digest: u64,
+    /// Whether the run reached its end time (false after Ctrl-C).
+    pub complete: bool,
+    /// Wall time split: fluid, particles (DEM + coupling), output, s.
+    pub split_s: [f64; 3],
+}
+
+/// Mapping from scene boundary tags to the kernel's tag slots (0 = untagged wall).
+pub struct TagMap {
+    /// Kernel slot of each scene tag.
+    pub slot: BTreeMap<u32, u32>,
+}
+
+impl TagMap {
+    /// Assigns slots 1.. to the scene's tags in increasing order.
+    pub fn new(scene: &Scene) -> Result<TagMap, InputError> {
+        let mut slot = BTreeMap::new();
+        let mut tags: Vec<u32> = scene.mesh.boundary.iter().map(|b| b.2).collect();
+        tags.extend(scene.boundaries.iter().map(|b| b.tag));
+        tags.sort_unstable();
+        tags.dedup();
+        for t in tags {
+            let s = slot.len() as u32 + 1;
+            if s as usize >= MAX_TAGS {
+                return Err(InputError::key(
+                    &scene.file,
+                    "boundary",
+                    format!(
+                        "the mesh has more than {} distinct boundary tags",
+                        MAX_TAGS - 1
+                    ),
+                ));
+            }
+            slot.insert(t, s);
+        }
+        Ok(TagMap { slot })
+    }
+}
+
+/// Kernel fluid parameters in precision `R` from the scene.
+pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
+    let f = R::from_f64;
+    let fp = &scene.fluid;
+    let r = &fp.rheology;
+    let rheology = Rheology::<R> {
+        kind: r.kind,
+        density: f(r.density),
+        viscosity: f(r.viscosity),
+        yield_stress: f(r.yield_stress),
+        manning_n: f(r.manning_n),
+        cross_mu0: f(r.cross_mu0),
+        cross_mu_inf: f(r.cross_mu_inf),
+        cross_kb: f(r.cross_kb),
+        gravity: f(r.gravity),
+    };
+    let wall = BoundaryKind::Wall {
+        slip: f(fp.wall_slip),
+    };
+    let mut boundary = [wall; MAX_TAGS];
+    for b in &scene.boundaries {
+        let Some(&s) = tags.slot.get(&b.tag) else {
+            continue;
+        };
+        boundary[s as usize] = match &b.condition {
+            BoundaryCondition::Wall { slip } => BoundaryKind::Wall { slip: f(*slip) },
+            BoundaryCondition::Inflow { .. } => BoundaryKind::Inflow,
+            BoundaryCondition::Outflow => BoundaryKind::Outflow,
+            BoundaryCondition::Stage(_) => BoundaryKind::Stage,
+        };
+    }
+    FluidParams {
+        gravity: f(r.gravity),
+        lumping: f(fp.lumping),
+        courant: f(fp.courant),
+        h_min: f(fp.h_min),
+        lapidus: f(fp.lapidus),
+        momentum: match fp.momentum {
+            scene::MomentumForm::Conservative => MomentumForm::Conservative,
+            scene::MomentumForm::Velocity => MomentumForm::Velocity,
+        },
+        rheology: Some(rheology),
+        boundary,
+        ..FluidParams::default()
+    }
+}
+
+/// The time-varying boundary data at time `t`.
+fn forcing<R: Real>(scene: &Scene, tags: &TagMap, t: f64) -> Forcing<R> {
+    let mut fo = Forcing::<R>::default();
+    for b in &scene.boundaries {
+        let Some(&s) = tags.slot.get(&b.tag) else {
+            continue;
+        };
+        let s = s as usize;
+        match &b.condition {
+            BoundaryCondition::Inflow { hydrograph, cv } => {
+                fo.discharge_m3s[s] = R::from_f64(hydrograph.discharge(t));
+                let c = hydrograph.concentration(t).or(*cv).unwrap_or(0.0);
+                fo.cv[s] = R::from_f64(c);
+            }
+            BoundaryCondition::Stage(eta) => fo.stage_m[s] = R::from_f64(*eta),
+            _ => {}
+        }
+    }
+    fo
+}
+
+/// Kernel DEM parameters from the scene.
+pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemParams) -> DemParams<R> {
+    let f = R::from_f64;
+    let r = &scene.fluid.rheology;
+    let stiffness = match d.stiffness {
+        scene::Stiffness::Constant(k_n) => Stiffness::Constant { k_n: f(k_n) },
+        scene::Stiffness::ContactDuration(t_c) => Stiffness::ContactDuration { t_c: f(t_c) },
+    };
+    let mut p = DemParams::new(stiffness, f(d.restitution));
+    p.gravity = f(r.gravity);
+    p.fluid_density = f(r.density);
+    p.dry_depth = f(scene.fluid.h_min);
+    p.drag = match d.drag {
+        scene::DragLaw::AnsleySmith => DragLaw::Bingham {
+            viscosity: f(r.viscosity.max(1e-6)),
+            yield_stress: f(r.yield_stress),
+        },
+        scene::DragLaw::SchillerNaumann => DragLaw::SchillerNaumann {
+            viscosity: f(r.viscosity.max(1e-6)),
+        },
+        scene::DragLaw::None => DragLaw::Constant { cd: R::ZERO },
+    };
+    p.mu_particle = f(d.friction);
+    p.mu_bed = f(d.wall_friction);
+    p.mu_wall = f(d.wall_friction);
+    // The scene counts DEM steps per contact duration; the kernel takes the fraction.
+    p.substep_factor = f(1.0 / d.substep_factor);
+    p
+}
+
+/// Bytes of kernel state a scene needs in precision `R`: (mesh, fluid, dem).
+pub fn state_bytes<R: Real>(scene: &Scene) -> (usize, usize, usize) {
+    let sz = scene.sizes();
+    let m = Mesh::<R>::storage_len(sz.nodes, sz.triangles).bytes::<R>();
+    let fl = Fluid::<R>::storage_len(sz.nodes, sz.triangles).bytes::<R>();
+    let dem = if sz.particle_capacity > 0 {
+        dem_layout(sz.particle_capacity).bytes::<R, DEFAULT_CONTACTS>()
+    } else {
+        0
+    };
+    (m, fl, dem)
+}
+
+fn dem_layout(capacity: usize) -> DemLayout {
+    DemLayout::new(capacity, (4 * capacity).max(64))
+}
+
+/// Runs `scene` and writes its outputs into `opt.out`.
+pub fn run(scene: &Scene, opt: &RunOptions, stop: &AtomicBool) -> Result<RunSummary, RunError> {
+    match opt.precision.unwrap_or(scene.run.precision) {
+        Precision::F64 => run_in::<f64>(scene, opt, stop),
+        Precision::F32 => run_in::<f32>(scene, opt, stop),
+        Precision::Fast32 => run_in::<Fast32>(scene, opt, stop),
+    }
+}
+
+/// Per-node maxima for the hazard maps.
+struct Maxima {
+    depth: Vec<f64>,
+    speed: Vec<f64>,
+    arrival: Vec<f64>,
+}
+
+/// Host-side rows collected during the run.
+struct Records {
+    ledger: CsvTable,
+    probes: CsvTable,
+    front: Vec<(f64, f64)>,
+    pvd: vtk::PvdSeries,
+    snapshot: usize,
+}
+
+fn run_in<R: Real>(
+    scene: &Scene,
+    opt: &RunOptions,
+    stop: &AtomicBool,
+) -> Result<RunSummary, RunError> {
+    let wall0 = Instant::now();
+    let out = OutputDir::create(&opt.out)?;
+    let hm = &scene.mesh;
+    let tags = TagMap::new(scene)?;
+    let sizes = scene.sizes();
+
+    // Mesh, in the run's precision, over buffers sized by the kernel.
+    let x: Vec<R> = hm.x.iter().map(|&v| R::from_f64(v)).collect();
+    let y: Vec<R> = hm.y.iter().map(|&v| R::from_f64(v)).collect();
+    let z: Vec<R> = hm.z.iter().map(|&v| R::from_f64(v)).collect();
+    let tri: Vec<u32> = hm.triangles.iter().flatten().copied().collect();
+    let edge_tags: Vec<[u32; 3]> = hm
+        .boundary
+        .iter()
+        .map(|&(a, b, t)| [a, b, tags.slot.get(&t).copied().unwrap_or(0)])
+        .collect();
+    let ml = Mesh::<R>::storage_len(sizes.nodes, sizes.triangles);
+    let mut mr = vec![R::ZERO; ml.reals];
+    let mut mu = vec![0u32; ml.indices];
+    let mesh = Mesh::new_checked(&x, &y, &z, &tri, &edge_tags, &mut mr, &mut mu)
+        .map_err(kerr("building the mesh", 0.0))?;
+
+    let params = fluid_params::<R>(scene, &tags);
+    let fl = Fluid::<R>::storage_len(sizes.nodes, sizes.triangles);
+    let mut fr = vec![R::ZERO; fl.reals];
+    let mut fu = vec![0u32; fl.indices];
+    let mut fluid =
+        Fluid::new(&mesh, params, &mut fr, &mut fu).map_err(kerr("setting up the fluid", 0.0))?;
+    {
+        let (h, qx, qy) = fluid.state_mut();
+        for i in 0..sizes.nodes {
+            h[i] = R::from_f64(scene.initial.h[i]);
+            qx[i] = R::from_f64(scene.initial.h[i] * scene.initial.u[i]);
+            qy[i] = R::from_f64(scene.initial.h[i] * scene.initial.v[i]);
+        }
+    }
+    fluid
+        .check_state()
+        .map_err(kerr("checking the initial state", 0.0))?;
+
+    // Particles: storage only when the scene has some.
+    let layout = dem_layout(sizes.particle_capacity.max(1));
+    let (mut dr, mut dw, mut dc) = if sizes.particle_capacity > 0 {
+        (
+            vec![R::ZERO; layout.reals()],
+            vec![0u32; layout.words()],
+            vec![ContactList::<R, DEFAULT_CONTACTS>::new(); layout.contact_lists()],
+        )
+    } else {
+        (Vec::new(), Vec::new(), Vec::new())
+    };
+    let dem = match (&scene.dem, sizes.particle_capacity > 0) {
+        (Some(d), true) => Some(
+            Dem::<R, DEFAULT_CONTACTS>::new(
+                dem_params::<R>(scene, d),
+                layout,
+                &mut dr,
+                &mut dw,
+                &mut dc,
+            )
+            .map_err(kerr("setting up the particles", 0.0))?,
+        ),
+        _ => None,
+    };
+    let mode = match scene.dem.as_ref().map(|d| d.coupling) {
+        Some(scene::Coupling::OneWay) => CouplingMode::OneWay,
+        _ => CouplingMode::TwoWay,
+    };
+    let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
+    let mut ids: Vec<u64> = Vec::with_capacity(sizes.particle_capacity);
+    let mut next_particle = 0usize;
+
+    let t_end = opt.until.unwrap_or(scene.run.end_time);
+    let dt_out = scene.run.output_interval;
+    let n = sizes.nodes;
+    let mut maxima = Maxima {
+        depth: vec![0.0; n],
+        speed: vec![0.0; n],
+        arrival: vec![f64::NAN; n],
+    };
+    let mut rec = Records {
+        ledger: CsvTable::new(&[
+            "t_s",
+            "dt_s",
+            "steps",
+            "wet_elements",
+            "active_elements",
+            "volume_m3",
+            "volume_in_m3",
+            "volume_out_m3",
+            "max_speed_ms",
+            "min_depth_m",
+            "particles",
+        ]),
+        probes: CsvTable::new(&["t_s", "probe", "h_m", "u_ms", "v_ms"]),
+        front: Vec::new(),
+        pvd: vtk::PvdSeries::new(),
+        snapshot: 0,
+    };
+    let v0 = sim.fluid.volume();
+    let (mut vin, mut vout) = (0.0f64, 0.0f64);
+    let mut t = 0.0f64;
+    let mut steps = 0usize;
+    let mut split = [0.0f64; 3];
+    let mut last = k::fluid::Ledger::default();
+    let progress = Progress::new(opt.quiet, t_end);
+
+    insert_due(scene, &mut sim, &mut ids, &mut next_particle, t)?;
+    let tw = Instant::now();
+    record(
+        scene,
+        &sim,
+        &ids,
+        t,
+        steps,
+        &last,
+        &mut maxima,
+        &mut rec,
+        &out,
+    )?;
+    split[2] += tw.elapsed().as_secs_f64();
+    let mut next_out = dt_out;
+    let mut complete = true;
+    let tol = 1e-9 * t_end.max(1.0);
+    while t < t_end - tol {
+        if stop.load(Ordering::Relaxed) {
+            complete = false;
+            break;
+        }
+        let target = next_out.min(t_end);
+        let fo = forcing::<R>(scene, &tags, t);
+        let t0 = Instant::now();
+        let ledger = sim
+            .fluid
+            .advance(R::from_f64(t), R::from_f64(target), &fo)
+            .map_err(kerr("stepping the fluid", t))?;
+        let t1 = Instant::now();
+        sim.advance_particles(R::from_f64(t), R::from_f64(ledger.dt_s))
+            .map_err(kerr("stepping the particles", t))?;
+        split[0] += (t1 - t0).as_secs_f64();
+        split[1] += t1.elapsed().as_secs_f64();
+        t += ledger.dt_s;
+        if (t - target).abs() <= tol {
+            t = target;
+        }
+        steps += 1;
+        vin += ledger.volume_in_m3.iter().sum::<f64>();
+        vout += ledger.volume_out_m3.iter().sum::<f64>();
+        last = ledger;
+        track_maxima(scene, &sim.fluid, t, &mut maxima);
+        insert_due(scene, &mut sim, &mut ids, &mut next_particle, t)?;
+        if t >= next_out - tol || t >= t_end - tol {
+            let tw = Instant::now();
+            record(
+                scene,
+                &sim,
+                &ids,
+                t,
+                steps,
+                &last,
+                &mut maxima,
+                &mut rec,
+                &out,
+            )?;
+            split[2] += tw.elapsed().as_secs_f64();
+            next_out += dt_out;
+        }
+        progress.show(t, wall0.elapsed().as_secs_f64());
+    }
+    progress.done();
+
+    // Final state, digest, and every output.
+    let tw = Instant::now();
+    let digest = state_digest(&sim);
+    let vol = sim.fluid.volume();
+    let vol_err = (vol - v0 - vin + vout) / v0.abs().max(f64::MIN_POSITIVE);
+    let wall_s = wall0.elapsed().as_secs_f64();
+    let mut summary = CsvTable::new(&[
+        "scene",
+        "precision",
+        "steps",
+        "t_s",
+        "wall_time_s",
+        "volume_m3",
+        "volume_error_rel",
+        "digest",
+        "complete",
+    ]);
+    summary.push(vec![
+        Cell::from(scene.name.as_str()),
+        Cell::from(R::NAME),
+        Cell::from(steps),
+        Cell::from(t),
+        Cell::from(wall_s),
+        Cell::from(vol),
+        Cell::from(vol_err),
+        Cell::from(format!("{digest:016x}")),
+        Cell::from(if complete { "true" } else { "false" }),
+    ]);
+    summary.write(&out.file("summary.csv"))?;
+    rec.ledger.write(&out.file("ledger.csv"))?;
+    rec.probes.write(&out.file("probes.csv"))?;
+    write_nodes(hm, &sim.fluid, &out)?;
+    write_max(&maxima, &out)?;
+    write_particles(&sim, &ids, &out)?;
+    rec.pvd.write(&out.file("series.pvd"))?;
+    write_pictures(scene, &sim, &maxima, &rec, &out)?;
+    let timing = format!(
+        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s\n{wall_s},{},{},{},{steps},{t}\n",
+        split[0], split[1], split[2]
+    );
+    out.write("timing.txt", timing.as_bytes())?;
+    split[2] += tw.elapsed().as_secs_f64();
+    let dir = if complete {
+        out.finish(&format!("{} {} {digest:016x}\n", scene.name, R::NAME))?
+    } else {
+        let p = out.path().to_path_buf();
+        crate::output::write_atomic(
+            &p.join("INCOMPLETE"),
+            format!("interrupted at t = {t} s of {t_end} s\n").as_bytes(),
+        )?;
+        p
+    };
+    Ok(RunSummary {
+        out: dir,
+        steps,
+        t,
+        wall_s,
+        digest,
+        complete,
+        split_s: split,
+    })
+}
+
+/// Inserts every scene particle whose release time has come.
+fn insert_due<R: Real>(
+    scene: &Scene,
+    sim: &mut Coupled<'_, R>,
+    ids: &mut Vec<u64>,
+    next: &mut usize,
+    t: f64,
+) -> Result<(), RunError> {
+    let Some(dem) = sim.dem.as_mut() else {
+        return Ok(());
+    };
+    let mesh = sim.fluid.mesh();
+    let terrain = MeshTerrain::new(mesh, &sim.fluid.params().boundary);
+    while *next < scene.particles.len() && scene.particles[*next].time <= t {
+        let p = &scene.particles[*next];
+        let loc = scene.mesh.locate(p.x, p.y).ok_or_else(|| {
+            InputError::key(
+                &scene.file,
+                "particles",
+                format!(
+                    "particle {} at ({}, {}) is outside the mesh",
+                    p.id, p.x, p.y
+                ),
+            )
+        })?;
+        let r = 0.5 * p.d;
+        let z =
+            p.z.unwrap_or_else(|| scene.mesh.interpolate(&loc, &scene.mesh.z) + r);
+        let f = R::from_f64;
+        dem.insert(
+            &terrain,
+            NewParticle {
+                position: [f(p.x), f(p.y), f(z)],
+                velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
+                radius: f(r),
+                density: f(p.density),
+                element_hint: loc.triangle,
+            },
+        )
+        .map_err(kerr("inserting a particle", t))?;
+        ids.push(p.id);
+        *next += 1;
+    }
+    Ok(())
+}
+
+/// Updates the per-node maxima after a step.
+fn track_maxima<R: Real>(scene: &Scene, fluid: &Fluid<'_, R>, t: f64, m: &mut Maxima) {
+    let thr = scene.output.arrival_depth;
+    for i in 0..m.depth.len() {
+        let h = fluid.depth()[i].to_f64();
+        let (u, v) = fluid.velocity(i);
+        let s = (u.to_f64().powi(2) + v.to_f64().powi(2)).sqrt();
+        if h > m.depth[i] {
+            m.depth[i] = h;
+        }
+        if h > thr && s > m.speed[i] {
+            m.speed[i] = s;
+        }
+        if h > thr && m.arrival[i].is_nan() {
+            m.arrival[i] = t;
+        }
+    }
+}
+
+/// Writes the output-time rows and the VTK snapshot.
+#[allow(clippy::too_many_arguments)]
+fn record<R: Real>(
+    scene: &Scene,
+    sim: &Coupled<'_, R>,
+    ids: &[u64],
+    t: f64,
+    steps: usize,
+    l: &k::fluid::Ledger,
+    m: &mut Maxima,
+    rec: &mut Records,
+    out: &OutputDir,
+) -> Result<(), RunError> {
+    let fl = &sim.fluid;
+    let np = sim.dem.as_ref().map_or(0, |d| d.len());
+    rec.ledger.push(vec![
+        t.into(),
+        l.dt_s.into(),
+        steps.into(),
+        l.wet_elements.into(),
+        l.active_elements.into(),
+        fl.volume().into(),
+        l.volume_in_m3.iter().sum::<f64>().into(),
+        l.volume_out_m3.iter().sum::<f64>().into(),
+        l.max_speed_ms.into(),
+        l.min_depth_m.into(),
+        np.into(),
+    ]);
+    for p in &scene.probes {
+        let w = p.at.weights;
+        let tri = scene.mesh.triangles[p.at.triangle as usize];
+        let (mut h, mut u, mut v) = (0.0, 0.0, 0.0);
+        for kk in 0..3 {
+            let i = tri[kk] as usize;
+            h += w[kk] * fl.depth()[i].to_f64();
+            let (ui, vi) = fl.velocity(i);
+            u += w[kk] * ui.to_f64();
+            v += w[kk] * vi.to_f64();
+        }
+        rec.probes.push(vec![
+            t.into(),
+            p.name.as_str().into(),
+            h.into(),
+            u.into(),
+            v.into(),
+        ]);
+    }
+    // Front: the largest x of a node deeper than the arrival depth (the flow runs along x).
+    let thr = scene.output.arrival_depth;
+    let front = (0..m.depth.len())
+        .filter(|&i| fl.depth()[i].to_f64() > thr)
+        .map(|i| scene.mesh.x[i])
+        .fold(f64::NAN, f64::max);
+    rec.front.push((t, front));
+    if scene.output.vtk {
+        let (h, u, v) = host_state(fl);
+        let name = format!("fluid_{:05}.vtu", rec.snapshot);
+        vtk::write_fluid_vtu(&out.file(&name), &scene.mesh, &h, &u, &v)?;
+        rec.pvd.push(t, 0, &name);
+        if sim.dem.is_some() {
+            let pname = format!("particles_{:05}.vtu", rec.snapshot);
+            vtk::write_particles_vtu(&out.file(&pname), &particle_snapshots(sim, ids))?;
+            rec.pvd.push(t, 1, &pname);
+        }
+        rec.snapshot += 1;
+    }
+    Ok(())
+}
+
+fn host_state<R: Real>(fl: &Fluid<'_, R>) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = fl.depth().len();
+    let h = fl.depth().iter().map(|v| v.to_f64()).collect();
+    let mut u = Vec::with_capacity(n);
+    let mut v = Vec::with_capacity(n);
+    for i in 0..n {
+        let (a, b) = fl.velocity(i);
+        u.push(a.to_f64());
+        v.push(b.to_f64());
+    }
+    (h, u, v)
+}
+
+fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::ParticleSnapshot> {
+    let Some(dem) = sim.dem.as_ref() else {
+        return Vec::new();
+    };
+    (0..dem.len())
+        .filter_map(|i| {
+            let p = dem.position(i)?;
+            let v = dem.velocity(i)?;
+            let state = match dem.state(i)? {
+                ParticleState::Moving => vtk::ParticleState::Moving,
+                ParticleState::Deposited => vtk::ParticleState::Deposited,
+                ParticleState::Exited { .. } => vtk::ParticleState::Exited,
+            };
+            Some(vtk::ParticleSnapshot {
+                id: ids.get(i).copied().unwrap_or(i as u64),
+                pos: [p[0].to_f64(), p[1].to_f64(), p[2].to_f64()],
+                vel: [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()],
+                d: 2.0 * dem.radius(i)?.to_f64(),
+                state,
+            })
+        })
+        .collect()
+}
+
+/// FNV-1a over the canonical bits of H, qx, qy, then the particles' digest.
+fn state_digest<R: Real>(sim: &Coupled<'_, R>) -> u64 {
+    let mut d = k::digest::Digest::new();
+    d.reals(sim.fluid.depth())
+        .reals(sim.fluid.qx())
+        .reals(sim.fluid.qy());
+    if let Some(dem) = sim.dem.as_ref() {
+        d.u64(dem.digest());
+    }
+    d.value()
+}
+
+fn write_nodes<R: Real>(hm: &HostMesh, fl: &Fluid<'_, R>, out: &OutputDir) -> Result<(), RunError> {
+    let mut t = CsvTable::new(&["id", "x_m", "y_m", "z_m", "h_m", "u_ms", "v_ms"]);
+    for i in 0..hm.node_count() {
+        let (u, v) = fl.velocity(i);
+        t.push(vec![
+            i.into(),
+            hm.x[i].into(),
+            hm.y[i].into(),
+            hm.z[i].into(),
+            real_cell(fl.depth()[i]),
+            real_cell(u),
+            real_cell(v),
+        ]);
+    }
+    t.write(&out.file("nodes.csv"))?;
+    Ok(())
+}
+
+/// A kernel value in its own precision's shortest round-trip form.
+fn real_cell<R: Real>(x: R) -> Cell {
+    if R::BYTES == 4 {
+        Cell::from(x.to_f64() as f32)
+    } else {
+        Cell::from(x.to_f64())
+    }
+}
+
+fn write_max(m: &Maxima, out: &OutputDir) -> Result<(), RunError> {
+    let mut t = CsvTable::new(&["id", "max_depth_m", "max_speed_ms", "arrival_s"]);
+    for i in 0..m.depth.len() {
+        t.push(vec![
+            i.into(),
+            m.depth[i].into(),
+            m.speed[i].into(),
+            m.arrival[i].into(),
+        ]);
+    }
+    t.write(&out.file("max.csv"))?;
+    Ok(())
+}
+
+fn write_particles<R: Real>(
+    sim: &Coupled<'_, R>,
+    ids: &[u64],
+    out: &OutputDir,
+) -> Result<(), RunError> {
+    let mut t = CsvTable::new(&[
+        "id",
+        "x_m",
+        "y_m",
+        "z_m",
+        "vx_ms",
+        "vy_ms",
+        "vz_ms",
+        "diameter_m",
+        "state",
+    ]);
+    if let Some(dem) = sim.dem.as_ref() {
+        for i in 0..dem.len() {
+            let (Some(p), Some(v), Some(r), Some(s)) = (
+                dem.position(i),
+                dem.velocity(i),
+                dem.radius(i),
+                dem.state(i),
+            ) else {
+                continue;
+            };
+            let state = match s {
+                ParticleState::Moving => "moving",
+                ParticleState::Deposited => "deposited",
+                ParticleState::Exited { .. } => "exited",
+            };
+            t.push(vec![
+                (ids.get(i).copied().unwrap_or(i as u64) as i64).into(),
+                real_cell(p[0]),
+                real_cell(p[1]),
+                real_cell(p[2]),
+                real_cell(v[0]),
+                real_cell(v[1]),
+                real_cell(v[2]),
+                real_cell(R::from_f64(2.0) * r),
+                state.into(),
+            ]);
+        }
+    }
+    t.write(&out.file("particles.csv"))?;
+    Ok(())
+}
+
+fn write_pictures<R: Real>(
+    scene: &Scene,
+    sim: &Coupled<'_, R>,
+    m: &Maxima,
+    rec: &Records,
+    out: &OutputDir,
+) -> Result<(), RunError> {
+    let hm = &scene.mesh;
+    if scene.output.asc {
+        let cell = scene.output.raster_cell;
+        asc::write_asc(
+            &out.file("max_depth.asc"),
+            &asc::rasterise(hm, &m.depth, cell),
+        )?;
+        asc::write_asc(
+            &out.file("max_speed.asc"),
+            &asc::rasterise(hm, &m.speed, cell),
+        )?;
+        let arrival: Vec<f64> = m
+            .arrival
+            .iter()
+            .map(|&a| if a.is_nan() { -1.0 } else { a })
+            .collect();
+        asc::write_asc(
+            &out.file("arrival_time.asc"),
+            &asc::rasterise(hm, &arrival, cell),
+        )?;
+    }
+    if scene.output.png {
+        let (h, _, _) = host_state(&sim.fluid);
+        let dots: Vec<png::Dot> = particle_snapshots(sim, &[])
+            .iter()
+            .filter(|p| p.state != vtk::ParticleState::Exited)
+            .map(|p| png::Dot {
+                x: p.pos[0],
+                y: p.pos[1],
+                d: p.d,
+            })
+            .collect();
+        png::depth_map(hm, &h, &dots, &png::DepthMapOptions::default())
+            .write(&out.file("depth.png"))?;
+        let series = [png::Series {
+            label: "front (largest x with h > arrival depth)".into(),
+            points: rec.front.clone(),
+        }];
+        png::line_plot(&series, "t (s)", "front x (m)", 800, 500).write(&out.file("front.png"))?;
+    }
+    Ok(())
+}
+
+/// A progress bar on stderr: only on a terminal, only after the first second.
+struct Progress {
+    on: bool,
+    t_end: f64,
+    last: std::cell::Cell<f64>,
+}
+
+impl Progress {
+    fn new(quiet: bool, t_end: f64) -> Self {
+        Progress {
+            on: !quiet && std::io::stderr().is_terminal(),
+            t_end,
+            last: std::cell::Cell::new(0.0),
+        }
+    }
+    fn show(&self, t: f64, wall: f64) {
+        if !self.on || wall < 1.0 || wall - self.last.get() < 0.2 {
+            return;
+        }
+        self.last.set(wall);
+        let frac = (t / self.t_end).clamp(0.0, 1.0);
+        let w = 40;
+        let fill = (frac * w as f64) as usize;
+        let eta = if frac > 0.0 {
+            wall * (1.0 - frac) / frac
+        } else {
+            0.0
+        };
+        let mut e = std::io::stderr();
+        let _ = write!(
+            e,
+            "\r[{}{}] {:5.1}%  t = {:.3} s  wall {:.1} s  eta {:.0} s ",
+            "#".repeat(fill),
+            " ".repeat(w - fill),
+            100.0 * frac,
+            t,
+            wall,
+            eta
+        );
+        let _ = e.flush();
+    }
+    fn done(&self) {
+        if self.on && self.last.get() > 0.0 {
+            eprintln!();
+        }
+    }
+}
+
+/// Where the default scene's results go when no `--out` is given.
+pub fn default_out(scene: &Scene) -> PathBuf {
+    Path::new("out").join(&scene.name)
+}
