@@ -536,8 +536,12 @@ fn insert_due<R: Real>(
             )
         })?;
         let r = 0.5 * p.d;
-        let z =
-            p.z.unwrap_or_else(|| scene.mesh.interpolate(&loc, &scene.mesh.z) + r);
+        // Resting on the bed: the centre lies r from the bed plane along its normal, i.e.
+        // r·sqrt(1 + |∇z_b|²) above the bed vertically (no initial overlap to spring out of).
+        let z = p.z.unwrap_or_else(|| {
+            let (gx, gy) = bed_gradient(&scene.mesh, loc.triangle as usize);
+            scene.mesh.interpolate(&loc, &scene.mesh.z) + r * (1.0 + gx * gx + gy * gy).sqrt()
+        });
         let f = R::from_f64;
         dem.insert(
             &terrain,
@@ -554,6 +558,18 @@ fn insert_due<R: Real>(
         *next += 1;
     }
     Ok(())
+}
+
+/// Gradient of the bed over triangle `t` of the host mesh, (∂z/∂x, ∂z/∂y).
+fn bed_gradient(m: &HostMesh, t: usize) -> (f64, f64) {
+    let [a, b, c] = m.triangles[t].map(|i| i as usize);
+    let (x1, y1, z1) = (m.x[b] - m.x[a], m.y[b] - m.y[a], m.z[b] - m.z[a]);
+    let (x2, y2, z2) = (m.x[c] - m.x[a], m.y[c] - m.y[a], m.z[c] - m.z[a]);
+    let det = x1 * y2 - x2 * y1;
+    if det == 0.0 {
+        return (0.0, 0.0);
+    }
+    ((z1 * y2 - z2 * y1) / det, (x1 * z2 - x2 * z1) / det)
 }
 
 /// Updates the per-node maxima after a step.
