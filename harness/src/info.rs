@@ -17,7 +17,33 @@ pub fn kernel_info() -> String {
         s,
         "scalar backends: f64 (libm), f32 (libm), fast32 (micromath)"
     );
+    let _ = writeln!(
+        s,
+        "kernel state bytes per node / per element (mesh + fluid), per particle (DEM):"
+    );
+    let _ = writeln!(s, "  f64    {}", per_item::<f64>());
+    let _ = writeln!(s, "  f32    {}", per_item::<f32>());
+    let _ = writeln!(s, "  fast32 {}", per_item::<k::real::Fast32>());
     s
+}
+
+/// Bytes of state per node, per element and per particle in precision `R` (the storage
+/// functions are affine in the counts, so differences give the per-item cost).
+fn per_item<R: k::Real>() -> String {
+    use k::dem::{DemLayout, DEFAULT_CONTACTS};
+    use k::fluid::Fluid;
+    use k::mesh::Mesh;
+    let total = |n: usize, e: usize| {
+        Mesh::<R>::storage_len(n, e).bytes::<R>() + Fluid::<R>::storage_len(n, e).bytes::<R>()
+    };
+    let base = total(0, 0);
+    let node = total(1, 0) - base;
+    let elem = total(0, 1) - base;
+    let particle = DemLayout::new(1, 0).bytes::<R, DEFAULT_CONTACTS>()
+        - DemLayout::new(0, 0).bytes::<R, DEFAULT_CONTACTS>();
+    format!(
+        "{node} B/node, {elem} B/element, {particle} B/particle (contact list of {DEFAULT_CONTACTS})"
+    )
 }
 
 /// Active physics, sizes and the exact bytes of kernel state `scene` needs per precision.
