@@ -762,13 +762,6 @@ impl<'a, R: Real> Fluid<'a, R> {
         (-slip * vt * ny, slip * vt * nx)
     }
 
-    fn slip_of(&self, role: u32) -> R {
-        match self.p.boundary[(role & 0xff) as usize % MAX_TAGS] {
-            BoundaryKind::Wall { slip } => slip,
-            _ => R::ONE,
-        }
-    }
-
     /// Advances the state by `dt`, s, from time `t`, s, with the boundary inputs `forcing`.
     ///
     /// Errors: [`Error::BadParameter`] for a non-finite or non-positive `dt`, negative
@@ -808,6 +801,35 @@ impl<'a, R: Real> Fluid<'a, R> {
     #[allow(clippy::needless_range_loop)]
     fn step_inner(&mut self, t: R, dt: R, forcing: &Forcing<R>) -> Result<Ledger> {
         let mesh = self.mesh;
+        // Distinct fields as distinct slices: the optimiser then knows they do not alias.
+        let boundary = self.p.boundary;
+        let rheo = self.rheo;
+        let has_rheo = self.has_rheo;
+        let has_yield = self.has_yield;
+        let inflow_len = self.inflow_len;
+        let (h, qx, qy, h0, qx0, qy0) = (
+            &mut *self.h,
+            &mut *self.qx,
+            &mut *self.qy,
+            &mut *self.h0,
+            &mut *self.qx0,
+            &mut *self.qy0,
+        );
+        let (ux, uy, cap, pout, dm, dqx, dqy) = (
+            &mut *self.ux,
+            &mut *self.uy,
+            &mut *self.cap,
+            &mut *self.pout,
+            &mut *self.dm,
+            &mut *self.dqx,
+            &mut *self.dqy,
+        );
+        let (bhalf, bnx, bny, role_a) = (&*self.bhalf, &*self.bnx, &*self.bny, &*self.role);
+        let (trs, mark, active_a) = (&mut *self.tr, &mut *self.mark, &mut *self.active);
+        let slip_of = |role: u32| match boundary[(role & 0xff) as usize % MAX_TAGS] {
+            BoundaryKind::Wall { slip } => slip,
+            _ => R::ONE,
+        };
         let nn = mesh.nodes();
         let tri = mesh.triangles();
         let area = mesh.areas();
@@ -832,19 +854,19 @@ impl<'a, R: Real> Fluid<'a, R> {
 
         // ---- Start of step: Uⁿ, velocities, activity.
         for i in 0..nn {
-            let h = self.h[i];
-            self.h0[i] = h;
-            let u = desing(self.qx[i], h, hmin);
-            let v = desing(self.qy[i], h, hmin);
-            self.ux[i] = u;
-            self.uy[i] = v;
-            self.mark[i] = 0;
-            let code = (self.role[i] >> 8) & 0xff;
-            let tag = (self.role[i] & 0xff) as usize % MAX_TAGS;
+            let h = h[i];
+            h0[i] = h;
+            let u = desing(qx[i], h, hmin);
+            let v = desing(qy[i], h, hmin);
+            ux[i] = u;
+            uy[i] = v;
+            mark[i] = 0;
+            let code = (role_a[i] >> 8) & 0xff;
+            let tag = (role_a[i] & 0xff) as usize % MAX_TAGS;
             if (code == ROLE_INFLOW && forcing.discharge_m3s[tag] > R::ZERO)
                 || (code == ROLE_STAGE && forcing.stage_m[tag] > zb[i])
             {
-                self.mark[i] = 1;
+                mark[i] = 1;
             }
         }
         let ne = mesh.elems();
@@ -854,62 +876,55 @@ impl<'a, R: Real> Fluid<'a, R> {
                 tri[3 * e + 1] as usize,
                 tri[3 * e + 2] as usize,
             );
-            if self.h0[a] > R::ZERO || self.h0[b] > R::ZERO || self.h0[c] > R::ZERO {
-                self.mark[a] |= 2;
-                self.mark[b] |= 2;
-                self.mark[c] |= 2;
+            if h0[a] > R::ZERO || h0[b] > R::ZERO || h0[c] > R::ZERO {
+                mark[a] |= 2;
+                mark[b] |= 2;
+                mark[c] |= 2;
             }
-            if self.h0[a] > hmin || self.h0[b] > hmin || self.h0[c] > hmin {
+            if h0[a] > hmin || h0[b] > hmin || h0[c] > hmin {
                 ledger.wet_elements += 1;
             }
         }
         let mut na = 0usize;
         for e in 0..ne {
-            if self.mark[tri[3 * e] as usize] != 0
-                || self.mark[tri[3 * e + 1] as usize] != 0
-                || self.mark[tri[3 * e + 2] as usize] != 0
+            if mark[tri[3 * e] as usize] != 0
+                || mark[tri[3 * e + 1] as usize] != 0
+                || mark[tri[3 * e + 2] as usize] != 0
             {
-                self.active[na] = e as u32;
+                active_a[na] = e as u32;
                 na += 1;
             }
         }
-        self.n_active = na;
+        let n_active = na;
         ledger.active_elements = na;
 
         // Dry-front velocity and walls on uⁿ; qⁿ = Hⁿ uⁿ (prototype: the state is (H, u)).
         for i in 0..nn {
-            self.pout[i] = R::ZERO;
-            self.dm[i] = R::ZERO;
-            self.dqx[i] = R::ZERO;
-            self.dqy[i] = R::ZERO;
+            pout[i] = R::ZERO;
+            dm[i] = R::ZERO;
+            dqx[i] = R::ZERO;
+            dqy[i] = R::ZERO;
         }
-        self.dry_velocity(na);
+        dry_velocity(tri, &active_a[..na], role_a, h, ux, uy, dm, dqx, dqy, hmin);
         for i in 0..nn {
-            let role = self.role[i];
+            let role = role_a[i];
             if (role >> 8) & 0xff == ROLE_WALL {
-                let (u, v) = Self::wall(
-                    role,
-                    self.bnx[i],
-                    self.bny[i],
-                    self.slip_of(role),
-                    self.ux[i],
-                    self.uy[i],
-                );
-                self.ux[i] = u;
-                self.uy[i] = v;
+                let (u, v) = Self::wall(role, bnx[i], bny[i], slip_of(role), ux[i], uy[i]);
+                ux[i] = u;
+                uy[i] = v;
             }
             if velocity_form {
-                self.qx0[i] = self.ux[i];
-                self.qy0[i] = self.uy[i];
+                qx0[i] = ux[i];
+                qy0[i] = uy[i];
             } else {
-                self.qx0[i] = self.h0[i] * self.ux[i];
-                self.qy0[i] = self.h0[i] * self.uy[i];
+                qx0[i] = h0[i] * ux[i];
+                qy0[i] = h0[i] * uy[i];
             }
-            self.cap[i] = R::ZERO;
+            cap[i] = R::ZERO;
         }
         // Thin-node cap: max |uⁿ| over the node and its neighbours.
         for ai in 0..na {
-            let e = self.active[ai] as usize;
+            let e = active_a[ai] as usize;
             let v = [
                 tri[3 * e] as usize,
                 tri[3 * e + 1] as usize,
@@ -917,10 +932,10 @@ impl<'a, R: Real> Fluid<'a, R> {
             ];
             let mut m = R::ZERO;
             for &i in &v {
-                m = m.max((self.ux[i].sq() + self.uy[i].sq()).sqrt());
+                m = m.max((ux[i].sq() + uy[i].sq()).sqrt());
             }
             for &i in &v {
-                self.cap[i] = self.cap[i].max(m);
+                cap[i] = cap[i].max(m);
             }
         }
 
@@ -930,7 +945,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             let adt = R::from_f64(alpha) * dt;
             // Element pass 1: fluxes, gravity, lumping, Lapidus; outflow sums.
             for ai in 0..na {
-                let e = self.active[ai] as usize;
+                let e = active_a[ai] as usize;
                 let v = [
                     tri[3 * e] as usize,
                     tri[3 * e + 1] as usize,
@@ -939,9 +954,9 @@ impl<'a, R: Real> Fluid<'a, R> {
                 let a = area[e];
                 let b = [bc[3 * e], bc[3 * e + 1], bc[3 * e + 2]];
                 let c = [cc[3 * e], cc[3 * e + 1], cc[3 * e + 2]];
-                let hh = [self.h[v[0]], self.h[v[1]], self.h[v[2]]];
-                let uu = [self.ux[v[0]], self.ux[v[1]], self.ux[v[2]]];
-                let vv = [self.uy[v[0]], self.uy[v[1]], self.uy[v[2]]];
+                let hh = [h[v[0]], h[v[1]], h[v[2]]];
+                let uu = [ux[v[0]], ux[v[1]], ux[v[2]]];
+                let vv = [uy[v[0]], uy[v[1]], uy[v[2]]];
                 // q̄ = mean nodal q (1/A ∫ q for linear q); G_i = A q̄·∇N_i = (b_i q̄x + c_i q̄y)/2.
                 let qbx = (hh[0] * uu[0] + hh[1] * uu[1] + hh[2] * uu[2]) * third;
                 let qby = (hh[0] * vv[0] + hh[1] * vv[1] + hh[2] * vv[2]) * third;
@@ -994,21 +1009,21 @@ impl<'a, R: Real> Fluid<'a, R> {
                     for j in 0..3 {
                         let rx = (sx + ax[j]) * w24 + wg * gx;
                         let ry = (sy + ay[j]) * w24 + wg * gy;
-                        self.dqx[v[j]] -= adt * rx;
-                        self.dqy[v[j]] -= adt * ry;
+                        dqx[v[j]] -= adt * rx;
+                        dqy[v[j]] -= adt * ry;
                     }
                 } else {
                     let hs = hh[0] + hh[1] + hh[2];
                     let w = g * a * twelfth;
                     for j in 0..3 {
                         let f = adt * w * (hh[j] + hs);
-                        self.dqx[v[j]] -= f * gx;
-                        self.dqy[v[j]] -= f * gy;
+                        dqx[v[j]] -= f * gx;
+                        dqy[v[j]] -= f * gy;
                     }
                 }
                 // Lumping coefficient: off where all three nodes are arrested by yield.
-                let arrested = self.has_yield
-                    && (0..3).all(|j| self.qx0[v[j]] == R::ZERO && self.qy0[v[j]] == R::ZERO);
+                let arrested =
+                    has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO);
                 let d = if arrested {
                     R::ZERO
                 } else {
@@ -1029,10 +1044,8 @@ impl<'a, R: Real> Fluid<'a, R> {
                     let (ni, nj) = (v[i], v[j]);
                     // Median-dual flux i → j, and the lumping transfer (1−e)(A/12)(ηⁿ_i − ηⁿ_j).
                     let mut tp = adt * (gg[j] - gg[i]) * third;
-                    let mut tw = d * ((zb[ni] + self.h0[ni]) - (zb[nj] + self.h0[nj]));
-                    if (tw > R::ZERO && !(self.h0[ni] > hmin))
-                        || (tw < R::ZERO && !(self.h0[nj] > hmin))
-                    {
+                    let mut tw = d * ((zb[ni] + h0[ni]) - (zb[nj] + h0[nj]));
+                    if (tw > R::ZERO && !(h0[ni] > hmin)) || (tw < R::ZERO && !(h0[nj] > hmin)) {
                         tw = R::ZERO;
                     }
                     tp += tw;
@@ -1046,37 +1059,38 @@ impl<'a, R: Real> Fluid<'a, R> {
                         };
                         let fx = adt * cond * wgt * (uu[i] - uu[j]);
                         let fy = adt * cond * wgt * (vv[i] - vv[j]);
-                        self.dqx[ni] -= fx;
-                        self.dqx[nj] += fx;
-                        self.dqy[ni] -= fy;
-                        self.dqy[nj] += fy;
+                        dqx[ni] -= fx;
+                        dqx[nj] += fx;
+                        dqy[ni] -= fy;
+                        dqy[nj] += fy;
                     }
                     if velocity_form {
                         // Lumping of uⁿ: (M̃ − M_L) uⁿ as transfers.
-                        let lx = d * (self.qx0[ni] - self.qx0[nj]);
-                        let ly = d * (self.qy0[ni] - self.qy0[nj]);
-                        self.dqx[ni] -= lx;
-                        self.dqx[nj] += lx;
-                        self.dqy[ni] -= ly;
-                        self.dqy[nj] += ly;
+                        let lx = d * (qx0[ni] - qx0[nj]);
+                        let ly = d * (qy0[ni] - qy0[nj]);
+                        dqx[ni] -= lx;
+                        dqx[nj] += lx;
+                        dqy[ni] -= ly;
+                        dqy[nj] += ly;
                     }
                     if tp > R::ZERO {
-                        self.pout[ni] += tp;
+                        pout[ni] += tp;
                     } else {
-                        self.pout[nj] -= tp;
+                        pout[nj] -= tp;
                     }
                     tr[p] = tp;
                 }
-                self.tr[3 * e] = tr[0];
-                self.tr[3 * e + 1] = tr[1];
-                self.tr[3 * e + 2] = tr[2];
+                trs[3 * e] = tr[0];
+                trs[3 * e + 1] = tr[1];
+                trs[3 * e + 2] = tr[2];
             }
             // Node pass A: boundary outflow, limiter ratio r_i = min(1, M_L Hⁿ / P_i).
             for i in 0..nn {
-                let out = self.outflow_amount(i, adt);
-                let p = self.pout[i] + out;
-                let avail = ml[i] * self.h0[i];
-                self.pout[i] = if p > avail {
+                let out =
+                    outflow_amount(role_a[i], h[i], ux[i], uy[i], bnx[i], bny[i], bhalf[i], adt);
+                let p = pout[i] + out;
+                let avail = ml[i] * h0[i];
+                pout[i] = if p > avail {
                     if last {
                         ledger.limited_node_stages += 1;
                     }
@@ -1091,7 +1105,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             }
             // Element pass 2: scale by the source's ratio, scatter mass and momentum.
             for ai in 0..na {
-                let e = self.active[ai] as usize;
+                let e = active_a[ai] as usize;
                 let v = [
                     tri[3 * e] as usize,
                     tri[3 * e + 1] as usize,
@@ -1099,57 +1113,56 @@ impl<'a, R: Real> Fluid<'a, R> {
                 ];
                 for p in 0..3 {
                     let (ni, nj) = (v[p], v[(p + 1) % 3]);
-                    let mut tp = self.tr[3 * e + p];
-                    tp *= if tp > R::ZERO {
-                        self.pout[ni]
-                    } else {
-                        self.pout[nj]
-                    };
-                    self.dm[ni] -= tp;
-                    self.dm[nj] += tp;
+                    let mut tp = trs[3 * e + p];
+                    tp *= if tp > R::ZERO { pout[ni] } else { pout[nj] };
+                    dm[ni] -= tp;
+                    dm[nj] += tp;
                     if !velocity_form {
-                        let fx = tp * half * (self.ux[ni] + self.ux[nj]);
-                        let fy = tp * half * (self.uy[ni] + self.uy[nj]);
-                        self.dqx[ni] -= fx;
-                        self.dqx[nj] += fx;
-                        self.dqy[ni] -= fy;
-                        self.dqy[nj] += fy;
+                        let fx = tp * half * (ux[ni] + ux[nj]);
+                        let fy = tp * half * (uy[ni] + uy[nj]);
+                        dqx[ni] -= fx;
+                        dqx[nj] += fx;
+                        dqy[ni] -= fy;
+                        dqy[nj] += fy;
                     }
                 }
             }
             // Node pass B: new depth and momentum, walls, friction, velocity, caps.
+            let mut n_recv = 0usize;
             for i in 0..nn {
-                let role = self.role[i];
+                let role = role_a[i];
                 let code = (role >> 8) & 0xff;
                 let tag = (role & 0xff) as usize % MAX_TAGS;
                 let m = ml[i];
-                let mut gain = self.dm[i];
-                let mut mgx = self.dqx[i];
-                let mut mgy = self.dqy[i];
-                self.dm[i] = R::ZERO;
-                self.dqx[i] = R::ZERO;
-                self.dqy[i] = R::ZERO;
+                let mut gain = dm[i];
+                let mut mgx = dqx[i];
+                let mut mgy = dqy[i];
+                dm[i] = R::ZERO;
+                dqx[i] = R::ZERO;
+                dqy[i] = R::ZERO;
                 if code == ROLE_OUTFLOW {
-                    let out = self.outflow_amount(i, adt) * self.pout[i];
+                    let out = outflow_amount(
+                        role_a[i], h[i], ux[i], uy[i], bnx[i], bny[i], bhalf[i], adt,
+                    ) * pout[i];
                     gain -= out;
                     if !velocity_form {
-                        mgx -= out * self.ux[i];
-                        mgy -= out * self.uy[i];
+                        mgx -= out * ux[i];
+                        mgy -= out * uy[i];
                     }
                     if last {
                         ledger.volume_out_m3[tag] += out.to_f64();
                     }
                 } else if code == ROLE_INFLOW {
-                    let len = self.inflow_len[tag];
+                    let len = inflow_len[tag];
                     let qin = forcing.discharge_m3s[tag];
                     if len > R::ZERO && qin > R::ZERO {
-                        let amount = adt * qin * self.bhalf[i] / len;
+                        let amount = adt * qin * bhalf[i] / len;
                         gain += amount;
                         // Critical velocity of the unit discharge Q/L, along −n.
                         let vin = (g * qin / len).cbrt();
                         if !velocity_form {
-                            mgx -= amount * vin * self.bnx[i];
-                            mgy -= amount * vin * self.bny[i];
+                            mgx -= amount * vin * bnx[i];
+                            mgy -= amount * vin * bny[i];
                         }
                         if last {
                             ledger.volume_in_m3[tag] += amount.to_f64();
@@ -1157,22 +1170,22 @@ impl<'a, R: Real> Fluid<'a, R> {
                         }
                     }
                 }
-                let mut h = (self.h0[i] + gain / m).max(R::ZERO);
+                let mut hn = (h0[i] + gain / m).max(R::ZERO);
                 if code == ROLE_STAGE {
                     let hs = (forcing.stage_m[tag] - zb[i]).max(R::ZERO);
                     if last {
-                        let d = (m * (hs - h)).to_f64();
+                        let d = (m * (hs - hn)).to_f64();
                         if d > 0.0 {
                             ledger.volume_in_m3[tag] += d;
                         } else {
                             ledger.volume_out_m3[tag] -= d;
                         }
                     }
-                    h = hs;
+                    hn = hs;
                 }
                 // Momentum (or velocity) predictor.
-                let (mut sx, mut sy) = (self.qx0[i] + mgx / m, self.qy0[i] + mgy / m);
-                if !(h.is_finite() && sx.is_finite() && sy.is_finite()) {
+                let (mut sx, mut sy) = (qx0[i] + mgx / m, qy0[i] + mgy / m);
+                if !(hn.is_finite() && sx.is_finite() && sy.is_finite()) {
                     return Err(Error::Unstable {
                         what: "non-finite fluid state",
                         index: i,
@@ -1180,42 +1193,41 @@ impl<'a, R: Real> Fluid<'a, R> {
                     });
                 }
                 if code == ROLE_WALL {
-                    let (a, b) =
-                        Self::wall(role, self.bnx[i], self.bny[i], self.slip_of(role), sx, sy);
+                    let (a, b) = Self::wall(role, bnx[i], bny[i], slip_of(role), sx, sy);
                     sx = a;
                     sy = b;
                 } else if code == ROLE_INFLOW && velocity_form {
-                    let len = self.inflow_len[tag];
+                    let len = inflow_len[tag];
                     let qin = forcing.discharge_m3s[tag];
                     if len > R::ZERO && qin > R::ZERO {
                         let vin = (g * qin / len).cbrt();
-                        sx = -vin * self.bnx[i];
-                        sy = -vin * self.bny[i];
+                        sx = -vin * bnx[i];
+                        sy = -vin * bny[i];
                     }
                 }
                 let (mut u, mut v);
                 if velocity_form {
-                    let f = if self.has_rheo {
-                        let s = h * (sx * sx + sy * sy).sqrt();
-                        self.rheo.friction_factor(h, s, adt)
+                    let f = if has_rheo {
+                        let s = hn * (sx * sx + sy * sy).sqrt();
+                        rheo.friction_factor(hn, s, adt)
                     } else {
                         R::ONE
                     };
                     u = f * sx;
                     v = f * sy;
                 } else {
-                    let f = if self.has_rheo {
+                    let f = if has_rheo {
                         self.rheo
-                            .friction_factor(h, (sx * sx + sy * sy).sqrt(), adt)
+                            .friction_factor(hn, (sx * sx + sy * sy).sqrt(), adt)
                     } else {
                         R::ONE
                     };
                     let (qx, qy) = (f * sx, f * sy);
-                    u = desing(qx, h, hmin);
-                    v = desing(qy, h, hmin);
-                    if h < thin {
+                    u = desing(qx, hn, hmin);
+                    v = desing(qy, hn, hmin);
+                    if hn < thin {
                         let s = (u * u + v * v).sqrt();
-                        let c = self.cap[i];
+                        let c = cap[i];
                         if s > c {
                             let r = if s > R::ZERO { c / s } else { R::ZERO };
                             u *= r;
@@ -1223,26 +1235,24 @@ impl<'a, R: Real> Fluid<'a, R> {
                         }
                     }
                 }
-                self.h[i] = h;
-                self.ux[i] = u;
-                self.uy[i] = v;
-                self.pout[i] = R::ZERO;
+                h[i] = hn;
+                if !(hn > hmin) || code == ROLE_STAGE {
+                    n_recv += 1;
+                }
+                ux[i] = u;
+                uy[i] = v;
+                pout[i] = R::ZERO;
             }
             // Dry-front velocity, walls on it, and reset of the accumulators.
-            self.dry_velocity(na);
+            if n_recv > 0 {
+                dry_velocity(tri, &active_a[..na], role_a, h, ux, uy, dm, dqx, dqy, hmin);
+            }
             for i in 0..nn {
-                let role = self.role[i];
-                if !(self.h[i] > hmin) && (role >> 8) & 0xff == ROLE_WALL {
-                    let (u, v) = Self::wall(
-                        role,
-                        self.bnx[i],
-                        self.bny[i],
-                        self.slip_of(role),
-                        self.ux[i],
-                        self.uy[i],
-                    );
-                    self.ux[i] = u;
-                    self.uy[i] = v;
+                let role = role_a[i];
+                if !(h[i] > hmin) && (role >> 8) & 0xff == ROLE_WALL {
+                    let (u, v) = Self::wall(role, bnx[i], bny[i], slip_of(role), ux[i], uy[i]);
+                    ux[i] = u;
+                    uy[i] = v;
                 }
             }
         }
@@ -1252,11 +1262,11 @@ impl<'a, R: Real> Fluid<'a, R> {
         let mut vmax = 0.0f64;
         let mut hmin_seen = f64::MAX;
         for i in 0..nn {
-            let h = self.h[i];
-            self.qx[i] = h * self.ux[i];
-            self.qy[i] = h * self.uy[i];
+            let h = h[i];
+            qx[i] = h * ux[i];
+            qy[i] = h * uy[i];
             vol += ml[i].to_f64() * h.to_f64();
-            let s = (self.ux[i].sq() + self.uy[i].sq()).sqrt().to_f64();
+            let s = (ux[i].sq() + uy[i].sq()).sqrt().to_f64();
             if s > vmax {
                 vmax = s;
             }
@@ -1264,78 +1274,91 @@ impl<'a, R: Real> Fluid<'a, R> {
                 hmin_seen = h.to_f64();
             }
         }
+        self.n_active = n_active;
         ledger.volume_m3 = vol;
         ledger.max_speed_ms = vmax;
         ledger.min_depth_m = hmin_seen;
         Ok(ledger)
     }
+}
 
-    /// Free-outflow volume of node `i` in a stage of length `adt`: (L/2) max(q·n, 0) adt.
-    #[inline]
-    fn outflow_amount(&self, i: usize, adt: R) -> R {
-        if (self.role[i] >> 8) & 0xff != ROLE_OUTFLOW {
-            return R::ZERO;
+/// Free-outflow volume of a node in a stage of length `adt`: (L/2) max(q·n, 0) adt.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn outflow_amount<R: Real>(role: u32, h: R, u: R, v: R, nx: R, ny: R, half_len: R, adt: R) -> R {
+    if (role >> 8) & 0xff != ROLE_OUTFLOW {
+        return R::ZERO;
+    }
+    let qn = h * (u * nx + v * ny);
+    if qn > R::ZERO {
+        adt * half_len * qn
+    } else {
+        R::ZERO
+    }
+}
+
+/// Dry nodes (H ≤ h_min) and stage nodes take Σ H_j u_j / Σ H_j over the wet, non-stage
+/// nodes of their active elements (each neighbour counted once per shared element), or 0
+/// if dry and without wet neighbours (1D prototype 3, methods "Read first" 4). Uses `dm`,
+/// `dqx`, `dqy` as scratch: zero on entry, zero on exit.
+#[allow(clippy::too_many_arguments)]
+fn dry_velocity<R: Real>(
+    tri: &[u32],
+    active: &[u32],
+    role: &[u32],
+    h: &[R],
+    ux: &mut [R],
+    uy: &mut [R],
+    dm: &mut [R],
+    dqx: &mut [R],
+    dqy: &mut [R],
+    hmin: R,
+) {
+    let recv = |i: usize| !(h[i] > hmin) || (role[i] >> 8) & 0xff == ROLE_STAGE;
+    let mut any = false;
+    for &e in active {
+        let e = e as usize;
+        let v = [
+            tri[3 * e] as usize,
+            tri[3 * e + 1] as usize,
+            tri[3 * e + 2] as usize,
+        ];
+        let r = [recv(v[0]), recv(v[1]), recv(v[2])];
+        if r[0] == r[1] && r[1] == r[2] {
+            any |= r[0];
+            continue;
         }
-        let h = self.h[i];
-        let qn = h * (self.ux[i] * self.bnx[i] + self.uy[i] * self.bny[i]);
-        if qn > R::ZERO {
-            adt * self.bhalf[i] * qn
-        } else {
-            R::ZERO
+        any = true;
+        for i in 0..3 {
+            if !r[i] {
+                continue;
+            }
+            for j in 0..3 {
+                if !r[j] {
+                    let hj = h[v[j]];
+                    dm[v[i]] += hj;
+                    dqx[v[i]] += hj * ux[v[j]];
+                    dqy[v[i]] += hj * uy[v[j]];
+                }
+            }
         }
     }
-
-    /// Dry nodes (H ≤ h_min) take Σ H_j u_j / Σ H_j over the wet nodes of their active
-    /// elements (each neighbour counted once per shared element), or 0 (1D prototype 3,
-    /// methods "Read first" 4). Uses `dm`, `dqx`, `dqy` as scratch: zero on entry, zero on exit.
-    fn dry_velocity(&mut self, na: usize) {
-        let hmin = self.p.h_min;
-        let tri = self.mesh.triangles();
-        let nn = self.h.len();
-        // Receivers: dry nodes and stage nodes (zero-gradient velocity there); donors:
-        // wet nodes that are not stage nodes.
-        let role = &*self.role;
-        let h = &*self.h;
-        let recv = |i: usize| !(h[i] > hmin) || (role[i] >> 8) & 0xff == ROLE_STAGE;
-        for ai in 0..na {
-            let e = self.active[ai] as usize;
-            let v = [
-                tri[3 * e] as usize,
-                tri[3 * e + 1] as usize,
-                tri[3 * e + 2] as usize,
-            ];
-            let r = [recv(v[0]), recv(v[1]), recv(v[2])];
-            if r[0] == r[1] && r[1] == r[2] {
-                continue;
-            }
-            for i in 0..3 {
-                if !r[i] {
-                    continue;
-                }
-                for j in 0..3 {
-                    if !r[j] {
-                        let hj = h[v[j]];
-                        self.dm[v[i]] += hj;
-                        self.dqx[v[i]] += hj * self.ux[v[j]];
-                        self.dqy[v[i]] += hj * self.uy[v[j]];
-                    }
-                }
-            }
+    if !any {
+        return;
+    }
+    for i in 0..h.len() {
+        if !recv(i) {
+            continue;
         }
-        for i in 0..nn {
-            if !recv(i) {
-                continue;
-            }
-            if self.dm[i] > R::ZERO {
-                self.ux[i] = self.dqx[i] / self.dm[i];
-                self.uy[i] = self.dqy[i] / self.dm[i];
-            } else if !(h[i] > hmin) {
-                self.ux[i] = R::ZERO;
-                self.uy[i] = R::ZERO;
-            }
-            self.dm[i] = R::ZERO;
-            self.dqx[i] = R::ZERO;
-            self.dqy[i] = R::ZERO;
+        if dm[i] > R::ZERO {
+            ux[i] = dqx[i] / dm[i];
+            uy[i] = dqy[i] / dm[i];
+        } else if !(h[i] > hmin) {
+            ux[i] = R::ZERO;
+            uy[i] = R::ZERO;
         }
+        dm[i] = R::ZERO;
+        dqx[i] = R::ZERO;
+        dqy[i] = R::ZERO;
     }
 }
