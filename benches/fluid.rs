@@ -7,6 +7,10 @@
 //! triangles): *wet* — 0.5 m of water with a 5 cm Gaussian hump; *half dry* — a dam
 //! break, 0.5 m on x < 0.5 and a dry bed beyond. The state is restored every 64 steps
 //! outside the timed region so the scene stays what its name says.
+//!
+//! Clock: set `FLUID_BENCH_CLOCK=cpu` to time with the benchmarking thread's CPU time
+//! (`/proc/thread-self/schedstat`, Linux) instead of wall time, so that other processes
+//! on a loaded machine do not inflate the figures; the default is wall time.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use debrisflow_kernel::fluid::{Fluid, FluidParams, Forcing};
@@ -16,6 +20,24 @@ use debrisflow_suite::run::with_fluid;
 use std::time::{Duration, Instant};
 
 const RESET_EVERY: u64 = 64;
+
+/// CPU time of this thread, if the platform exposes it.
+fn thread_cpu() -> Option<Duration> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(Duration::from_nanos(ns))
+}
+
+/// A timestamp on the chosen clock.
+fn now(cpu: bool) -> Duration {
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    if cpu {
+        if let Some(d) = thread_cpu() {
+            return d;
+        }
+    }
+    START.get_or_init(Instant::now).elapsed()
+}
 
 fn init<R: Real>(fl: &mut Fluid<'_, R>, x: &[f64], y: &[f64], half_dry: bool) {
     let (h, qx, qy) = fl.state_mut();
@@ -44,6 +66,9 @@ fn bench_case<R: Real>(c: &mut Criterion, n: usize, half_dry: bool) {
     group.throughput(Throughput::Elements(ne as u64));
     group.sample_size(20);
     group.measurement_time(Duration::from_secs(3));
+    let cpu = std::env::var("FLUID_BENCH_CLOCK")
+        .map(|v| v == "cpu")
+        .unwrap_or(false);
     with_fluid(&g, &zb, FluidParams::<R>::default(), |fl| {
         init(fl, &g.x, &g.y, half_dry);
         let dt = fl.stable_dt();
@@ -55,9 +80,9 @@ fn bench_case<R: Real>(c: &mut Criterion, n: usize, half_dry: bool) {
                     if k % RESET_EVERY == 0 {
                         init(fl, &g.x, &g.y, half_dry);
                     }
-                    let t0 = Instant::now();
+                    let t0 = now(cpu);
                     let l = fl.step(R::ZERO, dt, &f).expect("step");
-                    total += t0.elapsed();
+                    total += now(cpu) - t0;
                     std::hint::black_box(l);
                 }
                 total

@@ -342,6 +342,7 @@ pub struct Fluid<'a, R: Real> {
     bnx: &'a mut [R],
     bny: &'a mut [R],
     tr: &'a mut [R],
+    lump: &'a mut [R],
     role: &'a mut [u32],
     mark: &'a mut [u32],
     active: &'a mut [u32],
@@ -351,20 +352,27 @@ pub struct Fluid<'a, R: Real> {
 
 /// Number of real arrays per node in the fluid storage.
 const NODE_REALS: usize = 16;
-/// Reals per element (the three pair transfers of a stage).
-const ELEM_REALS: usize = 3;
+/// Reals per element: the three pair transfers of a stage and the three lumping
+/// transfers of the step.
+const ELEM_REALS: usize = 6;
 
+/// The factor `2H / (H² + max(H, h_min)²)` of [`desing`].
+#[inline]
+fn desing_factor<R: Real>(h: R, hmin: R) -> R {
+    let hs = h.max(hmin);
+    R::from_f64(2.0) * h / (h * h + hs * hs)
+}
+
+/// Desingularised velocity u = 2 H q / (H² + max(H, h_min)²) (2D prototype): q/H for
+/// H ≥ h_min (to round-off), → 0 as H → 0.
 #[inline]
 fn desing<R: Real>(q: R, h: R, hmin: R) -> R {
-    // u = 2 H q / (H² + max(H, h_min)²) (2D prototype): q/H for H ≥ h_min, → 0 as H → 0.
-    let hs = h.max(hmin);
-    let den = h * h + hs * hs;
-    R::from_f64(2.0) * h * q / den
+    desing_factor(h, hmin) * q
 }
 
 impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid on a mesh of `nodes` nodes and `elems` elements: 16 reals and 2
-    /// indices per node, 3 reals and 1 index per element.
+    /// indices per node, 6 reals and 1 index per element.
     pub fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         let mut r = Tally::default();
         r.add(NODE_REALS * nodes).add(ELEM_REALS * elems);
@@ -405,7 +413,8 @@ impl<'a, R: Real> Fluid<'a, R> {
         let bhalf = take("fluid boundary half lengths")?;
         let bnx = take("fluid boundary normal x")?;
         let bny = take("fluid boundary normal y")?;
-        let tr = cr.take(ELEM_REALS * ne, "fluid transfers")?;
+        let tr = cr.take(3 * ne, "fluid transfers")?;
+        let lump = cr.take(3 * ne, "fluid lumping transfers")?;
         let role = cu.take(nn, "fluid node roles")?;
         let mark = cu.take(nn, "fluid node marks")?;
         let active = cu.take(ne, "fluid active elements")?;
@@ -430,6 +439,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             s.fill(R::ZERO);
         }
         tr.fill(R::ZERO);
+        lump.fill(R::ZERO);
         role.fill(ROLE_NONE);
         mark.fill(0);
         active.fill(0);
@@ -557,6 +567,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             bnx,
             bny,
             tr,
+            lump,
             role,
             mark,
             active,
@@ -825,7 +836,12 @@ impl<'a, R: Real> Fluid<'a, R> {
             &mut *self.dqy,
         );
         let (bhalf, bnx, bny, role_a) = (&*self.bhalf, &*self.bnx, &*self.bny, &*self.role);
-        let (trs, mark, active_a) = (&mut *self.tr, &mut *self.mark, &mut *self.active);
+        let (trs, lump, mark, active_a) = (
+            &mut *self.tr,
+            &mut *self.lump,
+            &mut *self.mark,
+            &mut *self.active,
+        );
         let slip_of = |role: u32| match boundary[(role & 0xff) as usize % MAX_TAGS] {
             BoundaryKind::Wall { slip } => slip,
             _ => R::ONE,
@@ -922,7 +938,11 @@ impl<'a, R: Real> Fluid<'a, R> {
             }
             cap[i] = R::ZERO;
         }
-        // Thin-node cap: max |uⁿ| over the node and its neighbours.
+        // Thin-node cap: max |uⁿ| over the node and its neighbours (|uⁿ| once per node,
+        // kept in `pout` until the first stage clears it).
+        for i in 0..nn {
+            pout[i] = (ux[i].sq() + uy[i].sq()).sqrt();
+        }
         for ai in 0..na {
             let e = active_a[ai] as usize;
             let v = [
@@ -930,12 +950,36 @@ impl<'a, R: Real> Fluid<'a, R> {
                 tri[3 * e + 1] as usize,
                 tri[3 * e + 2] as usize,
             ];
-            let mut m = R::ZERO;
-            for &i in &v {
-                m = m.max((ux[i].sq() + uy[i].sq()).sqrt());
-            }
+            let m = pout[v[0]].max(pout[v[1]]).max(pout[v[2]]);
             for &i in &v {
                 cap[i] = cap[i].max(m);
+            }
+        }
+        pout.fill(R::ZERO);
+        // Lumping transfers (M̃ − M_L) ηⁿ as pair transfers i → j, (1−e)(A/12)(ηⁿ_i − ηⁿ_j):
+        // fixed for the step, blocked out of dry nodes, off where all three nodes are
+        // arrested by a yield stress (1D prototype, Bingham stopping).
+        for ai in 0..na {
+            let e = active_a[ai] as usize;
+            let v = [
+                tri[3 * e] as usize,
+                tri[3 * e + 1] as usize,
+                tri[3 * e + 2] as usize,
+            ];
+            let arrested =
+                has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO);
+            let d = if arrested {
+                R::ZERO
+            } else {
+                one_e * area[e] * twelfth
+            };
+            for p in 0..3 {
+                let (ni, nj) = (v[p], v[(p + 1) % 3]);
+                let mut tw = d * ((zb[ni] + h0[ni]) - (zb[nj] + h0[nj]));
+                if (tw > R::ZERO && !(h0[ni] > hmin)) || (tw < R::ZERO && !(h0[nj] > hmin)) {
+                    tw = R::ZERO;
+                }
+                lump[3 * e + p] = tw;
             }
         }
 
@@ -984,8 +1028,9 @@ impl<'a, R: Real> Fluid<'a, R> {
                     }
                 }
                 let two_a = a + a;
-                let gx = (b[0] * eta[0] + b[1] * eta[1] + b[2] * eta[2]) / two_a;
-                let gy = (c[0] * eta[0] + c[1] * eta[1] + c[2] * eta[2]) / two_a;
+                let inv_2a = R::ONE / two_a;
+                let gx = (b[0] * eta[0] + b[1] * eta[1] + b[2] * eta[2]) * inv_2a;
+                let gy = (c[0] * eta[0] + c[1] * eta[1] + c[2] * eta[2]) * inv_2a;
                 if velocity_form {
                     // g ∫ N_i ∇η = g (A/3) ∇η; advection (1/24) Σ_k (1+δ_ik) a_k (methods §1.1).
                     let dux = b[0] * uu[0] + b[1] * uu[1] + b[2] * uu[2];
@@ -1021,13 +1066,13 @@ impl<'a, R: Real> Fluid<'a, R> {
                         dqy[v[j]] -= f * gy;
                     }
                 }
-                // Lumping coefficient: off where all three nodes are arrested by yield.
-                let arrested =
-                    has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO);
-                let d = if arrested {
-                    R::ZERO
-                } else {
+                // Lumping coefficient for the velocity form's (M̃ − M_L) uⁿ.
+                let d = if velocity_form
+                    && !(has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO))
+                {
                     one_e * a * twelfth
+                } else {
+                    R::ZERO
                 };
                 // Lapidus conductances.
                 let mut nu = R::ZERO;
@@ -1044,11 +1089,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                     let (ni, nj) = (v[i], v[j]);
                     // Median-dual flux i → j, and the lumping transfer (1−e)(A/12)(ηⁿ_i − ηⁿ_j).
                     let mut tp = adt * (gg[j] - gg[i]) * third;
-                    let mut tw = d * ((zb[ni] + h0[ni]) - (zb[nj] + h0[nj]));
-                    if (tw > R::ZERO && !(h0[ni] > hmin)) || (tw < R::ZERO && !(h0[nj] > hmin)) {
-                        tw = R::ZERO;
-                    }
-                    tp += tw;
+                    tp += lump[3 * e + p];
                     if nu > R::ZERO {
                         let cond = -nu * (b[i] * b[j] + c[i] * c[j]) / (two_a + two_a);
                         tp += adt * cond * (eta[i] - eta[j]);
@@ -1134,6 +1175,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                 let code = (role >> 8) & 0xff;
                 let tag = (role & 0xff) as usize % MAX_TAGS;
                 let m = ml[i];
+                let inv_m = R::ONE / m;
                 let mut gain = dm[i];
                 let mut mgx = dqx[i];
                 let mut mgy = dqy[i];
@@ -1170,7 +1212,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                         }
                     }
                 }
-                let mut hn = (h0[i] + gain / m).max(R::ZERO);
+                let mut hn = (h0[i] + gain * inv_m).max(R::ZERO);
                 if code == ROLE_STAGE {
                     let hs = (forcing.stage_m[tag] - zb[i]).max(R::ZERO);
                     if last {
@@ -1184,7 +1226,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                     hn = hs;
                 }
                 // Momentum (or velocity) predictor.
-                let (mut sx, mut sy) = (qx0[i] + mgx / m, qy0[i] + mgy / m);
+                let (mut sx, mut sy) = (qx0[i] + mgx * inv_m, qy0[i] + mgy * inv_m);
                 if !(hn.is_finite() && sx.is_finite() && sy.is_finite()) {
                     return Err(Error::Unstable {
                         what: "non-finite fluid state",
@@ -1222,9 +1264,9 @@ impl<'a, R: Real> Fluid<'a, R> {
                     } else {
                         R::ONE
                     };
-                    let (qx, qy) = (f * sx, f * sy);
-                    u = desing(qx, hn, hmin);
-                    v = desing(qy, hn, hmin);
+                    let fac = f * desing_factor(hn, hmin);
+                    u = fac * sx;
+                    v = fac * sy;
                     if hn < thin {
                         let s = (u * u + v * v).sqrt();
                         let c = cap[i];
