@@ -869,9 +869,13 @@ impl<'a, R: Real> Fluid<'a, R> {
         };
 
         // ---- Start of step: Uⁿ, velocities, activity.
+        let mut n_recv0 = 0usize;
         for i in 0..nn {
             let h = h[i];
             h0[i] = h;
+            if !(h > hmin) || (role_a[i] >> 8) & 0xff == ROLE_STAGE {
+                n_recv0 += 1;
+            }
             let u = desing(qx[i], h, hmin);
             let v = desing(qy[i], h, hmin);
             ux[i] = u;
@@ -921,7 +925,9 @@ impl<'a, R: Real> Fluid<'a, R> {
             dqx[i] = R::ZERO;
             dqy[i] = R::ZERO;
         }
-        dry_velocity(tri, &active_a[..na], role_a, h, ux, uy, dm, dqx, dqy, hmin);
+        if n_recv0 > 0 {
+            dry_velocity(tri, &active_a[..na], role_a, h, ux, uy, dm, dqx, dqy, hmin);
+        }
         for i in 0..nn {
             let role = role_a[i];
             if (role >> 8) & 0xff == ROLE_WALL {
@@ -943,6 +949,9 @@ impl<'a, R: Real> Fluid<'a, R> {
         for i in 0..nn {
             pout[i] = (ux[i].sq() + uy[i].sq()).sqrt();
         }
+        // Lumping transfers (M̃ − M_L) ηⁿ as pair transfers i → j, (1−e)(A/12)(ηⁿ_i − ηⁿ_j):
+        // fixed for the step, blocked out of dry nodes, off where all three nodes are
+        // arrested by a yield stress (1D prototype, Bingham stopping). Same pass: the cap.
         for ai in 0..na {
             let e = active_a[ai] as usize;
             let v = [
@@ -954,18 +963,6 @@ impl<'a, R: Real> Fluid<'a, R> {
             for &i in &v {
                 cap[i] = cap[i].max(m);
             }
-        }
-        pout.fill(R::ZERO);
-        // Lumping transfers (M̃ − M_L) ηⁿ as pair transfers i → j, (1−e)(A/12)(ηⁿ_i − ηⁿ_j):
-        // fixed for the step, blocked out of dry nodes, off where all three nodes are
-        // arrested by a yield stress (1D prototype, Bingham stopping).
-        for ai in 0..na {
-            let e = active_a[ai] as usize;
-            let v = [
-                tri[3 * e] as usize,
-                tri[3 * e + 1] as usize,
-                tri[3 * e + 2] as usize,
-            ];
             let arrested =
                 has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO);
             let d = if arrested {
@@ -982,6 +979,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                 lump[3 * e + p] = tw;
             }
         }
+        pout.fill(R::ZERO);
 
         // ---- Four stages.
         for (k, &alpha) in ALPHAS.iter().enumerate() {
