@@ -70,6 +70,13 @@ fn ritter_dry_dam_break() {
 }
 
 fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
+    let (l1, l1v, plateau, _) = stoker_run_with(nx, form, 0.8, 0.0);
+    (l1, l1v, plateau)
+}
+
+/// Stoker strip run: (L1 vs SWE, L1 vs the (h,u) system, plateau median, overshoot behind
+/// the shock as a fraction of the jump).
+fn stoker_run_with(nx: usize, form: MomentumForm, e: f64, lapidus: f64) -> (f64, f64, f64, f64) {
     let g = rect(
         [0.0, 1.0, 0.0, 4.0 / nx as f64],
         nx,
@@ -81,6 +88,8 @@ fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
     let params = FluidParams::<f64> {
         h_min: 1e-3,
         momentum: form,
+        lumping: e,
+        lapidus,
         ..FluidParams::default()
     };
     with_fluid(&g, &zb, params, |fl| {
@@ -104,7 +113,12 @@ fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
             .map(|i| fl.depth()[i])
             .collect();
         v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        (l1, l1v, v[v.len() / 2])
+        let plateau = v[v.len() / 2];
+        let hmax = (0..g.nodes())
+            .filter(|&i| g.x[i] > xb + 0.3 * (xc - xb))
+            .map(|i| fl.depth()[i])
+            .fold(0.0, f64::max);
+        (l1, l1v, plateau, (hmax - plateau) / (plateau - 0.1))
     })
 }
 
@@ -188,4 +202,17 @@ fn thacker_planar() {
     let o = orders(&errs);
     println!("thacker orders {o:?}");
     assert!(o.iter().all(|&v| v > 0.85), "orders {o:?}");
+}
+
+/// Lapidus viscosity (c = 1, off in thin elements) with e = 0.9 cuts the overshoot behind
+/// the Stoker bore compared with e = 0.9 alone, at no loss of L1 against e = 0.8
+/// (≤ 1.1 × the e = 0.8 L1), nx = 400 (1D prototype: overshoot 0.25 → 0.093).
+#[test]
+fn stoker_lapidus_reduces_overshoot() {
+    let (l1_08, _, _, over_08) = stoker_run_with(400, MomentumForm::Conservative, 0.8, 0.0);
+    let (l1_09, _, _, over_09) = stoker_run_with(400, MomentumForm::Conservative, 0.9, 0.0);
+    let (l1_lap, _, _, over_lap) = stoker_run_with(400, MomentumForm::Conservative, 0.9, 1.0);
+    println!("stoker nx=400: e=0.8 L1 {l1_08:.4e} over {over_08:.3}; e=0.9 L1 {l1_09:.4e} over {over_09:.3}; e=0.9+Lapidus(1) L1 {l1_lap:.4e} over {over_lap:.3}");
+    assert!(over_lap < over_09, "overshoot {over_lap} vs {over_09}");
+    assert!(l1_lap <= 1.1 * l1_08, "L1 {l1_lap} vs {l1_08}");
 }

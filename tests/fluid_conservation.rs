@@ -100,7 +100,7 @@ fn closed_basin_sloshing() {
 
 /// Open boundaries: inflow hydrograph on the left, free outflow on the right, a stage on
 /// part of the top; the volume balance V(t) − V(0) = Σ in − Σ out holds to 1e-12 of V(0)
-/// at every step.
+/// at every step, and the inflow booked equals Σ Q(t_n) Δt_n to 1e-12.
 #[test]
 fn open_boundaries_balance() {
     use debrisflow_kernel::fluid::Hydrograph;
@@ -127,6 +127,7 @@ fn open_boundaries_balance() {
         let mut worst: f64 = 0.0;
         let mut t: f64 = 0.0;
         let mut sed = 0.0;
+        let (mut vin_tag, mut q_dt) = (0.0, 0.0);
         while t < 4.0 - 1e-9 {
             let (q, cv) = hyd.at(t);
             let mut f = Forcing::default();
@@ -162,12 +163,19 @@ fn open_boundaries_balance() {
             }
             t += l.dt_s;
             vin += l.volume_in_m3.iter().sum::<f64>();
+            vin_tag += l.volume_in_m3[1];
+            q_dt += q * l.dt_s;
             vout += l.volume_out_m3.iter().sum::<f64>();
             sed += l.sediment_in_m3[1];
             worst = worst.max((l.volume_m3 - v0 - vin + vout).abs() / v0);
         }
         println!("open: V0 {v0:.4e} in {vin:.4e} out {vout:.4e} sediment in {sed:.3e} max imbalance {worst:.3e}");
+        println!("inflow tag: booked {vin_tag:.6e} m3, sum Q dt {q_dt:.6e} m3");
         assert!(vin > 0.0 && vout > 0.0);
+        assert!(
+            (vin_tag - q_dt).abs() <= 1e-12 * q_dt,
+            "inflow booked {vin_tag} vs {q_dt}"
+        );
         assert!(worst <= 1e-12, "imbalance {worst:e}");
     });
 }

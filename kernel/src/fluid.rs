@@ -67,7 +67,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::error::{Error, Result};
-use crate::mesh::{Mesh, StorageLen, BOUNDARY, MAX_TAGS, NODE_CORNER};
+use crate::mesh::{Mesh, StorageLen, BOUNDARY, MAX_TAGS};
 use crate::real::Real;
 use crate::rheology::Rheology;
 use crate::storage::{Carve, Tally};
@@ -497,17 +497,10 @@ impl<'a, R: Real> Fluid<'a, R> {
                 bnx[i] /= l;
                 bny[i] /= l;
             }
-            let code = (role[i] >> 8) & 0xff;
-            // Corner of the node's own kind (mesh corner test, restricted to the kind).
-            if code == ROLE_WALL && mesh.node_flags()[i] & NODE_CORNER != 0 {
-                role[i] |= ROLE_CORNER;
-            }
         }
-        // Corner flag refined: a wall node is a corner only if its wall edges turn.
+        // Corners: a wall node whose wall edges turn by more than CORNER_ANGLE_DEG from its
+        // mean wall normal gets V = 0 (methods §2).
         let cos_corner = R::from_f64(libm::cos(crate::mesh::CORNER_ANGLE_DEG.to_radians()));
-        for i in 0..nn {
-            role[i] &= !ROLE_CORNER;
-        }
         for e in 0..ne {
             for k in 0..3 {
                 let nb = neigh[3 * e + k];
