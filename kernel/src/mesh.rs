@@ -142,7 +142,8 @@ pub struct Mesh<'a, R> {
 impl<'a, R: Real> Mesh<'a, R> {
     /// Buffer lengths for a mesh of `nodes` nodes and `elems` triangles.
     ///
-    /// Reals: per element A, b[3], c[3], ℓ (8); per node M_L and the boundary normal (3).
+    /// Reals: per element A, three b, three c and ℓ (8); per node M_L and the boundary
+    /// normal (3).
     /// Indices: per element the connectivity and the neighbours (6) plus the node→element
     /// list (3); per node the CSR offsets and flags (2), plus one offset.
     pub fn storage_len(nodes: usize, elems: usize) -> StorageLen {
