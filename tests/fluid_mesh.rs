@@ -268,3 +268,38 @@ fn coupling_interface() {
         },
     );
 }
+
+/// A step far beyond the stability limit is refused as `Error::Unstable` (never NaN out)
+/// and the state is rolled back to the start of that step: finite, H ≥ 0.
+#[test]
+fn unstable_step_is_an_error_and_rolls_back() {
+    let g = rect([0.0, 1.0, 0.0, 0.1], 40, 4, Diagonal::Slash, [0; 4]);
+    let zb = vec![0.0; g.nodes()];
+    with_fluid(&g, &zb, FluidParams::<f64>::default(), |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            h[i] = if g.x[i] < 0.5 { 1.0 } else { 0.1 };
+        }
+        let dt = 200.0 * fl.stable_dt();
+        let f = debrisflow_kernel::fluid::Forcing::default();
+        let mut err = None;
+        for k in 0..500 {
+            let before: Vec<f64> = fl.depth().to_vec();
+            match fl.step(k as f64 * dt, dt, &f) {
+                Ok(_) => {}
+                Err(e) => {
+                    assert_eq!(fl.depth(), &before[..], "not rolled back");
+                    err = Some(e);
+                    break;
+                }
+            }
+        }
+        println!("unstable run: {err:?}");
+        assert!(matches!(err, Some(Error::Unstable { .. })), "{err:?}");
+        assert!(fl.check_state().is_ok());
+        assert!(
+            fl.step(0.0, 1e-12, &f).is_err(),
+            "dt below dt_min must be refused"
+        );
+    });
+}

@@ -730,9 +730,25 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     /// One step of `min(stable_dt, t_end − t)` from time `t`, s. Returns the ledger.
+    /// [`Error::Unstable`] if the stable step collapsed below `dt_min`; a final sliver
+    /// `t_end − t` shorter than `dt_min` is stepped as it is.
     pub fn advance(&mut self, t: R, t_end: R, forcing: &Forcing<R>) -> Result<Ledger> {
-        let dt = self.stable_dt().min(t_end - t);
-        self.step(t, dt, forcing)
+        let rem = t_end - t;
+        if !(rem > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "t_end",
+                expected: "t_end > t",
+            });
+        }
+        let stable = self.stable_dt();
+        if !(stable >= self.p.dt_min) {
+            return Err(Error::Unstable {
+                what: "stable time step collapsed below dt_min",
+                index: 0,
+                t: t.to_f64(),
+            });
+        }
+        self.step_with(t, stable.min(rem), forcing, false)
     }
 
     fn roll_back(&mut self) {
@@ -773,13 +789,17 @@ impl<'a, R: Real> Fluid<'a, R> {
     /// error the state is rolled back to the start of the step (in the velocity form,
     /// q is rebuilt as Hⁿ uⁿ).
     pub fn step(&mut self, t: R, dt: R, forcing: &Forcing<R>) -> Result<Ledger> {
-        if !dt.is_finite() || !t.is_finite() {
+        self.step_with(t, dt, forcing, true)
+    }
+
+    fn step_with(&mut self, t: R, dt: R, forcing: &Forcing<R>, min_check: bool) -> Result<Ledger> {
+        if !dt.is_finite() || !t.is_finite() || !(dt > R::ZERO) {
             return Err(Error::NonFinite {
                 what: "time or time step",
                 index: 0,
             });
         }
-        if !(dt >= self.p.dt_min) {
+        if min_check && !(dt >= self.p.dt_min) {
             return Err(Error::Unstable {
                 what: "time step collapsed below dt_min",
                 index: 0,
