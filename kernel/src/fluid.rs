@@ -55,6 +55,20 @@
 //! nothing in the step (every transfer there has a source with zero available volume, and
 //! every depth stays 0), so skipping them changes no bit of the result.
 //!
+//! # Known limitations (measured, see `tests/fluid_*.rs`)
+//! - On meshes whose wall rows are not mirror-symmetric (every cell cut by the same '/'
+//!   diagonal), `(M_C − M_L)η` of a *linear* η does not vanish at wall nodes
+//!   (`2Δη·A/12` per node), so the lumping drives a spurious cross-channel exchange in
+//!   sloping channel flow: steady uniform flow ran 0.3 % below the friction law's speed on
+//!   such a mesh, exact (1e-14) with alternating diagonals.
+//! - The √ arrested Bingham deposit needs a ~5 % yield margin to stay exactly still on
+//!   the 2D strip (the discrete balance is worst at the two nodes behind the front), not
+//!   the 2 % the 1D prototype reported.
+//! - The global time step is set by the worst element; the lumping diffusion scales with
+//!   1/Δt (2D prototype finding 6). No local time stepping.
+//! - Free outflow uses the lumped boundary flux (L/2) q_i·n (first order); the inflow
+//!   enters at the critical velocity; a stage node takes its velocity from the interior.
+//!
 //! # Coupling
 //! Fluid momentum is `ρ Σ_i M_L,i q_i`. [`Fluid::add_momentum`] adds `Δ(M_L q)` to a node
 //! (m⁴/s; an impulse J in N·s is `J/ρ`), so the DEM can take drag exactly out of the fluid.
