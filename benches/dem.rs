@@ -1,8 +1,10 @@
 //! DEM step benchmarks (criterion): 10,000 particles, dilute and densely packed, one DEM
 //! sub-step per iteration; the throughput is reported in particle-steps per second.
 //!
-//! - **dilute**: a 100 × 100 lattice (spacing 3 d) of 25 mm spheres sliding on a flat bed
-//!   under a 0.5 m/s, 5 cm deep uniform flow: one bed contact each, no pair contacts;
+//! - **dilute**: a 22 × 22 × 21 lattice (spacing 4 d) of 25 mm spheres suspended in a
+//!   1 m deep flow at 0.5 m/s (Schiller–Naumann drag, μ = 0.05 Pa·s): no contacts;
+//! - **bed**: a 100 × 100 lattice (spacing 3 d) sliding on a flat bed under a 0.5 m/s,
+//!   5 cm deep flow: one bed contact each, no pair contacts;
 //! - **dense**: a 20 × 20 × 25 simple-cubic block at spacing 0.999 d in a box, under
 //!   gravity: six particle contacts each (plus bed and walls at the faces).
 //!
@@ -15,6 +17,9 @@ use debrisflow_suite::dem_scenes::{hash01, BoxTerrain, DemBuffers, UniformFlow};
 use std::hint::black_box;
 
 const N: usize = 10_000;
+/// Grid cells per particle (4 bytes each): enough for the cell edge to stay at one
+/// diameter over the dilute block, instead of doubling.
+const CELLS_PER_PARTICLE: usize = 8;
 const R: f64 = 0.0125;
 const D: f64 = 2.0 * R;
 
@@ -32,7 +37,29 @@ fn params<T: Real>() -> DemParams<T> {
     p
 }
 
-fn dilute<T: Real>(dem: &mut Dem<'_, T, 16>, bx: &BoxTerrain<T>) {
+fn suspended<T: Real>(dem: &mut Dem<'_, T, 16>, bx: &BoxTerrain<T>) {
+    for k in 0..N {
+        let (ix, iy, iz) = (k % 22, (k / 22) % 22, k / 484);
+        let p = [
+            2.0 * D + ix as f64 * 4.0 * D,
+            2.0 * D + iy as f64 * 4.0 * D,
+            0.1 + iz as f64 * 4.0 * D,
+        ];
+        dem.insert(
+            bx,
+            NewParticle {
+                position: p.map(T::from_f64),
+                velocity: [T::ZERO; 3],
+                radius: T::from_f64(R),
+                density: T::from_f64(2500.0),
+                element_hint: 0,
+            },
+        )
+        .unwrap();
+    }
+}
+
+fn on_bed<T: Real>(dem: &mut Dem<'_, T, 16>, bx: &BoxTerrain<T>) {
     for k in 0..N {
         let (ix, iy) = (k % 100, k / 100);
         let j = (hash01(k as u64) - 0.5) * 0.2 * D;
@@ -78,24 +105,31 @@ fn dense<T: Real>(dem: &mut Dem<'_, T, 16>, bx: &BoxTerrain<T>) {
     }
 }
 
-fn bench_case<T: Real>(c: &mut Criterion, name: &str, is_dense: bool) {
-    let side = if is_dense {
-        20.0 * 0.999 * D + D * 1.0001
-    } else {
-        304.0 * D
+#[derive(Copy, Clone, PartialEq)]
+enum Case {
+    Dilute,
+    Bed,
+    Dense,
+}
+
+fn bench_case<T: Real>(c: &mut Criterion, name: &str, case: Case) {
+    let side = match case {
+        Case::Dense => 20.0 * 0.999 * D + D * 1.0001,
+        Case::Bed => 304.0 * D,
+        Case::Dilute => 92.0 * D,
     };
     let bx = BoxTerrain::<T>::new(side, side);
-    let flow = if is_dense {
-        UniformFlow::<T>::dry()
-    } else {
-        UniformFlow::<T>::new(0.05, 0.05, 0.5, 0.0)
+    let flow = match case {
+        Case::Dense => UniformFlow::<T>::dry(),
+        Case::Bed => UniformFlow::<T>::new(0.05, 0.05, 0.5, 0.0),
+        Case::Dilute => UniformFlow::<T>::new(1.0, 1.0, 0.5, 0.0),
     };
-    let mut buf = DemBuffers::<T, 16>::new(DemLayout::new(N, 4 * N));
+    let mut buf = DemBuffers::<T, 16>::new(DemLayout::new(N, CELLS_PER_PARTICLE * N));
     let mut dem = buf.dem(params()).unwrap();
-    if is_dense {
-        dense(&mut dem, &bx);
-    } else {
-        dilute(&mut dem, &bx);
+    match case {
+        Case::Dense => dense(&mut dem, &bx),
+        Case::Bed => on_bed(&mut dem, &bx),
+        Case::Dilute => suspended(&mut dem, &bx),
     }
     let dt = dem.contact_substep().unwrap();
     let mut t = T::ZERO;
@@ -127,14 +161,19 @@ fn bench_case<T: Real>(c: &mut Criterion, name: &str, is_dense: bool) {
 
 fn dem_benches(c: &mut Criterion) {
     println!(
-        "bytes of state per particle (C = 16 contacts): f64 {}, f32 {}; grid adds 4 bytes per cell",
+        "bytes of state per particle (C = 16 contacts): f64 {}, f32 {}; plus the grid, 4 bytes per cell ({} cells per particle here)",
         DemLayout::bytes_per_particle::<f64, 16>(),
-        DemLayout::bytes_per_particle::<f32, 16>()
+        DemLayout::bytes_per_particle::<f32, 16>(),
+        CELLS_PER_PARTICLE
     );
-    bench_case::<f64>(c, "dilute", false);
-    bench_case::<f64>(c, "dense", true);
-    bench_case::<f32>(c, "dilute", false);
-    bench_case::<f32>(c, "dense", true);
+    for (name, case) in [
+        ("dilute", Case::Dilute),
+        ("bed", Case::Bed),
+        ("dense", Case::Dense),
+    ] {
+        bench_case::<f64>(c, name, case);
+        bench_case::<f32>(c, name, case);
+    }
 }
 
 criterion_group!(benches, dem_benches);

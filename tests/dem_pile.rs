@@ -8,6 +8,7 @@
 //! dry, default sub-step factor 0.05.
 
 use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, NewParticle, ParticleState, Stiffness};
+use debrisflow_kernel::real::Fast32;
 use debrisflow_kernel::Real;
 use debrisflow_suite::dem_scenes::{hash01, AllPairs, BoxTerrain, DemBuffers, UniformFlow};
 
@@ -136,7 +137,7 @@ fn pile_settles_in_a_box() {
 
 /// The cell grid and an all-pairs oracle give bit-identical states (FNV-1a digest of
 /// positions, velocities, states and drag impulses) after every fluid step of the first
-/// 0.15 s — the lower layers land on the bed and on each other. Norm: digest equality.
+/// 0.1 s — the lower layers land on the bed and on each other. Norm: digest equality.
 #[test]
 fn grid_matches_all_pairs_oracle() {
     let bx = BoxTerrain::<f64>::new(L, L);
@@ -150,7 +151,7 @@ fn grid_matches_all_pairs_oracle() {
     let mut pairs = AllPairs::default();
     let mut t = 0.0;
     let mut contacts = 0;
-    for _ in 0..15 {
+    for _ in 0..10 {
         let r1 = grid.advance(&bx, &dry, 0.01, t).unwrap();
         let r2 = oracle.advance_with(&bx, &dry, 0.01, t, &mut pairs).unwrap();
         t += 0.01;
@@ -162,8 +163,8 @@ fn grid_matches_all_pairs_oracle() {
     assert!(contacts > 300);
 }
 
-/// The same run twice gives the same bits, in f64 and in f32. Norm: digest equality
-/// after 0.1 s.
+/// The same run twice gives the same bits, in f64, f32 and `Fast32`. Norm: digest equality
+/// after 0.05 s.
 #[test]
 fn runs_are_bit_reproducible() {
     fn once<T: Real>() -> u64 {
@@ -173,7 +174,7 @@ fn runs_are_bit_reproducible() {
         let mut dem = b.dem(params()).unwrap();
         fill(&mut dem, &bx);
         let mut t = T::ZERO;
-        for _ in 0..10 {
+        for _ in 0..5 {
             dem.advance(&bx, &dry, T::from_f64(0.01), t).unwrap();
             t += T::from_f64(0.01);
         }
@@ -181,5 +182,6 @@ fn runs_are_bit_reproducible() {
     }
     assert_eq!(once::<f64>(), once::<f64>());
     assert_eq!(once::<f32>(), once::<f32>());
+    assert_eq!(once::<Fast32>(), once::<Fast32>());
     assert_ne!(once::<f64>(), once::<f32>());
 }

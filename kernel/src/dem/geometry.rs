@@ -99,6 +99,15 @@ pub struct BedHit<R: Real> {
 /// Edge and vertex contacts use the direction from the closest point and count only from
 /// the upper side.
 pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) -> Option<BedHit<R>> {
+    // Bounding-box rejection (no arithmetic beyond comparisons): most triangles a mesh
+    // reports near a particle are out of reach.
+    for (k, pk) in [p.x, p.y, p.z].into_iter().enumerate() {
+        let lo = tri[0][k].min(tri[1][k]).min(tri[2][k]);
+        let hi = tri[0][k].max(tri[1][k]).max(tri[2][k]);
+        if pk + r < lo || pk - r > hi {
+            return None;
+        }
+    }
     let v = |k: usize| Vector3::new(tri[k][0], tri[k][1], tri[k][2]);
     let (a, b, c) = (v(0), v(1), v(2));
     let mut nt = (b - a).cross(&(c - a));

@@ -43,6 +43,24 @@
 //! ## Storage
 //! Everything lives in three caller buffers sized by [`DemLayout`]: scalars `R`, `u32`
 //! words, and one fixed-capacity contact-history list per particle ([`ContactList`]).
+//! A pair's history is kept by its lower-index particle; bed and wall histories by the
+//! particle. [`DemLayout::bytes_per_particle`] gives the bytes of state per particle.
+//!
+//! ## What the host implements
+//! - [`Terrain`] for the mesh: `locate` (walk from the hint), the bed triangles near a
+//!   point (the element and its edge neighbours, or more when the particle is larger than
+//!   the elements; shared nodes with bit-identical coordinates), and the wall-tagged
+//!   boundary edges near a point, oriented with the domain on their left.
+//! - [`FlowField`] for the frozen fluid state of the current step: `H`, `η`, `ū`, `v̄`
+//!   interpolated at the particle in its element.
+//! - Per fluid step: call [`Dem::advance`]; then, for every particle, read
+//!   [`Dem::drag_impulse`] `(J, element, position)` and remove `J` (N·s) from that
+//!   element's fluid momentum (e.g. `−N_i(position) J` to node `i`); one-way coupling
+//!   simply skips this.
+//!
+//! ## Failure
+//! Every error names what and which particle. After an error from [`Dem::advance`] the
+//! step is incomplete (some sub-steps applied, the accumulators partial): stop the run.
 
 pub mod forces;
 pub mod geometry;
