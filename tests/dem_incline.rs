@@ -95,3 +95,52 @@ fn slides_when_tan_theta_above_mu() {
     );
     assert!((a / a_exact - 1.0).abs() < 5e-3);
 }
+
+/// A sphere resting on a flat triangulated bed over a node shared by six triangles, over
+/// a shared edge, and inside a face feels one bed contact, not one per triangle. Norm:
+/// after 0.5 s the overlap equals `m g / K_N` within 0.1 % in each position, and the
+/// contact history holds exactly one bed entry.
+#[test]
+fn shared_edges_and_nodes_count_once() {
+    let plane = InclinedPlane::new(0.0, 1.0, 20);
+    let dry = UniformFlow::dry();
+    let m = RHO * 4.0 / 3.0 * PI * R.powi(3);
+    let delta = m * G / K_N;
+    // A node (0.0, 0.0) shared by six triangles, a point on a square edge, a face point.
+    for (x, y) in [(0.0, 0.0), (0.03, 0.0), (0.03, 0.01)] {
+        let mut params = DemParams::new(Stiffness::Constant { k_n: K_N }, 0.5);
+        params.mu_bed = MU;
+        params.ct_ratio = 1.0;
+        let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
+        let mut dem: Dem<'_, f64, 16> = buf.dem(params).unwrap();
+        dem.insert(
+            &plane,
+            NewParticle {
+                position: [x, y, R - 0.5 * delta],
+                velocity: [0.0; 3],
+                radius: R,
+                density: RHO,
+                element_hint: 0,
+            },
+        )
+        .unwrap();
+        let mut t = 0.0;
+        for _ in 0..50 {
+            dem.advance(&plane, &dry, 0.01, t).unwrap();
+            t += 0.01;
+        }
+        let ovl = R - dem.position(0).unwrap()[2];
+        let beds = dem
+            .contacts(0)
+            .unwrap()
+            .iter()
+            .filter(|c| c.partner().0 == 1)
+            .count();
+        println!(
+            "over ({x}, {y}): overlap / (m g / K_N) = {:.6}, bed contacts {beds}",
+            ovl / delta
+        );
+        assert_eq!(beds, 1);
+        assert!((ovl / delta - 1.0).abs() < 1e-3);
+    }
+}

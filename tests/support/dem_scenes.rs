@@ -91,11 +91,13 @@ impl<R: Real> InclinedPlane<R> {
     fn tri(&self, id: u32) -> [[R; 3]; 3] {
         let sq = id as usize / 2;
         let (ix, iy) = (sq % self.n, sq / self.n);
+        // Vertices from node indices, so that shared nodes are bit-identical.
         let w = 2.0 * self.half / self.n as f64;
-        let x0 = -self.half + ix as f64 * w;
-        let y0 = -self.half + iy as f64 * w;
-        let p = |x: f64, y: f64| [R::from_f64(x), R::from_f64(y), R::from_f64(self.slope * x)];
-        let (a, b, c, d) = (p(x0, y0), p(x0 + w, y0), p(x0 + w, y0 + w), p(x0, y0 + w));
+        let p = |i: usize, j: usize| {
+            let (x, y) = (-self.half + i as f64 * w, -self.half + j as f64 * w);
+            [R::from_f64(x), R::from_f64(y), R::from_f64(self.slope * x)]
+        };
+        let (a, b, c, d) = (p(ix, iy), p(ix + 1, iy), p(ix + 1, iy + 1), p(ix, iy + 1));
         if id & 1 == 0 {
             [a, b, c]
         } else {

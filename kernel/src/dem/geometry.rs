@@ -240,7 +240,7 @@ mod tests {
         let c = Vector3::new(0.0, 1.0, 0.0);
         let (q, f) = closest_point_on_triangle(&Vector3::new(0.2, 0.2, 1.0), &a, &b, &c);
         assert_eq!(f, Feature::Face);
-        assert_eq!(q, Vector3::new(0.2, 0.2, 0.0));
+        assert!((q - Vector3::new(0.2, 0.2, 0.0)).norm_squared() < 1e-30);
         let (_, f) = closest_point_on_triangle(&Vector3::new(-1.0, -1.0, 1.0), &a, &b, &c);
         assert_eq!(f, Feature::Vertex(0));
         let (q, f) = closest_point_on_triangle(&Vector3::new(0.5, -1.0, 0.0), &a, &b, &c);
