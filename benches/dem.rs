@@ -1,5 +1,7 @@
-//! DEM step benchmarks (criterion): 10,000 particles, dilute and densely packed, one DEM
-//! sub-step per iteration; the throughput is reported in particle-steps per second.
+//! DEM step benchmarks (criterion): 10,000 particles, dilute and densely packed. Each
+//! iteration is one `advance` over a fluid step of 10 DEM sub-steps (as in a coupled run,
+//! where the DEM sub-cycles inside each fluid step); the throughput is reported in
+//! particle-sub-steps per second.
 //!
 //! - **dilute**: a 22 × 22 × 21 lattice (spacing 4 d) of 25 mm spheres suspended in a
 //!   1 m deep flow at 0.5 m/s (Schiller–Naumann drag, μ = 0.05 Pa·s): no contacts;
@@ -20,6 +22,8 @@ const N: usize = 10_000;
 /// Grid cells per particle (4 bytes each): enough for the cell edge to stay at one
 /// diameter over the dilute block, instead of doubling.
 const CELLS_PER_PARTICLE: usize = 8;
+/// DEM sub-steps per fluid step (per benchmark iteration).
+const SUBSTEPS: usize = 10;
 const R: f64 = 0.0125;
 const D: f64 = 2.0 * R;
 
@@ -148,11 +152,13 @@ fn bench_case<T: Real>(c: &mut Criterion, name: &str, case: Case) {
         dt.to_f64()
     );
     let mut g = c.benchmark_group("dem_step");
-    g.throughput(Throughput::Elements(N as u64));
+    g.throughput(Throughput::Elements((SUBSTEPS * N) as u64));
+    let dt_fluid = dt * T::from_f64(SUBSTEPS as f64 * 0.999_999);
     g.bench_function(format!("{name}_{}", T::NAME), |b| {
         b.iter(|| {
-            let rep = dem.advance(&bx, &flow, dt, t).unwrap();
-            t += dt;
+            let rep = dem.advance(&bx, &flow, dt_fluid, t).unwrap();
+            debug_assert_eq!(rep.substeps as usize, SUBSTEPS);
+            t += dt_fluid;
             black_box(rep)
         })
     });
@@ -162,8 +168,8 @@ fn bench_case<T: Real>(c: &mut Criterion, name: &str, case: Case) {
 fn dem_benches(c: &mut Criterion) {
     println!(
         "bytes of state per particle (C = 16 contacts): f64 {}, f32 {}; plus the grid, 4 bytes per cell ({} cells per particle here)",
-        DemLayout::bytes_per_particle::<f64, 16>(),
-        DemLayout::bytes_per_particle::<f32, 16>(),
+        DemLayout::new(N, CELLS_PER_PARTICLE * N).bytes_per_particle::<f64, 16>(),
+        DemLayout::new(N, CELLS_PER_PARTICLE * N).bytes_per_particle::<f32, 16>(),
         CELLS_PER_PARTICLE
     );
     for (name, case) in [

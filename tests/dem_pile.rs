@@ -135,31 +135,45 @@ fn pile_settles_in_a_box() {
     }
 }
 
-/// The cell grid and an all-pairs oracle give bit-identical states (FNV-1a digest of
-/// positions, velocities, states and drag impulses) after every fluid step of the first
-/// 0.1 s — the lower layers land on the bed and on each other. Norm: digest equality.
+/// The neighbour search does not change a bit: the default Verlet list over the cell
+/// grid, the cell grid rebuilt every sub-step (skin 0) and an all-pairs oracle give
+/// identical states (FNV-1a digest of positions, velocities, states and drag impulses)
+/// after every fluid step of the first 0.1 s — the lower layers land on the bed and on
+/// each other. Norm: digest equality.
 #[test]
 fn grid_matches_all_pairs_oracle() {
     let bx = BoxTerrain::<f64>::new(L, L);
     let dry = UniformFlow::dry();
     let mut b1 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8 * N));
     let mut b2 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8 * N));
-    let mut grid = b1.dem(params()).unwrap();
-    let mut oracle = b2.dem(params()).unwrap();
+    let mut b3 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8 * N));
+    let mut verlet = b1.dem(params()).unwrap();
+    let mut p0 = params();
+    p0.skin_ratio = 0.0;
+    let mut grid = b2.dem(p0).unwrap();
+    let mut oracle = b3.dem(params()).unwrap();
+    fill(&mut verlet, &bx);
     fill(&mut grid, &bx);
     fill(&mut oracle, &bx);
     let mut pairs = AllPairs::default();
     let mut t = 0.0;
     let mut contacts = 0;
     for _ in 0..10 {
-        let r1 = grid.advance(&bx, &dry, 0.01, t).unwrap();
-        let r2 = oracle.advance_with(&bx, &dry, 0.01, t, &mut pairs).unwrap();
+        let r1 = verlet.advance(&bx, &dry, 0.01, t).unwrap();
+        let r2 = grid.advance(&bx, &dry, 0.01, t).unwrap();
+        let r3 = oracle.advance_with(&bx, &dry, 0.01, t, &mut pairs).unwrap();
         t += 0.01;
-        assert_eq!(r1, r2);
+        assert_eq!(r1, r3);
+        assert_eq!(r2, r3);
+        assert_eq!(verlet.digest(), oracle.digest(), "t = {t}");
         assert_eq!(grid.digest(), oracle.digest(), "t = {t}");
         contacts = contacts.max(r1.contacts);
     }
-    println!("oracle: identical digests, up to {contacts} contacts per sub-step");
+    println!(
+        "oracle: identical digests, up to {contacts} contacts per sub-step; {} neighbour-list rebuilds (skin 0.2 R) vs {} (skin 0)",
+        verlet.neighbour_rebuilds(),
+        grid.neighbour_rebuilds()
+    );
     assert!(contacts > 300);
 }
 

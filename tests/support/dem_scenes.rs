@@ -180,13 +180,22 @@ impl<R: Real> Terrain<R> for BoxTerrain<R> {
         f(0, self.tris[0]);
         f(1, self.tris[1]);
     }
-    fn for_each_wall<F: FnMut(u32, [R; 2], [R; 2])>(&self, _: u32, _: R, _: R, _: R, mut f: F) {
+    fn for_each_wall<F: FnMut(u32, [R; 2], [R; 2])>(&self, _: u32, x: R, y: R, reach: R, mut f: F) {
+        // Only the walls within reach, as a mesh reports only the wall edges near a point.
         let (lx, ly) = (R::from_f64(self.lx), R::from_f64(self.ly));
         let z = R::ZERO;
-        f(0, [z, z], [lx, z]);
-        f(1, [lx, z], [lx, ly]);
-        f(2, [lx, ly], [z, ly]);
-        f(3, [z, ly], [z, z]);
+        if y - reach <= z {
+            f(0, [z, z], [lx, z]);
+        }
+        if x + reach >= lx {
+            f(1, [lx, z], [lx, ly]);
+        }
+        if y + reach >= ly {
+            f(2, [lx, ly], [z, ly]);
+        }
+        if x - reach <= z {
+            f(3, [z, ly], [z, z]);
+        }
     }
 }
 

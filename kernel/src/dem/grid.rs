@@ -112,8 +112,10 @@ impl<'a, R: Real> CellGrid<'a, R> {
     }
 }
 
-impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
-    fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()> {
+impl<R: Real> CellGrid<'_, R> {
+    /// Builds the grid with cells of at least `2 r_max + reach` (m), so that every pair
+    /// closer than `r_i + r_j + reach` lies in the same or adjacent cells.
+    pub fn build_with_reach(&mut self, view: &ParticleView<'_, R>, reach: R) -> Result<()> {
         let n = view.len.min(self.items.len());
         let mut lo = [R::MAX; 3];
         let mut hi = [-R::MAX; 3];
@@ -140,7 +142,7 @@ impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
             }
             return Ok(());
         }
-        let mut h = rmax + rmax;
+        let mut h = rmax + rmax + reach.max(R::ZERO);
         if h <= R::ZERO {
             h = R::ONE;
         }
@@ -208,6 +210,12 @@ impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
         self.start[0] = 0;
         Ok(())
     }
+}
+
+impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
+    fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()> {
+        self.build_with_reach(view, R::ZERO)
+    }
 
     fn candidates<F: FnMut(usize)>(&self, i: usize, mut f: F) {
         let Some(&c) = self.cell_of.get(i) else {
@@ -234,6 +242,169 @@ impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
                     }
                 }
             }
+        }
+    }
+}
+
+/// A Verlet neighbour list over the cell grid: candidates within `r_i + r_j + skin` are
+/// listed at a rebuild, and the list is reused for as long as no particle has moved more
+/// than `skin/2` since (nor been added), which keeps it a superset of the pairs in contact.
+/// Rebuilds cost one grid build; the sub-steps between cost O(listed pairs).
+pub struct NeighbourList<'a, R> {
+    grid: CellGrid<'a, R>,
+    /// `k` candidate slots per particle.
+    list: &'a mut [u32],
+    /// Number of listed candidates per particle.
+    count: &'a mut [u32],
+    /// Positions at the last rebuild, m.
+    x_ref: &'a mut [R],
+    k: usize,
+    /// Skin as a fraction of the largest radius.
+    skin_ratio: R,
+    skin: R,
+    built_len: usize,
+    valid: bool,
+    rebuilds: u64,
+}
+
+impl<'a, R: Real> NeighbourList<'a, R> {
+    /// `u32` words for `capacity` particles, `cell_capacity` cells, `k` slots per particle.
+    pub const fn words(capacity: usize, cell_capacity: usize, k: usize) -> usize {
+        CellGrid::<R>::words(capacity, cell_capacity) + capacity * (k + 1)
+    }
+    /// `R` scalars for `capacity` particles.
+    pub const fn reals(capacity: usize) -> usize {
+        3 * capacity
+    }
+
+    /// A list over borrowed storage; `skin_ratio` (≥ 0) is the skin over the largest
+    /// radius (0: rebuilt every sub-step, i.e. the plain grid).
+    pub fn new(
+        capacity: usize,
+        cell_capacity: usize,
+        k: usize,
+        skin_ratio: R,
+        words: &'a mut [u32],
+        reals: &'a mut [R],
+    ) -> Result<Self> {
+        let mut carve = crate::storage::Carve::new(words);
+        let gw = carve.take(CellGrid::<R>::words(capacity, cell_capacity), "grid")?;
+        let list = carve.take(capacity * k, "neighbour list")?;
+        let count = carve.take(capacity, "neighbour counts")?;
+        let mut cr = crate::storage::Carve::new(reals);
+        let x_ref = cr.take(3 * capacity, "neighbour list reference positions")?;
+        Ok(NeighbourList {
+            grid: CellGrid::new(capacity, cell_capacity, gw)?,
+            list,
+            count,
+            x_ref,
+            k,
+            skin_ratio,
+            skin: R::ZERO,
+            built_len: 0,
+            valid: false,
+            rebuilds: 0,
+        })
+    }
+
+    /// Forces a rebuild at the next [`PairSearch::build`].
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+    }
+
+    /// Number of rebuilds so far.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    fn still_valid(&self, view: &ParticleView<'_, R>) -> bool {
+        if !self.valid || view.len != self.built_len || self.skin <= R::ZERO {
+            return false;
+        }
+        let half = self.skin * R::from_f64(0.5);
+        let lim = half * half;
+        for i in 0..view.len {
+            if !view.is_active(i) {
+                continue;
+            }
+            let mut d2 = R::ZERO;
+            for k in 0..3 {
+                let d = view.position[3 * i + k] - self.x_ref[3 * i + k];
+                d2 += d * d;
+            }
+            if d2 >= lim {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+impl<R: Real> PairSearch<R> for NeighbourList<'_, R> {
+    fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()> {
+        if self.still_valid(view) {
+            return Ok(());
+        }
+        let n = view.len.min(self.count.len());
+        let mut rmax = R::ZERO;
+        for i in 0..n {
+            if view.is_active(i) {
+                rmax = rmax.max(view.radius[i]);
+            }
+        }
+        self.skin = self.skin_ratio * rmax;
+        let skin = self.skin;
+        self.grid.build_with_reach(view, skin)?;
+        for i in 0..n {
+            for k in 0..3 {
+                self.x_ref[3 * i + k] = view.position[3 * i + k];
+            }
+            self.count[i] = 0;
+            if !view.is_active(i) {
+                continue;
+            }
+            let base = i * self.k;
+            let mut m = 0usize;
+            let mut full = false;
+            let (list, k) = (&mut *self.list, self.k);
+            self.grid.candidates(i, |j| {
+                let mut d2 = R::ZERO;
+                for a in 0..3 {
+                    let d = view.position[3 * i + a] - view.position[3 * j + a];
+                    d2 += d * d;
+                }
+                let reach = view.radius[i] + view.radius[j] + skin;
+                if d2 < reach * reach {
+                    if m < k {
+                        list[base + m] = j as u32;
+                        m += 1;
+                    } else {
+                        full = true;
+                    }
+                }
+            });
+            if full {
+                self.valid = false;
+                return Err(Error::BadParticle {
+                    what: "neighbour list full (raise neighbours per particle or lower the skin)",
+                    particle: i,
+                });
+            }
+            self.count[i] = m as u32;
+        }
+        self.built_len = view.len;
+        self.valid = true;
+        self.rebuilds += 1;
+        Ok(())
+    }
+
+    fn candidates<F: FnMut(usize)>(&self, i: usize, mut f: F) {
+        let Some(&m) = self.count.get(i) else {
+            return;
+        };
+        let base = i * self.k;
+        for &j in &self.list[base..base + m as usize] {
+            f(j as usize);
         }
     }
 }

@@ -67,7 +67,7 @@ pub mod geometry;
 pub mod grid;
 
 pub use forces::DragLaw;
-pub use grid::{CellGrid, PairSearch, ParticleView};
+pub use grid::{CellGrid, NeighbourList, PairSearch, ParticleView};
 
 use crate::error::{Error, Result};
 use crate::real::Real;
@@ -187,13 +187,17 @@ pub struct DemParams<R> {
     pub max_substeps: u32,
     /// Speed (m/s) below which a particle touching the bed is labelled deposited.
     pub deposit_speed: R,
+    /// Verlet skin of the neighbour list over the largest radius (≥ 0): pairs closer than
+    /// `r_i + r_j + skin` are listed and the list is kept until a particle has moved
+    /// `skin/2`. 0 rebuilds the cell grid every sub-step. Results do not depend on it.
+    pub skin_ratio: R,
 }
 
 impl<R: Real> DemParams<R> {
     /// Parameters with the given stiffness and restitution, and defaults elsewhere:
     /// g = 9.81 m/s², water (1000 kg/m³, dry below 1 mm), `C_d = 0.44`, `K_T/K_N = 2/7`,
     /// no tangential dashpot, μ_f = 0.5 everywhere, sub-step factor 0.05 (t_c/20), at most 10⁶ sub-steps,
-    /// deposited below 1 mm/s.
+    /// deposited below 1 mm/s, neighbour skin 0.2 R_max.
     pub fn new(stiffness: Stiffness<R>, restitution: R) -> Self {
         let f = R::from_f64;
         DemParams {
@@ -211,6 +215,7 @@ impl<R: Real> DemParams<R> {
             substep_factor: f(0.05),
             max_substeps: 1_000_000,
             deposit_speed: f(1e-3),
+            skin_ratio: f(0.2),
         }
     }
 
@@ -287,6 +292,9 @@ impl<R: Real> DemParams<R> {
         if !(fin(self.deposit_speed) && self.deposit_speed >= R::ZERO) {
             return bad("deposit_speed", "finite, >= 0 m/s");
         }
+        if !(fin(self.skin_ratio) && self.skin_ratio >= R::ZERO) {
+            return bad("skin_ratio", "finite, >= 0");
+        }
         Ok(())
     }
 }
@@ -359,8 +367,10 @@ pub type ContactList<R, const C: usize> = heapless::Vec<Contact<R>, C>;
 
 /// Scalars per particle: position 3, velocity 3, force 3, fluid velocity 3, drag
 /// coefficient 1, radius 1, mass 1, density 1, drag impulse 3, drag position 3, exit
-/// time 1.
-pub const REALS_PER_PARTICLE: usize = 23;
+/// time 1, neighbour-list reference position 3.
+pub const REALS_PER_PARTICLE: usize = 26;
+/// Default neighbour-list slots per particle (partners of higher index within reach).
+pub const DEFAULT_NEIGHBOURS: usize = 32;
 /// `u32` words per particle outside the grid: state, element, drag element.
 pub const WORDS_PER_PARTICLE: usize = 3;
 
@@ -371,14 +381,24 @@ pub struct DemLayout {
     pub capacity: usize,
     /// Maximum number of grid cells (the grid coarsens to fit; 2–8 × `capacity` is ample).
     pub cell_capacity: usize,
+    /// Neighbour-list slots per particle ([`DEFAULT_NEIGHBOURS`]).
+    pub neighbours: usize,
 }
 
 impl DemLayout {
-    /// A layout.
+    /// A layout with [`DEFAULT_NEIGHBOURS`] neighbour slots per particle.
     pub const fn new(capacity: usize, cell_capacity: usize) -> Self {
         DemLayout {
             capacity,
             cell_capacity,
+            neighbours: DEFAULT_NEIGHBOURS,
+        }
+    }
+    /// The same layout with `k` neighbour slots per particle.
+    pub const fn with_neighbours(self, k: usize) -> Self {
+        DemLayout {
+            neighbours: k,
+            ..self
         }
     }
     /// Length of the `R` buffer.
@@ -387,7 +407,9 @@ impl DemLayout {
     }
     /// Length of the `u32` buffer.
     pub const fn words(&self) -> usize {
-        WORDS_PER_PARTICLE * self.capacity + grid_words(self.capacity, self.cell_capacity)
+        WORDS_PER_PARTICLE * self.capacity
+            + grid_words(self.capacity, self.cell_capacity)
+            + self.capacity * (self.neighbours + 1)
     }
     /// Length of the contact-list buffer.
     pub const fn contact_lists(&self) -> usize {
@@ -400,9 +422,9 @@ impl DemLayout {
             + self.contact_lists() * core::mem::size_of::<ContactList<R, C>>()
     }
     /// Bytes of state per particle (everything except the grid's per-cell words).
-    pub const fn bytes_per_particle<R: Real, const C: usize>() -> usize {
+    pub const fn bytes_per_particle<R: Real, const C: usize>(&self) -> usize {
         REALS_PER_PARTICLE * core::mem::size_of::<R>()
-            + (WORDS_PER_PARTICLE + 2) * 4
+            + (WORDS_PER_PARTICLE + 2 + self.neighbours + 1) * 4
             + core::mem::size_of::<ContactList<R, C>>()
     }
 }
@@ -445,7 +467,7 @@ pub struct Dem<'a, R: Real, const C: usize = DEFAULT_CONTACTS> {
     params: DemParams<R>,
     derived: Derived<R>,
     store: Store<'a, R, C>,
-    grid: CellGrid<'a, R>,
+    grid: NeighbourList<'a, R>,
 }
 
 /// The particle arrays (structure of arrays; vector fields interleaved `x, y, z`).
@@ -524,12 +546,29 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         let jdrag = cr.take(3 * n, "drag impulses")?;
         let dpos = cr.take(3 * n, "drag positions")?;
         let exit_t = cr.take(n, "exit times")?;
+        let nl_reals = cr.take(3 * n, "neighbour list reference positions")?;
         let mut cw = Carve::new(words);
         let state = cw.take(n, "particle states")?;
         let elem = cw.take(n, "particle elements")?;
         let delem = cw.take(n, "drag elements")?;
-        let gw = cw.take(grid_words(n, layout.cell_capacity), "grid")?;
-        let grid = CellGrid::new(n, layout.cell_capacity, gw)?;
+        if layout.neighbours == 0 {
+            return Err(Error::BadParameter {
+                what: "neighbours per particle",
+                expected: ">= 1",
+            });
+        }
+        let gw = cw.take(
+            grid_words(n, layout.cell_capacity) + n * (layout.neighbours + 1),
+            "grid and neighbour list",
+        )?;
+        let grid = NeighbourList::new(
+            n,
+            layout.cell_capacity,
+            layout.neighbours,
+            params.skin_ratio,
+            gw,
+            nl_reals,
+        )?;
         if contacts.len() < n {
             return Err(Error::StorageTooSmall {
                 what: "contact lists",
@@ -809,6 +848,11 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             t,
             search,
         )
+    }
+
+    /// Number of neighbour-list rebuilds so far (diagnostics).
+    pub fn neighbour_rebuilds(&self) -> u64 {
+        self.grid.rebuilds()
     }
 
     /// The sub-step limit from contacts alone, s: `factor × t_c` of the lightest pair
