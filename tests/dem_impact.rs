@@ -347,3 +347,49 @@ fn test4_oblique_impact() {
         assert!((imp.ratio / e - 1.0).abs() < 5e-3);
     }
 }
+
+/// Mass-scaled stiffness (`Stiffness::ContactDuration`, the field-case option): spheres of
+/// very different masses (R = 0.5 m and 3 m boulders of 2600 kg/m³, head-on at 5 m/s
+/// each) all rebound with e and last the requested t_c = 2 ms.
+/// Norms: rebound within 0.5 %, duration within 1 %.
+#[test]
+fn contact_duration_stiffness() {
+    let tc = 2e-3;
+    for e in [0.3, 0.8] {
+        for (r1, r2) in [(0.5, 0.5), (0.5, 3.0), (3.0, 3.0)] {
+            let mut params = DemParams::new(Stiffness::ContactDuration { t_c: tc }, e);
+            params.gravity = 0.0;
+            params.substep_factor = FACTOR;
+            let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 64));
+            let mut dem = buf.dem(params).unwrap();
+            let plane = FlatPlane::new(-100.0, 1e3);
+            let dry = UniformFlow::dry();
+            let v = 5.0;
+            let gap0 = 0.2 * v * tc;
+            for (x, vx, r) in [(-(r1 + gap0 / 2.0), v, r1), (r2 + gap0 / 2.0, -v, r2)] {
+                dem.insert(
+                    &plane,
+                    NewParticle {
+                        position: [x, 0.0, 0.0],
+                        velocity: [vx, 0.0, 0.0],
+                        radius: r,
+                        density: 2600.0,
+                        element_hint: 0,
+                    },
+                )
+                .unwrap();
+            }
+            let imp = run(
+                &mut dem,
+                &plane,
+                &dry,
+                tc,
+                |d| d.position(1).unwrap()[0] - d.position(0).unwrap()[0] - r1 - r2,
+                |d| d.velocity(1).unwrap()[0] - d.velocity(0).unwrap()[0],
+                |_| 0.0,
+                2.0 * v,
+            );
+            check(&format!("t_c mode R {r1}/{r2}"), e, &imp, tc);
+        }
+    }
+}

@@ -136,7 +136,8 @@ fn pile_settles_in_a_box() {
 }
 
 /// The neighbour search does not change a bit: the default Verlet list over the cell
-/// grid, the cell grid rebuilt every sub-step (skin 0) and an all-pairs oracle give
+/// grid, the cell grid rebuilt every sub-step (skin 0), a grid forced to coarsen its cells
+/// (8 cells for 1,000 particles) and an all-pairs oracle give
 /// identical states (FNV-1a digest of positions, velocities, states and drag impulses)
 /// after every fluid step of the first 0.1 s — the lower layers land on the bed and on
 /// each other. Norm: digest equality.
@@ -147,11 +148,15 @@ fn grid_matches_all_pairs_oracle() {
     let mut b1 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8 * N));
     let mut b2 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8 * N));
     let mut b3 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8 * N));
+    // Only 8 cells: the grid must coarsen its cells (here ×8) to fit.
+    let mut b4 = DemBuffers::<f64, 16>::new(DemLayout::new(N, 8).with_neighbours(64));
     let mut verlet = b1.dem(params()).unwrap();
     let mut p0 = params();
     p0.skin_ratio = 0.0;
     let mut grid = b2.dem(p0).unwrap();
     let mut oracle = b3.dem(params()).unwrap();
+    let mut coarse = b4.dem(params()).unwrap();
+    fill(&mut coarse, &bx);
     fill(&mut verlet, &bx);
     fill(&mut grid, &bx);
     fill(&mut oracle, &bx);
@@ -162,7 +167,10 @@ fn grid_matches_all_pairs_oracle() {
         let r1 = verlet.advance(&bx, &dry, 0.01, t).unwrap();
         let r2 = grid.advance(&bx, &dry, 0.01, t).unwrap();
         let r3 = oracle.advance_with(&bx, &dry, 0.01, t, &mut pairs).unwrap();
+        let r4 = coarse.advance(&bx, &dry, 0.01, t).unwrap();
         t += 0.01;
+        assert_eq!(r4, r3);
+        assert_eq!(coarse.digest(), oracle.digest(), "t = {t}");
         assert_eq!(r1, r3);
         assert_eq!(r2, r3);
         assert_eq!(verlet.digest(), oracle.digest(), "t = {t}");
