@@ -11,8 +11,9 @@ use debrisflow_suite::dem_scenes::{BoxTerrain, DemBuffers, FlatPlane, UniformFlo
 use std::f64::consts::PI;
 
 /// Sub-step factor of these tests: Δt = t_c/1000 of the lightest pair. The rebound error of
-/// the explicit dashpot is first order in Δt (0.59 % at e = 0.2 with t_c/500, two spheres),
-/// so the 0.5 % criterion needs about t_c/1000 at low e.
+/// the explicit dashpot is first order in Δt; worst over these tests (e = 0.2), measured:
+/// factor 0.05 → 1.7 %, 0.01 → 1.7 %, 0.002 → 0.28 %, 0.001 → 0.15 % (durations 0.6 %,
+/// 0.5 %, 0.1 %, 0.05 %). The 0.5 % criterion at low e therefore needs about t_c/500.
 const FACTOR: f64 = 0.001;
 /// Fluid steps (sampling interval of the gap) per expected contact duration.
 const SAMPLES_PER_TC: f64 = 100.0;

@@ -19,7 +19,8 @@ pub struct ParticleView<'v, R> {
     pub position: &'v [R],
     /// Radii, m.
     pub radius: &'v [R],
-    /// Whether each particle takes part in contacts (moving or deposited, not exited).
+    /// State code of each particle (0 moving, 1 deposited, 2 exited); use
+    /// [`ParticleView::is_active`].
     pub active: &'v [u32],
     /// Number of particles.
     pub len: usize,
@@ -73,10 +74,10 @@ impl<'a, R: Real> CellGrid<'a, R> {
 
     /// A grid over `words` (at least [`CellGrid::words`] long).
     pub fn new(capacity: usize, cell_capacity: usize, words: &'a mut [u32]) -> Result<Self> {
-        if cell_capacity == 0 {
+        if cell_capacity == 0 || cell_capacity >= u32::MAX as usize {
             return Err(Error::BadParameter {
                 what: "cell_capacity",
-                expected: "at least 1 cell",
+                expected: "1 to 2^32 - 2 cells",
             });
         }
         let mut carve = crate::storage::Carve::new(words);

@@ -181,7 +181,9 @@ pub struct DemParams<R> {
     pub mu_bed: R,
     /// Friction coefficient μ_f between a particle and a wall.
     pub mu_wall: R,
-    /// DEM sub-step factor: `Δt = factor × min(t_c, τ_drag)`, in (0, 0.5].
+    /// DEM sub-step factor: `Δt = factor × min(t_c, τ_drag)`, in (0, 0.5]. Stable up to
+    /// ~0.3; the rebound error is first order (worst at low e: e = 0.2 comes out 1.7 % low
+    /// at 0.05 and 0.15 % at 0.001), so pick ≤ 0.002 where restitution matters to 0.5 %.
     pub substep_factor: R,
     /// Largest number of sub-steps one [`Dem::advance`] may take before it fails.
     pub max_substeps: u32,
@@ -438,7 +440,7 @@ const fn grid_words(capacity: usize, cell_capacity: usize) -> usize {
 pub struct DemStepReport<R> {
     /// Sub-steps taken.
     pub substeps: u32,
-    /// Smallest and largest sub-step, s.
+    /// Smallest sub-step, s.
     pub dt_min: R,
     /// Largest sub-step, s.
     pub dt_max: R,
@@ -1229,7 +1231,12 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
                 None => (vi, mi, params.mu_wall, ri + ri),
             };
             let model = normal_model(params, derived, m_star);
-            let rate = -v_rel.dot(&c.normal);
+            // Overlap rate for the dashpot, limited to `δ/Δt`: a contact that began during
+            // the last sub-step (or ends during this one) was active for only part of it,
+            // and a full-step dashpot impulse there is an erratic error in e (e = 0.2 at
+            // Δt = t_c/20: 3.6 % without the limit, 1.7 % with it; tests/dem_impact.rs).
+            let lim = c.overlap / dt;
+            let rate = (-v_rel.dot(&c.normal)).clamp_to(-lim, lim);
             let (f_nc, f_n) = forces::normal_force(&model, c.overlap, rate);
             let mut xi = Vector3::new(h.xi[0], h.xi[1], h.xi[2]);
             let f_t = forces::tangential_force(
