@@ -11,8 +11,9 @@ use debrisflow_suite::dem_scenes::{BoxTerrain, DemBuffers, FlatPlane, UniformFlo
 use std::f64::consts::PI;
 
 /// Sub-step factor of these tests: Δt = t_c/1000 of the lightest pair. The rebound error of
-/// the explicit dashpot is first order in Δt (0.59 % at e = 0.2 with t_c/500, two spheres),
-/// so the 0.5 % criterion needs about t_c/1000 at low e.
+/// the explicit dashpot is first order in Δt; worst over these tests (e = 0.2), measured:
+/// factor 0.05 → 1.7 %, 0.01 → 1.7 %, 0.002 → 0.28 %, 0.001 → 0.15 % (durations 0.6 %,
+/// 0.5 %, 0.1 %, 0.05 %). The 0.5 % criterion at low e therefore needs about t_c/500.
 const FACTOR: f64 = 0.001;
 /// Fluid steps (sampling interval of the gap) per expected contact duration.
 const SAMPLES_PER_TC: f64 = 100.0;
@@ -345,5 +346,51 @@ fn test4_oblique_impact() {
             imp.vt_after
         );
         assert!((imp.ratio / e - 1.0).abs() < 5e-3);
+    }
+}
+
+/// Mass-scaled stiffness (`Stiffness::ContactDuration`, the field-case option): spheres of
+/// very different masses (R = 0.5 m and 3 m boulders of 2600 kg/m³, head-on at 5 m/s
+/// each) all rebound with e and last the requested t_c = 2 ms.
+/// Norms: rebound within 0.5 %, duration within 1 %.
+#[test]
+fn contact_duration_stiffness() {
+    let tc = 2e-3;
+    for e in [0.3, 0.8] {
+        for (r1, r2) in [(0.5, 0.5), (0.5, 3.0), (3.0, 3.0)] {
+            let mut params = DemParams::new(Stiffness::ContactDuration { t_c: tc }, e);
+            params.gravity = 0.0;
+            params.substep_factor = FACTOR;
+            let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 64));
+            let mut dem = buf.dem(params).unwrap();
+            let plane = FlatPlane::new(-100.0, 1e3);
+            let dry = UniformFlow::dry();
+            let v = 5.0;
+            let gap0 = 0.2 * v * tc;
+            for (x, vx, r) in [(-(r1 + gap0 / 2.0), v, r1), (r2 + gap0 / 2.0, -v, r2)] {
+                dem.insert(
+                    &plane,
+                    NewParticle {
+                        position: [x, 0.0, 0.0],
+                        velocity: [vx, 0.0, 0.0],
+                        radius: r,
+                        density: 2600.0,
+                        element_hint: 0,
+                    },
+                )
+                .unwrap();
+            }
+            let imp = run(
+                &mut dem,
+                &plane,
+                &dry,
+                tc,
+                |d| d.position(1).unwrap()[0] - d.position(0).unwrap()[0] - r1 - r2,
+                |d| d.velocity(1).unwrap()[0] - d.velocity(0).unwrap()[0],
+                |_| 0.0,
+                2.0 * v,
+            );
+            check(&format!("t_c mode R {r1}/{r2}"), e, &imp, tc);
+        }
     }
 }
