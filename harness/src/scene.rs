@@ -596,7 +596,19 @@ pub struct Scene {
     pub output: OutputParams,
 }
 
+/// The embedded default scene: the paper's Experiment 2 (`fixtures/io/exp2.toml`),
+/// which references no other file.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../fixtures/io/exp2.toml");
+
+/// Name that the embedded default scene carries in error messages.
+pub const DEFAULT_SCENE_NAME: &str = "<embedded exp2.toml>";
+
 impl Scene {
+    /// Resolves the embedded default scene ([`DEFAULT_SCENE_TOML`]).
+    pub fn default_scene() -> Result<Scene> {
+        Scene::from_toml(Path::new(DEFAULT_SCENE_NAME), DEFAULT_SCENE_TOML)
+    }
+
     /// Reads and resolves a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
         let text = read_text(path)?;
@@ -996,7 +1008,7 @@ fn resolve_topography(
             })?;
             let fall = match (&t.fall, &t.slope_deg) {
                 (Some(f), None) => f.clone(),
-                (None, Some(a)) => a.iter().map(|d| d.to_radians().tan()).collect(),
+                (None, Some(a)) => a.iter().map(|d| libm::tan(d.to_radians())).collect(),
                 _ => return Err(cx.err(
                     "topography.fall",
                     "give exactly one of `fall` (m/m) or `slope_deg` (degrees), one per interval",
@@ -1051,7 +1063,7 @@ pub fn point_in_polygon(poly: &[[f64; 2]], px: f64, py: f64, tol: f64) -> bool {
             0.0
         };
         let (cx, cy) = (x1 + t * dx, y1 + t * dy);
-        if (px - cx).hypot(py - cy) <= tol {
+        if ((px - cx) * (px - cx) + (py - cy) * (py - cy)).sqrt() <= tol {
             return true;
         }
         if (y1 > py) != (y2 > py) && px < x1 + (py - y1) * dx / dy {

@@ -224,3 +224,52 @@ fn output_dir_is_complete_only_after_finish() {
     drop(o);
     assert!(!is_complete(&d));
 }
+
+#[test]
+fn tables_and_maxima() {
+    use debrisflow::output::tables::{front_position, nodes_table, particles_table, MaxTracker};
+    let m = generate::strip(&StripParams {
+        x0: 0.0,
+        y0: 0.0,
+        lx: 2.0,
+        ly: 1.0,
+        nx: 2,
+        ny: 1,
+        tags: SideTags::default(),
+    })
+    .unwrap();
+    let n = m.node_count();
+    let mut mx = MaxTracker::new(n, 0.01);
+    let h0: Vec<f64> = (0..n)
+        .map(|i| if m.x[i] == 0.0 { 0.1 } else { 0.0 })
+        .collect();
+    let h1: Vec<f64> = (0..n)
+        .map(|i| if m.x[i] <= 1.0 { 0.05 } else { 0.0 })
+        .collect();
+    let u = vec![3.0; n];
+    let v = vec![4.0; n];
+    mx.update(0.0, &h0, &u, &v);
+    mx.update(0.5, &h1, &u, &v);
+    let t = mx.table(&m).to_csv();
+    let lines: Vec<&str> = t.lines().collect();
+    assert_eq!(lines[0], "id,x,y,max_depth,max_speed,arrival_time");
+    assert_eq!(lines[1], "0,0.0,0.0,0.1,5.0,0.0");
+    assert_eq!(lines[2], "1,1.0,0.0,0.05,5.0,0.5");
+    assert_eq!(lines[3], "2,2.0,0.0,0.0,0.0,NaN");
+    assert_eq!(front_position(&m, &h1, 0.01), Some(1.0));
+    assert_eq!(front_position(&m, &vec![0.0; n], 0.01), None);
+    assert!(nodes_table(&m, &h1, &u, &v)
+        .to_csv()
+        .starts_with("id,x,y,z,h,u,v\n0,0.0,0.0,0.0,0.05,3.0,4.0\n"));
+    let p = particles_table(&[ParticleSnapshot {
+        id: 3,
+        pos: [1.0, 0.5, 0.0],
+        vel: [0.0; 3],
+        d: 0.025,
+        state: ParticleState::Exited,
+    }]);
+    assert_eq!(
+        p.to_csv(),
+        "id,x,y,z,vx,vy,vz,diameter,state\n3,1.0,0.5,0.0,0.0,0.0,0.0,0.025,exited\n"
+    );
+}

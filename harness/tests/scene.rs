@@ -296,3 +296,10 @@ fn docs_example_loads() {
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.particles.len(), 2);
 }
+
+#[test]
+fn embedded_default_scene() {
+    let s = Scene::default_scene().unwrap();
+    assert_eq!(s.name, "exp2");
+    assert_eq!(s.particles.len(), 14);
+}

@@ -272,12 +272,12 @@ pub struct ReleaseLevel {
 impl FlumeParams {
     /// tan θ.
     pub fn tan_slope(&self) -> f64 {
-        self.slope_deg.to_radians().tan()
+        libm::tan(self.slope_deg.to_radians())
     }
 
     fn plan(&self, len: f64) -> f64 {
         if self.lengths_along_bed {
-            len * self.slope_deg.to_radians().cos()
+            len * libm::cos(self.slope_deg.to_radians())
         } else {
             len
         }
@@ -492,8 +492,8 @@ impl FanParams {
     /// The fan surface without the channel, m.
     pub fn fan_surface(&self, x: f64, y: f64) -> f64 {
         let l = self.length;
-        let s = self.central_slope_deg.to_radians().tan();
-        let r = x.hypot(y);
+        let s = libm::tan(self.central_slope_deg.to_radians());
+        let r = (x * x + y * y).sqrt();
         s * (l - x) * (1.0 - (r - x) / l)
     }
 
@@ -501,11 +501,11 @@ impl FanParams {
     /// apex, m (the profile described in [`FanParams`]).
     pub fn channel_incision(&self, s: f64) -> f64 {
         let (ca, sa) = (
-            self.channel_angle_deg.to_radians().cos(),
-            self.channel_angle_deg.to_radians().sin(),
+            libm::cos(self.channel_angle_deg.to_radians()),
+            libm::sin(self.channel_angle_deg.to_radians()),
         );
         let z_apex = self.fan_surface(0.0, 0.0);
-        let tc = self.channel_slope_deg.to_radians().tan();
+        let tc = libm::tan(self.channel_slope_deg.to_radians());
         let free = |s: f64| self.fan_surface(s * ca, s * sa) - (z_apex - self.apex_depth - tc * s);
         // End of the steep reach: where the free incision reaches channel_depth.
         let s_end = self.steep_reach_end();
@@ -520,11 +520,11 @@ impl FanParams {
     /// Distance from the apex at which the steep reach ends, m.
     pub fn steep_reach_end(&self) -> f64 {
         let (ca, sa) = (
-            self.channel_angle_deg.to_radians().cos(),
-            self.channel_angle_deg.to_radians().sin(),
+            libm::cos(self.channel_angle_deg.to_radians()),
+            libm::sin(self.channel_angle_deg.to_radians()),
         );
         let z_apex = self.fan_surface(0.0, 0.0);
-        let tc = self.channel_slope_deg.to_radians().tan();
+        let tc = libm::tan(self.channel_slope_deg.to_radians());
         let free = |s: f64| self.fan_surface(s * ca, s * sa) - (z_apex - self.apex_depth - tc * s);
         // The ray leaves the domain at s_max; march then bisect for free(s) = depth.
         let s_max = (self.length / ca.max(1e-9)).min(0.5 * self.width / sa.max(1e-9));
@@ -547,13 +547,14 @@ impl FanParams {
     pub fn bed(&self, x: f64, y: f64) -> f64 {
         let zf = self.fan_surface(x, y);
         let a = self.channel_angle_deg.to_radians();
-        let s = x * a.cos() + y * a.sin();
-        let n = -x * a.sin() + y * a.cos();
+        let (ca, sa) = (libm::cos(a), libm::sin(a));
+        let s = x * ca + y * sa;
+        let n = -x * sa + y * ca;
         if s < 0.0 {
             return zf.max(0.0);
         }
         let d = self.channel_incision(s);
-        let centre = self.fan_surface(s * a.cos(), s * a.sin()) - d;
+        let centre = self.fan_surface(s * ca, s * sa) - d;
         let trench = centre + self.bank_slope * (n.abs() - 0.5 * self.channel_width).max(0.0);
         zf.min(trench).max(0.0)
     }

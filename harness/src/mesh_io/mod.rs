@@ -234,7 +234,8 @@ impl HostMesh {
 
     fn edge_len(&self, a: u32, b: u32) -> f64 {
         let (a, b) = (a as usize, b as usize);
-        (self.x[b] - self.x[a]).hypot(self.y[b] - self.y[a])
+        let (dx, dy) = (self.x[b] - self.x[a], self.y[b] - self.y[a]);
+        (dx * dx + dy * dy).sqrt()
     }
 
     /// Angles (degrees), edge lengths (m) and area (m²) of the mesh.
@@ -258,7 +259,7 @@ impl HostMesh {
                 let (a, b, c) = (l[k], l[(k + 1) % 3], l[(k + 2) % 3]);
                 // Law of cosines for the angle opposite edge a.
                 let cos = ((b * b + c * c - a * a) / (2.0 * b * c)).clamp(-1.0, 1.0);
-                let ang = cos.acos().to_degrees();
+                let ang = libm::acos(cos).to_degrees();
                 q.min_angle_deg = q.min_angle_deg.min(ang);
                 q.max_angle_deg = q.max_angle_deg.max(ang);
                 q.min_edge = q.min_edge.min(a);

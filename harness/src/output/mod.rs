@@ -1,5 +1,6 @@
-//! Outputs: CSV ([`csvfmt`]), VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids
-//! ([`asc`]), PNG pictures ([`png`]), and the completion protocol of an output directory.
+//! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`]),
+//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]), PNG pictures
+//! ([`png`]), and the completion protocol of an output directory.
 //!
 //! # Completion
 //! A run writes into its directory through [`OutputDir`]: opening it removes any
@@ -11,6 +12,7 @@
 pub mod asc;
 pub mod csvfmt;
 pub mod png;
+pub mod tables;
 pub mod vtk;
 
 use crate::error::{InputError, Result};

@@ -269,7 +269,7 @@ impl Default for DepthMapOptions {
 
 fn fmt_tick(v: f64, step: f64) -> String {
     let dec = if step > 0.0 && step.is_finite() {
-        (-step.log10().floor()).max(0.0) as usize
+        (-libm::log10(step).floor()).max(0.0) as usize
     } else {
         0
     };
@@ -379,7 +379,7 @@ pub struct Series {
 pub fn nice_ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
     let span = (hi - lo).abs().max(1e-300);
     let raw = span / n.max(1) as f64;
-    let mag = 10f64.powf(raw.log10().floor());
+    let mag = libm::pow(10.0, libm::log10(raw).floor());
     let step = [1.0, 2.0, 5.0, 10.0]
         .iter()
         .map(|m| m * mag)
