@@ -226,6 +226,7 @@ struct RawBoundary {
     kind: BoundaryName,
     hydrograph: Option<String>,
     q_scale: Option<f64>,
+    sediment_volume: Option<f64>,
     cv: Option<f64>,
     stage: Option<f64>,
     slip: Option<f64>,
@@ -438,7 +439,8 @@ pub enum BoundaryCondition {
         /// Slip fraction in [0, 1].
         slip: f64,
     },
-    /// Inflow with a hydrograph (Q already multiplied by `q_scale`).
+    /// Inflow with a hydrograph (Q already multiplied by `q_scale`, or scaled so that
+    /// the delivered sediment volume is `sediment_volume`).
     Inflow {
         /// The hydrograph, m³/s against s.
         hydrograph: Hydrograph,
@@ -1519,6 +1521,7 @@ fn resolve_boundaries(
             BoundaryName::Wall => {
                 cx.unused(&kk("hydrograph"), b.hydrograph.is_some(), &why)?;
                 cx.unused(&kk("q_scale"), b.q_scale.is_some(), &why)?;
+                cx.unused(&kk("sediment_volume"), b.sediment_volume.is_some(), &why)?;
                 cx.unused(&kk("cv"), b.cv.is_some(), &why)?;
                 cx.unused(&kk("stage"), b.stage.is_some(), &why)?;
                 BoundaryCondition::Wall {
@@ -1540,6 +1543,15 @@ fn resolve_boundaries(
                     )
                 })?;
                 let h = read_hydrograph(&cx.path(f))?;
+                let cv = match b.cv {
+                    Some(c) => {
+                        if h.cv.is_some() {
+                            return Err(cx.err(&kk("cv"), "the hydrograph has a Cv column already"));
+                        }
+                        Some(cx.range(&kk("cv"), c, 0.0, 1.0, false, true, "(volume fraction)")?)
+                    }
+                    None => None,
+                };
                 let scale = cx.range(
                     &kk("q_scale"),
                     b.q_scale.unwrap_or(1.0),
@@ -1549,14 +1561,29 @@ fn resolve_boundaries(
                     true,
                     "",
                 )?;
-                let cv = match b.cv {
-                    Some(c) => {
-                        if h.cv.is_some() {
-                            return Err(cx.err(&kk("cv"), "the hydrograph has a Cv column already"));
+                let scale = match b.sediment_volume {
+                    Some(target) => {
+                        if b.q_scale.is_some() {
+                            return Err(cx.err(
+                                &kk("sediment_volume"),
+                                "give either `q_scale` or `sediment_volume`, not both",
+                            ));
                         }
-                        Some(cx.range(&kk("cv"), c, 0.0, 1.0, false, true, "(volume fraction)")?)
+                        let target = cx.positive(&kk("sediment_volume"), target, "m^3")?;
+                        let base = match (&h.cv, cv) {
+                            (Some(_), _) => h.sediment_volume(),
+                            (None, Some(c)) => c * h.volume(),
+                            (None, None) => 0.0,
+                        };
+                        if !(base > 0.0) {
+                            return Err(cx.err(
+                                &kk("sediment_volume"),
+                                "needs a hydrograph that delivers sediment (a Cv column or `cv` > 0, and Q > 0)",
+                            ));
+                        }
+                        target / base
                     }
-                    None => None,
+                    None => scale,
                 };
                 BoundaryCondition::Inflow {
                     hydrograph: h.scaled(scale),
@@ -1567,6 +1594,7 @@ fn resolve_boundaries(
                 for (n, p) in [
                     ("hydrograph", b.hydrograph.is_some()),
                     ("q_scale", b.q_scale.is_some()),
+                    ("sediment_volume", b.sediment_volume.is_some()),
                     ("cv", b.cv.is_some()),
                     ("stage", b.stage.is_some()),
                     ("slip", b.slip.is_some()),
@@ -1579,6 +1607,7 @@ fn resolve_boundaries(
                 for (n, p) in [
                     ("hydrograph", b.hydrograph.is_some()),
                     ("q_scale", b.q_scale.is_some()),
+                    ("sediment_volume", b.sediment_volume.is_some()),
                     ("cv", b.cv.is_some()),
                     ("slip", b.slip.is_some()),
                 ] {

@@ -303,3 +303,31 @@ fn embedded_default_scene() {
     assert_eq!(s.name, "exp2");
     assert_eq!(s.particles.len(), 14);
 }
+
+#[test]
+fn probe_recorder_interpolates() {
+    use debrisflow::output::tables::ProbeRecorder;
+    let s = Scene::default_scene().unwrap();
+    let n = s.mesh.node_count();
+    let lin: Vec<f64> = (0..n).map(|i| 2.0 * s.mesh.x[i] + s.mesh.y[i]).collect();
+    let mut r = ProbeRecorder::new(&s.probes);
+    r.record(0.5, &s.mesh, &s.probes, &lin, &vec![1.0; n], &vec![0.0; n]);
+    let csv = r.table().to_csv();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("t,gate_h,gate_u,gate_v,fan_h,fan_u,fan_v")
+    );
+    let vals: Vec<f64> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(
+        (vals[1] - 0.9).abs() < 1e-12
+            && (vals[2] - 1.0).abs() < 1e-12
+            && (vals[4] - 4.4).abs() < 1e-12,
+        "{vals:?}"
+    );
+}

@@ -117,3 +117,52 @@ pub fn front_position(mesh: &HostMesh, h: &[f64], threshold: f64) -> Option<f64>
         .map(|i| mesh.x[i])
         .fold(None, |m, x| Some(m.map_or(x, |m: f64| m.max(x))))
 }
+
+/// Time series at the probes: `probes.csv` with columns `t` and, per probe in scene
+/// order, `NAME_h`, `NAME_u`, `NAME_v` (m, m/s, m/s), linear in the probe's triangle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProbeRecorder {
+    table: CsvTable,
+}
+
+impl ProbeRecorder {
+    /// A recorder for these probes.
+    pub fn new(probes: &[crate::scene::Probe]) -> Self {
+        let mut header = vec!["t".to_string()];
+        for p in probes {
+            for f in ["h", "u", "v"] {
+                header.push(format!("{}_{f}", p.name));
+            }
+        }
+        ProbeRecorder {
+            table: CsvTable {
+                header,
+                rows: Vec::new(),
+            },
+        }
+    }
+
+    /// Adds the row of time `t` (s).
+    pub fn record(
+        &mut self,
+        t: f64,
+        mesh: &HostMesh,
+        probes: &[crate::scene::Probe],
+        h: &[f64],
+        u: &[f64],
+        v: &[f64],
+    ) {
+        let mut row = vec![Cell::F64(t)];
+        for p in probes {
+            for f in [h, u, v] {
+                row.push(Cell::F64(mesh.interpolate(&p.at, f)));
+            }
+        }
+        self.table.push(row);
+    }
+
+    /// The table so far.
+    pub fn table(&self) -> &CsvTable {
+        &self.table
+    }
+}
