@@ -203,13 +203,6 @@ pub enum ReleaseFit {
     Nodal,
 }
 
-#[derive(Deserialize, Clone, Debug, PartialEq, Eq)]
-#[serde(untagged)]
-enum RawTag {
-    Number(u32),
-    Name(String),
-}
-
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq, Debug)]
 #[serde(rename_all = "lowercase")]
 enum BoundaryName {
@@ -222,7 +215,8 @@ enum BoundaryName {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawBoundary {
-    tag: RawTag,
+    /// A tag name (string) or number (integer); checked in [`resolve_boundaries`].
+    tag: toml::Value,
     kind: BoundaryName,
     hydrograph: Option<String>,
     q_scale: Option<f64>,
@@ -1495,8 +1489,8 @@ fn resolve_boundaries(
     for (k, b) in bs.iter().enumerate() {
         let key = format!("boundary[{k}]");
         let tag = match &b.tag {
-            RawTag::Number(t) => *t,
-            RawTag::Name(n) => mesh.tag_by_name(n).ok_or_else(|| {
+            toml::Value::Integer(t) if (0..=u32::MAX as i64).contains(t) => *t as u32,
+            toml::Value::String(n) => mesh.tag_by_name(n).ok_or_else(|| {
                 cx.err(
                     &format!("{key}.tag"),
                     format!(
@@ -1505,6 +1499,14 @@ fn resolve_boundaries(
                     ),
                 )
             })?,
+            other => {
+                return Err(cx.err(
+                    &format!("{key}.tag"),
+                    format!(
+                        "expected a tag name (string) or number (integer >= 0), found `{other}`"
+                    ),
+                ))
+            }
         };
         if !used.contains_key(&tag) {
             return Err(cx.err(

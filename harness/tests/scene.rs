@@ -331,3 +331,37 @@ fn probe_recorder_interpolates() {
         "{vals:?}"
     );
 }
+
+#[test]
+fn asc_topography_and_tag_types() {
+    let text = "[mesh.strip]\nlx = 3.0\nly = 2.0\nnx = 3\nny = 2\n[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\n[fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.03\nh_min = 1e-4\n[run]\nend_time = 1.0\noutput_interval = 1.0\n";
+    let s = Scene::from_toml(&fixture("asc_scene.toml"), text).unwrap_or_else(|e| panic!("{e}"));
+    // Corner (0, 0) clamps to the south-west centre (value 0); (3, 2) to the north-east (12).
+    assert_eq!(s.mesh.z[0], 0.0);
+    assert_eq!(*s.mesh.z.last().unwrap(), 12.0);
+    assert_eq!(s.mesh.z[4], 5.0); // node (0, 1): clamped to x = 0.5, halfway between rows
+    assert_eq!(s.mesh.z[5], 5.5); // node (1, 1): between the four centres around it
+    let bad = text.to_string() + "[[boundary]]\ntag = 2.5\nkind = \"wall\"\n";
+    key_err(&bad, "boundary[0].tag", "tag name (string) or number");
+    let bad = text.replace("tiny.asc", "missing.asc");
+    let e = Scene::from_toml(&fixture("asc_scene.toml"), &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("missing.asc") && e.contains("cannot read"),
+        "{e}"
+    );
+    let bad = text.replace(
+        "[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\n",
+        "[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\nz0 = 1.0\n",
+    );
+    key_err(&bad, "topography.z0", "not used by kind = \"asc\"");
+    let bad = text.replace("lx = 3.0", "lx = 4.0");
+    let e = Scene::from_toml(&fixture("asc_scene.toml"), &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tiny.asc: mesh node") && e.contains("outside the raster"),
+        "{e}"
+    );
+}
