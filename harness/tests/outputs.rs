@@ -273,3 +273,28 @@ fn tables_and_maxima() {
         "id,x,y,z,vx,vy,vz,diameter,state\n3,1.0,0.5,0.0,0.0,0.0,0.0,0.025,exited\n"
     );
 }
+
+#[test]
+fn hazard_grids_from_the_tracker() {
+    use debrisflow::output::tables::MaxTracker;
+    let m = generate::flume(&FlumeParams {
+        h: 0.05,
+        ..Default::default()
+    })
+    .unwrap();
+    let n = m.node_count();
+    let mut t = MaxTracker::new(n, 1e-3);
+    let h: Vec<f64> = (0..n)
+        .map(|i| if m.x[i] < 0.5 { 0.1 } else { 0.0 })
+        .collect();
+    t.update(0.0, &h, &vec![1.0; n], &vec![0.0; n]);
+    let g = t.grids(&m, 0.05);
+    assert_eq!(
+        g.iter().map(|x| x.0).collect::<Vec<_>>(),
+        ["max_depth", "max_speed", "arrival_time"]
+    );
+    let arr = &g[2].1;
+    let (i, j) = (2, arr.nrows / 2);
+    assert_eq!(arr.at(i, j), 0.0);
+    assert_eq!(arr.at(arr.ncols - 1, j), arr.nodata);
+}

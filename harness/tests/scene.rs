@@ -365,3 +365,14 @@ fn asc_topography_and_tag_types() {
         "{e}"
     );
 }
+
+#[test]
+fn describe_mentions_the_physics() {
+    let d = Scene::default_scene().unwrap().describe();
+    assert!(
+        d.contains("bingham") && d.contains("capacity 14") && d.contains("free outflow"),
+        "{d}"
+    );
+    let d = Scene::load(&fixture("strip_file.toml")).unwrap().describe();
+    assert!(d.contains("fluid-only path"), "{d}");
+}

@@ -166,3 +166,26 @@ impl ProbeRecorder {
         &self.table
     }
 }
+
+impl MaxTracker {
+    /// The three hazard grids (`max_depth`, `max_speed`, `arrival_time`) on cells of
+    /// `cell` m, sharing one point location; NaN arrival (never reached) is NODATA.
+    pub fn grids(&self, mesh: &HostMesh, cell: f64) -> [(&'static str, crate::topo::AscGrid); 3] {
+        let g = super::asc::grid_for(mesh, cell);
+        let map = super::asc::cell_map(mesh, &g);
+        [
+            (
+                "max_depth",
+                super::asc::rasterise_with(mesh, &g, &map, &self.max_depth),
+            ),
+            (
+                "max_speed",
+                super::asc::rasterise_with(mesh, &g, &map, &self.max_speed),
+            ),
+            (
+                "arrival_time",
+                super::asc::rasterise_with(mesh, &g, &map, &self.arrival),
+            ),
+        ]
+    }
+}
