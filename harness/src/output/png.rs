@@ -254,6 +254,8 @@ pub struct DepthMapOptions {
     pub max_depth: Option<f64>,
     /// Title drawn above the map.
     pub title: String,
+    /// Label under the colour bar.
+    pub bar_label: String,
 }
 
 impl Default for DepthMapOptions {
@@ -263,6 +265,7 @@ impl Default for DepthMapOptions {
             dry_depth: 1e-4,
             max_depth: None,
             title: String::new(),
+            bar_label: "H (M)".into(),
         }
     }
 }
@@ -283,6 +286,7 @@ fn fmt_tick(v: f64, step: f64) -> String {
 
 /// The depth map: nodal depth `h` (m) linearly interpolated in each triangle, dry bed
 /// grey, outside the mesh white, particles as black dots, a colour bar with its range.
+/// Any nodal field ≥ 0 can be drawn the same way (set `bar_label`), e.g. the bed z.
 pub fn depth_map(mesh: &HostMesh, h: &[f64], dots: &[Dot], opt: &DepthMapOptions) -> Canvas {
     let (x0, y0, x1, y1) = mesh.bbox();
     let w = opt.width.max(50);
@@ -359,7 +363,7 @@ pub fn depth_map(mesh: &HostMesh, h: &[f64], dots: &[Dot], opt: &DepthMapOptions
     let step = hmax / 4.0;
     c.text(bx + 18, top as i64, &fmt_tick(hmax, step / 10.0), 2, BLACK);
     c.text(bx + 18, top as i64 + bh - 10, &fmt_tick(0.0, 1.0), 2, BLACK);
-    c.text(bx, top as i64 + bh + 6, "H (M)", 2, BLACK);
+    c.text(bx, top as i64 + bh + 6, &opt.bar_label, 2, BLACK);
     if !opt.title.is_empty() {
         c.text(pad as i64, 6, &opt.title, 2, BLACK);
     }
