@@ -203,13 +203,6 @@ pub enum ReleaseFit {
     Nodal,
 }
 
-#[derive(Deserialize, Clone, Debug, PartialEq, Eq)]
-#[serde(untagged)]
-enum RawTag {
-    Number(u32),
-    Name(String),
-}
-
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq, Debug)]
 #[serde(rename_all = "lowercase")]
 enum BoundaryName {
@@ -222,10 +215,12 @@ enum BoundaryName {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawBoundary {
-    tag: RawTag,
+    /// A tag name (string) or number (integer); checked in [`resolve_boundaries`].
+    tag: toml::Value,
     kind: BoundaryName,
     hydrograph: Option<String>,
     q_scale: Option<f64>,
+    sediment_volume: Option<f64>,
     cv: Option<f64>,
     stage: Option<f64>,
     slip: Option<f64>,
@@ -438,7 +433,8 @@ pub enum BoundaryCondition {
         /// Slip fraction in [0, 1].
         slip: f64,
     },
-    /// Inflow with a hydrograph (Q already multiplied by `q_scale`).
+    /// Inflow with a hydrograph (Q already multiplied by `q_scale`, or scaled so that
+    /// the delivered sediment volume is `sediment_volume`).
     Inflow {
         /// The hydrograph, m³/s against s.
         hydrograph: Hydrograph,
@@ -596,7 +592,19 @@ pub struct Scene {
     pub output: OutputParams,
 }
 
+/// The embedded default scene: the paper's Experiment 2 (`fixtures/io/exp2.toml`),
+/// which references no other file.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../fixtures/io/exp2.toml");
+
+/// Name that the embedded default scene carries in error messages.
+pub const DEFAULT_SCENE_NAME: &str = "<embedded exp2.toml>";
+
 impl Scene {
+    /// Resolves the embedded default scene ([`DEFAULT_SCENE_TOML`]).
+    pub fn default_scene() -> Result<Scene> {
+        Scene::from_toml(Path::new(DEFAULT_SCENE_NAME), DEFAULT_SCENE_TOML)
+    }
+
     /// Reads and resolves a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
         let text = read_text(path)?;
@@ -619,6 +627,120 @@ impl Scene {
             particle_capacity: self.particles.len(),
             probes: self.probes.len(),
         }
+    }
+
+    /// A human-readable account of the scene: mesh, quality, physics, sizes (for
+    /// `debrisflow info SCENE`). Storage bytes per precision are the kernel's to add.
+    pub fn describe(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let q = self.mesh.quality();
+        let sz = self.sizes();
+        let _ = writeln!(s, "scene: {} ({})", self.name, self.file.display());
+        let src = match &self.mesh_source {
+            MeshSource::File(p) => format!("file {}", p.display()),
+            MeshSource::Strip(_) => "generator strip".into(),
+            MeshSource::Flume(p) => {
+                format!("generator flume (slope {} deg, h {} m)", p.slope_deg, p.h)
+            }
+            MeshSource::Caraballeda(p) => format!("generator caraballeda (synthetic, h {} m)", p.h),
+        };
+        let _ = writeln!(s, "mesh: {src}");
+        let _ = writeln!(
+            s,
+            "  {} nodes, {} triangles, {} tagged boundary edges, area {:.6e} m^2",
+            sz.nodes, sz.triangles, sz.boundary_edges, q.area
+        );
+        let _ = writeln!(
+            s,
+            "  angles {:.2}..{:.2} deg, edges {:.4e}..{:.4e} m (mean {:.4e} m)",
+            q.min_angle_deg, q.max_angle_deg, q.min_edge, q.max_edge, q.mean_edge
+        );
+        for (tag, n) in self.mesh.tag_counts() {
+            let name = self.mesh.tag_names.get(&tag).map_or("", |s| s.as_str());
+            let bc = self.boundaries.iter().find(|b| b.tag == tag).map_or(
+                "wall (default)".to_string(),
+                |b| match &b.condition {
+                    BoundaryCondition::Wall { slip } => format!("wall, slip {slip}"),
+                    BoundaryCondition::Inflow { hydrograph, .. } => {
+                        format!(
+                            "inflow, {:.6e} m^3 over {} samples",
+                            hydrograph.volume(),
+                            hydrograph.t.len()
+                        )
+                    }
+                    BoundaryCondition::Outflow => "free outflow".into(),
+                    BoundaryCondition::Stage(z) => format!("stage {z} m"),
+                },
+            );
+            let _ = writeln!(s, "  tag {tag} {name}: {n} edges, {bc}");
+        }
+        let r = &self.fluid.rheology;
+        let _ = writeln!(
+            s,
+            "fluid: {} rho {} kg/m^3, mu {:.6e} Pa s, tau_y {:.6e} Pa, n {}{}",
+            r.kind.name(),
+            r.density,
+            r.viscosity,
+            r.yield_stress,
+            r.manning_n,
+            self.fluid
+                .cv
+                .map_or(String::new(), |c| format!(" (from Cv = {c})"))
+        );
+        let f = &self.fluid;
+        let _ = writeln!(
+            s,
+            "  h_min {:.6e} m, wall slip {}, lumping e {}, Lapidus c {}, Courant {}, momentum {:?}",
+            f.h_min, f.wall_slip, f.lumping, f.lapidus, f.courant, f.momentum
+        );
+        let _ = writeln!(
+            s,
+            "initial: volume {:.6e} m^3 (lumped), mean wet depth {:.6e} m",
+            self.initial.volume, self.initial.mean_depth
+        );
+        if let Some(rel) = &self.initial.release {
+            let _ = writeln!(
+                s,
+                "  release: stage {:.6e} m, depth at gate {:.6e} m, at back wall {:.6e} m, exact volume {:.6e} m^3",
+                rel.stage, rel.depth_at_gate, rel.depth_at_back, rel.volume
+            );
+        }
+        match &self.dem {
+            None => {
+                let _ = writeln!(s, "particles: none (fluid-only path, no particle storage)");
+            }
+            Some(d) => {
+                let _ = writeln!(
+                    s,
+                    "particles: capacity {} ({} at t = 0); DEM {:?}, e {}, friction {}, drag {:?}, coupling {:?}",
+                    sz.particle_capacity,
+                    self.initial_particles().count(),
+                    d.stiffness,
+                    d.restitution,
+                    d.friction,
+                    d.drag,
+                    d.coupling
+                );
+            }
+        }
+        let _ = writeln!(
+            s,
+            "probes: {}",
+            self.probes
+                .iter()
+                .map(|p| p.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let _ = writeln!(
+            s,
+            "run: end {} s, output every {} s, precision {}",
+            self.run.end_time,
+            self.run.output_interval,
+            self.run.precision.name()
+        );
+        s
     }
 
     /// The particles present at t = 0.
@@ -996,7 +1118,7 @@ fn resolve_topography(
             })?;
             let fall = match (&t.fall, &t.slope_deg) {
                 (Some(f), None) => f.clone(),
-                (None, Some(a)) => a.iter().map(|d| d.to_radians().tan()).collect(),
+                (None, Some(a)) => a.iter().map(|d| libm::tan(d.to_radians())).collect(),
                 _ => return Err(cx.err(
                     "topography.fall",
                     "give exactly one of `fall` (m/m) or `slope_deg` (degrees), one per interval",
@@ -1051,7 +1173,7 @@ pub fn point_in_polygon(poly: &[[f64; 2]], px: f64, py: f64, tol: f64) -> bool {
             0.0
         };
         let (cx, cy) = (x1 + t * dx, y1 + t * dy);
-        if (px - cx).hypot(py - cy) <= tol {
+        if ((px - cx) * (px - cx) + (py - cy) * (py - cy)).sqrt() <= tol {
             return true;
         }
         if (y1 > py) != (y2 > py) && px < x1 + (py - y1) * dx / dy {
@@ -1481,8 +1603,8 @@ fn resolve_boundaries(
     for (k, b) in bs.iter().enumerate() {
         let key = format!("boundary[{k}]");
         let tag = match &b.tag {
-            RawTag::Number(t) => *t,
-            RawTag::Name(n) => mesh.tag_by_name(n).ok_or_else(|| {
+            toml::Value::Integer(t) if (0..=u32::MAX as i64).contains(t) => *t as u32,
+            toml::Value::String(n) => mesh.tag_by_name(n).ok_or_else(|| {
                 cx.err(
                     &format!("{key}.tag"),
                     format!(
@@ -1491,6 +1613,14 @@ fn resolve_boundaries(
                     ),
                 )
             })?,
+            other => {
+                return Err(cx.err(
+                    &format!("{key}.tag"),
+                    format!(
+                        "expected a tag name (string) or number (integer >= 0), found `{other}`"
+                    ),
+                ))
+            }
         };
         if !used.contains_key(&tag) {
             return Err(cx.err(
@@ -1507,6 +1637,7 @@ fn resolve_boundaries(
             BoundaryName::Wall => {
                 cx.unused(&kk("hydrograph"), b.hydrograph.is_some(), &why)?;
                 cx.unused(&kk("q_scale"), b.q_scale.is_some(), &why)?;
+                cx.unused(&kk("sediment_volume"), b.sediment_volume.is_some(), &why)?;
                 cx.unused(&kk("cv"), b.cv.is_some(), &why)?;
                 cx.unused(&kk("stage"), b.stage.is_some(), &why)?;
                 BoundaryCondition::Wall {
@@ -1528,6 +1659,15 @@ fn resolve_boundaries(
                     )
                 })?;
                 let h = read_hydrograph(&cx.path(f))?;
+                let cv = match b.cv {
+                    Some(c) => {
+                        if h.cv.is_some() {
+                            return Err(cx.err(&kk("cv"), "the hydrograph has a Cv column already"));
+                        }
+                        Some(cx.range(&kk("cv"), c, 0.0, 1.0, false, true, "(volume fraction)")?)
+                    }
+                    None => None,
+                };
                 let scale = cx.range(
                     &kk("q_scale"),
                     b.q_scale.unwrap_or(1.0),
@@ -1537,14 +1677,29 @@ fn resolve_boundaries(
                     true,
                     "",
                 )?;
-                let cv = match b.cv {
-                    Some(c) => {
-                        if h.cv.is_some() {
-                            return Err(cx.err(&kk("cv"), "the hydrograph has a Cv column already"));
+                let scale = match b.sediment_volume {
+                    Some(target) => {
+                        if b.q_scale.is_some() {
+                            return Err(cx.err(
+                                &kk("sediment_volume"),
+                                "give either `q_scale` or `sediment_volume`, not both",
+                            ));
                         }
-                        Some(cx.range(&kk("cv"), c, 0.0, 1.0, false, true, "(volume fraction)")?)
+                        let target = cx.positive(&kk("sediment_volume"), target, "m^3")?;
+                        let base = match (&h.cv, cv) {
+                            (Some(_), _) => h.sediment_volume(),
+                            (None, Some(c)) => c * h.volume(),
+                            (None, None) => 0.0,
+                        };
+                        if !(base > 0.0) {
+                            return Err(cx.err(
+                                &kk("sediment_volume"),
+                                "needs a hydrograph that delivers sediment (a Cv column or `cv` > 0, and Q > 0)",
+                            ));
+                        }
+                        target / base
                     }
-                    None => None,
+                    None => scale,
                 };
                 BoundaryCondition::Inflow {
                     hydrograph: h.scaled(scale),
@@ -1555,6 +1710,7 @@ fn resolve_boundaries(
                 for (n, p) in [
                     ("hydrograph", b.hydrograph.is_some()),
                     ("q_scale", b.q_scale.is_some()),
+                    ("sediment_volume", b.sediment_volume.is_some()),
                     ("cv", b.cv.is_some()),
                     ("stage", b.stage.is_some()),
                     ("slip", b.slip.is_some()),
@@ -1567,6 +1723,7 @@ fn resolve_boundaries(
                 for (n, p) in [
                     ("hydrograph", b.hydrograph.is_some()),
                     ("q_scale", b.q_scale.is_some()),
+                    ("sediment_volume", b.sediment_volume.is_some()),
                     ("cv", b.cv.is_some()),
                     ("slip", b.slip.is_some()),
                 ] {

@@ -296,3 +296,83 @@ fn docs_example_loads() {
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.particles.len(), 2);
 }
+
+#[test]
+fn embedded_default_scene() {
+    let s = Scene::default_scene().unwrap();
+    assert_eq!(s.name, "exp2");
+    assert_eq!(s.particles.len(), 14);
+}
+
+#[test]
+fn probe_recorder_interpolates() {
+    use debrisflow::output::tables::ProbeRecorder;
+    let s = Scene::default_scene().unwrap();
+    let n = s.mesh.node_count();
+    let lin: Vec<f64> = (0..n).map(|i| 2.0 * s.mesh.x[i] + s.mesh.y[i]).collect();
+    let mut r = ProbeRecorder::new(&s.probes);
+    r.record(0.5, &s.mesh, &s.probes, &lin, &vec![1.0; n], &vec![0.0; n]);
+    let csv = r.table().to_csv();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("t,gate_h,gate_u,gate_v,fan_h,fan_u,fan_v")
+    );
+    let vals: Vec<f64> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(
+        (vals[1] - 0.9).abs() < 1e-12
+            && (vals[2] - 1.0).abs() < 1e-12
+            && (vals[4] - 4.4).abs() < 1e-12,
+        "{vals:?}"
+    );
+}
+
+#[test]
+fn asc_topography_and_tag_types() {
+    let text = "[mesh.strip]\nlx = 3.0\nly = 2.0\nnx = 3\nny = 2\n[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\n[fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.03\nh_min = 1e-4\n[run]\nend_time = 1.0\noutput_interval = 1.0\n";
+    let s = Scene::from_toml(&fixture("asc_scene.toml"), text).unwrap_or_else(|e| panic!("{e}"));
+    // Corner (0, 0) clamps to the south-west centre (value 0); (3, 2) to the north-east (12).
+    assert_eq!(s.mesh.z[0], 0.0);
+    assert_eq!(*s.mesh.z.last().unwrap(), 12.0);
+    assert_eq!(s.mesh.z[4], 5.0); // node (0, 1): clamped to x = 0.5, halfway between rows
+    assert_eq!(s.mesh.z[5], 5.5); // node (1, 1): between the four centres around it
+    let bad = text.to_string() + "[[boundary]]\ntag = 2.5\nkind = \"wall\"\n";
+    key_err(&bad, "boundary[0].tag", "tag name (string) or number");
+    let bad = text.replace("tiny.asc", "missing.asc");
+    let e = Scene::from_toml(&fixture("asc_scene.toml"), &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("missing.asc") && e.contains("cannot read"),
+        "{e}"
+    );
+    let bad = text.replace(
+        "[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\n",
+        "[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\nz0 = 1.0\n",
+    );
+    key_err(&bad, "topography.z0", "not used by kind = \"asc\"");
+    let bad = text.replace("lx = 3.0", "lx = 4.0");
+    let e = Scene::from_toml(&fixture("asc_scene.toml"), &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tiny.asc: mesh node") && e.contains("outside the raster"),
+        "{e}"
+    );
+}
+
+#[test]
+fn describe_mentions_the_physics() {
+    let d = Scene::default_scene().unwrap().describe();
+    assert!(
+        d.contains("bingham") && d.contains("capacity 14") && d.contains("free outflow"),
+        "{d}"
+    );
+    let d = Scene::load(&fixture("strip_file.toml")).unwrap().describe();
+    assert!(d.contains("fluid-only path"), "{d}");
+}
