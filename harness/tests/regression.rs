@@ -103,7 +103,10 @@ fn fluid_only_scene_has_no_particle_storage() {
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("fluid-only path"), "{text}");
-    for line in text.lines().filter(|l| l.trim_start().starts_with("f64 ")) {
+    for line in text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("f64 ") && l.contains(" = "))
+    {
         // "f64 <mesh> + <fluid> + <dem> = <total>": the DEM share is zero.
         let parts: Vec<&str> = line.split_whitespace().collect();
         assert_eq!(parts[5], "0", "{line}");
