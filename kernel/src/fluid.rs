@@ -829,7 +829,11 @@ impl<'a, R: Real> Fluid<'a, R> {
                 });
             }
         }
-        let r = self.step_inner(t, dt, forcing);
+        let r = if self.p.momentum == MomentumForm::Velocity {
+            self.step_inner::<true>(t, dt, forcing)
+        } else {
+            self.step_inner::<false>(t, dt, forcing)
+        };
         if r.is_err() {
             self.roll_back();
         }
@@ -837,7 +841,9 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     #[allow(clippy::needless_range_loop)]
-    fn step_inner(&mut self, t: R, dt: R, forcing: &Forcing<R>) -> Result<Ledger> {
+    /// The step body, monomorphised for the momentum form (`VEL` = velocity form) so the
+    /// hot loops carry no form branches.
+    fn step_inner<const VEL: bool>(&mut self, t: R, dt: R, forcing: &Forcing<R>) -> Result<Ledger> {
         let mesh = self.mesh;
         // Distinct fields as distinct slices: the optimiser then knows they do not alias.
         let boundary = self.p.boundary;
@@ -883,7 +889,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let g = self.p.gravity;
         let hmin = self.p.h_min;
         let thin = R::from_f64(THIN_FACTOR) * hmin;
-        let velocity_form = self.p.momentum == MomentumForm::Velocity;
+        let velocity_form = VEL;
         let one_e = R::ONE - self.p.lumping;
         let twelfth = R::ONE / R::from_f64(12.0);
         let third = R::ONE / R::from_f64(3.0);
