@@ -101,7 +101,8 @@ pub struct BedHit<R: Real> {
 pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) -> Option<BedHit<R>> {
     // Bounding-box rejection (no arithmetic beyond comparisons): most triangles a mesh
     // reports near a particle are out of reach.
-    for (k, pk) in [p.x, p.y, p.z].into_iter().enumerate() {
+    // z first: over a bed, the vertical test rejects the particles that are up in the flow.
+    for (k, pk) in [(2, p.z), (0, p.x), (1, p.y)] {
         let lo = tri[0][k].min(tri[1][k]).min(tri[2][k]);
         let hi = tri[0][k].max(tri[1][k]).max(tri[2][k]);
         if pk + r < lo || pk - r > hi {
