@@ -179,7 +179,13 @@ fn schiller_naumann<R: Real>(
     }
     let c015 = R::from_f64(0.15);
     let p = R::from_f64(0.687);
-    let corr = if re > R::ZERO { re.powf(p) } else { R::ZERO };
+    // Re^0.687 as exp(0.687 ln Re): libm's correctly rounded `pow` costs ~270
+    // instructions, `exp` + `ln` ~100, for a difference of a few ulp.
+    let corr = if re > R::ZERO {
+        (p * re.ln()).exp()
+    } else {
+        R::ZERO
+    };
     // F = 12 A (μ_eff w)/d (1 + 0.15 Re^0.687); D = F / w.
     let visc = twelve * area * viscosity / diameter;
     let yield_force = twelve * area * k_bi * yield_stress;
