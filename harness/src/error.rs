@@ -19,6 +19,8 @@ pub enum Location {
     LineCol(usize, usize),
     /// A dotted key of a scene file, e.g. `fluid.viscosity`.
     Key(String),
+    /// A dotted key and the 1-based line where it (or its nearest enclosing table) is.
+    KeyLine(String, usize),
     /// A record (node, element, row) that has no line of its own, e.g. "node 12".
     Item(String),
 }
@@ -85,12 +87,23 @@ impl fmt::Display for InputError {
             Location::Line(l) => write!(f, "{file}:{l}: {}", self.message),
             Location::LineCol(l, c) => write!(f, "{file}:{l}:{c}: {}", self.message),
             Location::Key(k) => write!(f, "{file}: key `{k}`: {}", self.message),
+            Location::KeyLine(k, l) => write!(f, "{file}:{l}: key `{k}`: {}", self.message),
             Location::Item(i) => write!(f, "{file}: {i}: {}", self.message),
         }
     }
 }
 
 impl std::error::Error for InputError {}
+
+impl InputError {
+    /// The dotted key, if the error is about one.
+    pub fn key_name(&self) -> Option<&str> {
+        match &self.location {
+            Location::Key(k) | Location::KeyLine(k, _) => Some(k),
+            _ => None,
+        }
+    }
+}
 
 /// Result of every host reader.
 pub type Result<T> = std::result::Result<T, InputError>;

@@ -615,7 +615,7 @@ impl Scene {
     /// paths.
     pub fn from_toml(path: &Path, text: &str) -> Result<Scene> {
         let raw: RawScene = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
-        resolve(path, raw)
+        resolve(path, raw).map_err(|e| with_key_line(path, text, e))
     }
 
     /// Sizes for storage.
@@ -747,6 +747,57 @@ impl Scene {
     pub fn initial_particles(&self) -> impl Iterator<Item = &ParticleInit> {
         self.particles.iter().filter(|p| p.time == 0.0)
     }
+}
+
+/// Adds the line of the key to a key error about this scene file.
+fn with_key_line(path: &Path, text: &str, mut e: InputError) -> InputError {
+    if e.file != path {
+        return e;
+    }
+    if let Location::Key(k) = &e.location {
+        if let Some(line) = key_line(text, k) {
+            e.location = Location::KeyLine(k.clone(), line);
+        }
+    }
+    e
+}
+
+/// The 1-based line of a dotted key like `boundary[1].tag` in a TOML text, or of the
+/// deepest enclosing table or array entry present when the key itself is absent.
+pub fn key_line(text: &str, key: &str) -> Option<usize> {
+    use toml::de::{DeTable, DeValue};
+    let doc = DeTable::parse(text).ok()?;
+    let mut table: &DeTable<'_> = doc.get_ref();
+    let mut span: Option<std::ops::Range<usize>> = None;
+    for seg in key.split('.') {
+        let (name, idx) = match seg.find('[') {
+            Some(b) => (
+                &seg[..b],
+                seg[b + 1..].trim_end_matches(']').parse::<usize>().ok(),
+            ),
+            None => (seg, None),
+        };
+        let Some((k, v)) = table.get_key_value(name) else {
+            break;
+        };
+        span = Some(k.span());
+        let mut v = v;
+        if let Some(i) = idx {
+            match v.get_ref() {
+                DeValue::Array(a) if i < a.len() => {
+                    v = &a[i];
+                    span = Some(v.span());
+                }
+                _ => break,
+            }
+        }
+        match v.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => break,
+        }
+    }
+    let start = span?.start.min(text.len());
+    Some(text[..start].matches('\n').count() + 1)
 }
 
 fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> InputError {

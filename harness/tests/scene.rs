@@ -108,7 +108,7 @@ fn err_of(text: &str) -> debrisflow::error::InputError {
 fn key_err(text: &str, key: &str, needle: &str) {
     let e = err_of(text);
     let s = e.to_string();
-    assert_eq!(e.location, Location::Key(key.into()), "{s}");
+    assert_eq!(e.key_name(), Some(key), "{s}");
     assert!(
         s.contains("bad.toml") && s.contains(needle),
         "expected `{needle}` in {s}"
