@@ -937,9 +937,22 @@ fn resolve(path: &Path, raw: RawScene) -> Result<Scene> {
         vtk: o.and_then(|o| o.vtk).unwrap_or(true),
         png: o.and_then(|o| o.png).unwrap_or(true),
         asc: o.and_then(|o| o.asc).unwrap_or(true),
-        raster_cell: match o.and_then(|o| o.raster_cell) {
-            Some(c) => cx.positive("output.raster_cell", c, "m")?,
-            None => 0.5 * q.mean_edge,
+        raster_cell: {
+            let c = match o.and_then(|o| o.raster_cell) {
+                Some(c) => cx.positive("output.raster_cell", c, "m")?,
+                None => 0.5 * q.mean_edge,
+            };
+            let (x0, y0, x1, y1) = mesh.bbox();
+            let cells = ((x1 - x0) / c + 1.0) * ((y1 - y0) / c + 1.0);
+            if cells > 5e7 {
+                return Err(cx.err(
+                    "output.raster_cell",
+                    format!(
+                        "{c} m gives about {cells:.3e} raster cells (limit 5e7): use a larger cell"
+                    ),
+                ));
+            }
+            c
         },
         arrival_depth: match o.and_then(|o| o.arrival_depth) {
             Some(c) => cx.positive("output.arrival_depth", c, "m")?,

@@ -376,3 +376,37 @@ fn describe_mentions_the_physics() {
     let d = Scene::load(&fixture("strip_file.toml")).unwrap().describe();
     assert!(d.contains("fluid-only path"), "{d}");
 }
+
+#[test]
+fn triangle_mesh_with_scene_tag_names() {
+    use debrisflow::mesh_io::{generate, triangle};
+    let m = generate::strip(&generate::StripParams {
+        x0: 0.0,
+        y0: 0.0,
+        lx: 2.0,
+        ly: 1.0,
+        nx: 4,
+        ny: 2,
+        tags: generate::SideTags::default(),
+    })
+    .unwrap();
+    let (node, ele, poly) = triangle::write_triangle(&m);
+    let d = std::env::temp_dir().join(format!("debrisflow-scene-tri-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("m.node"), node).unwrap();
+    std::fs::write(d.join("m.ele"), ele).unwrap();
+    std::fs::write(d.join("m.poly"), poly).unwrap();
+    let text = "[mesh]\nfile = \"m.node\"\n[mesh.tag_names]\ninlet = 1\noutlet = 2\n[fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.03\nh_min = 1e-4\n[[boundary]]\ntag = \"outlet\"\nkind = \"outflow\"\n[run]\nend_time = 1.0\noutput_interval = 1.0\n";
+    let s = Scene::from_toml(&d.join("s.toml"), text).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.boundaries[0].tag, 2);
+    assert_eq!(s.mesh.tag_by_name("inlet"), Some(1));
+    let e =
+        Scene::from_toml(&d.join("s.toml"), &text.replace("outlet = 2", "outlet = 9")).unwrap_err();
+    assert_eq!(e.key_name(), Some("mesh.tag_names.outlet"), "{e}");
+    let e = Scene::from_toml(
+        &d.join("s.toml"),
+        &(text.to_string() + "[output]\nraster_cell = 1e-6\n"),
+    )
+    .unwrap_err();
+    assert_eq!(e.key_name(), Some("output.raster_cell"), "{e}");
+}

@@ -327,6 +327,14 @@ impl FlumeParams {
         if !(self.platform_width >= self.channel_width) {
             return Err("platform_width must be at least channel_width".into());
         }
+        let cells = ((self.channel_length + self.platform_length) / self.h)
+            * (self.platform_width / self.h);
+        if cells > 5e7 {
+            return Err(format!(
+                "h = {} m is too small: about {cells:.3e} cells (limit 5e7)",
+                self.h
+            ));
+        }
         if !(self.h <= 0.5 * self.channel_width) {
             return Err(format!(
                 "h = {} m is too coarse: at least two cells must span the channel width {} m",
