@@ -201,3 +201,26 @@ fn exit_is_reported_with_time_and_place() {
     assert_eq!(dem.state(1).unwrap(), ParticleState::Moving);
     assert!((dem.position(1).unwrap()[1] - 0.05).abs() < 1e-12);
 }
+
+/// A particle that comes to rest on the bed is labelled deposited and is still simulated:
+/// launched again, it is moving. Exact outcomes.
+#[test]
+fn deposited_and_remobilised() {
+    let mut p = params();
+    p.ct_ratio = 1.0;
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
+    let mut dem: Dem<'_, f64, 16> = buf.dem(p).unwrap();
+    let plane = FlatPlane::new(0.0, 10.0);
+    let dry = UniformFlow::dry();
+    dem.insert(&plane, ball(0.0, 0.0, 0.0101, [0.0; 3]))
+        .unwrap();
+    let mut t = 0.0;
+    for _ in 0..50 {
+        dem.advance(&plane, &dry, 0.01, t).unwrap();
+        t += 0.01;
+    }
+    assert_eq!(dem.state(0).unwrap(), ParticleState::Deposited);
+    dem.set_velocity(0, [1.0, 0.0, 0.0]).unwrap();
+    dem.advance(&plane, &dry, 0.01, t).unwrap();
+    assert_eq!(dem.state(0).unwrap(), ParticleState::Moving);
+}
