@@ -9,6 +9,7 @@
 use crate::error::InputError;
 use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
+use crate::output::tables::{self, MaxTracker, ProbeRecorder};
 use crate::output::{asc, png, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
@@ -255,17 +256,37 @@ pub fn run(scene: &Scene, opt: &RunOptions, stop: &AtomicBool) -> Result<RunSumm
     }
 }
 
-/// Per-node maxima for the hazard maps.
-struct Maxima {
-    depth: Vec<f64>,
-    speed: Vec<f64>,
-    arrival: Vec<f64>,
+/// Host-side copies of the nodal state (reused every step: no allocation in the loop).
+struct HostState {
+    h: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl HostState {
+    fn new(n: usize) -> Self {
+        HostState {
+            h: vec![0.0; n],
+            u: vec![0.0; n],
+            v: vec![0.0; n],
+        }
+    }
+    /// Copies the fluid's depth and velocities (widened to f64, exactly).
+    fn load<R: Real>(&mut self, fl: &Fluid<'_, R>) {
+        for i in 0..self.h.len() {
+            self.h[i] = fl.depth()[i].to_f64();
+            let (a, b) = fl.velocity(i);
+            self.u[i] = a.to_f64();
+            self.v[i] = b.to_f64();
+        }
+    }
 }
 
 /// Host-side rows collected during the run.
 struct Records {
     ledger: CsvTable,
-    probes: CsvTable,
+    probes: ProbeRecorder,
+    maxima: MaxTracker,
     front: Vec<(f64, f64)>,
     pvd: vtk::PvdSeries,
     snapshot: usize,
@@ -351,11 +372,7 @@ fn run_in<R: Real>(
     let t_end = opt.until.unwrap_or(scene.run.end_time);
     let dt_out = scene.run.output_interval;
     let n = sizes.nodes;
-    let mut maxima = Maxima {
-        depth: vec![0.0; n],
-        speed: vec![0.0; n],
-        arrival: vec![f64::NAN; n],
-    };
+    let mut host = HostState::new(n);
     let mut rec = Records {
         ledger: CsvTable::new(&[
             "t_s",
@@ -370,7 +387,8 @@ fn run_in<R: Real>(
             "min_depth_m",
             "particles",
         ]),
-        probes: CsvTable::new(&["t_s", "probe", "h_m", "u_ms", "v_ms"]),
+        probes: ProbeRecorder::new(&scene.probes),
+        maxima: MaxTracker::new(n, scene.output.arrival_depth),
         front: Vec::new(),
         pvd: vtk::PvdSeries::new(),
         snapshot: 0,
@@ -386,15 +404,7 @@ fn run_in<R: Real>(
     insert_due(scene, &mut sim, &mut ids, &mut next_particle, t)?;
     let tw = Instant::now();
     record(
-        scene,
-        &sim,
-        &ids,
-        t,
-        steps,
-        &last,
-        &mut maxima,
-        &mut rec,
-        &out,
+        scene, &sim, &ids, t, steps, &last, &mut host, &mut rec, &out,
     )?;
     split[2] += tw.elapsed().as_secs_f64();
     let mut next_out = dt_out;
@@ -425,20 +435,13 @@ fn run_in<R: Real>(
         vin += ledger.volume_in_m3.iter().sum::<f64>();
         vout += ledger.volume_out_m3.iter().sum::<f64>();
         last = ledger;
-        track_maxima(scene, &sim.fluid, t, &mut maxima);
+        host.load(&sim.fluid);
+        rec.maxima.update(t, &host.h, &host.u, &host.v);
         insert_due(scene, &mut sim, &mut ids, &mut next_particle, t)?;
         if t >= next_out - tol || t >= t_end - tol {
             let tw = Instant::now();
             record(
-                scene,
-                &sim,
-                &ids,
-                t,
-                steps,
-                &last,
-                &mut maxima,
-                &mut rec,
-                &out,
+                scene, &sim, &ids, t, steps, &last, &mut host, &mut rec, &out,
             )?;
             split[2] += tw.elapsed().as_secs_f64();
             next_out += dt_out;
@@ -477,12 +480,13 @@ fn run_in<R: Real>(
     ]);
     summary.write(&out.file("summary.csv"))?;
     rec.ledger.write(&out.file("ledger.csv"))?;
-    rec.probes.write(&out.file("probes.csv"))?;
-    write_nodes(hm, &sim.fluid, &out)?;
-    write_max(&maxima, &out)?;
-    write_particles(&sim, &ids, &out)?;
+    rec.probes.table().write(&out.file("probes.csv"))?;
+    host.load(&sim.fluid);
+    tables::nodes_table(hm, &host.h, &host.u, &host.v).write(&out.file("nodes.csv"))?;
+    rec.maxima.table(hm).write(&out.file("max.csv"))?;
+    tables::particles_table(&particle_snapshots(&sim, &ids)).write(&out.file("particles.csv"))?;
     rec.pvd.write(&out.file("series.pvd"))?;
-    write_pictures(scene, &sim, &maxima, &rec, &out)?;
+    write_pictures(scene, &sim, &host, &rec, &out)?;
     let timing = format!(
         "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s\n{wall_s},{},{},{},{steps},{t}\n",
         split[0], split[1], split[2]
@@ -572,25 +576,6 @@ fn bed_gradient(m: &HostMesh, t: usize) -> (f64, f64) {
     ((z1 * y2 - z2 * y1) / det, (x1 * z2 - x2 * z1) / det)
 }
 
-/// Updates the per-node maxima after a step.
-fn track_maxima<R: Real>(scene: &Scene, fluid: &Fluid<'_, R>, t: f64, m: &mut Maxima) {
-    let thr = scene.output.arrival_depth;
-    for i in 0..m.depth.len() {
-        let h = fluid.depth()[i].to_f64();
-        let (u, v) = fluid.velocity(i);
-        let s = (u.to_f64().powi(2) + v.to_f64().powi(2)).sqrt();
-        if h > m.depth[i] {
-            m.depth[i] = h;
-        }
-        if h > thr && s > m.speed[i] {
-            m.speed[i] = s;
-        }
-        if h > thr && m.arrival[i].is_nan() {
-            m.arrival[i] = t;
-        }
-    }
-}
-
 /// Writes the output-time rows and the VTK snapshot.
 #[allow(clippy::too_many_arguments)]
 fn record<R: Real>(
@@ -600,7 +585,7 @@ fn record<R: Real>(
     t: f64,
     steps: usize,
     l: &k::fluid::Ledger,
-    m: &mut Maxima,
+    host: &mut HostState,
     rec: &mut Records,
     out: &OutputDir,
 ) -> Result<(), RunError> {
@@ -619,36 +604,14 @@ fn record<R: Real>(
         l.min_depth_m.into(),
         np.into(),
     ]);
-    for p in &scene.probes {
-        let w = p.at.weights;
-        let tri = scene.mesh.triangles[p.at.triangle as usize];
-        let (mut h, mut u, mut v) = (0.0, 0.0, 0.0);
-        for kk in 0..3 {
-            let i = tri[kk] as usize;
-            h += w[kk] * fl.depth()[i].to_f64();
-            let (ui, vi) = fl.velocity(i);
-            u += w[kk] * ui.to_f64();
-            v += w[kk] * vi.to_f64();
-        }
-        rec.probes.push(vec![
-            t.into(),
-            p.name.as_str().into(),
-            h.into(),
-            u.into(),
-            v.into(),
-        ]);
-    }
-    // Front: the largest x of a node deeper than the arrival depth (the flow runs along x).
-    let thr = scene.output.arrival_depth;
-    let front = (0..m.depth.len())
-        .filter(|&i| fl.depth()[i].to_f64() > thr)
-        .map(|i| scene.mesh.x[i])
-        .fold(f64::NAN, f64::max);
-    rec.front.push((t, front));
+    host.load(fl);
+    rec.probes
+        .record(t, &scene.mesh, &scene.probes, &host.h, &host.u, &host.v);
+    let front = tables::front_position(&scene.mesh, &host.h, scene.output.arrival_depth);
+    rec.front.push((t, front.unwrap_or(f64::NAN)));
     if scene.output.vtk {
-        let (h, u, v) = host_state(fl);
         let name = format!("fluid_{:05}.vtu", rec.snapshot);
-        vtk::write_fluid_vtu(&out.file(&name), &scene.mesh, &h, &u, &v)?;
+        vtk::write_fluid_vtu(&out.file(&name), &scene.mesh, &host.h, &host.u, &host.v)?;
         rec.pvd.push(t, 0, &name);
         if sim.dem.is_some() {
             let pname = format!("particles_{:05}.vtu", rec.snapshot);
@@ -658,19 +621,6 @@ fn record<R: Real>(
         rec.snapshot += 1;
     }
     Ok(())
-}
-
-fn host_state<R: Real>(fl: &Fluid<'_, R>) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let n = fl.depth().len();
-    let h = fl.depth().iter().map(|v| v.to_f64()).collect();
-    let mut u = Vec::with_capacity(n);
-    let mut v = Vec::with_capacity(n);
-    for i in 0..n {
-        let (a, b) = fl.velocity(i);
-        u.push(a.to_f64());
-        v.push(b.to_f64());
-    }
-    (h, u, v)
 }
 
 fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::ParticleSnapshot> {
@@ -709,125 +659,21 @@ fn state_digest<R: Real>(sim: &Coupled<'_, R>) -> u64 {
     d.value()
 }
 
-fn write_nodes<R: Real>(hm: &HostMesh, fl: &Fluid<'_, R>, out: &OutputDir) -> Result<(), RunError> {
-    let mut t = CsvTable::new(&["id", "x_m", "y_m", "z_m", "h_m", "u_ms", "v_ms"]);
-    for i in 0..hm.node_count() {
-        let (u, v) = fl.velocity(i);
-        t.push(vec![
-            i.into(),
-            hm.x[i].into(),
-            hm.y[i].into(),
-            hm.z[i].into(),
-            real_cell(fl.depth()[i]),
-            real_cell(u),
-            real_cell(v),
-        ]);
-    }
-    t.write(&out.file("nodes.csv"))?;
-    Ok(())
-}
-
-/// A kernel value in its own precision's shortest round-trip form.
-fn real_cell<R: Real>(x: R) -> Cell {
-    if R::BYTES == 4 {
-        Cell::from(x.to_f64() as f32)
-    } else {
-        Cell::from(x.to_f64())
-    }
-}
-
-fn write_max(m: &Maxima, out: &OutputDir) -> Result<(), RunError> {
-    let mut t = CsvTable::new(&["id", "max_depth_m", "max_speed_ms", "arrival_s"]);
-    for i in 0..m.depth.len() {
-        t.push(vec![
-            i.into(),
-            m.depth[i].into(),
-            m.speed[i].into(),
-            m.arrival[i].into(),
-        ]);
-    }
-    t.write(&out.file("max.csv"))?;
-    Ok(())
-}
-
-fn write_particles<R: Real>(
-    sim: &Coupled<'_, R>,
-    ids: &[u64],
-    out: &OutputDir,
-) -> Result<(), RunError> {
-    let mut t = CsvTable::new(&[
-        "id",
-        "x_m",
-        "y_m",
-        "z_m",
-        "vx_ms",
-        "vy_ms",
-        "vz_ms",
-        "diameter_m",
-        "state",
-    ]);
-    if let Some(dem) = sim.dem.as_ref() {
-        for i in 0..dem.len() {
-            let (Some(p), Some(v), Some(r), Some(s)) = (
-                dem.position(i),
-                dem.velocity(i),
-                dem.radius(i),
-                dem.state(i),
-            ) else {
-                continue;
-            };
-            let state = match s {
-                ParticleState::Moving => "moving",
-                ParticleState::Deposited => "deposited",
-                ParticleState::Exited { .. } => "exited",
-            };
-            t.push(vec![
-                (ids.get(i).copied().unwrap_or(i as u64) as i64).into(),
-                real_cell(p[0]),
-                real_cell(p[1]),
-                real_cell(p[2]),
-                real_cell(v[0]),
-                real_cell(v[1]),
-                real_cell(v[2]),
-                real_cell(R::from_f64(2.0) * r),
-                state.into(),
-            ]);
-        }
-    }
-    t.write(&out.file("particles.csv"))?;
-    Ok(())
-}
-
 fn write_pictures<R: Real>(
     scene: &Scene,
     sim: &Coupled<'_, R>,
-    m: &Maxima,
+    host: &HostState,
     rec: &Records,
     out: &OutputDir,
 ) -> Result<(), RunError> {
     let hm = &scene.mesh;
     if scene.output.asc {
-        let cell = scene.output.raster_cell;
-        asc::write_asc(
-            &out.file("max_depth.asc"),
-            &asc::rasterise(hm, &m.depth, cell),
-        )?;
-        asc::write_asc(
-            &out.file("max_speed.asc"),
-            &asc::rasterise(hm, &m.speed, cell),
-        )?;
-        let arrival: Vec<f64> = m
-            .arrival
-            .iter()
-            .map(|&a| if a.is_nan() { -1.0 } else { a })
-            .collect();
-        asc::write_asc(
-            &out.file("arrival_time.asc"),
-            &asc::rasterise(hm, &arrival, cell),
-        )?;
+        for (name, grid) in rec.maxima.grids(hm, scene.output.raster_cell) {
+            asc::write_asc(&out.file(&format!("{name}.asc")), &grid)?;
+        }
     }
     if scene.output.png {
-        let (h, _, _) = host_state(&sim.fluid);
+        let h = &host.h;
         let dots: Vec<png::Dot> = particle_snapshots(sim, &[])
             .iter()
             .filter(|p| p.state != vtk::ParticleState::Exited)
@@ -837,7 +683,7 @@ fn write_pictures<R: Real>(
                 d: p.d,
             })
             .collect();
-        png::depth_map(hm, &h, &dots, &png::DepthMapOptions::default())
+        png::depth_map(hm, h, &dots, &png::DepthMapOptions::default())
             .write(&out.file("depth.png"))?;
         let series = [png::Series {
             label: "front (largest x with h > arrival depth)".into(),
