@@ -319,6 +319,24 @@ fn run_in<R: Real>(
     let mesh = Mesh::new_checked(&x, &y, &z, &tri, &edge_tags, &mut mr, &mut mu)
         .map_err(kerr("building the mesh", 0.0))?;
 
+    if !opt.quiet {
+        // Bad triangles inflate the lumping diffusion everywhere (it scales with 1/Δt and
+        // Δt is set by the worst element): say how good the mesh is.
+        let q = mesh.quality();
+        eprintln!(
+            "mesh: {} nodes, {} triangles, min angle {:.1} deg, shortest edge {:.4e} m, min height {:.4e} m{}",
+            sizes.nodes,
+            sizes.triangles,
+            q.min_angle_deg,
+            q.min_edge_m,
+            q.min_ell_m,
+            if q.reoriented > 0 {
+                format!(", {} clockwise triangles reoriented", q.reoriented)
+            } else {
+                String::new()
+            }
+        );
+    }
     let params = fluid_params::<R>(scene, &tags);
     let fl = Fluid::<R>::storage_len(sizes.nodes, sizes.triangles);
     let mut fr = vec![R::ZERO; fl.reals];
