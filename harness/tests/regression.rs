@@ -162,3 +162,28 @@ fn bad_scene_exits_2_without_complete_marker() {
     assert!(!dir.join("off").join("COMPLETE").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Ctrl-C (SIGINT) stops a run cleanly: exit 130, the outputs so far written, the
+/// directory marked `INCOMPLETE` and never `COMPLETE`, `summary.csv` saying so.
+#[test]
+fn interrupt_writes_partial_outputs_marked_incomplete() {
+    let dir = std::env::temp_dir().join(format!("df-int-{}", std::process::id()));
+    let mut child = bin()
+        .args(["run", "--until", "30", "--quiet", "--out"])
+        .arg(&dir)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(130));
+    assert!(dir.join("INCOMPLETE").is_file());
+    assert!(!dir.join("COMPLETE").exists());
+    let summary = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert!(summary.trim_end().ends_with("false"), "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
