@@ -169,8 +169,18 @@ fn cmd_run(
     }
 }
 
-fn temp_out(scene: &Scene) -> PathBuf {
-    std::env::temp_dir().join(format!("debrisflow-{}-{}", scene.name, std::process::id()))
+/// Loads `scene` and runs it quietly into a temporary directory (for check and bless).
+fn run_to_temp(scene: &Path, precision: Option<Precision>) -> Result<(Scene, PathBuf), ExitCode> {
+    let sc = load(Some(scene))?;
+    let out = std::env::temp_dir().join(format!("debrisflow-{}-{}", sc.name, std::process::id()));
+    let opt = RunOptions {
+        out: out.clone(),
+        precision,
+        until: None,
+        quiet: true,
+    };
+    run_scene(&sc, &opt)?;
+    Ok((sc, out))
 }
 
 fn cmd_check(
@@ -179,20 +189,10 @@ fn cmd_check(
     tol: Tolerance,
     precision: Option<Precision>,
 ) -> ExitCode {
-    let sc = match load(Some(&scene)) {
-        Ok(s) => s,
+    let (sc, out) = match run_to_temp(&scene, precision) {
+        Ok(r) => r,
         Err(c) => return c,
     };
-    let out = temp_out(&sc);
-    let opt = RunOptions {
-        out: out.clone(),
-        precision,
-        until: None,
-        quiet: true,
-    };
-    if let Err(c) = run_scene(&sc, &opt) {
-        return c;
-    }
     let mut mismatches = Vec::new();
     for name in GOLDEN_FILES {
         let g = golden_dir.join(name);
@@ -237,20 +237,10 @@ fn cmd_check(
 }
 
 fn cmd_bless(scene: PathBuf, golden_dir: PathBuf, precision: Option<Precision>) -> ExitCode {
-    let sc = match load(Some(&scene)) {
-        Ok(s) => s,
+    let (sc, out) = match run_to_temp(&scene, precision) {
+        Ok(r) => r,
         Err(c) => return c,
     };
-    let out = temp_out(&sc);
-    let opt = RunOptions {
-        out: out.clone(),
-        precision,
-        until: None,
-        quiet: true,
-    };
-    if let Err(c) = run_scene(&sc, &opt) {
-        return c;
-    }
     if let Err(e) = std::fs::create_dir_all(&golden_dir) {
         eprintln!("error: {}: {e}", golden_dir.display());
         return ExitCode::from(2);
