@@ -27,6 +27,7 @@
 // negated comparison is intentional.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod cases;
 pub mod error;
 pub mod golden;
 pub mod info;

@@ -1,0 +1,329 @@
+//! The paper's cases (issue #6), kind **validation / regression**: short versions of
+//! Experiment 1, Experiment 2 and the synthetic Caraballeda fan, each checked bit for bit
+//! against golden files (`debrisflow check`, like `regression.rs`), plus cheap physical
+//! assertions on the same short runs. The full runs are documented commands in
+//! `docs/validation.md`, not tests.
+//!
+//! | test | scene | criterion |
+//! |---|---|---|
+//! | `case_goldens_match_bit_exactly` | `exp1_short`, `exp2_short`, `caraballeda_short` | every golden CSV cell equal bit for bit |
+//! | `exp1_short_physics` | `exp1_short` (1.5 s) | volume error < 1e-12; max speed non-increasing from 0.4 s on (after the dam-break surge); front advances monotonically and stays on the channel |
+//! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream; the central spheres of each row are ahead of that row's wall spheres |
+//! | `caraballeda_short_physics` | `caraballeda_short` | volume error < 1e-9; mud has entered through the apex; every boulder inside the fan |
+//! | `validation_report` (ignored) | the full runs under `$DF_CASES` | prints the figures of `docs/validation.md` and writes its pictures |
+
+use debrisflow::cases::{self, Nodes, Table};
+use debrisflow::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_debrisflow"))
+}
+
+fn scene(s: &str) -> PathBuf {
+    root().join(format!("fixtures/cases/{s}.toml"))
+}
+
+const SHORT: [&str; 3] = ["exp1_short", "exp2_short", "caraballeda_short"];
+
+#[test]
+fn case_goldens_match_bit_exactly() {
+    for s in SHORT {
+        let golden = root().join(format!("fixtures/cases/golden/{s}"));
+        let out = bin()
+            .arg("check")
+            .arg(scene(s))
+            .arg("--golden")
+            .arg(&golden)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{s}: golden mismatch\n{text}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(text.contains("bit-exact"), "{text}");
+    }
+}
+
+/// Runs a short scene into a fresh temporary directory.
+fn run(s: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("df-cases-{s}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let st = bin()
+        .arg("run")
+        .arg(scene(s))
+        .arg("--out")
+        .arg(&dir)
+        .arg("--quiet")
+        .status()
+        .unwrap();
+    assert!(st.success(), "{s} failed");
+    assert!(dir.join("COMPLETE").is_file());
+    dir
+}
+
+fn volume_error(dir: &Path) -> f64 {
+    Table::read(&dir.join("summary.csv"))
+        .unwrap()
+        .col("volume_error_rel")
+        .unwrap()[0]
+}
+
+#[test]
+fn exp1_short_physics() {
+    let dir = run("exp1_short");
+    assert!(volume_error(&dir).abs() < 1e-12, "{}", volume_error(&dir));
+    let speed = cases::max_speed(&dir).unwrap();
+    let after: Vec<f64> = speed
+        .iter()
+        .filter(|(t, _)| *t >= 0.4 - 1e-9)
+        .map(|p| p.1)
+        .collect();
+    assert!(after.len() >= 10, "{speed:?}");
+    for w in after.windows(2) {
+        assert!(w[1] <= w[0], "max speed grew after the surge: {speed:?}");
+    }
+    assert!(
+        after[after.len() - 1] < 0.8 * after[0],
+        "max speed barely decays: {speed:?}"
+    );
+    let times: Vec<f64> = (0..=15).map(|k| 0.1 * k as f64).collect();
+    let front = cases::spreading(&dir, &times).unwrap();
+    for w in front.windows(2) {
+        assert!(w[1].1 >= w[0].1, "{front:?}");
+    }
+    // After 1.5 s the front is past the gate and still on the 1.9 m channel.
+    let last = front.last().unwrap().1;
+    assert!(last > 0.8 && last < 1.9, "front at 1.5 s: {last} m");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn exp2_short_physics() {
+    let dir = run("exp2_short");
+    let p = cases::particles(&dir).unwrap();
+    assert_eq!(p.len(), 14);
+    // Rows start at x = 0.3475 (ids 0-6) and 0.3725 (ids 7-13); y = -0.08 ... 0.08.
+    for q in &p {
+        let x0 = if q.id < 7 { 0.3475 } else { 0.3725 };
+        assert!(q.x > x0 + 0.05, "sphere {} has not moved: {q:?}", q.id);
+        assert!(q.state != "exited", "{q:?}");
+    }
+    for row in [0..7, 7..14] {
+        let r: Vec<&cases::Particle> = p.iter().filter(|q| row.contains(&q.id)).collect();
+        let centre = r.iter().find(|q| q.id % 7 == 3).unwrap().x;
+        let walls = r
+            .iter()
+            .filter(|q| q.id % 7 == 0 || q.id % 7 == 6)
+            .map(|q| q.x)
+            .fold(f64::MIN, f64::max);
+        assert!(
+            centre > walls,
+            "centre {centre} m not ahead of the wall spheres {walls} m"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn caraballeda_short_physics() {
+    let dir = run("caraballeda_short");
+    assert!(volume_error(&dir).abs() < 1e-9, "{}", volume_error(&dir));
+    let ledger = Table::read(&dir.join("ledger.csv")).unwrap();
+    let vol = ledger.col("volume_m3").unwrap();
+    assert!(*vol.last().unwrap() > 0.0, "no mud entered: {vol:?}");
+    let nodes = Nodes::read(&dir).unwrap();
+    assert!(nodes.front(0.01) > 0.0);
+    let p = cases::particles(&dir).unwrap();
+    assert!(!p.is_empty());
+    for q in &p {
+        assert!(q.x >= 0.0 && q.x <= 1200.0 && q.y.abs() <= 672.0, "{q:?}");
+        assert!(q.d >= 1.0 && q.d <= 6.0, "{q:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Figures and pictures of `docs/validation.md` from the full runs, which must already
+/// be in `$DF_CASES/<scene name>/` (see that file for the commands). Writes the PNGs into
+/// `$DF_CASES/img/`. Run with
+/// `DF_CASES=/tmp/cases cargo test --release -p debrisflow --test cases -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn validation_report() {
+    let Ok(base) = std::env::var("DF_CASES") else {
+        eprintln!("set DF_CASES to the directory of the full runs");
+        return;
+    };
+    let base = PathBuf::from(base);
+    let img = base.join("img");
+    std::fs::create_dir_all(&img).unwrap();
+    let have = |s: &str| base.join(s).join("nodes.csv").is_file();
+    let times = |end: f64| -> Vec<f64> {
+        (0..=(end * 10.0).round() as usize)
+            .map(|k| 0.1 * k as f64)
+            .collect()
+    };
+
+    // Experiment 1.
+    let mut spread = Vec::new();
+    let mut speeds = Vec::new();
+    for s in [
+        "exp1_bingham_h03",
+        "exp1_cross_h03",
+        "exp1_bingham_h01",
+        "exp1_cross_h01",
+    ] {
+        if !have(s) {
+            println!("{s}: missing");
+            continue;
+        }
+        let dir = base.join(s);
+        let n = Nodes::read(&dir).unwrap();
+        let sp = cases::max_speed(&dir).unwrap();
+        let stop = cases::stop_time(&sp, 1e-3);
+        let speed_at = |t: f64| {
+            sp.iter()
+                .find(|p| (p.0 - t).abs() < 1e-6)
+                .map_or(f64::NAN, |p| p.1)
+        };
+        let f1 = n.front(1e-3);
+        let f5 = n.front(5e-3);
+        let on_ch: Vec<f64> = (0..n.x.len())
+            .filter(|&i| n.x[i] > 0.9 && n.x[i] < 1.7 && n.h[i] > 1e-4)
+            .map(|i| n.h[i])
+            .collect();
+        let hmean = on_ch.iter().sum::<f64>() / on_ch.len().max(1) as f64;
+        println!(
+            "{s}: stop (max speed < 1 mm/s) at {stop:?} s; max speed at 1/2/3/4/6 s = {:.4} {:.4} {:.4} {:.4} {:.4} m/s; final front (h > 1 mm) {f1:.3} m, (h > 5 mm) {f5:.3} m, width {:.3} m; mean depth on 0.9-1.7 m {hmean:.4} m; volume error {:.2e}",
+            speed_at(1.0),
+            speed_at(2.0),
+            speed_at(3.0),
+            speed_at(4.0),
+            speed_at(6.0),
+            f1 - f5,
+            volume_error(&dir)
+        );
+        spread.push((s.to_string(), cases::spreading(&dir, &times(6.0)).unwrap()));
+        speeds.push((s.to_string(), sp));
+    }
+    if !spread.is_empty() {
+        cases::plot(
+            spread,
+            "t (s)",
+            "front x (m)",
+            &img.join("exp1_spreading.png"),
+        )
+        .unwrap();
+        cases::plot(
+            speeds,
+            "t (s)",
+            "max speed (m/s)",
+            &img.join("exp1_max_speed.png"),
+        )
+        .unwrap();
+    }
+    for s in ["exp1_bingham_h03", "exp1_bingham_h01"] {
+        if have(s) {
+            let m = Scene::load(&scene(s)).unwrap().mesh;
+            cases::depth_picture(
+                &m,
+                &base.join(s),
+                &format!("{s} final depth"),
+                Some(0.03),
+                700,
+                &img.join(format!("{s}_final.png")),
+            )
+            .unwrap();
+        }
+    }
+
+    // Experiments 2 and 3: particles.
+    for s in [
+        "exp2_bingham_h03",
+        "exp2_bingham_h03_t0.5",
+        "exp2_bingham_h03_t1.6",
+        "exp2_bingham_h01",
+        "exp3_bingham_h03",
+        "exp3_cross_h03",
+        "exp3_bingham_h01",
+        "exp3_cross_h01",
+    ] {
+        if !have(s) {
+            println!("{s}: missing");
+            continue;
+        }
+        let dir = base.join(s);
+        let p = cases::particles(&dir).unwrap();
+        let n = Nodes::read(&dir).unwrap();
+        let mut rows = String::new();
+        for q in &p {
+            rows += &format!(" {}:({:.3},{:.3},{})", q.id, q.x, q.y, &q.state[..1]);
+        }
+        let on_fan = p.iter().filter(|q| q.x > 1.9).count();
+        let ymax = p
+            .iter()
+            .filter(|q| q.x > 1.9)
+            .map(|q| q.y.abs())
+            .fold(0.0, f64::max);
+        let centre: Vec<f64> = p.iter().filter(|q| q.id % 7 == 3).map(|q| q.x).collect();
+        let walls: Vec<f64> = p
+            .iter()
+            .filter(|q| q.id % 7 == 0 || q.id % 7 == 6)
+            .map(|q| q.x)
+            .collect();
+        let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        println!(
+            "{s}: front (h > 1 mm) {:.3} m; {on_fan}/14 spheres on the fan, max |y| there {ymax:.3} m; centre spheres mean x {:.3} m, wall spheres mean x {:.3} m; volume error {:.2e}\n   positions (id:(x,y,state)):{rows}",
+            n.front(1e-3),
+            avg(&centre),
+            avg(&walls),
+            volume_error(&dir)
+        );
+        let base_name = s.split("_t").next().unwrap();
+        let m = Scene::load(&scene(base_name)).unwrap().mesh;
+        cases::depth_picture(
+            &m,
+            &dir,
+            &format!("{s} depth and spheres"),
+            Some(0.05),
+            700,
+            &img.join(format!("{s}.png")),
+        )
+        .unwrap();
+    }
+    let mut spread = Vec::new();
+    for s in [
+        "exp3_bingham_h03",
+        "exp3_cross_h03",
+        "exp3_bingham_h01",
+        "exp3_cross_h01",
+    ] {
+        if have(s) {
+            let sp = cases::spreading(&base.join(s), &times(5.0)).unwrap();
+            let sp_speed = cases::max_speed(&base.join(s)).unwrap();
+            println!(
+                "{s}: front at 0.5/1/2/3/5 s = {:?}; stop {:?} s; max speed at end {:.4} m/s",
+                [5usize, 10, 20, 30, 50].map(|k| (sp[k].1 * 1000.0).round() / 1000.0),
+                cases::stop_time(&sp_speed, 1e-3),
+                sp_speed.last().unwrap().1
+            );
+            spread.push((s.to_string(), sp));
+        }
+    }
+    if !spread.is_empty() {
+        cases::plot(
+            spread,
+            "t (s)",
+            "front x (m)",
+            &img.join("exp3_spreading.png"),
+        )
+        .unwrap();
+    }
+}
