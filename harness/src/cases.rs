@@ -152,6 +152,8 @@ pub struct Particle {
     pub x: f64,
     /// Position, m.
     pub y: f64,
+    /// Centre elevation, m.
+    pub z: f64,
     /// Diameter, m.
     pub d: f64,
     /// `moving`, `deposited` or `exited`.
@@ -161,6 +163,7 @@ pub struct Particle {
 /// Reads `dir/particles.csv`.
 pub fn particles(dir: &Path) -> Result<Vec<Particle>, String> {
     let t = Table::read(&dir.join("particles.csv"))?;
+    let z = t.col("z_m")?;
     let (id, x, y, d, s) = (
         t.col("id")?,
         t.col("x_m")?,
@@ -173,10 +176,31 @@ pub fn particles(dir: &Path) -> Result<Vec<Particle>, String> {
             id: id[i] as i64,
             x: x[i],
             y: y[i],
+            z: z[i],
             d: d[i],
             state: s[i].clone(),
         })
         .collect())
+}
+
+/// Largest overlap between two particles not exited, over the smaller diameter (0 if none
+/// touch).
+pub fn max_overlap(p: &[Particle]) -> f64 {
+    let mut ovl: f64 = 0.0;
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            let (a, b) = (&p[i], &p[j]);
+            if a.state == "exited" || b.state == "exited" {
+                continue;
+            }
+            let gap = ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt();
+            let o = 0.5 * (a.d + b.d) - gap;
+            if o > 0.0 {
+                ovl = ovl.max(o / a.d.min(b.d));
+            }
+        }
+    }
+    ovl
 }
 
 /// Ranks (1-based, ties averaged).

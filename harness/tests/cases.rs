@@ -326,4 +326,133 @@ fn validation_report() {
         )
         .unwrap();
     }
+
+    // The field case: boulders (the full scene, however far it got) and the mud alone.
+    field_report(&base, &img);
+}
+
+fn field_report(base: &Path, img: &Path) {
+    let mesh = Scene::load(&scene("caraballeda")).unwrap().mesh;
+    for s in [
+        "caraballeda-synthetic",
+        "caraballeda_soft",
+        "caraballeda_stiff",
+        "caraballeda_fluid_2.2h",
+    ] {
+        let dir = base.join(s);
+        if !dir.join("nodes.csv").is_file() {
+            println!("{s}: missing");
+            continue;
+        }
+        let sum = Table::read(&dir.join("summary.csv")).unwrap();
+        let timing = Table::read(&dir.join("timing.txt")).unwrap();
+        let t = sum.col("t_s").unwrap()[0];
+        let steps = sum.col("steps").unwrap()[0];
+        let wall = timing.col("wall_time_s").unwrap()[0];
+        let dem = timing.col("particles_s").unwrap()[0];
+        let fl = timing.col("fluid_s").unwrap()[0];
+        let n = Nodes::read(&dir).unwrap();
+        let wet: Vec<f64> = (0..n.h.len())
+            .filter(|&i| n.h[i] > 0.1)
+            .map(|i| n.speed[i])
+            .collect();
+        println!(
+            "{s}: reached t = {t} s ({:.2} h) complete={} in {wall:.0} s wall (fluid {fl:.0} s, particles {dem:.0} s), {steps} fluid steps, simulated/wall = {:.2}; volume error {:.2e}",
+            t / 3600.0,
+            dir.join("COMPLETE").is_file(),
+            t / wall,
+            volume_error(&dir)
+        );
+        for thr in [0.1, 0.5] {
+            println!(
+                "   flooded area (all 3 nodes of a triangle h > {thr} m) {:.3} km2",
+                cases::flooded_area(&mesh, &n.h, thr) * 1e-6
+            );
+        }
+        println!(
+            "   speed over nodes with h > 0.1 m: median {:.2}, 90 % {:.2}, max {:.2} m/s ({} nodes); max depth {:.2} m; front x (h > 0.1 m) {:.0} m",
+            cases::quantile(&wet, 0.5),
+            cases::quantile(&wet, 0.9),
+            cases::quantile(&wet, 1.0),
+            wet.len(),
+            n.h.iter().cloned().fold(0.0, f64::max),
+            n.front(0.1)
+        );
+        let maxs = Table::read(&dir.join("max.csv")).unwrap();
+        let vmax: Vec<f64> = maxs
+            .col("max_speed_ms")
+            .unwrap()
+            .into_iter()
+            .filter(|v| *v > 0.0)
+            .collect();
+        println!(
+            "   largest speed over the run at nodes reached: median {:.2}, 90 % {:.2}, max {:.2} m/s",
+            cases::quantile(&vmax, 0.5),
+            cases::quantile(&vmax, 0.9),
+            cases::quantile(&vmax, 1.0)
+        );
+        let p = cases::particles(&dir).unwrap_or_default();
+        if !p.is_empty() {
+            let d: Vec<f64> = p.iter().map(|q| q.d).collect();
+            let dist: Vec<f64> = p
+                .iter()
+                .map(|q| {
+                    if q.state == "exited" {
+                        1e9
+                    } else {
+                        q.x.hypot(q.y)
+                    }
+                })
+                .collect();
+            let shore: Vec<&cases::Particle> = p
+                .iter()
+                .filter(|q| q.state == "exited" || q.x > 1150.0)
+                .collect();
+            let big_shore = shore.iter().map(|q| q.d).fold(0.0, f64::max);
+            let moving = p.iter().filter(|q| q.state == "moving").count();
+            println!(
+                "   boulders: {} released, {moving} moving, {} deposited, {} exited; Spearman(diameter, distance from apex) = {:.3}; at the shoreline (x > 1150 m or exited): {} boulders, largest {big_shore:.2} m; median distance {:.0} m; largest overlap at the end {:.4} of the smaller diameter",
+                p.len(),
+                p.iter().filter(|q| q.state == "deposited").count(),
+                p.iter().filter(|q| q.state == "exited").count(),
+                cases::spearman(&d, &dist),
+                shore.len(),
+                cases::quantile(&dist, 0.5),
+                cases::max_overlap(&p)
+            );
+            for (lo, hi) in [(1.0, 2.0), (2.0, 3.0), (3.0, 4.0), (4.0, 5.0), (5.0, 6.01)] {
+                let v: Vec<f64> = p
+                    .iter()
+                    .zip(&dist)
+                    .filter(|(q, _)| q.d >= lo && q.d < hi)
+                    .map(|(_, &r)| r)
+                    .collect();
+                println!(
+                    "     d in [{lo}, {hi}) m: {} boulders, median distance {:.0} m, 90 % {:.0} m",
+                    v.len(),
+                    cases::quantile(&v, 0.5),
+                    cases::quantile(&v, 0.9)
+                );
+            }
+        }
+        cases::depth_picture(
+            &mesh,
+            &dir,
+            &format!("{s} depth at t = {:.2} h", t / 3600.0),
+            Some(8.0),
+            500,
+            &img.join(format!("{s}.png")),
+        )
+        .unwrap();
+    }
+    let opt = debrisflow::output::png::DepthMapOptions {
+        width: 500,
+        dry_depth: -1.0,
+        title: "SYNTHETIC FAN BED ELEVATION".into(),
+        bar_label: "Z (M)".into(),
+        ..Default::default()
+    };
+    debrisflow::output::png::depth_map(&mesh, &mesh.z, &[], &opt)
+        .write(&img.join("fan_bed.png"))
+        .unwrap();
 }
