@@ -96,6 +96,9 @@ fn exp1_short_physics() {
     );
     let times: Vec<f64> = (0..=15).map(|k| 0.1 * k as f64).collect();
     let front = cases::spreading(&dir, &times).unwrap();
+    // At t = 0 no arrival is recorded yet (the first arrival time is that of the first
+    // step), so the diagram starts at the first output.
+    let front = &front[1..];
     for w in front.windows(2) {
         assert!(w[1].1 >= w[0].1, "{front:?}");
     }
@@ -135,9 +138,16 @@ fn exp2_short_physics() {
 #[test]
 fn caraballeda_short_physics() {
     let dir = run("caraballeda_short");
-    assert!(volume_error(&dir).abs() < 1e-9, "{}", volume_error(&dir));
     let ledger = Table::read(&dir.join("ledger.csv")).unwrap();
     let vol = ledger.col("volume_m3").unwrap();
+    // The scene starts dry, so `summary.csv` divides the volume error by
+    // max(|V0|, f64::MIN_POSITIVE) with V0 = 0: multiply back to get it in m³.
+    assert_eq!(vol[0], 0.0);
+    let abs_err = volume_error(&dir) * f64::MIN_POSITIVE;
+    assert!(
+        abs_err.abs() < 1e-9 * vol.last().unwrap(),
+        "volume error {abs_err} m3 of {vol:?}"
+    );
     assert!(*vol.last().unwrap() > 0.0, "no mud entered: {vol:?}");
     let nodes = Nodes::read(&dir).unwrap();
     assert!(nodes.front(0.01) > 0.0);
@@ -333,13 +343,19 @@ fn validation_report() {
 
 fn field_report(base: &Path, img: &Path) {
     let mesh = Scene::load(&scene("caraballeda")).unwrap().mesh;
-    for s in [
-        "caraballeda-synthetic",
-        "caraballeda_soft",
-        "caraballeda_stiff",
-        "caraballeda_fluid_2.2h",
+    for (s, file) in [
+        ("caraballeda-synthetic", "caraballeda"),
+        ("caraballeda_soft", "caraballeda_soft"),
+        ("caraballeda_stiff", "caraballeda_stiff"),
+        ("caraballeda_fluid_2.2h", "caraballeda_fluid"),
     ] {
         let dir = base.join(s);
+        let release: std::collections::BTreeMap<i64, (f64, f64)> = Scene::load(&scene(file))
+            .unwrap()
+            .particles
+            .iter()
+            .map(|q| (q.id as i64, (q.x, q.y)))
+            .collect();
         if !dir.join("nodes.csv").is_file() {
             println!("{s}: missing");
             continue;
@@ -394,16 +410,39 @@ fn field_report(base: &Path, img: &Path) {
         let p = cases::particles(&dir).unwrap_or_default();
         if !p.is_empty() {
             let d: Vec<f64> = p.iter().map(|q| q.d).collect();
+            // Travel: from the release point; boulders that left the mesh rank farthest.
             let dist: Vec<f64> = p
                 .iter()
                 .map(|q| {
+                    let (x0, y0) = release[&q.id];
                     if q.state == "exited" {
                         1e9
                     } else {
-                        q.x.hypot(q.y)
+                        (q.x - x0).hypot(q.y - y0)
                     }
                 })
                 .collect();
+            let kept: Vec<usize> = (0..p.len()).filter(|&i| p[i].state != "exited").collect();
+            let speeds_max = Table::read(&dir.join("particles.csv"))
+                .map(|t| {
+                    let (a, b, c) = (
+                        t.col("vx_ms").unwrap(),
+                        t.col("vy_ms").unwrap(),
+                        t.col("vz_ms").unwrap(),
+                    );
+                    (0..a.len())
+                        .map(|i| (a[i] * a[i] + b[i] * b[i] + c[i] * c[i]).sqrt())
+                        .fold(0.0, f64::max)
+                })
+                .unwrap_or(f64::NAN);
+            println!(
+                "   Spearman(diameter, travel) without the exited ones: {:.3} ({} boulders); largest boulder speed at the end {speeds_max:.2} m/s",
+                cases::spearman(
+                    &kept.iter().map(|&i| d[i]).collect::<Vec<_>>(),
+                    &kept.iter().map(|&i| dist[i]).collect::<Vec<_>>()
+                ),
+                kept.len()
+            );
             let shore: Vec<&cases::Particle> = p
                 .iter()
                 .filter(|q| q.state == "exited" || q.x > 1150.0)
@@ -411,7 +450,7 @@ fn field_report(base: &Path, img: &Path) {
             let big_shore = shore.iter().map(|q| q.d).fold(0.0, f64::max);
             let moving = p.iter().filter(|q| q.state == "moving").count();
             println!(
-                "   boulders: {} released, {moving} moving, {} deposited, {} exited; Spearman(diameter, distance from apex) = {:.3}; at the shoreline (x > 1150 m or exited): {} boulders, largest {big_shore:.2} m; median distance {:.0} m; largest overlap at the end {:.4} of the smaller diameter",
+                "   boulders: {} released, {moving} moving, {} deposited, {} exited; Spearman(diameter, travel from release, exited = farthest) = {:.3}; at the shoreline (x > 1150 m or exited): {} boulders, largest {big_shore:.2} m; median travel {:.0} m; largest overlap at the end {:.4} of the smaller diameter",
                 p.len(),
                 p.iter().filter(|q| q.state == "deposited").count(),
                 p.iter().filter(|q| q.state == "exited").count(),
@@ -428,7 +467,7 @@ fn field_report(base: &Path, img: &Path) {
                     .map(|(_, &r)| r)
                     .collect();
                 println!(
-                    "     d in [{lo}, {hi}) m: {} boulders, median distance {:.0} m, 90 % {:.0} m",
+                    "     d in [{lo}, {hi}) m: {} boulders, median travel {:.0} m, 90 % {:.0} m",
                     v.len(),
                     cases::quantile(&v, 0.5),
                     cases::quantile(&v, 0.9)
