@@ -28,6 +28,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod error;
+pub mod export;
 pub mod golden;
 pub mod info;
 pub mod inputs;

@@ -75,6 +75,17 @@ enum Command {
         #[arg(long, value_parser = parse_precision)]
         precision: Option<Precision>,
     },
+    /// Write a scene as a binary kernel image (for the firmware), with its footprint.
+    Export {
+        /// Scene file.
+        scene: PathBuf,
+        /// Image file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Precision of the image (default f32).
+        #[arg(long, value_parser = parse_precision)]
+        precision: Option<Precision>,
+    },
     /// Kernel version and backends; with SCENE, its physics, sizes and state bytes.
     Info {
         /// Scene file.
@@ -294,6 +305,11 @@ fn main() -> ExitCode {
             golden,
             precision,
         }) => cmd_bless(scene, golden, precision),
+        Some(Command::Export {
+            scene,
+            out,
+            precision,
+        }) => debrisflow::export::cli(&scene, &out, precision),
         Some(Command::Info { scene }) => {
             print!("{}", debrisflow::info::kernel_info());
             if let Some(p) = scene {

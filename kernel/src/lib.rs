@@ -30,7 +30,8 @@
 //!   7-8), and the implicit friction update;
 //! - [`dem`]: the solid phase — DEM boulders (paper eqs 12-21), contacts, neighbour
 //!   grid, sub-cycled integration and the drag impulses for the coupling (eq 4);
-//! - [`storage`], [`digest`], [`error`]: caller-owned memory, state fingerprints, errors.
+//! - [`storage`], [`digest`], [`error`]: caller-owned memory, state fingerprints, errors;
+//! - [`image`]: binary scene images and the run-to-completion loop shared by host and device.
 
 #![no_std]
 #![forbid(unsafe_code)]
@@ -43,6 +44,7 @@ pub mod dem;
 pub mod digest;
 pub mod error;
 pub mod fluid;
+pub mod image;
 pub mod mesh;
 pub mod real;
 pub mod rheology;

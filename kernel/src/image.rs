@@ -1,0 +1,892 @@
+//! Scene images: a compact, versioned, little-endian binary form of everything the kernel
+//! needs for a run, and [`run`], which runs one to completion over caller-provided
+//! buffers. The host harness writes images (`debrisflow export`); a device embeds one
+//! (`include_bytes!`) and calls the same [`run`] as the host, so the two give the same
+//! digest by construction (the [determinism contract](crate)).
+//!
+//! ## Layout (version 1)
+//! A fixed [`HEADER_LEN`]-byte header, then the payload, a sequence of sections
+//! `(id: u32, len: u32, bytes)` in the order mesh, fluid, forcing, initial state and (only
+//! when the header says so) DEM. All integers are little-endian `u32` unless noted,
+//! all scalars little-endian IEEE 754.
+//!
+//! | header field | type |
+//! | --- | --- |
+//! | magic [`MAGIC`] | 8 bytes |
+//! | version [`VERSION`] | u32 |
+//! | precision: bytes per *state* real (4 = f32, 8 = f64) | u8 |
+//! | flags: bit 0 DEM present, bit 1 two-way coupling | u8 |
+//! | reserved (0) | u16 |
+//! | nodes, triangles, boundary edges, particles, forcing entries, hydrograph points | 6 × u32 |
+//! | end time, output interval, s | 2 × f64 |
+//! | payload length, bytes | u32 |
+//! | FNV-1a of the payload | u64 |
+//!
+//! The per-node arrays (x, y, z_b, H, qx, qy) are stored in the precision the image was
+//! exported for: they are exactly the values the harness converts with `R::from_f64`, so
+//! storing them rounded loses nothing for that precision. Every parameter, time,
+//! hydrograph point and particle is stored as f64, because the harness computes with
+//! them in f64 before converting (forcing is interpolated in f64 at the step's start
+//! time, exactly as the harness does).
+//!
+//! ## Validation
+//! [`Image::parse`] checks the magic, version, header and section lengths against the
+//! counts, the checksum, that every scalar is finite, every index in range and every
+//! enum code known; a corrupt or truncated image is an [`Error::BadImage`] (or the
+//! kernel's own parameter/mesh error when it builds the state), never a panic.
+
+use crate::coupling::{CouplingMode, MeshTerrain};
+use crate::dem::{
+    ContactList, Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness, DEFAULT_CONTACTS,
+};
+use crate::digest::Digest;
+use crate::error::{Error, Result};
+use crate::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, MomentumForm};
+use crate::mesh::{Mesh, MAX_TAGS};
+use crate::real::Real;
+use crate::rheology::{Rheology, RheologyKind};
+use crate::sim::Coupled;
+use crate::storage::Carve;
+
+/// The first 8 bytes of every image.
+pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
+/// The format version this kernel reads and the harness writes.
+pub const VERSION: u32 = 1;
+/// Bytes of the fixed header.
+pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
+
+/// Section ids, in payload order.
+pub mod section {
+    /// Node coordinates, bed, triangles, tagged boundary edges.
+    pub const MESH: u32 = 1;
+    /// Fluid parameters, rheology, boundary kind per tag.
+    pub const FLUID: u32 = 2;
+    /// Forcing entries (inflow hydrographs, stages).
+    pub const FORCING: u32 = 3;
+    /// Initial H, qx, qy.
+    pub const INITIAL: u32 = 4;
+    /// DEM parameters and the particle list.
+    pub const DEM: u32 = 5;
+}
+
+/// Header flag: the image has a DEM section.
+pub const FLAG_DEM: u8 = 1;
+/// Header flag: two-way coupling.
+pub const FLAG_TWO_WAY: u8 = 2;
+
+/// Bytes of the fluid section (fixed).
+pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 8 * 8 + MAX_TAGS * (1 + 8);
+/// Bytes of one forcing entry without its points.
+pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
+/// Bytes of one hydrograph point (t, Q, Cv).
+pub const POINT_LEN: usize = 3 * 8;
+/// Bytes of the DEM parameter block.
+pub const DEM_PARAMS_LEN: usize = 3 * 8 + 1 + 2 * 8 + 1 + 8 + 8 * 8 + 4 + 8 + 4;
+/// Bytes of one particle record.
+pub const PARTICLE_LEN: usize = 10 * 8 + 4;
+
+/// Forcing entry kinds.
+pub mod forcing_kind {
+    /// An inflow hydrograph (points give t, Q, Cv).
+    pub const INFLOW: u8 = 1;
+    /// A constant stage (the entry's value, no points).
+    pub const STAGE: u8 = 2;
+}
+
+/// The header of an image.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Header {
+    /// Format version.
+    pub version: u32,
+    /// Bytes per state real: 4 (exported for f32) or 8 (f64).
+    pub precision: u8,
+    /// [`FLAG_DEM`], [`FLAG_TWO_WAY`].
+    pub flags: u8,
+    /// Mesh nodes.
+    pub nodes: usize,
+    /// Triangles.
+    pub triangles: usize,
+    /// Tagged boundary edges.
+    pub edges: usize,
+    /// Particles (initial and timed releases).
+    pub particles: usize,
+    /// Forcing entries.
+    pub forcings: usize,
+    /// Hydrograph points over all entries.
+    pub points: usize,
+    /// End time, s.
+    pub end_time: f64,
+    /// Output interval, s (the harness steps to each output time; the time steps depend
+    /// on it, so the image keeps it).
+    pub output_interval: f64,
+    /// Payload bytes.
+    pub payload_len: usize,
+    /// FNV-1a of the payload.
+    pub checksum: u64,
+}
+
+/// Buffer lengths [`run`] needs for an image.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct RunStorage {
+    /// Elements of the `R` buffer.
+    pub reals: usize,
+    /// Elements of the `u32` buffer.
+    pub words: usize,
+    /// Tagged boundary edges `[a, b, tag]`.
+    pub edges: usize,
+    /// Contact lists.
+    pub contact_lists: usize,
+}
+
+impl RunStorage {
+    /// Bytes for scalar `R` and contact capacity `C`.
+    pub const fn bytes<R: Real, const C: usize>(&self) -> usize {
+        self.reals * core::mem::size_of::<R>()
+            + self.words * 4
+            + self.edges * 12
+            + self.contact_lists * core::mem::size_of::<ContactList<R, C>>()
+    }
+}
+
+/// The DEM layout the harness uses for `capacity` particles.
+pub const fn dem_layout(capacity: usize) -> DemLayout {
+    let cells = if 4 * capacity > 64 { 4 * capacity } else { 64 };
+    DemLayout::new(capacity, cells)
+}
+
+/// Buffer lengths for a run over a mesh of `nodes`/`triangles` with `edges` tagged
+/// boundary edges and `particles` particles (0: fluid only). A `const fn`, so a device
+/// can size its statics at compile time.
+pub const fn storage(nodes: usize, triangles: usize, edges: usize, particles: usize) -> RunStorage {
+    // Mesh::storage_len and Fluid::storage_len, spelled out to be const.
+    let mesh_reals = 8 * triangles + 3 * nodes;
+    let mesh_idx = 9 * triangles + 2 * nodes + 1;
+    let fluid_reals = 16 * nodes + 6 * triangles;
+    let fluid_idx = 2 * nodes + triangles;
+    let (dr, dw, dc) = if particles > 0 {
+        let l = dem_layout(particles);
+        (l.reals(), l.words(), l.contact_lists())
+    } else {
+        (0, 0, 0)
+    };
+    RunStorage {
+        reals: 3 * nodes + mesh_reals + fluid_reals + dr,
+        words: 3 * triangles + mesh_idx + fluid_idx + dw,
+        edges,
+        contact_lists: dc,
+    }
+}
+
+impl Header {
+    /// Reads and checks the header of `img`: magic, version, lengths, checksum.
+    pub fn read(img: &[u8]) -> Result<Header> {
+        let mut r = Reader::new(img, 0);
+        if img.len() < HEADER_LEN {
+            return bad("image shorter than its header", img.len());
+        }
+        if r.bytes(8)? != MAGIC {
+            return bad("bad magic (not a debrisflow scene image)", 0);
+        }
+        let version = r.u32()?;
+        if version != VERSION {
+            return bad("unsupported image version", 8);
+        }
+        let precision = r.u8()?;
+        if precision != 4 && precision != 8 {
+            return bad("precision must be 4 (f32) or 8 (f64) bytes", 12);
+        }
+        let flags = r.u8()?;
+        if flags & !(FLAG_DEM | FLAG_TWO_WAY) != 0 {
+            return bad("unknown header flags", 13);
+        }
+        if r.u16()? != 0 {
+            return bad("reserved header bytes must be 0", 14);
+        }
+        let nodes = r.count()?;
+        let triangles = r.count()?;
+        let edges = r.count()?;
+        let particles = r.count()?;
+        let forcings = r.count()?;
+        let points = r.count()?;
+        let end_time = r.f64()?;
+        let output_interval = r.f64()?;
+        if !(end_time >= 0.0) || !end_time.is_finite() {
+            return bad("end time must be finite and >= 0", r.pos - 16);
+        }
+        if !(output_interval > 0.0) || !output_interval.is_finite() {
+            return bad("output interval must be finite and > 0", r.pos - 8);
+        }
+        if (flags & FLAG_DEM != 0) != (particles > 0) {
+            return bad("DEM flag disagrees with the particle count", 13);
+        }
+        let payload_len = r.count()?;
+        let checksum = r.u64()?;
+        if img.len() - HEADER_LEN != payload_len {
+            return bad(
+                "payload length differs from the header's (truncated or padded)",
+                img.len(),
+            );
+        }
+        let got = Digest::new().bytes(&img[HEADER_LEN..]).value();
+        if got != checksum {
+            return bad("checksum mismatch", HEADER_LEN);
+        }
+        Ok(Header {
+            version,
+            precision,
+            flags,
+            nodes,
+            triangles,
+            edges,
+            particles,
+            forcings,
+            points,
+            end_time,
+            output_interval,
+            payload_len,
+            checksum,
+        })
+    }
+
+    /// Buffer lengths [`run`] needs for this image.
+    pub fn storage(&self) -> RunStorage {
+        storage(self.nodes, self.triangles, self.edges, self.particles)
+    }
+
+    /// Whether the image has particles.
+    pub fn has_dem(&self) -> bool {
+        self.flags & FLAG_DEM != 0
+    }
+
+    /// Coupling mode.
+    pub fn coupling(&self) -> CouplingMode {
+        if self.flags & FLAG_TWO_WAY != 0 {
+            CouplingMode::TwoWay
+        } else {
+            CouplingMode::OneWay
+        }
+    }
+}
+
+fn bad<T>(what: &'static str, offset: usize) -> Result<T> {
+    Err(Error::BadImage { what, offset })
+}
+
+/// A bounds-checked little-endian cursor.
+#[derive(Clone)]
+struct Reader<'a> {
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn new(b: &'a [u8], pos: usize) -> Self {
+        Reader { b, pos }
+    }
+    fn bytes(&mut self, n: usize) -> Result<&'a [u8]> {
+        let end = match self.pos.checked_add(n) {
+            Some(e) if e <= self.b.len() => e,
+            _ => return bad("truncated", self.pos),
+        };
+        let s = &self.b[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn arr<const N: usize>(&mut self) -> Result<[u8; N]> {
+        let s = self.bytes(N)?;
+        let mut a = [0u8; N];
+        a.copy_from_slice(s);
+        Ok(a)
+    }
+    fn u8(&mut self) -> Result<u8> {
+        Ok(self.arr::<1>()?[0])
+    }
+    fn u16(&mut self) -> Result<u16> {
+        Ok(u16::from_le_bytes(self.arr()?))
+    }
+    fn u32(&mut self) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.arr()?))
+    }
+    fn u64(&mut self) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.arr()?))
+    }
+    /// A count, bounded so that products with small record sizes cannot overflow.
+    fn count(&mut self) -> Result<usize> {
+        let at = self.pos;
+        let v = self.u32()?;
+        if v > (1 << 28) {
+            return bad("count too large", at);
+        }
+        Ok(v as usize)
+    }
+    /// An f64 that must be finite.
+    fn f64(&mut self) -> Result<f64> {
+        let at = self.pos;
+        let v = f64::from_bits(self.u64()?);
+        if !v.is_finite() {
+            return bad("non-finite value", at);
+        }
+        Ok(v)
+    }
+    /// A state real of `width` bytes, as f64 (finite).
+    fn real(&mut self, width: u8) -> Result<f64> {
+        if width == 8 {
+            return self.f64();
+        }
+        let at = self.pos;
+        let v = f32::from_bits(self.u32()?);
+        if !v.is_finite() {
+            return bad("non-finite value", at);
+        }
+        Ok(v as f64)
+    }
+    /// Opens section `id` of `len` bytes; returns a reader over it and skips it here.
+    fn section(&mut self, id: u32, len: usize) -> Result<Reader<'a>> {
+        let at = self.pos;
+        if self.u32()? != id {
+            return bad("unexpected section id", at);
+        }
+        let got = self.u32()? as usize;
+        if got != len {
+            return bad("section length disagrees with the header counts", at + 4);
+        }
+        let start = self.pos;
+        let body = self.bytes(len)?;
+        let _ = body;
+        Ok(Reader {
+            b: &self.b[..start + len],
+            pos: start,
+        })
+    }
+}
+
+/// Byte offsets of a validated image's sections.
+#[derive(Copy, Clone, Debug)]
+pub struct Image<'a> {
+    bytes: &'a [u8],
+    /// The header.
+    pub header: Header,
+    mesh: usize,
+    fluid: usize,
+    forcing: usize,
+    initial: usize,
+    dem: usize,
+}
+
+/// Expected section lengths from the header.
+fn lengths(h: &Header) -> [usize; 5] {
+    let w = h.precision as usize;
+    [
+        3 * h.nodes * w + 3 * h.triangles * 4 + 3 * h.edges * 4,
+        FLUID_LEN,
+        h.forcings * FORCING_ENTRY_LEN + h.points * POINT_LEN,
+        3 * h.nodes * w,
+        if h.has_dem() {
+            DEM_PARAMS_LEN + h.particles * PARTICLE_LEN
+        } else {
+            0
+        },
+    ]
+}
+
+impl<'a> Image<'a> {
+    /// Reads the header and validates every section (see the module doc).
+    pub fn parse(bytes: &'a [u8]) -> Result<Image<'a>> {
+        let header = Header::read(bytes)?;
+        let len = lengths(&header);
+        let mut r = Reader::new(bytes, HEADER_LEN);
+        let mut starts = [0usize; 5];
+        let ids = [
+            section::MESH,
+            section::FLUID,
+            section::FORCING,
+            section::INITIAL,
+            section::DEM,
+        ];
+        for k in 0..5 {
+            if k == 4 && !header.has_dem() {
+                continue;
+            }
+            starts[k] = r.pos + 8;
+            r.section(ids[k], len[k])?;
+        }
+        if r.pos != bytes.len() {
+            return bad("trailing bytes after the last section", r.pos);
+        }
+        let img = Image {
+            bytes,
+            header,
+            mesh: starts[0],
+            fluid: starts[1],
+            forcing: starts[2],
+            initial: starts[3],
+            dem: starts[4],
+        };
+        img.validate()?;
+        Ok(img)
+    }
+
+    fn at(&self, pos: usize) -> Reader<'a> {
+        Reader::new(self.bytes, pos)
+    }
+
+    /// Values and indices of every section, without building anything.
+    fn validate(&self) -> Result<()> {
+        let h = &self.header;
+        let w = h.precision;
+        let mut r = self.at(self.mesh);
+        for _ in 0..3 * h.nodes {
+            r.real(w)?;
+        }
+        for _ in 0..3 * h.triangles {
+            let at = r.pos;
+            if r.u32()? as usize >= h.nodes {
+                return bad("triangle node index out of range", at);
+            }
+        }
+        for _ in 0..h.edges {
+            for k in 0..3 {
+                let at = r.pos;
+                let v = r.u32()? as usize;
+                let lim = if k < 2 { h.nodes } else { MAX_TAGS };
+                if v >= lim {
+                    return bad("boundary edge node or tag out of range", at);
+                }
+            }
+        }
+        self.fluid_params::<f64>()?;
+        let mut r = self.at(self.forcing);
+        let mut points = 0usize;
+        for _ in 0..h.forcings {
+            let (slot, kind, _value, n) = forcing_entry(&mut r)?;
+            let _ = (slot, kind);
+            points += n;
+            if points > h.points {
+                return bad("more hydrograph points than the header says", r.pos);
+            }
+            let mut prev = f64::NEG_INFINITY;
+            for _ in 0..n {
+                let at = r.pos;
+                let (t, q, cv) = (r.f64()?, r.f64()?, r.f64()?);
+                if !(t > prev) || q < 0.0 || !(0.0..1.0).contains(&cv) {
+                    return bad(
+                        "hydrograph point: times increasing, Q >= 0, 0 <= Cv < 1",
+                        at,
+                    );
+                }
+                prev = t;
+            }
+        }
+        if points != h.points {
+            return bad("fewer hydrograph points than the header says", r.pos);
+        }
+        let mut r = self.at(self.initial);
+        for _ in 0..3 * h.nodes {
+            r.real(w)?;
+        }
+        if h.has_dem() {
+            self.dem_params::<f64>()?;
+            let mut r = self.at(self.dem + DEM_PARAMS_LEN);
+            for _ in 0..h.particles {
+                let at = r.pos;
+                let p = particle::<f64>(&mut r)?;
+                if p.1.element_hint as usize >= h.triangles {
+                    return bad("particle element hint out of range", at);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The fluid parameters in precision `R` (each field converted from its f64).
+    pub fn fluid_params<R: Real>(&self) -> Result<FluidParams<R>> {
+        let mut r = self.at(self.fluid);
+        let f = R::from_f64;
+        let mut p = FluidParams::<R> {
+            gravity: f(r.f64()?),
+            lumping: f(r.f64()?),
+            courant: f(r.f64()?),
+            h_min: f(r.f64()?),
+            lapidus: f(r.f64()?),
+            dt_min: f(r.f64()?),
+            dt_max: f(r.f64()?),
+            ..FluidParams::default()
+        };
+        let at = r.pos;
+        p.momentum = match r.u8()? {
+            0 => MomentumForm::Conservative,
+            1 => MomentumForm::Velocity,
+            _ => return bad("unknown momentum form", at),
+        };
+        let at = r.pos;
+        let has_rheo = r.u8()?;
+        let at_kind = r.pos;
+        let kind = r.u8()?;
+        let mut v = [0.0f64; 8];
+        for x in v.iter_mut() {
+            *x = r.f64()?;
+        }
+        p.rheology = match has_rheo {
+            0 => None,
+            1 => Some(Rheology {
+                kind: match kind {
+                    0 => RheologyKind::Manning,
+                    1 => RheologyKind::Newtonian,
+                    2 => RheologyKind::Bingham,
+                    3 => RheologyKind::Cross,
+                    _ => return bad("unknown rheology", at_kind),
+                },
+                density: f(v[0]),
+                viscosity: f(v[1]),
+                yield_stress: f(v[2]),
+                manning_n: f(v[3]),
+                cross_mu0: f(v[4]),
+                cross_mu_inf: f(v[5]),
+                cross_kb: f(v[6]),
+                gravity: f(v[7]),
+            }),
+            _ => return bad("rheology flag must be 0 or 1", at),
+        };
+        for b in p.boundary.iter_mut() {
+            let at = r.pos;
+            let kind = r.u8()?;
+            let slip = r.f64()?;
+            *b = match kind {
+                0 => BoundaryKind::Wall { slip: f(slip) },
+                1 => BoundaryKind::Inflow,
+                2 => BoundaryKind::Outflow,
+                3 => BoundaryKind::Stage,
+                _ => return bad("unknown boundary kind", at),
+            };
+        }
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// The DEM parameters in precision `R` (the image must have particles).
+    pub fn dem_params<R: Real>(&self) -> Result<DemParams<R>> {
+        if !self.header.has_dem() {
+            return bad("image has no DEM section", self.dem);
+        }
+        let mut r = self.at(self.dem);
+        let f = R::from_f64;
+        let gravity = f(r.f64()?);
+        let fluid_density = f(r.f64()?);
+        let dry_depth = f(r.f64()?);
+        let at = r.pos;
+        let dk = r.u8()?;
+        let (d0, d1) = (r.f64()?, r.f64()?);
+        let drag = match dk {
+            0 => DragLaw::Constant { cd: f(d0) },
+            1 => DragLaw::Stokes { viscosity: f(d0) },
+            2 => DragLaw::SchillerNaumann { viscosity: f(d0) },
+            3 => DragLaw::Bingham {
+                viscosity: f(d0),
+                yield_stress: f(d1),
+            },
+            _ => return bad("unknown drag law", at),
+        };
+        let at = r.pos;
+        let sk = r.u8()?;
+        let s0 = r.f64()?;
+        let stiffness = match sk {
+            0 => Stiffness::Constant { k_n: f(s0) },
+            1 => Stiffness::ContactDuration { t_c: f(s0) },
+            _ => return bad("unknown stiffness kind", at),
+        };
+        let mut p = DemParams::new(stiffness, f(r.f64()?));
+        p.gravity = gravity;
+        p.fluid_density = fluid_density;
+        p.dry_depth = dry_depth;
+        p.drag = drag;
+        p.kt_ratio = f(r.f64()?);
+        p.ct_ratio = f(r.f64()?);
+        p.mu_particle = f(r.f64()?);
+        p.mu_bed = f(r.f64()?);
+        p.mu_wall = f(r.f64()?);
+        p.substep_factor = f(r.f64()?);
+        p.deposit_speed = f(r.f64()?);
+        p.max_substeps = r.u32()?;
+        p.skin_ratio = f(r.f64()?);
+        let at = r.pos;
+        if r.u32()? != 0 {
+            return bad("reserved DEM word must be 0", at);
+        }
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// The image's bytes.
+    pub fn bytes(&self) -> &'a [u8] {
+        self.bytes
+    }
+}
+
+/// `(slot, kind, value, points)` of the forcing entry at `r`.
+fn forcing_entry(r: &mut Reader<'_>) -> Result<(usize, u8, f64, usize)> {
+    let at = r.pos;
+    let slot = r.u8()? as usize;
+    let kind = r.u8()?;
+    let _ = r.u16()?;
+    if slot == 0 || slot >= MAX_TAGS {
+        return bad("forcing tag slot out of range", at);
+    }
+    if kind != forcing_kind::INFLOW && kind != forcing_kind::STAGE {
+        return bad("unknown forcing kind", at + 1);
+    }
+    let value = r.f64()?;
+    let n = r.count()?;
+    if kind == forcing_kind::INFLOW && n == 0 {
+        return bad("an inflow needs at least one hydrograph point", at);
+    }
+    if kind == forcing_kind::STAGE && n != 0 {
+        return bad("a stage has no hydrograph points", at);
+    }
+    Ok((slot, kind, value, n))
+}
+
+/// `(release time, particle)` of the record at `r`.
+fn particle<R: Real>(r: &mut Reader<'_>) -> Result<(f64, NewParticle<R>)> {
+    let f = R::from_f64;
+    let time = r.f64()?;
+    let position = [f(r.f64()?), f(r.f64()?), f(r.f64()?)];
+    let velocity = [f(r.f64()?), f(r.f64()?), f(r.f64()?)];
+    let radius = f(r.f64()?);
+    let density = f(r.f64()?);
+    let _reserved = r.f64()?;
+    let element_hint = r.u32()?;
+    Ok((
+        time,
+        NewParticle {
+            position,
+            velocity,
+            radius,
+            density,
+            element_hint,
+        },
+    ))
+}
+
+/// The harness's linear interpolation of a hydrograph column (held constant outside).
+fn interp(r: &Reader<'_>, n: usize, col: usize, at: f64) -> Result<f64> {
+    let get = |k: usize, c: usize| -> Result<f64> {
+        let mut q = Reader::new(r.b, r.pos + k * POINT_LEN + c * 8);
+        q.f64()
+    };
+    if at <= get(0, 0)? {
+        return get(0, col);
+    }
+    if at >= get(n - 1, 0)? {
+        return get(n - 1, col);
+    }
+    // partition_point(|ti| ti <= at): the first k with t_k > at (1 <= k <= n-1 here).
+    let mut k = 1;
+    while k < n && get(k, 0)? <= at {
+        k += 1;
+    }
+    let (t0, t1) = (get(k - 1, 0)?, get(k, 0)?);
+    let w = (at - t0) / (t1 - t0);
+    let (v0, v1) = (get(k - 1, col)?, get(k, col)?);
+    Ok(v0 + w * (v1 - v0))
+}
+
+impl Image<'_> {
+    /// The boundary forcing at time `t`, s (as the harness computes it: in f64, then
+    /// converted to `R`; later entries for the same tag override earlier ones).
+    pub fn forcing<R: Real>(&self, t: f64) -> Result<Forcing<R>> {
+        let mut fo = Forcing::<R>::default();
+        let mut r = self.at(self.forcing);
+        for _ in 0..self.header.forcings {
+            let (s, kind, value, n) = forcing_entry(&mut r)?;
+            if kind == forcing_kind::INFLOW {
+                fo.discharge_m3s[s] = R::from_f64(interp(&r, n, 1, t)?);
+                fo.cv[s] = R::from_f64(interp(&r, n, 2, t)?);
+            } else {
+                fo.stage_m[s] = R::from_f64(value);
+            }
+            r.bytes(n * POINT_LEN)?;
+        }
+        Ok(fo)
+    }
+}
+
+/// What [`run`] produced.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// FNV-1a over the canonical bits of H, qx, qy, then the particles' digest: the
+    /// harness's final-state digest.
+    pub digest: u64,
+    /// Fluid steps.
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub t: f64,
+    /// Final fluid volume Σ M_L H, m³.
+    pub volume: f64,
+    /// Particles inserted.
+    pub particles: usize,
+}
+
+/// The final-state digest of a coupled simulation: FNV-1a over the canonical bits of H,
+/// qx, qy, then the particles' own digest (the harness's `state_digest`).
+pub fn state_digest<R: Real, const C: usize>(sim: &Coupled<'_, R, C>) -> u64 {
+    let mut d = Digest::new();
+    d.reals(sim.fluid.depth())
+        .reals(sim.fluid.qx())
+        .reals(sim.fluid.qy());
+    if let Some(dem) = sim.dem.as_ref() {
+        d.u64(dem.digest());
+    }
+    d.value()
+}
+
+/// Runs `img` to its end time over the caller's buffers (lengths at least
+/// [`Header::storage`]), with the harness's time loop: steps to each output time,
+/// forcing evaluated at each step's start, particles inserted once their release time
+/// has come. `on_step(steps, t)` is called after every step (a device reads a clock
+/// there; the host passes `|_, _| {}`).
+pub fn run<R: Real>(
+    img: &Image<'_>,
+    reals: &mut [R],
+    words: &mut [u32],
+    edges: &mut [[u32; 3]],
+    contacts: &mut [ContactList<R, DEFAULT_CONTACTS>],
+    mut on_step: impl FnMut(u64, f64),
+) -> Result<RunResult> {
+    let h = img.header;
+    if h.precision as usize != R::BYTES {
+        return Err(Error::BadParameter {
+            what: "scalar type",
+            expected: "the precision the image was exported for",
+        });
+    }
+    let (nn, ne, nb) = (h.nodes, h.triangles, h.edges);
+    let mut cr = Carve::new(reals);
+    let mut cw = Carve::new(words);
+    // Mesh input arrays, from the image.
+    let x = cr.take(nn, "image x")?;
+    let y = cr.take(nn, "image y")?;
+    let z = cr.take(nn, "image z_b")?;
+    let tri = cw.take(3 * ne, "image triangles")?;
+    let tags = Carve::new(edges).take(nb, "image boundary edges")?;
+    {
+        let mut r = img.at(img.mesh);
+        for a in [&mut *x, &mut *y, &mut *z] {
+            for v in a.iter_mut() {
+                *v = R::from_f64(r.real(h.precision)?);
+            }
+        }
+        for v in tri.iter_mut() {
+            *v = r.u32()?;
+        }
+        for e in tags.iter_mut() {
+            for v in e.iter_mut() {
+                *v = r.u32()?;
+            }
+        }
+    }
+    let ml = Mesh::<R>::storage_len(nn, ne);
+    let mr = cr.take(ml.reals, "mesh reals")?;
+    let mu = cw.take(ml.indices, "mesh indices")?;
+    let mesh = Mesh::new_checked(x, y, z, tri, tags, mr, mu)?;
+    let fl = Fluid::<R>::storage_len(nn, ne);
+    let fr = cr.take(fl.reals, "fluid reals")?;
+    let fu = cw.take(fl.indices, "fluid indices")?;
+    let mut fluid = Fluid::new(&mesh, img.fluid_params::<R>()?, fr, fu)?;
+    {
+        let (hh, qx, qy) = fluid.state_mut();
+        let mut r = img.at(img.initial);
+        for a in [hh, qx, qy] {
+            for v in a.iter_mut() {
+                *v = R::from_f64(r.real(h.precision)?);
+            }
+        }
+    }
+    fluid.check_state()?;
+    let dem = if h.has_dem() {
+        let layout = dem_layout(h.particles);
+        let dr = cr.take(layout.reals(), "particle reals")?;
+        let dw = cw.take(layout.words(), "particle words")?;
+        let nc = layout.contact_lists();
+        if contacts.len() < nc {
+            return Err(Error::StorageTooSmall {
+                what: "contact lists",
+                needed: nc,
+                got: contacts.len(),
+            });
+        }
+        Some(Dem::<R, DEFAULT_CONTACTS>::new(
+            img.dem_params::<R>()?,
+            layout,
+            dr,
+            dw,
+            &mut contacts[..nc],
+        )?)
+    } else {
+        None
+    };
+    let mut sim: Coupled<'_, R> = Coupled {
+        fluid,
+        dem,
+        mode: h.coupling(),
+    };
+
+    let mut next_particle = 0usize;
+    let mut preader = img.at(img.dem + DEM_PARAMS_LEN);
+    let t_end = h.end_time;
+    let dt_out = h.output_interval;
+    let tol = 1e-9 * t_end.max(1.0);
+    let mut t = 0.0f64;
+    let mut steps = 0u64;
+    insert_due(&mut sim, &h, &mut preader, &mut next_particle, t)?;
+    let mut next_out = dt_out;
+    while t < t_end - tol {
+        let target = next_out.min(t_end);
+        let fo = img.forcing::<R>(t)?;
+        let ledger = sim
+            .fluid
+            .advance(R::from_f64(t), R::from_f64(target), &fo)?;
+        sim.advance_particles(R::from_f64(t), R::from_f64(ledger.dt_s))?;
+        t += ledger.dt_s;
+        if (t - target).abs() <= tol {
+            t = target;
+        }
+        steps += 1;
+        insert_due(&mut sim, &h, &mut preader, &mut next_particle, t)?;
+        if t >= next_out - tol || t >= t_end - tol {
+            next_out += dt_out;
+        }
+        on_step(steps, t);
+    }
+    Ok(RunResult {
+        digest: state_digest(&sim),
+        steps,
+        t,
+        volume: sim.fluid.volume(),
+        particles: next_particle,
+    })
+}
+
+/// Inserts every particle whose release time has come (records are in release order).
+fn insert_due<R: Real>(
+    sim: &mut Coupled<'_, R>,
+    h: &Header,
+    r: &mut Reader<'_>,
+    next: &mut usize,
+    t: f64,
+) -> Result<()> {
+    let Some(dem) = sim.dem.as_mut() else {
+        return Ok(());
+    };
+    let terrain = MeshTerrain::new(sim.fluid.mesh(), &sim.fluid.params().boundary);
+    while *next < h.particles {
+        let mut peek = r.clone();
+        let (time, p) = particle::<R>(&mut peek)?;
+        if !(time <= t) {
+            break;
+        }
+        dem.insert(&terrain, p)?;
+        *r = peek;
+        *next += 1;
+    }
+    Ok(())
+}
