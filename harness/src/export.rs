@@ -300,14 +300,11 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     out.f64(scene.run.end_time);
     out.f64(scene.run.output_interval);
     out.u32(payload.0.len() as u32);
-    out.0.extend_from_slice(
-        &k::digest::Digest::new()
-            .bytes(&payload.0)
-            .value()
-            .to_le_bytes(),
-    );
+    out.0.extend_from_slice(&[0; 8]);
     debug_assert_eq!(out.0.len(), image::HEADER_LEN);
     out.0.extend_from_slice(&payload.0);
+    let sum = image::checksum(&out.0);
+    out.0[image::HEADER_LEN - 8..image::HEADER_LEN].copy_from_slice(&sum.to_le_bytes());
     Ok(out.0)
 }
 

@@ -44,3 +44,216 @@ fn image_runner_matches_the_harness_on_the_host() {
         }
     }
 }
+
+fn fixture(name: &str) -> Scene {
+    Scene::load(&root().join("fixtures/embedded").join(name)).unwrap()
+}
+
+/// Re-seals a modified payload: header payload length and checksum.
+fn reseal(img: &mut [u8]) {
+    use debrisflow_kernel::image::HEADER_LEN;
+    let len = (img.len() - HEADER_LEN) as u32;
+    img[56..60].copy_from_slice(&len.to_le_bytes());
+    let sum = debrisflow_kernel::image::checksum(img);
+    img[60..68].copy_from_slice(&sum.to_le_bytes());
+}
+
+#[test]
+fn the_coupled_fixture_runs_identically_through_the_image() {
+    let scene = fixture("coupled.toml");
+    for p in [Precision::F64, Precision::F32] {
+        let img = export::image_bytes(&scene, p).unwrap();
+        let r = export::run_image_any(&img).unwrap();
+        let (d, steps) = harness_digest(&scene, p, "coupled");
+        assert_eq!((r.digest, r.steps as usize), (d, steps), "{}", p.name());
+        assert_eq!(r.particles, 6);
+    }
+}
+
+/// Flipped, truncated or resealed-but-wrong images are errors, never panics.
+#[test]
+fn corrupt_images_are_errors_not_panics() {
+    use debrisflow_kernel::image::{Image, HEADER_LEN};
+    let scene = fixture("coupled.toml");
+    let good = export::image_bytes(&scene, Precision::F32).unwrap();
+    assert!(Image::parse(&good).is_ok());
+    // Truncation at every length: a header/payload length mismatch…
+    for n in 0..good.len() {
+        assert!(Image::parse(&good[..n]).is_err(), "truncated to {n}");
+    }
+    // …and, resealed so the checksum and length agree, a section that runs short.
+    for n in (HEADER_LEN..good.len()).step_by(7) {
+        let mut t = good[..n].to_vec();
+        reseal(&mut t);
+        assert!(Image::parse(&t).is_err(), "resealed truncation to {n}");
+    }
+    // A flipped byte anywhere fails the checksum (or the header checks).
+    for i in 0..good.len() {
+        let mut b = good.clone();
+        b[i] ^= 0x5a;
+        assert!(Image::parse(&b).is_err(), "flip at {i}");
+    }
+    // Resealed flips reach the content checks; whatever parses must run without
+    // panicking (an Ok run is fine: some bytes are legitimately free, e.g. a depth).
+    // Runs use the short dry-particle scene (4 steps) to keep this quick.
+    let dry = Scene::load(&root().join("fixtures/regression/particles_dry.toml")).unwrap();
+    let good = export::image_bytes(&dry, Precision::F32).unwrap();
+    let mut ran = 0;
+    for i in (HEADER_LEN..good.len()).step_by(29) {
+        for mask in [0x80u8, 0x7f, 0x01] {
+            let mut b = good.clone();
+            b[i] ^= mask;
+            reseal(&mut b);
+            let out = std::panic::catch_unwind(|| match Image::parse(&b) {
+                Ok(_) => Some(export::run_image_any(&b).is_ok()),
+                Err(_) => None,
+            });
+            match out {
+                Ok(Some(_)) => ran += 1,
+                Ok(None) => {}
+                Err(_) => panic!("panic on resealed flip {mask:#x} at {i}"),
+            }
+        }
+    }
+    assert!(ran > 0);
+    // Header fields, resealed: bad magic, version, precision, flags, counts, times.
+    for (at, v) in [
+        (0usize, b'X'),
+        (8, 2),
+        (12, 3),
+        (13, 0x80),
+        (16, 0xff),
+        (20, 0x01),
+        (24, 0x00),
+        (31, 0x40),
+        (47, 0xff),
+        (55, 0x80),
+    ] {
+        let mut b = good.clone();
+        b[at] = v;
+        reseal(&mut b);
+        assert!(Image::parse(&b).is_err(), "header byte {at} = {v}");
+    }
+}
+
+fn find_on_path(exe: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH").and_then(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join(exe))
+            .find(|f| f.is_file())
+    })
+}
+
+/// Builds the firmware for `image` and runs it under qemu; returns its output.
+fn run_on_cortex_m4(image: &Path) -> String {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let fw = root().join("kernel/firmware");
+    let target_dir = root().join("target/firmware");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = Command::new(cargo)
+        .current_dir(&fw)
+        .args(["build", "--release", "--quiet"])
+        .env("DEBRISFLOW_IMAGE", image)
+        .env("CARGO_TARGET_DIR", &target_dir)
+        .env_remove("RUSTFLAGS")
+        .env_remove("CARGO_ENCODED_RUSTFLAGS")
+        .env_remove("CARGO_BUILD_TARGET")
+        .status()
+        .expect("running cargo for the firmware");
+    assert!(
+        st.success(),
+        "building the firmware failed (is the thumbv7em-none-eabihf target installed? \
+         `rustup target add thumbv7em-none-eabihf`)"
+    );
+    let elf = target_dir.join("thumbv7em-none-eabihf/release/debrisflow-firmware");
+    let mut child = Command::new("qemu-system-arm")
+        .args([
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            "none",
+            "-icount",
+            "shift=0",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-kernel",
+        ])
+        .arg(&elf)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting qemu-system-arm");
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if t0.elapsed() > Duration::from_secs(900) {
+            let _ = child.kill();
+            panic!("qemu-system-arm ran for more than 900 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "firmware failed ({}):\n{text}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+fn field<'a>(text: &'a str, key: &str) -> &'a str {
+    let mut it = text.split_whitespace();
+    while let Some(w) = it.next() {
+        if w == key {
+            return it.next().unwrap();
+        }
+    }
+    panic!("no `{key}` in the firmware's output:\n{text}")
+}
+
+/// Issue 8: the same digest on an emulated Cortex-M4F (f32 in hardware, f64 in software)
+/// as on the host, for f32 and f64. Fails, never skips, without qemu or the target.
+#[test]
+fn cortex_m4_digest_matches_the_host() {
+    assert!(
+        find_on_path("qemu-system-arm").is_some(),
+        "qemu-system-arm is not installed (Debian: apt-get install qemu-system-arm); \
+         .ci/run installs it"
+    );
+    let scene = fixture("coupled.toml");
+    let dir = root().join("target/firmware-images");
+    std::fs::create_dir_all(&dir).unwrap();
+    for p in [Precision::F32, Precision::F64] {
+        let img = export::image_bytes(&scene, p).unwrap();
+        let path = dir.join(format!("coupled-{}.img", p.name()));
+        std::fs::write(&path, &img).unwrap();
+        let host = export::run_image_any(&img).unwrap();
+        let (harness, _) = harness_digest(&scene, p, "m4");
+        assert_eq!(host.digest, harness);
+        let out = run_on_cortex_m4(&path);
+        eprintln!("--- {} on Cortex-M4F (qemu mps2-an386):\n{out}", p.name());
+        assert_eq!(field(&out, "precision"), p.name());
+        assert_eq!(
+            field(&out, "digest"),
+            format!("{:016x}", host.digest),
+            "{}",
+            p.name()
+        );
+        assert_eq!(field(&out, "steps"), host.steps.to_string());
+        assert_eq!(
+            field(&out, "volume_bits"),
+            format!("{:016x}", host.volume.to_bits())
+        );
+    }
+}

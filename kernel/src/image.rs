@@ -20,7 +20,7 @@
 //! | nodes, triangles, boundary edges, particles, forcing entries, hydrograph points | 6 × u32 |
 //! | end time, output interval, s | 2 × f64 |
 //! | payload length, bytes | u32 |
-//! | FNV-1a of the payload | u64 |
+//! | FNV-1a of the header's first 60 bytes, then the payload | u64 |
 //!
 //! The per-node arrays (x, y, z_b, H, qx, qy) are stored in the precision the image was
 //! exported for: they are exactly the values the harness converts with `R::from_f64`, so
@@ -121,7 +121,7 @@ pub struct Header {
     pub output_interval: f64,
     /// Payload bytes.
     pub payload_len: usize,
-    /// FNV-1a of the payload.
+    /// FNV-1a of the header up to the checksum, then the payload ([`checksum`]).
     pub checksum: u64,
 }
 
@@ -227,7 +227,7 @@ impl Header {
                 img.len(),
             );
         }
-        let got = Digest::new().bytes(&img[HEADER_LEN..]).value();
+        let got = self::checksum(img);
         if got != checksum {
             return bad("checksum mismatch", HEADER_LEN);
         }
@@ -266,6 +266,17 @@ impl Header {
             CouplingMode::OneWay
         }
     }
+}
+
+/// The checksum of an image: FNV-1a over every byte except the checksum field itself
+/// (the header's first `HEADER_LEN - 8` bytes, then the payload). `img` must be at least
+/// [`HEADER_LEN`] long.
+pub fn checksum(img: &[u8]) -> u64 {
+    let n = HEADER_LEN.min(img.len());
+    Digest::new()
+        .bytes(&img[..n.saturating_sub(8)])
+        .bytes(&img[n..])
+        .value()
 }
 
 fn bad<T>(what: &'static str, offset: usize) -> Result<T> {
