@@ -418,7 +418,10 @@ fn run_in<R: Real>(
         split[0] += (t1 - t0).as_secs_f64();
         split[1] += t1.elapsed().as_secs_f64();
         t += ledger.dt_s;
-        if (t - target).abs() <= tol {
+        // Also snap when t and the target are the same number in the working precision:
+        // in f32 the accumulated t can stop a few ulps short of an output time, and the
+        // next step (from t to t) would be refused.
+        if (t - target).abs() <= tol || R::from_f64(t) == R::from_f64(target) {
             t = target;
         }
         steps += 1;

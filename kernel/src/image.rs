@@ -858,7 +858,10 @@ pub fn run<R: Real>(
             .advance(R::from_f64(t), R::from_f64(target), &fo)?;
         sim.advance_particles(R::from_f64(t), R::from_f64(ledger.dt_s))?;
         t += ledger.dt_s;
-        if (t - target).abs() <= tol {
+        // Also snap when t and the target are the same number in the working precision:
+        // in f32 the accumulated t can stop a few ulps short of an output time, and the
+        // next step (from t to t) would be refused.
+        if (t - target).abs() <= tol || R::from_f64(t) == R::from_f64(target) {
             t = target;
         }
         steps += 1;
