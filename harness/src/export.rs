@@ -340,18 +340,43 @@ pub fn cmd_export(scene: &Scene, out: &Path, precision: Precision) -> Result<Str
     let bytes = image_bytes(scene, precision).map_err(|e| e.to_string())?;
     std::fs::write(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
     let h = image::Header::read(&bytes).map_err(|e| e.to_string())?;
-    let ram = state_ram(&h);
-    Ok(format!(
-        "wrote {} ({} bytes, {} precision): {} nodes, {} triangles, {} particles; \
-         device state {} bytes\n",
+    let mut s = format!(
+        "wrote {} ({} bytes, {} precision): {} nodes, {} triangles, {} particles\n",
         out.display(),
         bytes.len(),
         if h.precision == 4 { "f32" } else { "f64" },
         h.nodes,
         h.triangles,
         h.particles,
-        ram
-    ))
+    );
+    s.push_str(&footprint(&h));
+    Ok(s)
+}
+
+/// Stack high-water marks measured by the firmware (painted stack) on the parity scene
+/// under qemu mps2-an386, bytes: the kernel's stack use does not grow with the mesh.
+pub const MEASURED_STACK: [(u8, usize); 2] = [(4, 6116), (8, 10256)];
+
+/// The Cortex-M4 footprint of an image: static state (the kernel's storage functions),
+/// measured stack, flash for the image, and whether it fits a 256 KiB part.
+pub fn footprint(h: &image::Header) -> String {
+    let state = state_ram(h);
+    let stack = MEASURED_STACK
+        .iter()
+        .find(|s| s.0 == h.precision)
+        .map_or(0, |s| s.1);
+    let total = state + stack;
+    let fits = total <= 256 * 1024;
+    format!(
+        "cortex-m4 footprint: state {state} B (statics) + stack ~{stack} B (measured) = {total} B \
+         RAM ({}); flash: image {} B + firmware code ~150 KiB (f32) or ~180 KiB (f64), measured\n",
+        if fits {
+            "fits in 256 KiB"
+        } else {
+            "does NOT fit in 256 KiB"
+        },
+        image::HEADER_LEN + h.payload_len
+    )
 }
 
 /// Bytes of kernel state (the static buffers of the firmware) for an image.
