@@ -220,6 +220,17 @@ impl Header {
             return bad("DEM flag disagrees with the particle count", 13);
         }
         let payload_len = r.count()?;
+        // Every counted item takes at least 12 payload bytes, so bounding the counts by
+        // the payload keeps every length computed from them far from overflow, even
+        // with a 32-bit usize.
+        for (k, n) in [nodes, triangles, edges, particles, forcings, points]
+            .into_iter()
+            .enumerate()
+        {
+            if n > payload_len / 12 {
+                return bad("count larger than the payload can hold", 16 + 4 * k);
+            }
+        }
         let checksum = r.u64()?;
         if img.len() - HEADER_LEN != payload_len {
             return bad(
