@@ -29,6 +29,7 @@
 
 pub mod cases;
 pub mod error;
+pub mod export;
 pub mod golden;
 pub mod info;
 pub mod inputs;
