@@ -475,7 +475,9 @@ fn run_in<R: Real>(
     let tw = Instant::now();
     let digest = state_digest(&sim);
     let vol = sim.fluid.volume();
-    let vol_err = (vol - v0 - vin + vout) / v0.abs().max(f64::MIN_POSITIVE);
+    // Relative to the largest volume the domain held or received, so that a dry start
+    // (V0 = 0) still gives a meaningful ratio.
+    let vol_err = (vol - v0 - vin + vout) / v0.abs().max(vin).max(f64::MIN_POSITIVE);
     let wall_s = wall0.elapsed().as_secs_f64();
     let mut summary = CsvTable::new(&[
         "scene",
