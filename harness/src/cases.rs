@@ -89,11 +89,11 @@ impl Nodes {
     /// Reads `dir/nodes.csv`.
     pub fn read(dir: &Path) -> Result<Nodes, String> {
         let t = Table::read(&dir.join("nodes.csv"))?;
-        let (u, v) = (t.col("u_ms")?, t.col("v_ms")?);
+        let (u, v) = (t.col("u")?, t.col("v")?);
         Ok(Nodes {
-            x: t.col("x_m")?,
-            y: t.col("y_m")?,
-            h: t.col("h_m")?,
+            x: t.col("x")?,
+            y: t.col("y")?,
+            h: t.col("h")?,
             speed: u.iter().zip(&v).map(|(a, b)| a.hypot(*b)).collect(),
         })
     }
@@ -112,7 +112,7 @@ impl Nodes {
 /// Spreading diagram from `dir/max.csv` and `dir/nodes.csv`: (t, front) at `times`.
 pub fn spreading(dir: &Path, times: &[f64]) -> Result<Vec<(f64, f64)>, String> {
     let nodes = Nodes::read(dir)?;
-    let arrival = Table::read(&dir.join("max.csv"))?.col("arrival_s")?;
+    let arrival = Table::read(&dir.join("max.csv"))?.col("arrival_time")?;
     Ok(times
         .iter()
         .map(|&t| {
@@ -163,12 +163,12 @@ pub struct Particle {
 /// Reads `dir/particles.csv`.
 pub fn particles(dir: &Path) -> Result<Vec<Particle>, String> {
     let t = Table::read(&dir.join("particles.csv"))?;
-    let z = t.col("z_m")?;
+    let z = t.col("z")?;
     let (id, x, y, d, s) = (
         t.col("id")?,
-        t.col("x_m")?,
-        t.col("y_m")?,
-        t.col("diameter_m")?,
+        t.col("x")?,
+        t.col("y")?,
+        t.col("diameter")?,
         t.text("state")?,
     );
     Ok((0..id.len())

@@ -156,9 +156,9 @@ fn caraballeda_short_physics() {
     // Released on separate spots, nothing is thrown: all stay, none faster than 1 m/s.
     let v = Table::read(&dir.join("particles.csv")).unwrap();
     let (vx, vy, vz) = (
-        v.col("vx_ms").unwrap(),
-        v.col("vy_ms").unwrap(),
-        v.col("vz_ms").unwrap(),
+        v.col("vx").unwrap(),
+        v.col("vy").unwrap(),
+        v.col("vz").unwrap(),
     );
     for i in 0..vx.len() {
         let s = (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]).sqrt();
@@ -408,7 +408,7 @@ fn field_report(base: &Path, img: &Path) {
         );
         let maxs = Table::read(&dir.join("max.csv")).unwrap();
         let vmax: Vec<f64> = maxs
-            .col("max_speed_ms")
+            .col("max_speed")
             .unwrap()
             .into_iter()
             .filter(|v| *v > 0.0)
@@ -438,9 +438,9 @@ fn field_report(base: &Path, img: &Path) {
             let speeds_max = Table::read(&dir.join("particles.csv"))
                 .map(|t| {
                     let (a, b, c) = (
-                        t.col("vx_ms").unwrap(),
-                        t.col("vy_ms").unwrap(),
-                        t.col("vz_ms").unwrap(),
+                        t.col("vx").unwrap(),
+                        t.col("vy").unwrap(),
+                        t.col("vz").unwrap(),
                     );
                     (0..a.len())
                         .map(|i| (a[i] * a[i] + b[i] * b[i] + c[i] * c[i]).sqrt())
