@@ -36,3 +36,4 @@ pub mod output;
 pub mod run;
 pub mod scene;
 pub mod topo;
+pub mod trade;

@@ -80,6 +80,15 @@ enum Command {
         /// Scene file.
         scene: Option<PathBuf>,
     },
+    /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
+    Trade {
+        /// The small variant that runs in the test suite.
+        #[arg(long)]
+        quick: bool,
+        /// Output directory (default: out/trade or out/trade-quick).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 fn parse_precision(s: &str) -> Result<Precision, String> {
@@ -294,6 +303,7 @@ fn main() -> ExitCode {
             golden,
             precision,
         }) => cmd_bless(scene, golden, precision),
+        Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
         Some(Command::Info { scene }) => {
             print!("{}", debrisflow::info::kernel_info());
             if let Some(p) = scene {
