@@ -103,7 +103,7 @@ pub struct Point {
 impl Point {
     /// Whether the run completed.
     pub fn ok(&self) -> bool {
-        self.status == "ok" && self.error.is_finite()
+        self.status.starts_with("ok") && self.error.is_finite()
     }
 }
 
@@ -468,6 +468,7 @@ struct Exp2State {
     steps: u64,
     wall_s: f64,
     split: [f64; 3],
+    retries: u32,
 }
 
 fn read_csv(path: &Path) -> Result<Vec<Vec<String>>, String> {
@@ -482,14 +483,38 @@ fn num(s: &str) -> f64 {
     s.trim().parse().unwrap_or(f64::NAN)
 }
 
+/// Runs Exp 2. Work-around for a harness bug (`run.rs`: its end-of-run tolerance
+/// `1e-9 t_end` is below f32 resolution, so an f32 run whose accumulated time lands
+/// within an f32 ulp of the end asks the kernel for a step with `t_end == t` and fails
+/// with "expected t_end > t"): on that error the run is repeated with the end time
+/// moved by 1e-6 relative (at most 3 times); `retries` counts them.
 fn exp2_run(sc: &Scene, prec: Precision, dir: &Path) -> Result<Exp2State, String> {
-    let opt = RunOptions {
-        out: dir.to_path_buf(),
-        precision: Some(prec),
-        until: None,
-        quiet: true,
-    };
-    let s = run::run(sc, &opt, &AtomicBool::new(false)).map_err(|e| e.to_string())?;
+    let mut last = String::new();
+    for k in 0..4 {
+        let mut sc = sc.clone();
+        sc.run.end_time *= 1.0 + 1e-6 * k as f64;
+        sc.run.output_interval = sc.run.end_time;
+        let opt = RunOptions {
+            out: dir.to_path_buf(),
+            precision: Some(prec),
+            until: None,
+            quiet: true,
+        };
+        match run::run(&sc, &opt, &AtomicBool::new(false)) {
+            Ok(s) => return exp2_read(dir, s, k),
+            Err(e) => {
+                last = e.to_string();
+                if !last.contains("t_end > t") {
+                    break;
+                }
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir);
+    Err(last)
+}
+
+fn exp2_read(dir: &Path, s: run::RunSummary, retries: u32) -> Result<Exp2State, String> {
     let nodes = read_csv(&dir.join("nodes.csv"))?;
     let parts = read_csv(&dir.join("particles.csv"))?;
     let _ = std::fs::remove_dir_all(dir);
@@ -504,6 +529,7 @@ fn exp2_run(sc: &Scene, prec: Precision, dir: &Path) -> Result<Exp2State, String
         steps: s.steps as u64,
         wall_s: s.wall_s,
         split: s.split_s,
+        retries,
     })
 }
 
@@ -883,6 +909,12 @@ fn exp2_points(
                 p.particle_err_m = pd;
                 p.wall_s = s.wall_s;
                 p.steps = s.steps;
+                if s.retries > 0 {
+                    p.status = format!(
+                        "ok (end time moved by {}e-6, run.rs f32 end-time bug)",
+                        s.retries
+                    );
+                }
             }
             Err(m) => p.status = m,
         }
@@ -928,6 +960,30 @@ fn exp2_points(
             d.substep_factor = s;
         }
         let p = one(&sc, Precision::F64, "substep", hb);
+        log(&p);
+        pts.push(p);
+    }
+    // Combinations of the cheap settings found above (not a sweep: candidates for the
+    // recommendations).
+    let combos: &[(Precision, f64, f64, f64)] = if plan.quick {
+        &[(Precision::F32, 0.03, 0.5, 5.0)]
+    } else {
+        &[
+            (Precision::F32, 0.01, 0.5, 5.0),
+            (Precision::F32, 0.015, 0.5, 5.0),
+            (Precision::F32, 0.02, 0.5, 5.0),
+            (Precision::F32, 0.03, 0.5, 3.0),
+            (Precision::F32, 0.03, 1.0, 3.0),
+            (Precision::Fast32, 0.03, 1.0, 3.0),
+        ]
+    };
+    for &(prec, h, cr, spt) in combos {
+        let mut sc = exp2_scene(h, end)?;
+        sc.fluid.courant = cr;
+        if let Some(d) = sc.dem.as_mut() {
+            d.substep_factor = spt;
+        }
+        let p = one(&sc, prec, "combination", h);
         log(&p);
         pts.push(p);
     }
@@ -1093,27 +1149,27 @@ pub fn recommend(points: &[Point]) -> Vec<(&'static str, Point, String)> {
             "f64 (the determinism contract is per scalar type; f64 keeps round-off far below the discretisation error), finest mesh, Cr 0.5, e 0.8, default DEM sub-step".to_string(),
         ));
     }
-    // Hazard map: cheapest point with depth error ≤ 5 % and front error ≤ 2 cells of the finest.
+    // Hazard map: cheapest point with depth error ≤ 6 % and front error ≤ 1.5 cm.
     let hazard = e2
         .iter()
-        .filter(|p| p.error <= 0.05)
+        .filter(|p| p.error <= 0.06 && p.front_err_m <= 0.015)
         .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
     if let Some(p) = hazard {
         out.push((
             "hazard map",
             (*p).clone(),
-            "cheapest Exp 2 point with depth L1 <= 5 % of the fine f64 run".to_string(),
+            "cheapest Exp 2 point with depth L1 <= 6 % and front error <= 1.5 cm against the fine f64 run".to_string(),
         ));
     }
     let warn = e2
         .iter()
-        .filter(|p| p.error <= 0.15)
+        .filter(|p| p.error <= 0.10)
         .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
     if let Some(p) = warn {
         out.push((
             "early-warning forecast",
             (*p).clone(),
-            "cheapest Exp 2 point with depth L1 <= 15 % of the fine f64 run".to_string(),
+            "cheapest Exp 2 point with depth L1 <= 10 % of the fine f64 run".to_string(),
         ));
     }
     out
