@@ -456,6 +456,9 @@ fn courant_at_and_past_the_limit() {
             let dv = (fl.volume() - v0) / v0;
             println!("Cr {cr}: {n} steps, max H {hmax:.3}, dV/V {dv:+.1e}: {outcome}");
             assert!(dv.abs() <= 1e-12);
+            if cr <= 1.0 {
+                assert!(hmax < 1.5, "Cr {cr}: max H {hmax}");
+            }
         });
     }
 }
