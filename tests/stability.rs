@@ -6,6 +6,8 @@
 
 // Node arrays of the mesh and the fluid are indexed by the same node number.
 #![allow(clippy::needless_range_loop)]
+// `!(x >= 0.0)` is the NaN-safe guard: true for NaN, `x < 0.0` is not.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use debrisflow_kernel::coupling::{CouplingMode, MeshTerrain};
 use debrisflow_kernel::dem::{DemLayout, DemParams, DragLaw, NewParticle, Stiffness};

@@ -681,7 +681,7 @@ pub struct Study {
     /// Every point.
     pub points: Vec<Point>,
     /// Exp 2 reference run: (cell size m, steps, wall s, [fluid, particles, output] s).
-    pub exp2_reference: (f64, u64, f64, [f64; 3]),
+    pub exp2_reference: RefRun,
 }
 
 #[derive(Clone, Copy)]
@@ -864,10 +864,10 @@ fn exp2_plan(quick: bool) -> (Vec<f64>, f64, f64) {
     }
 }
 
-fn exp2_points(
-    plan: &Plan,
-    log: &mut dyn FnMut(&Point),
-) -> Result<(Vec<Point>, (f64, u64, f64, [f64; 3])), String> {
+/// The Exp 2 reference run: (cell size m, steps, wall s, [fluid, particles, output] s).
+pub type RefRun = (f64, u64, f64, [f64; 3]);
+
+fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, RefRun), String> {
     let (levels, h_ref, end) = exp2_plan(plan.quick);
     let ref_sc = exp2_scene(h_ref, end)?;
     let reference = exp2_run(&ref_sc, Precision::F64, &plan.scratch.join("exp2-ref"))?;
