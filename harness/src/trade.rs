@@ -1154,11 +1154,18 @@ pub fn recommend(points: &[Point]) -> Vec<(&'static str, Point, String)> {
         .iter()
         .filter(|p| p.error <= 0.06 && p.front_err_m <= 0.015)
         .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+    let least = || e2.iter().min_by(|a, b| a.error.total_cmp(&b.error));
     if let Some(p) = hazard {
         out.push((
             "hazard map",
             (*p).clone(),
             "cheapest Exp 2 point with depth L1 <= 6 % and front error <= 1.5 cm against the fine f64 run".to_string(),
+        ));
+    } else if let Some(p) = least() {
+        out.push((
+            "hazard map",
+            (*p).clone(),
+            "no point met depth L1 <= 6 % and front <= 1.5 cm: the most accurate one".to_string(),
         ));
     }
     let warn = e2
@@ -1170,6 +1177,12 @@ pub fn recommend(points: &[Point]) -> Vec<(&'static str, Point, String)> {
             "early-warning forecast",
             (*p).clone(),
             "cheapest Exp 2 point with depth L1 <= 10 % of the fine f64 run".to_string(),
+        ));
+    } else if let Some(p) = least() {
+        out.push((
+            "early-warning forecast",
+            (*p).clone(),
+            "no point met depth L1 <= 10 %: the most accurate one".to_string(),
         ));
     }
     out
