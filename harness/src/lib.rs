@@ -38,3 +38,4 @@ pub mod output;
 pub mod run;
 pub mod scene;
 pub mod topo;
+pub mod trade;
