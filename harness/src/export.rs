@@ -10,7 +10,6 @@
 //! and its z on the bed when the scene gives none).
 
 use crate::error::InputError;
-use crate::mesh_io::HostMesh;
 use crate::run::{dem_params, fluid_params, TagMap};
 use crate::scene::{BoundaryCondition, Coupling, Precision, Scene};
 use debrisflow_kernel as k;
@@ -45,18 +44,6 @@ impl W {
             self.f64(v);
         }
     }
-}
-
-fn bed_gradient(m: &HostMesh, t: usize) -> (f64, f64) {
-    // Same as `run`'s: the particle's z on the bed must have the same bits.
-    let [a, b, c] = m.triangles[t].map(|i| i as usize);
-    let (x1, y1, z1) = (m.x[b] - m.x[a], m.y[b] - m.y[a], m.z[b] - m.z[a]);
-    let (x2, y2, z2) = (m.x[c] - m.x[a], m.y[c] - m.y[a], m.z[c] - m.z[a]);
-    let det = x1 * y2 - x2 * y1;
-    if det == 0.0 {
-        return (0.0, 0.0);
-    }
-    ((z1 * y2 - z2 * y1) / det, (x1 * z2 - x2 * z1) / det)
 }
 
 fn section(out: &mut W, id: u32, body: W) {
@@ -253,10 +240,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
                 )
             })?;
             let r = 0.5 * p.d;
-            let z = p.z.unwrap_or_else(|| {
-                let (gx, gy) = bed_gradient(hm, loc.triangle as usize);
-                hm.interpolate(&loc, &hm.z) + r * (1.0 + gx * gx + gy * gy).sqrt()
-            });
+            let z = p.z.unwrap_or_else(|| crate::run::resting_z(hm, &loc, r));
             for v in [
                 p.time, p.x, p.y, z, p.v[0], p.v[1], p.v[2], r, p.density, 0.0,
             ] {

@@ -563,12 +563,7 @@ fn insert_due<R: Real>(
             )
         })?;
         let r = 0.5 * p.d;
-        // Resting on the bed: the centre lies r from the bed plane along its normal, i.e.
-        // r·sqrt(1 + |∇z_b|²) above the bed vertically (no initial overlap to spring out of).
-        let z = p.z.unwrap_or_else(|| {
-            let (gx, gy) = bed_gradient(&scene.mesh, loc.triangle as usize);
-            scene.mesh.interpolate(&loc, &scene.mesh.z) + r * (1.0 + gx * gx + gy * gy).sqrt()
-        });
+        let z = p.z.unwrap_or_else(|| resting_z(&scene.mesh, &loc, r));
         let f = R::from_f64;
         dem.insert(
             &terrain,
@@ -585,6 +580,15 @@ fn insert_due<R: Real>(
         *next += 1;
     }
     Ok(())
+}
+
+/// Elevation of the centre of a sphere of radius `r` (m) resting on the bed at `loc`: the
+/// centre lies `r` from the bed plane along its normal, i.e. `r·sqrt(1 + |∇z_b|²)` above the
+/// bed vertically (no initial overlap to spring out of). Shared by `run` and `export`, so
+/// both give the particle the same bits.
+pub fn resting_z(mesh: &HostMesh, loc: &crate::mesh_io::Located, r: f64) -> f64 {
+    let (gx, gy) = bed_gradient(mesh, loc.triangle as usize);
+    mesh.interpolate(loc, &mesh.z) + r * (1.0 + gx * gx + gy * gy).sqrt()
 }
 
 /// Gradient of the bed over triangle `t` of the host mesh, (∂z/∂x, ∂z/∂y).
