@@ -406,7 +406,7 @@ fn run_in<R: Real>(
             "particles",
         ]),
         probes: ProbeRecorder::new(&scene.probes),
-        maxima: MaxTracker::new(n, scene.output.arrival_depth),
+        maxima: MaxTracker::new(n, scene.output.arrival_depth, scene.output.speed_depth),
         front: Vec::new(),
         pvd: vtk::PvdSeries::new(),
         snapshot: 0,
@@ -419,7 +419,15 @@ fn run_in<R: Real>(
     let mut last = k::fluid::Ledger::default();
     let progress = Progress::new(opt.quiet, t_end);
 
-    insert_due(scene, &mut sim, &mut ids, &mut next_particle, t)?;
+    let mut placed = [0usize; 3];
+    insert_due(
+        scene,
+        &mut sim,
+        &mut ids,
+        &mut next_particle,
+        &mut placed,
+        t,
+    )?;
     let tw = Instant::now();
     record(
         scene, &sim, &ids, t, steps, &last, &mut host, &mut rec, &out,
@@ -458,7 +466,14 @@ fn run_in<R: Real>(
         last = ledger;
         host.load(&sim.fluid);
         rec.maxima.update(t, &host.h, &host.u, &host.v);
-        insert_due(scene, &mut sim, &mut ids, &mut next_particle, t)?;
+        insert_due(
+            scene,
+            &mut sim,
+            &mut ids,
+            &mut next_particle,
+            &mut placed,
+            t,
+        )?;
         if t >= next_out - tol || t >= t_end - tol {
             let tw = Instant::now();
             record(
@@ -470,6 +485,14 @@ fn run_in<R: Real>(
         progress.show(t, wall0.elapsed().as_secs_f64());
     }
     progress.done();
+    if !opt.quiet && placed[1] + placed[2] > 0 {
+        eprintln!(
+            "particles: {} released, {} moved sideways off an occupied spot, {} raised above a full one",
+            placed.iter().sum::<usize>(),
+            placed[1],
+            placed[2]
+        );
+    }
 
     // Final state, digest, and every output.
     let tw = Instant::now();
@@ -537,12 +560,15 @@ fn run_in<R: Real>(
     })
 }
 
-/// Inserts every scene particle whose release time has come.
+/// Inserts every scene particle whose release time has come, each at a spot clear of
+/// the particles already there ([`k::release::place_clear`]); `placed` counts the
+/// releases kept as drawn, moved sideways, and raised.
 fn insert_due<R: Real>(
     scene: &Scene,
     sim: &mut Coupled<'_, R>,
     ids: &mut Vec<u64>,
     next: &mut usize,
+    placed: &mut [usize; 3],
     t: f64,
 ) -> Result<(), RunError> {
     let Some(dem) = sim.dem.as_mut() else {
@@ -565,17 +591,21 @@ fn insert_due<R: Real>(
         let r = 0.5 * p.d;
         let z = p.z.unwrap_or_else(|| resting_z(&scene.mesh, &loc, r));
         let f = R::from_f64;
-        dem.insert(
-            &terrain,
-            NewParticle {
-                position: [f(p.x), f(p.y), f(z)],
-                velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
-                radius: f(r),
-                density: f(p.density),
-                element_hint: loc.triangle,
-            },
-        )
-        .map_err(kerr("inserting a particle", t))?;
+        let drawn = NewParticle {
+            position: [f(p.x), f(p.y), f(z)],
+            velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
+            radius: f(r),
+            density: f(p.density),
+            element_hint: loc.triangle,
+        };
+        let (np, how) = k::release::place_clear(dem, &terrain, drawn);
+        placed[match how {
+            k::release::Placement::AsDrawn => 0,
+            k::release::Placement::Moved { .. } => 1,
+            k::release::Placement::Raised => 2,
+        }] += 1;
+        dem.insert(&terrain, np)
+            .map_err(kerr("inserting a particle", t))?;
         ids.push(p.id);
         *next += 1;
     }

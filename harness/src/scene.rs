@@ -298,6 +298,7 @@ struct RawOutput {
     asc: Option<bool>,
     raster_cell: Option<f64>,
     arrival_depth: Option<f64>,
+    speed_depth: Option<f64>,
 }
 
 // ---------------------------------------------------------------------------------------
@@ -544,6 +545,10 @@ pub struct OutputParams {
     pub raster_cell: f64,
     /// Depth above which a node counts as reached (arrival time, front), m.
     pub arrival_depth: f64,
+    /// Depth above which a node's speed counts towards its maximum speed, m. Thin
+    /// fronts carry the least accurate velocities of a depth-averaged model (|q|/H with
+    /// H → 0), so a hazard map of speeds uses a larger threshold than arrival.
+    pub speed_depth: f64,
 }
 
 /// Sizes that the kernel's storage is allocated from.
@@ -933,6 +938,10 @@ fn resolve(path: &Path, raw: RawScene) -> Result<Scene> {
     let run = RawRunResolved::resolve(&cx, &raw.run)?;
     let q = mesh.quality();
     let o = raw.output.as_ref();
+    let arrival_depth = match o.and_then(|o| o.arrival_depth) {
+        Some(c) => cx.positive("output.arrival_depth", c, "m")?,
+        None => fluid.h_min.max(1e-3 * initial.mean_depth),
+    };
     let output = OutputParams {
         vtk: o.and_then(|o| o.vtk).unwrap_or(true),
         png: o.and_then(|o| o.png).unwrap_or(true),
@@ -954,9 +963,10 @@ fn resolve(path: &Path, raw: RawScene) -> Result<Scene> {
             }
             c
         },
-        arrival_depth: match o.and_then(|o| o.arrival_depth) {
-            Some(c) => cx.positive("output.arrival_depth", c, "m")?,
-            None => fluid.h_min.max(1e-3 * initial.mean_depth),
+        arrival_depth,
+        speed_depth: match o.and_then(|o| o.speed_depth) {
+            Some(c) => cx.positive("output.speed_depth", c, "m")?,
+            None => 10.0 * arrival_depth,
         },
     };
     let name = raw.name.clone().unwrap_or_else(|| {

@@ -9,7 +9,7 @@
 //! | `case_goldens_match_bit_exactly` | `exp1_short`, `exp2_short`, `caraballeda_short` | every golden CSV cell equal bit for bit |
 //! | `exp1_short_physics` | `exp1_short` (1.5 s) | volume error < 1e-12; max speed non-increasing from 0.4 s on (after the dam-break surge); front advances monotonically and stays on the channel |
 //! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream; the central spheres of each row are ahead of that row's wall spheres |
-//! | `caraballeda_short_physics` | `caraballeda_short` (4 min, 20 boulders) | volume error < 1e-9 of the volume; mud has entered through the apex; no boulder thrown (none exited, all slower than 1 m/s), all inside the fan and 1-6 m |
+//! | `caraballeda_short_physics` | `caraballeda_short` (4 min, 2 × 20 boulders, the second batch drawn onto the first) | volume error < 1e-9 of the volume; mud has entered through the apex; no boulder thrown (none exited, all slower than 1 m/s), all inside the fan and 1-6 m |
 //! | `validation_report` (ignored) | the full runs under `$DF_CASES` | prints the figures of `docs/validation.md` and writes its pictures |
 
 use debrisflow::cases::{self, Nodes, Table};
@@ -152,8 +152,9 @@ fn caraballeda_short_physics() {
     let nodes = Nodes::read(&dir).unwrap();
     assert!(nodes.front(0.01) > 0.0);
     let p = cases::particles(&dir).unwrap();
-    assert!(!p.is_empty());
-    // Released on separate spots, nothing is thrown: all stay, none faster than 1 m/s.
+    assert_eq!(p.len(), 40);
+    // The second batch is placed clear of the first: nothing is thrown, all stay, none
+    // faster than 1 m/s.
     let v = Table::read(&dir.join("particles.csv")).unwrap();
     let (vx, vy, vz) = (
         v.col("vx").unwrap(),

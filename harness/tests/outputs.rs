@@ -239,7 +239,8 @@ fn tables_and_maxima() {
     })
     .unwrap();
     let n = m.node_count();
-    let mut mx = MaxTracker::new(n, 0.01);
+    // Arrival at 1 cm, speeds counted from 8 cm: node 1 (5 cm) arrives but has no speed.
+    let mut mx = MaxTracker::new(n, 0.01, 0.08);
     let h0: Vec<f64> = (0..n)
         .map(|i| if m.x[i] == 0.0 { 0.1 } else { 0.0 })
         .collect();
@@ -254,7 +255,7 @@ fn tables_and_maxima() {
     let lines: Vec<&str> = t.lines().collect();
     assert_eq!(lines[0], "id,x,y,max_depth,max_speed,arrival_time");
     assert_eq!(lines[1], "0,0.0,0.0,0.1,5.0,0.0");
-    assert_eq!(lines[2], "1,1.0,0.0,0.05,5.0,0.5");
+    assert_eq!(lines[2], "1,1.0,0.0,0.05,0.0,0.5");
     assert_eq!(lines[3], "2,2.0,0.0,0.0,0.0,NaN");
     assert_eq!(front_position(&m, &h1, 0.01), Some(1.0));
     assert_eq!(front_position(&m, &vec![0.0; n], 0.01), None);
@@ -283,7 +284,7 @@ fn hazard_grids_from_the_tracker() {
     })
     .unwrap();
     let n = m.node_count();
-    let mut t = MaxTracker::new(n, 1e-3);
+    let mut t = MaxTracker::new(n, 1e-3, 1e-3);
     let h: Vec<f64> = (0..n)
         .map(|i| if m.x[i] < 0.5 { 0.1 } else { 0.0 })
         .collect();

@@ -909,6 +909,7 @@ fn insert_due<R: Real>(
         if !(time <= t) {
             break;
         }
+        let (p, _) = crate::release::place_clear(dem, &terrain, p);
         dem.insert(&terrain, p)?;
         *r = peek;
         *next += 1;

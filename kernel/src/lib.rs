@@ -31,6 +31,7 @@
 //! - [`dem`]: the solid phase — DEM boulders (paper eqs 12-21), contacts, neighbour
 //!   grid, sub-cycled integration and the drag impulses for the coupling (eq 4);
 //! - [`storage`], [`digest`], [`error`]: caller-owned memory, state fingerprints, errors;
+//! - [`release`]: clear placement of particles released mid-run;
 //! - [`image`]: binary scene images and the run-to-completion loop shared by host and device.
 
 #![no_std]
@@ -47,6 +48,7 @@ pub mod fluid;
 pub mod image;
 pub mod mesh;
 pub mod real;
+pub mod release;
 pub mod rheology;
 pub mod sim;
 pub mod storage;

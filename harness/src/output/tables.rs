@@ -54,22 +54,26 @@ pub fn particles_table(ps: &[ParticleSnapshot]) -> CsvTable {
 pub struct MaxTracker {
     /// Largest depth seen, m.
     pub max_depth: Vec<f64>,
-    /// Largest speed seen at a node deeper than the threshold, m/s.
+    /// Largest speed seen at a node deeper than the speed threshold, m/s.
     pub max_speed: Vec<f64>,
     /// First time the depth exceeded the threshold, s (NaN: never).
     pub arrival: Vec<f64>,
     /// Arrival threshold, m.
     pub threshold: f64,
+    /// Depth above which speeds count, m (at least `threshold`).
+    pub speed_threshold: f64,
 }
 
 impl MaxTracker {
-    /// A tracker for `n` nodes with the arrival depth `threshold` (m).
-    pub fn new(n: usize, threshold: f64) -> Self {
+    /// A tracker for `n` nodes with the arrival depth `threshold` (m); speeds count where
+    /// the depth exceeds `speed_threshold` (m; raised to `threshold` if smaller).
+    pub fn new(n: usize, threshold: f64, speed_threshold: f64) -> Self {
         MaxTracker {
             max_depth: vec![0.0; n],
             max_speed: vec![0.0; n],
             arrival: vec![f64::NAN; n],
             threshold,
+            speed_threshold: speed_threshold.max(threshold),
         }
     }
 
@@ -80,14 +84,14 @@ impl MaxTracker {
             if h[i] > self.max_depth[i] {
                 self.max_depth[i] = h[i];
             }
-            if h[i] > self.threshold {
+            if h[i] > self.speed_threshold {
                 let s = (u[i] * u[i] + v[i] * v[i]).sqrt();
                 if s > self.max_speed[i] {
                     self.max_speed[i] = s;
                 }
-                if self.arrival[i].is_nan() {
-                    self.arrival[i] = t;
-                }
+            }
+            if h[i] > self.threshold && self.arrival[i].is_nan() {
+                self.arrival[i] = t;
             }
         }
     }
