@@ -106,6 +106,8 @@ struct RawFan {
     taper_length: Option<f64>,
     bank_slope: Option<f64>,
     inflow_width: Option<f64>,
+    rim_height: Option<f64>,
+    rim_width: Option<f64>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq, Debug)]
@@ -1096,6 +1098,8 @@ fn resolve_mesh(cx: &Ctx<'_>, m: &RawMesh) -> Result<(MeshSource, HostMesh)> {
             taper_length: f.taper_length.unwrap_or(d.taper_length),
             bank_slope: f.bank_slope.unwrap_or(d.bank_slope),
             inflow_width: f.inflow_width.unwrap_or(d.inflow_width),
+            rim_height: f.rim_height.unwrap_or(d.rim_height),
+            rim_width: f.rim_width.unwrap_or(d.rim_width),
         };
         let mesh = generate::caraballeda_fan(&p).map_err(|e| gen_err("mesh.caraballeda", e))?;
         (MeshSource::Caraballeda(p), mesh)

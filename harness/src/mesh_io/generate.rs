@@ -474,6 +474,13 @@ pub struct FanParams {
     pub bank_slope: f64,
     /// Width of the inflow boundary at the apex, m.
     pub inflow_width: f64,
+    /// Height of the rim along the upstream edge, m (0: no rim). The cone falls
+    /// sideways from the apex along the upstream edge at the full central slope, where a
+    /// real fan is closed by hillsides; the rim stands in for them.
+    pub rim_height: f64,
+    /// Width of the rim, m: it falls to 0 at `x = rim_width` and rises from 0 over
+    /// `rim_width` away from the inflow and the channel.
+    pub rim_width: f64,
 }
 
 impl Default for FanParams {
@@ -492,6 +499,8 @@ impl Default for FanParams {
             taper_length: 300.0,
             bank_slope: 0.3,
             inflow_width: 48.0,
+            rim_height: 0.0,
+            rim_width: 120.0,
         }
     }
 }
@@ -551,20 +560,41 @@ impl FanParams {
         lo
     }
 
-    /// Bed elevation at (x, y), m: the fan with the channel cut into it, never below 0.
+    /// Bed elevation at (x, y), m: the fan with the channel cut into it, never below 0,
+    /// plus the upstream rim ([`FanParams::rim`]).
     pub fn bed(&self, x: f64, y: f64) -> f64 {
         let zf = self.fan_surface(x, y);
         let a = self.channel_angle_deg.to_radians();
         let (ca, sa) = (libm::cos(a), libm::sin(a));
         let s = x * ca + y * sa;
         let n = -x * sa + y * ca;
+        let rim = self.rim(x, y, s, n);
         if s < 0.0 {
-            return zf.max(0.0);
+            return zf.max(0.0) + rim;
         }
         let d = self.channel_incision(s);
         let centre = self.fan_surface(s * ca, s * sa) - d;
         let trench = centre + self.bank_slope * (n.abs() - 0.5 * self.channel_width).max(0.0);
-        zf.min(trench).max(0.0)
+        zf.min(trench).max(0.0) + rim
+    }
+
+    /// Rim along the upstream edge, m: `rim_height (1 − x/w)² · min(1, d/w)` for
+    /// `x < w = rim_width`, where `d` is the distance beyond the inflow's half width from
+    /// the nearer of the fan axis and the channel's centre line (so neither the inflow
+    /// nor the channel is raised). `s`, `n`: coordinates along and across the channel.
+    pub fn rim(&self, x: f64, y: f64, s: f64, n: f64) -> f64 {
+        let w = self.rim_width;
+        if !(self.rim_height > 0.0) || x >= w {
+            return 0.0;
+        }
+        let off = if s >= 0.0 {
+            y.abs().min(n.abs())
+        } else {
+            y.abs()
+        };
+        let d = (off - 0.5 * self.inflow_width).max(0.0);
+        let fall = 1.0 - x / w;
+        self.rim_height * fall * fall * (d / w).min(1.0)
     }
 
     fn check(&self) -> Result<(), String> {
@@ -578,11 +608,15 @@ impl FanParams {
             (self.taper_length, "taper_length"),
             (self.bank_slope, "bank_slope"),
             (self.inflow_width, "inflow_width"),
+            (self.rim_width, "rim_width"),
         ] {
             positive(v, n)?;
         }
         if !(self.channel_angle_deg.is_finite() && (0.0..80.0).contains(&self.channel_angle_deg)) {
             return Err("channel_angle_deg must be in [0, 80) degrees".into());
+        }
+        if !(self.rim_height.is_finite() && self.rim_height >= 0.0) {
+            return Err("rim_height must be finite and >= 0 m".into());
         }
         if !(self.apex_depth >= 0.0 && self.channel_depth >= self.apex_depth) {
             return Err("expected 0 <= apex_depth <= channel_depth".into());
