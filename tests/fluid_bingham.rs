@@ -213,6 +213,12 @@ fn steady_uniform_flow_matches_law() {
             0.05,
         ),
         ("cross", Rheology::cross(RHO, 5.0, 20.0, 0.0), 0.1, 0.05),
+        (
+            "bingham-sheet",
+            Rheology::bingham_sheet(RHO, 5.0, 20.0, 0.0),
+            0.1,
+            0.05,
+        ),
     ];
     for (name, rh, h, s) in cases {
         let vu = rh.uniform_speed(h, s);

@@ -84,8 +84,8 @@ fn friction_slopes_hand_computed() {
     assert!(rel(c.cross_viscosity(30.0), 0.8607817589576547) <= 1e-12);
 }
 
-/// All four laws with the given mud parameters.
-fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 4] {
+/// All five laws with the given mud parameters.
+fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 5] {
     let (rho, mu, tau, n) = (
         R::from_f64(rho),
         R::from_f64(mu),
@@ -97,6 +97,7 @@ fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 4] {
         Rheology::newtonian(rho, mu, n),
         Rheology::bingham(rho, mu, tau, n),
         Rheology::cross(rho, mu, tau, n),
+        Rheology::bingham_sheet(rho, mu, tau, n),
     ]
 }
 
@@ -194,11 +195,7 @@ fn update_properties_random() {
         }
         for r in all_laws::<f64>(rho, mu, tau, n) {
             let f = assert_factor_ok(&r, h, s, dt);
-            let yield_impulse = if r.kind == RheologyKind::Bingham {
-                dt * tau / rho
-            } else {
-                0.0
-            };
+            let yield_impulse = if r.has_yield() { dt * tau / rho } else { 0.0 };
             if s <= yield_impulse {
                 assert_eq!(f, 0.0, "Bingham must stop under the yield impulse");
                 continue;
@@ -252,4 +249,48 @@ fn update_is_exact_in_steady_uniform_flow() {
     let h0 = b.yield_depth(slope);
     assert_eq!(b.uniform_speed(0.99 * h0, slope), 0.0);
     assert!(b.uniform_speed(1.01 * h0, slope) > 0.0);
+}
+
+/// The exact laminar-sheet Bingham stress (`bingham-sheet`, methods §3.1). Norms: the
+/// Buckingham-Reiner cubic 2τ³ − (3τy + 6μV/H)τ² + τy³ has a relative residual ≤ 1e-12
+/// (of its largest term) over a sweep of speeds 1e-12…30 m/s and depths 1 mm…10 m;
+/// τ_b → τy at rest and τ_b/(1.5 τy + 3μV/H) → 1 in fast flow (≤ 1e-3 at Bi = τy H/(μV)
+/// = 1e-3); the law's uniform speed on a slope reproduces the exact sheet flux
+/// q = (K′/6)(h − h0)²(2h + h0), K′ = ρgS/μ, h0 = τy/(ρgS), to 1e-12 relative; and the
+/// paper's eq 5 gives a faster uniform flow (it under-resists).
+#[test]
+fn bingham_sheet_is_the_exact_sheet_law() {
+    let (rho, mu, ty) = (1410.0, 0.0362, 25.34);
+    let r = Rheology::<f64>::bingham_sheet(rho, mu, ty, 0.0);
+    let mut worst: f64 = 0.0;
+    for &h in &[1e-3, 1e-2, 0.1, 1.0, 10.0] {
+        for k in 0..=26 {
+            let v = 1e-12 * 10f64.powf(k as f64 * 0.5);
+            let v = v.min(30.0);
+            let t = r.sheet_stress(h, v);
+            let a = 3.0 * ty + 6.0 * mu * v / h;
+            let res = (2.0 * t * t * t - a * t * t + ty * ty * ty).abs() / (a * t * t);
+            worst = worst.max(res);
+            assert!(t >= ty, "h {h} v {v}: {t} < τy");
+        }
+    }
+    println!("bingham-sheet: worst cubic residual {worst:.2e}");
+    assert!(worst <= 1e-12);
+    assert_eq!(r.sheet_stress(0.05, 0.0), ty);
+    let (h, v) = (0.01, 1e3 * ty * 0.01 / mu);
+    let fast = r.sheet_stress(h, v) / (1.5 * ty + 3.0 * mu * v / h);
+    assert!((fast - 1.0).abs() <= 1e-3, "{fast}");
+    let paper = Rheology::<f64>::bingham(rho, mu, ty, 0.0);
+    for (h, slope) in [(0.05, 0.07), (0.1, 0.05), (0.5, 0.02)] {
+        let h0 = ty / (rho * 9.81 * slope);
+        let kp = rho * 9.81 * slope / mu;
+        let q = kp / 6.0 * (h - h0) * (h - h0) * (2.0 * h + h0);
+        let qn = h * r.uniform_speed(h, slope);
+        println!(
+            "sheet h {h} S {slope}: exact q {q:.6e}, law {qn:.6e}, eq 5 {:.6e}",
+            h * paper.uniform_speed(h, slope)
+        );
+        assert!(rel(qn, q) <= 1e-12, "{qn} vs {q}");
+        assert!(paper.uniform_speed(h, slope) * h > q);
+    }
 }

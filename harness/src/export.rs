@@ -102,6 +102,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
                 RheologyKind::Newtonian => 1,
                 RheologyKind::Bingham => 2,
                 RheologyKind::Cross => 3,
+                RheologyKind::BinghamSheet => 4,
             });
             for v in [
                 r.density,

@@ -140,6 +140,8 @@ enum RheologyName {
     Newtonian,
     Bingham,
     Cross,
+    #[serde(rename = "bingham-sheet")]
+    BinghamSheet,
 }
 
 #[derive(Deserialize)]
@@ -1469,6 +1471,7 @@ fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<Flui
         RheologyName::Newtonian => RheologyKind::Newtonian,
         RheologyName::Bingham => RheologyKind::Bingham,
         RheologyName::Cross => RheologyKind::Cross,
+        RheologyName::BinghamSheet => RheologyKind::BinghamSheet,
     };
     let why = format!("by rheology = \"{}\"", kind.name());
     if kind == RheologyKind::Manning {
@@ -1556,7 +1559,10 @@ fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<Flui
                 }
             };
             let ty = match (kind, f.yield_stress) {
-                (RheologyKind::Bingham | RheologyKind::Cross, Some(t)) => cx.range(
+                (
+                    RheologyKind::Bingham | RheologyKind::Cross | RheologyKind::BinghamSheet,
+                    Some(t),
+                ) => cx.range(
                     "fluid.yield_stress",
                     t,
                     0.0,
@@ -1565,7 +1571,10 @@ fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<Flui
                     true,
                     "Pa",
                 )?,
-                (RheologyKind::Bingham | RheologyKind::Cross, None) => {
+                (
+                    RheologyKind::Bingham | RheologyKind::Cross | RheologyKind::BinghamSheet,
+                    None,
+                ) => {
                     return Err(cx.err(
                         "fluid.yield_stress",
                         format!(
@@ -1584,6 +1593,15 @@ fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<Flui
         RheologyKind::Newtonian => Rheology::newtonian(density, viscosity, manning_n),
         RheologyKind::Bingham => Rheology::bingham(density, viscosity, yield_stress, manning_n),
         RheologyKind::Cross => Rheology::cross(density, viscosity, yield_stress, manning_n),
+        RheologyKind::BinghamSheet => {
+            if !(viscosity > 0.0) {
+                return Err(cx.err(
+                    "fluid.viscosity",
+                    "rheology = \"bingham-sheet\" needs a viscosity > 0 Pa s",
+                ));
+            }
+            Rheology::bingham_sheet(density, viscosity, yield_stress, manning_n)
+        }
     };
     rheology.gravity = gravity;
     if let Some(v) = f.cross_mu0 {

@@ -556,6 +556,7 @@ impl<'a> Image<'a> {
                     1 => RheologyKind::Newtonian,
                     2 => RheologyKind::Bingham,
                     3 => RheologyKind::Cross,
+                    4 => RheologyKind::BinghamSheet,
                     _ => return bad("unknown rheology", at_kind),
                 },
                 density: f(v[0]),

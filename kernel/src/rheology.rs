@@ -18,6 +18,13 @@
 //! | [`RheologyKind::Newtonian`] | `3 μ V / (ρ g H²) + n² V² / H^{4/3}` | laminar sheet + Manning |
 //! | [`RheologyKind::Bingham`] | `τy / (ρ g H) + 3 μ V / (ρ g H²) + n² V² / H^{4/3}` | paper eq 5-6 (O'Brien & Julien 1985) |
 //! | [`RheologyKind::Cross`] | `μ_eff(γ̇) γ̇ / (ρ g H) + n² V² / H^{4/3}`, `γ̇ = 3V/H` | paper eqs 9-11 |
+//! | [`RheologyKind::BinghamSheet`] | `τ_b(H, V) / (ρ g H) + n² V² / H^{4/3}`, `2τ_b³ − (3τy + 6μV/H) τ_b² + τy³ = 0` | exact uniform laminar Bingham sheet (Buckingham-Reiner; methods §3.1) |
+//!
+//! The paper's eq 5 is exact only at rest and without yield: for a flowing sheet the
+//! exact bed stress tends to `1.5 τy + 3μV/H`, so eq 5 under-resists by up to `τy/2`
+//! (methods §3.1). [`RheologyKind::BinghamSheet`] uses the exact stress, whose root
+//! `τ_b ≥ τy` gives the speed in closed form, `V = τ_b H (1 − ξ)² (2 + ξ) / (6μ)` with
+//! `ξ = τy/τ_b`; it stops the flow exactly like eq 5 (`τ_b = τy` at rest).
 //!
 //! with the Cross viscosity (paper eq 11, 11b)
 //! `μ_eff = (μ0 + μ∞ K_B γ̇) / (1 + K_B γ̇)`, `K_B = μ0/τy`, `μ∞ = μ`, `μ0 = 1000 μ`.
@@ -95,6 +102,9 @@ pub enum RheologyKind {
     Bingham,
     /// Cross-regularised Bingham plus Manning (paper eqs 9-11).
     Cross,
+    /// Bingham plastic with the exact bed stress of a uniform laminar sheet (the
+    /// Buckingham-Reiner cubic, methods §3.1) instead of eq 5's approximation, plus Manning.
+    BinghamSheet,
 }
 
 impl RheologyKind {
@@ -105,6 +115,7 @@ impl RheologyKind {
             RheologyKind::Newtonian => "newtonian",
             RheologyKind::Bingham => "bingham",
             RheologyKind::Cross => "cross",
+            RheologyKind::BinghamSheet => "bingham-sheet",
         }
     }
 }
@@ -185,6 +196,17 @@ impl<R: Real> Rheology<R> {
         )
     }
 
+    /// Bingham with the exact laminar-sheet bed stress (methods §3.1) plus Manning.
+    pub fn bingham_sheet(density: R, viscosity: R, yield_stress: R, manning_n: R) -> Self {
+        Self::base(
+            RheologyKind::BinghamSheet,
+            density,
+            viscosity,
+            yield_stress,
+            manning_n,
+        )
+    }
+
     /// Cross plus Manning (paper eqs 9-11) with the paper's defaults μ0 = 1000 μ,
     /// μ∞ = μ, K_B = μ0/τy; override the public fields to change them.
     pub fn cross(density: R, viscosity: R, yield_stress: R, manning_n: R) -> Self {
@@ -235,6 +257,12 @@ impl<R: Real> Rheology<R> {
                 expected: "a value > 0 m/s^2",
             });
         }
+        if self.kind == RheologyKind::BinghamSheet && !(self.viscosity > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "viscosity",
+                expected: "a value > 0 Pa s (the bingham-sheet law needs a plastic viscosity)",
+            });
+        }
         if self.kind == RheologyKind::Cross && !(self.cross_mu0 > R::ZERO) {
             return Err(Error::BadParameter {
                 what: "cross_mu0",
@@ -246,7 +274,71 @@ impl<R: Real> Rheology<R> {
 
     /// Whether the law has a yield stress that can arrest the flow exactly.
     pub fn has_yield(&self) -> bool {
-        self.kind == RheologyKind::Bingham && self.yield_stress > R::ZERO
+        matches!(
+            self.kind,
+            RheologyKind::Bingham | RheologyKind::BinghamSheet
+        ) && self.yield_stress > R::ZERO
+    }
+
+    /// Speed of a uniform laminar Bingham sheet of depth `h` under the bed stress
+    /// `τ = τy + δ` (`δ ≥ 0` the excess over the yield stress), m/s:
+    /// `V = τ h (1 − ξ)² (2 + ξ) / (6μ)`, `ξ = τy/τ` (methods §3.1), and dV/dδ =
+    /// h (1 − ξ³) / (3μ). Written in δ so that slow flows (τ ≈ τy) keep full precision.
+    #[inline]
+    fn sheet_speed(&self, h: R, delta: R) -> (R, R) {
+        let tau = self.yield_stress + delta;
+        if !(tau > R::ZERO) {
+            return (R::ZERO, h / (R::from_f64(3.0) * self.viscosity));
+        }
+        let xi = self.yield_stress / tau;
+        let one_m = delta / tau;
+        let mu = self.viscosity;
+        let v = h * delta * one_m * (R::from_f64(2.0) + xi) / (R::from_f64(6.0) * mu);
+        let dv = h * one_m * (R::ONE + xi + xi * xi) / (R::from_f64(3.0) * mu);
+        (v, dv)
+    }
+
+    /// Root on `[lo, hi]` of the increasing `g` (`g(lo) ≤ 0 ≤ g(hi)`), by Newton steps kept
+    /// inside a shrinking bracket and bisection when a step leaves it; `g` returns the
+    /// value and the derivative. Fixed iteration cap, deterministic.
+    fn bracketed<G: Fn(R) -> (R, R)>(mut lo: R, mut hi: R, x0: R, g: G) -> R {
+        let half = R::from_f64(0.5);
+        let mut x = x0;
+        for _ in 0..CROSS_MAX_ITER {
+            let (v, d) = g(x);
+            if v.is_finite() && v < R::ZERO {
+                lo = x;
+            } else {
+                hi = x;
+            }
+            let next = x - v / d;
+            let next = if next.is_finite() && next > lo && next < hi {
+                next
+            } else {
+                half * (lo + hi)
+            };
+            if next == x || hi - lo <= R::EPSILON * hi {
+                return next;
+            }
+            x = next;
+        }
+        x
+    }
+
+    /// Exact bed stress of a uniform laminar Bingham sheet of depth `h` moving at
+    /// `speed`, Pa: the root `τ_b ≥ τy` of `2τ³ − (3τy + 6μV/H)τ² + τy³ = 0` (methods §3.1),
+    /// bracketed by `[τy, 1.5 τy + 3μV/H]`.
+    pub fn sheet_stress(&self, h: R, speed: R) -> R {
+        let ty = self.yield_stress;
+        let visc = R::from_f64(3.0) * self.viscosity * speed / h;
+        let hi = R::from_f64(0.5) * ty + visc;
+        if !(speed > R::ZERO) || !(hi > R::ZERO) {
+            return ty;
+        }
+        ty + Self::bracketed(R::ZERO, hi, hi, |delta| {
+            let (v, dv) = self.sheet_speed(h, delta);
+            (v - speed, dv)
+        })
     }
 
     /// Depth-averaged shear rate γ̇ = 3V/H, 1/s (paper eq 9).
@@ -281,6 +373,8 @@ impl<R: Real> Rheology<R> {
                 let gamma = Self::shear_rate(h, speed);
                 self.cross_viscosity(gamma) * gamma
             }
+            // The part of the exact sheet stress above the yield stress.
+            RheologyKind::BinghamSheet => self.sheet_stress(h, speed) - self.yield_stress,
         }
     }
 
@@ -295,7 +389,7 @@ impl<R: Real> Rheology<R> {
     /// yield part τy/(ρgH), the largest slope the deposit can hold.
     pub fn friction_slope(&self, h: R, speed: R) -> R {
         let rg = self.density * self.gravity;
-        let yield_part = if self.kind == RheologyKind::Bingham {
+        let yield_part = if self.has_yield() {
             self.yield_stress / (rg * h)
         } else {
             R::ZERO
@@ -328,7 +422,7 @@ impl<R: Real> Rheology<R> {
             return R::ZERO;
         }
         // Yield stress: the impulse Δt τy/ρ can cancel the momentum but not reverse it.
-        let r = if self.kind == RheologyKind::Bingham {
+        let r = if self.has_yield() {
             s_star - dt * self.yield_stress / self.density
         } else {
             s_star
@@ -356,6 +450,7 @@ impl<R: Real> Rheology<R> {
                 two * r / (b + (b * b + R::from_f64(4.0) * a * r).sqrt())
             }
             RheologyKind::Cross => self.cross_root(h, r, dt, c2),
+            RheologyKind::BinghamSheet => self.sheet_root(h, r, dt, c2),
         };
         let f = s / s_star;
         if f.is_finite() {
@@ -363,6 +458,30 @@ impl<R: Real> Rheology<R> {
         } else {
             R::ZERO
         }
+    }
+
+    /// Root of `s + Δt D(s) = r` for the exact Bingham sheet, solved for the excess bed
+    /// stress δ = τ − τy (in which the discharge `s = H V(δ)` is explicit): `g(δ) = s(δ) +
+    /// Δt[δ/ρ + c2 s(δ)²] − r` increases from `−r` at `δ = 0` and is positive at `δ = ρ r/Δt`.
+    fn sheet_root(&self, h: R, r: R, dt: R, c2: R) -> R {
+        let rho = self.density;
+        let hi = rho * r / dt;
+        if !hi.is_finite() {
+            return R::ZERO;
+        }
+        // Start from the explicit speed bound s = r (no friction), i.e. the excess stress
+        // that carries it, capped by the bracket.
+        let x0 = (self.sheet_stress(h, r / h) - self.yield_stress).min(hi);
+        let two = R::from_f64(2.0);
+        let delta = Self::bracketed(R::ZERO, hi, x0, |delta| {
+            let (v, dv) = self.sheet_speed(h, delta);
+            let s = h * v;
+            let g = s + dt * (delta / rho + c2 * s * s) - r;
+            let dg = h * dv * (R::ONE + two * dt * c2 * s) + dt / rho;
+            (g, dg)
+        });
+        let (v, _) = self.sheet_speed(h, delta);
+        (h * v).clamp_to(R::ZERO, r)
     }
 
     /// Root of `s + Δt D(s) = r` on `[0, r]` for the Cross law: Newton steps kept inside
@@ -414,7 +533,7 @@ impl<R: Real> Rheology<R> {
     /// reproduce. Zero when the layer is below its yield depth. Computed in `f64`.
     pub fn uniform_speed(&self, h: f64, slope: f64) -> f64 {
         let rg = self.density.to_f64() * self.gravity.to_f64();
-        let tau_y = if self.kind == RheologyKind::Bingham {
+        let tau_y = if self.has_yield() {
             self.yield_stress.to_f64()
         } else {
             0.0
