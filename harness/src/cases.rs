@@ -237,6 +237,26 @@ pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
     sab / (saa * sbb).sqrt()
 }
 
+/// The values of the ASCII `DataArray` called `name` in a `.vtu` file this harness wrote
+/// (`output::vtk`), e.g. the nodal depth `h` of a fluid snapshot.
+pub fn vtu_array(path: &Path, name: &str) -> Result<Vec<f64>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let tag = format!("Name=\"{name}\"");
+    let start = text
+        .find(&tag)
+        .ok_or_else(|| format!("{}: no DataArray {name}", path.display()))?;
+    let body = &text[start..];
+    let open = body.find('>').ok_or("malformed DataArray")? + 1;
+    let close = body.find("</DataArray>").ok_or("malformed DataArray")?;
+    body[open..close]
+        .split_whitespace()
+        .map(|v| {
+            v.parse::<f64>()
+                .map_err(|e| format!("{}: {name}: {v}: {e}", path.display()))
+        })
+        .collect()
+}
+
 /// Plan area (m²) of the triangles whose three nodes are deeper than `thr`.
 pub fn flooded_area(mesh: &HostMesh, h: &[f64], thr: f64) -> f64 {
     mesh.triangles

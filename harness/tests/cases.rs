@@ -407,6 +407,28 @@ fn field_report(base: &Path, img: &Path) {
             n.h.iter().cloned().fold(0.0, f64::max),
             n.front(0.1)
         );
+        // The state at 2.2 h (the hydrograph's peak) from the VTK snapshot, when the run
+        // wrote one every 6 min (snapshot k is at k × 360 s).
+        let snap = dir.join("fluid_00022.vtu");
+        if let (Ok(h), Ok(u), Ok(v)) = (
+            cases::vtu_array(&snap, "h"),
+            cases::vtu_array(&snap, "u"),
+            cases::vtu_array(&snap, "v"),
+        ) {
+            let sp: Vec<f64> = (0..h.len())
+                .filter(|&i| h[i] > 0.1)
+                .map(|i| u[i].hypot(v[i]))
+                .collect();
+            println!(
+                "   at 2.2 h (fluid_00022.vtu): flooded area {:.3} km2 (h > 0.1 m), {:.3} km2 (h > 0.5 m); speed over h > 0.1 m: median {:.2}, 90 % {:.2}, max {:.2} m/s; max depth {:.2} m",
+                cases::flooded_area(&mesh, &h, 0.1) * 1e-6,
+                cases::flooded_area(&mesh, &h, 0.5) * 1e-6,
+                cases::quantile(&sp, 0.5),
+                cases::quantile(&sp, 0.9),
+                cases::quantile(&sp, 1.0),
+                h.iter().cloned().fold(0.0, f64::max)
+            );
+        }
         let maxs = Table::read(&dir.join("max.csv")).unwrap();
         let vmax: Vec<f64> = maxs
             .col("max_speed")
@@ -471,6 +493,26 @@ fn field_report(base: &Path, img: &Path) {
                 shore.len(),
                 cases::quantile(&dist, 0.5),
                 cases::max_overlap(&p)
+            );
+            // Distance along the flow from the apex (0, 0) of where each boulder ended
+            // (exited ones farthest): independent of where in the source box it started.
+            let apex: Vec<f64> = p
+                .iter()
+                .map(|q| {
+                    if q.state == "exited" {
+                        1e9
+                    } else {
+                        q.x.hypot(q.y)
+                    }
+                })
+                .collect();
+            let big_out = p
+                .iter()
+                .filter(|q| q.d > 5.0 && (q.state == "exited" || q.x > 1150.0))
+                .count();
+            println!(
+                "   Spearman(diameter, final distance from the apex, exited = farthest) = {:.3}; boulders > 5 m at the shoreline or beyond: {big_out}",
+                cases::spearman(&d, &apex)
             );
             for (lo, hi) in [(1.0, 2.0), (2.0, 3.0), (3.0, 4.0), (4.0, 5.0), (5.0, 6.01)] {
                 let v: Vec<f64> = p
