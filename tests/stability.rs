@@ -409,19 +409,54 @@ fn speeds_up_to_30_m_s_speed_bound() {
 
 /// Row "Courant number at and past the limit: the solver reduces the step or stops with
 /// a clear error, never NaN". A radial dam break (R0 = 0.3 m, 1 m over a dry bed, e = 0.8,
-/// [−1, 1]², 30 × 30 cells, walls), to 0.3 s, at Cr = 1, 2.85 (the linear limit), 3, 5,
-/// 10, 50. Criteria: every step either returns a finite, non-negative state, or the run
-/// stops with `Error::Unstable`/`Error::NonFinite` and the state rolled back to the last
-/// good one (finite, H ≥ 0, volume to 1e-12). Both outcomes are printed.
+/// [−1, 1]², 50 × 50 cells, walls), to 0.3 s, at Cr = 1, 2, 2.5, 2.85 (the limit,
+/// `COURANT_MAX`), 3, 5, 10, 50. Criteria: above the limit the parameters are refused,
+/// `FluidParams::validate` and `Fluid::new` both return `BadParameter` naming `courant`
+/// and the limit. At or below it, every step either returns a finite, non-negative
+/// state, or the run stops with `Error::Unstable` and the state rolled back to the last
+/// good one (finite, H ≥ 0, volume to 1e-12); and a run that goes on keeps max H < 1.5
+/// (the 2D prototype's criterion) — no finite nonsense. The steps `advance` halved
+/// (end-of-step Courant number above the limit) are counted and printed.
 #[test]
 fn courant_at_and_past_the_limit() {
+    use debrisflow_kernel::fluid::COURANT_MAX;
     let g = rect([-1.0, 1.0, -1.0, 1.0], 50, 50, Diagonal::Slash, [0; 4]);
     let zb = vec![0.0; g.nodes()];
-    for cr in [1.0, 2.85, 3.0, 5.0, 10.0, 50.0] {
+    for cr in [1.0, 2.0, 2.5, 2.85, 3.0, 5.0, 10.0, 50.0] {
         let p = FluidParams::<f64> {
             courant: cr,
             ..FluidParams::default()
         };
+        if cr > COURANT_MAX {
+            let e = p.validate().expect_err("past the limit");
+            let msg = e.to_string();
+            println!("Cr {cr}: refused: {msg}");
+            assert!(
+                matches!(
+                    e,
+                    Error::BadParameter {
+                        what: "courant",
+                        ..
+                    }
+                ),
+                "Cr {cr}: {e}"
+            );
+            assert!(msg.contains("2.85"), "the message names the limit: {msg}");
+            let (x, y) = g.coords::<f64>();
+            let ml = Mesh::<f64>::storage_len(g.nodes(), g.elems());
+            let mut mr = vec![0.0; ml.reals];
+            let mut mu = vec![0u32; ml.indices];
+            let mesh = Mesh::new_checked(&x, &y, &zb, &g.tri, &g.tags, &mut mr, &mut mu).unwrap();
+            let fl = Fluid::<f64>::storage_len(g.nodes(), g.elems());
+            let mut fr = vec![0.0; fl.reals];
+            let mut fu = vec![0u32; fl.indices];
+            assert_eq!(
+                Fluid::new(&mesh, p, &mut fr, &mut fu).err(),
+                Some(e),
+                "Fluid::new must refuse Cr {cr}"
+            );
+            continue;
+        }
         with_fluid(&g, &zb, p, |fl| {
             let (h, _, _) = fl.state_mut();
             for i in 0..h.len() {
@@ -433,14 +468,16 @@ fn courant_at_and_past_the_limit() {
             }
             let v0 = fl.volume();
             let f = Forcing::default();
-            let (mut t, mut n) = (0.0, 0);
+            let (mut t, mut n, mut halved) = (0.0, 0, 0);
             let mut outcome = String::from("completed");
             let mut hmax: f64 = 0.0;
+            let mut stopped = false;
             while t < 0.3 - 1e-12 {
                 match fl.advance(t, 0.3, &f) {
                     Ok(l) => {
                         t += l.dt_s;
                         n += 1;
+                        halved += l.halvings;
                     }
                     Err(e) => {
                         assert!(
@@ -449,6 +486,7 @@ fn courant_at_and_past_the_limit() {
                         );
                         outcome = format!("stopped at t = {t:.4} s: {e}");
                         check(fl, "rolled back");
+                        stopped = true;
                         break;
                     }
                 }
@@ -456,11 +494,11 @@ fn courant_at_and_past_the_limit() {
                 hmax = hmax.max(fl.depth().iter().copied().fold(0.0, f64::max));
             }
             let dv = (fl.volume() - v0) / v0;
-            println!("Cr {cr}: {n} steps, max H {hmax:.3}, dV/V {dv:+.1e}: {outcome}");
+            println!(
+                "Cr {cr}: {n} steps ({halved} halved), max H {hmax:.3}, dV/V {dv:+.1e}: {outcome}"
+            );
             assert!(dv.abs() <= 1e-12);
-            if cr <= 1.0 {
-                assert!(hmax < 1.5, "Cr {cr}: max H {hmax}");
-            }
+            assert!(stopped || hmax < 1.5, "Cr {cr}: max H {hmax}");
         });
     }
 }
@@ -841,11 +879,13 @@ fn million_steps_closed_basin() {
 /// Row "dry start with a hydrograph that rises from zero". A dry 10 % slope (4 m ×
 /// 0.4 m, inflow on the left edge, free outflow on the right, walls on the sides, the
 /// paper's mud), Q(t) rising linearly from 0 at t = 0 to 2 L/s at 1 s, then constant, 3 s,
-/// forcing evaluated at the start of each step with the step capped at 10 ms
-/// (`dt_max`: a dry domain otherwise takes the 1e3 s step in one go and a zero inflow
-/// with it). Criteria: finite, H ≥ 0; the ledger balance V − V_in + V_out = 0 to 1e-12 of
-/// V_in; V_in within 1 % of ∫Q dt = 5 L; the front advances monotonically and reaches
-/// the outlet half of the slope.
+/// default `dt_max` (1e3 s). The hydrograph is handed to `Fluid::advance` as a
+/// `ForcingSource`: the kernel limits the step by the inflow's characteristic speed at
+/// the start and end of the step (a dry domain takes a CFL-sized first step, not dt_max)
+/// and evaluates Q at the step's midpoint. Criteria: finite, H ≥ 0; the first step is
+/// shorter than 0.1 s; the ledger balance V − V_in + V_out = 0 to 1e-12 of V_in; V_in
+/// within 1 % of ∫Q dt = 5 L; the front advances monotonically and reaches the outlet
+/// half of the slope.
 #[test]
 fn dry_start_rising_hydrograph() {
     let g = rect(
@@ -859,7 +899,6 @@ fn dry_start_rising_hydrograph() {
     let mut p = FluidParams::<f64> {
         h_min: 1e-5,
         rheology: Some(Rheology::bingham(1410.0, 0.0362, 5.0, 0.0)),
-        dt_max: 0.01,
         ..FluidParams::default()
     };
     p.boundary[1] = BoundaryKind::Inflow;
@@ -869,10 +908,17 @@ fn dry_start_rising_hydrograph() {
     with_fluid(&g, &zb, p, |fl| {
         let (mut t, mut vin, mut vout, mut front, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0);
         let mut last = Ledger::default();
-        while t < 3.0 - 1e-12 {
+        let source = |tt: f64| -> debrisflow_kernel::Result<Forcing<f64>> {
             let mut fo = Forcing::default();
-            fo.discharge_m3s[1] = hg.at(t).0;
-            let l = fl.advance(t, 3.0, &fo).unwrap();
+            fo.discharge_m3s[1] = hg.at(tt).0;
+            Ok(fo)
+        };
+        let mut first_dt = f64::NAN;
+        while t < 3.0 - 1e-12 {
+            let l = fl.advance(t, 3.0, &source).unwrap();
+            if n == 0 {
+                first_dt = l.dt_s;
+            }
             t += l.dt_s;
             n += 1;
             vin += l.volume_in_m3.iter().sum::<f64>();
@@ -888,7 +934,8 @@ fn dry_start_rising_hydrograph() {
         }
         let bal = (fl.volume() - vin + vout) / vin;
         let exact = 0.5 * 0.002 + 2.0 * 0.002;
-        println!("hydrograph: {n} steps, V_in {vin:.5e} m3 (exact {exact:.5e}), V_out {vout:.3e}, balance {bal:+.1e}, front {front:.2} m, last dt {:.1e} s", last.dt_s);
+        println!("hydrograph: {n} steps, first dt {first_dt:.3e} s, V_in {vin:.5e} m3 (exact {exact:.5e}, rel {:+.1e}), V_out {vout:.3e}, balance {bal:+.1e}, front {front:.2} m, last dt {:.1e} s", vin / exact - 1.0, last.dt_s);
+        assert!(first_dt < 0.1, "first step {first_dt} s");
         assert!(bal.abs() <= 1e-12);
         assert!((vin / exact - 1.0).abs() <= 0.01);
         assert!(front >= 1.0);

@@ -434,7 +434,9 @@ fn run_in<R: Real>(
             break;
         }
         let target = next_out.min(t_end);
-        let fo = forcing::<R>(scene, &tags, t);
+        // The kernel picks the step and evaluates the boundary data where it needs them
+        // (start, end and midpoint of the step, `Fluid::advance`).
+        let fo = |tt: R| -> k::Result<Forcing<R>> { Ok(forcing::<R>(scene, &tags, tt.to_f64())) };
         let t0 = Instant::now();
         let ledger = sim
             .fluid

@@ -1647,7 +1647,7 @@ fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<Flui
             "fluid.courant",
             f.courant.unwrap_or(0.5),
             0.0,
-            2.85,
+            debrisflow_kernel::fluid::COURANT_MAX,
             true,
             false,
             "(linear stability limit 2.85)",

@@ -2,7 +2,8 @@
 //!
 //! Sweeps (not the full Cartesian product, see `docs/trade.md`):
 //! - **precision × mesh** (f64, f32, fast32 × three or more resolutions) on every case;
-//! - **Courant number** (0.3 up to and past the stability limit), f64, one mesh;
+//! - **Courant number** (0.3 up to and past the stability limit; past it the kernel refuses
+//!   the parameters, the point is listed as failed with that message), f64, one mesh;
 //! - **lumping e** (0.8, 0.9, 1.0), f64, one mesh;
 //! - **DEM sub-step factor** (Δt_DEM = factor × t_c) on the DEM cases and Exp 2.
 //!
@@ -741,7 +742,9 @@ fn jobs(quick: bool) -> Vec<Job> {
         ]
     };
     let courants: &[f64] = if quick {
-        &[0.3, 0.5, 1.0, 1.5, 3.0]
+        // 2.85 is the kernel's limit (`COURANT_MAX`); 3.0 is refused by the kernel's
+        // parameter check and is kept to show that in the table.
+        &[0.3, 0.5, 1.0, 1.5, 2.85, 3.0]
     } else {
         &[
             0.3, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 2.85, 3.0, 4.0, 6.0, 10.0,

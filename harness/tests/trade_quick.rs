@@ -7,7 +7,8 @@
 //! - f32 and fast32 error ≤ [`PRECISION_FACTOR`] × the f64 error on the same mesh, for the
 //!   fluid cases and Exp 2 (the DEM incline is exempt: f32 cannot resolve the 1.6e-7 m
 //!   static overlap of a 1e6 N/m marble 1 m from the origin, see `docs/trade.md`);
-//! - Ritter and Stoker: error at Cr 0.5 below the error at Cr 3.
+//! - Ritter and Stoker: error at Cr 0.5 below the error at Cr 2.85 (the limit), and Cr 3
+//!   refused by the kernel's parameter check.
 
 use debrisflow::scene::Precision;
 use debrisflow::trade::{self, Plan, Point};
@@ -99,8 +100,15 @@ fn quick_trade_study() {
                 .expect("courant point")
         };
         assert!(
-            at(0.5).error < at(3.0).error,
-            "{case}: Cr 0.5 not better than 3"
+            at(0.5).error < at(2.85).error,
+            "{case}: Cr 0.5 not better than 2.85"
+        );
+        // Past the limit the kernel refuses the parameters, with a message naming them.
+        let past = at(3.0);
+        assert!(
+            !past.ok() && past.status.contains("courant"),
+            "{case}: Cr 3 not refused: {}",
+            past.status
         );
     }
     assert!(pts.iter().any(|p| p.pareto));

@@ -90,6 +90,16 @@ use crate::storage::{Carve, Tally};
 pub const ALPHAS: [f64; 4] = [0.25, 1.0 / 3.0, 0.5, 1.0];
 /// Thin-node factor: the velocity cap acts where H < `THIN_FACTOR · h_min` (prototypes).
 pub const THIN_FACTOR: f64 = 10.0;
+/// Largest admissible Courant number Cr = (|u| + √(gH)) Δt / ℓ_e, ℓ_e = 2A / longest
+/// edge: the linear stability limit of the four-stage scheme as the 2D prototype measured
+/// it (stable to 2.85, unstable at 3.0, e = 0.8 and 0.9; its finding 7 and test 6), the
+/// 1D von Neumann value at e = 0.9 (methods §1.4; 2.83 = 2√2 at e = 1, 2.90 at e = 0.5).
+/// [`FluidParams::validate`] refuses a larger `courant`; [`Fluid::advance`] halves a step
+/// whose Courant number measured on the end-of-step state exceeds it. (With e = 1,
+/// Cr ∈ (2.83, 2.85] is within 0.7 % past that e's linear limit.)
+pub const COURANT_MAX: f64 = 2.85;
+/// Halvings of the step [`Fluid::advance`] tries before it reports [`Error::Unstable`].
+pub const MAX_STEP_HALVINGS: usize = 4;
 
 /// Which momentum equation is solved.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -143,7 +153,8 @@ pub struct FluidParams<R> {
     pub gravity: R,
     /// Selective-lumping weight e ∈ [0.5, 1] (methods §1.2; 0.8 recommended).
     pub lumping: R,
-    /// Courant number Cr (0.5 recommended, 2D prototype finding 7).
+    /// Courant number Cr, 0 < Cr ≤ [`COURANT_MAX`] (0.5 recommended, 2D prototype
+    /// finding 7; nonlinear dry-bed runs of the prototype failed from 1.25).
     pub courant: R,
     /// Dry threshold h_min, m (1e-3 … 1e-4 of the typical depth, 1D prototype 5).
     pub h_min: R,
@@ -197,7 +208,12 @@ impl<R: Real> FluidParams<R> {
             "e in [0, 1]",
             self.lumping >= R::ZERO && self.lumping <= R::ONE,
         )?;
-        chk(self.courant, "courant", "Cr > 0", self.courant > R::ZERO)?;
+        chk(
+            self.courant,
+            "courant",
+            "0 < Cr <= 2.85 (COURANT_MAX, the linear stability limit of the four-stage scheme)",
+            self.courant > R::ZERO && self.courant <= R::from_f64(COURANT_MAX),
+        )?;
         chk(self.h_min, "h_min", "> 0 m", self.h_min > R::ZERO)?;
         chk(self.lapidus, "lapidus", ">= 0", self.lapidus >= R::ZERO)?;
         chk(self.dt_min, "dt_min", "> 0 s", self.dt_min > R::ZERO)?;
@@ -242,6 +258,27 @@ impl<R: Real> Default for Forcing<R> {
             cv: [R::ZERO; MAX_TAGS],
             stage_m: [R::ZERO; MAX_TAGS],
         }
+    }
+}
+
+/// Boundary inputs as a function of time, s, for [`Fluid::advance`], which reads them at
+/// the start, end and midpoint of a candidate step (it chooses the step, so the caller
+/// cannot know when to evaluate a hydrograph). A plain [`Forcing`] is constant in time; a
+/// closure `Fn(t) -> Result<Forcing>` is a time-varying source.
+pub trait ForcingSource<R> {
+    /// The boundary inputs at time `t`, s.
+    fn forcing_at(&self, t: R) -> Result<Forcing<R>>;
+}
+
+impl<R: Real> ForcingSource<R> for Forcing<R> {
+    fn forcing_at(&self, _t: R) -> Result<Forcing<R>> {
+        Ok(*self)
+    }
+}
+
+impl<R: Real, F: Fn(R) -> Result<Forcing<R>>> ForcingSource<R> for F {
+    fn forcing_at(&self, t: R) -> Result<Forcing<R>> {
+        self(t)
     }
 }
 
@@ -329,6 +366,9 @@ pub struct Ledger {
     pub min_depth_m: f64,
     /// Node-stages whose outflow was limited by the available volume.
     pub limited_node_stages: usize,
+    /// Times [`Fluid::advance`] halved the step because the Courant number measured on
+    /// the end-of-step state exceeded [`COURANT_MAX`].
+    pub halvings: usize,
 }
 
 /// The fluid state and its solver (see the module doc).
@@ -361,6 +401,11 @@ pub struct Fluid<'a, R: Real> {
     mark: &'a mut [u32],
     active: &'a mut [u32],
     inflow_len: [R; MAX_TAGS],
+    /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
+    inflow_ell: [R; MAX_TAGS],
+    /// `min(dt_max, min_e Cr ℓ_e / s_e)` of the current state, when known (set at the end
+    /// of an accepted [`Fluid::advance`], cleared by every other change of the state).
+    next_dt: Option<R>,
     n_active: usize,
 }
 
@@ -546,6 +591,19 @@ impl<'a, R: Real> Fluid<'a, R> {
                 inflow_len[(role[i] & 0xff) as usize % MAX_TAGS] += bhalf[i];
             }
         }
+        let mut inflow_ell = [R::ZERO; MAX_TAGS];
+        let ell = mesh.ell();
+        for e in 0..ne {
+            for k in 0..3 {
+                let r = role[tri[3 * e + k] as usize];
+                if (r >> 8) & 0xff == ROLE_INFLOW {
+                    let tag = (r & 0xff) as usize % MAX_TAGS;
+                    if inflow_ell[tag] == R::ZERO || ell[e] < inflow_ell[tag] {
+                        inflow_ell[tag] = ell[e];
+                    }
+                }
+            }
+        }
         let rheo = params
             .rheology
             .unwrap_or_else(|| Rheology::manning(R::from_f64(1000.0), R::ZERO));
@@ -579,6 +637,8 @@ impl<'a, R: Real> Fluid<'a, R> {
             mark,
             active,
             inflow_len,
+            inflow_ell,
+            next_dt: None,
             n_active: 0,
         })
     }
@@ -606,6 +666,7 @@ impl<'a, R: Real> Fluid<'a, R> {
     /// Mutable state `(H, q_x, q_y)` for initial conditions (H ≥ 0 is the caller's duty;
     /// [`Fluid::check_state`] verifies it).
     pub fn state_mut(&mut self) -> (&mut [R], &mut [R], &mut [R]) {
+        self.next_dt = None;
         (&mut *self.h, &mut *self.qx, &mut *self.qy)
     }
     /// Verifies that the state is finite and H ≥ 0.
@@ -671,6 +732,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                 index: i,
             });
         }
+        self.next_dt = None;
         let ml = self.mesh.lumped_area();
         match (ml.get(i), self.qx.get_mut(i)) {
             (Some(&m), Some(q)) => *q += dmx / m,
@@ -714,8 +776,17 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     /// The stable step `Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))`, s, capped at
-    /// `dt_max` (which is also the answer for a dry domain).
+    /// `dt_max` (which is also the answer for a dry domain). Methods §1.4 (CFL for 2D).
     pub fn stable_dt(&mut self) -> R {
+        match self.next_dt {
+            Some(d) => d,
+            None => self.courant_dt().0,
+        }
+    }
+
+    /// `(min(dt_max, min_e Cr ℓ_e / s_e), e)` with s_e = max over the element's nodes of
+    /// |u| + √(gH), and e the element that sets it (0 if none does).
+    fn courant_dt(&mut self) -> (R, usize) {
         let g = self.p.gravity;
         let hmin = self.p.h_min;
         let nn = self.h.len();
@@ -728,6 +799,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let tri = self.mesh.triangles();
         let ell = self.mesh.ell();
         let mut dt = self.p.dt_max;
+        let mut worst = 0usize;
         for e in 0..ell.len() {
             let s = self.pout[tri[3 * e] as usize]
                 .max(self.pout[tri[3 * e + 1] as usize])
@@ -736,17 +808,57 @@ impl<'a, R: Real> Fluid<'a, R> {
                 let d = self.p.courant * ell[e] / s;
                 if d < dt {
                     dt = d;
+                    worst = e;
                 }
             }
         }
         self.pout.fill(R::ZERO);
+        (dt, worst)
+    }
+
+    /// The step the inflows of `f` allow: `Cr ℓ_in / (2 (g Q/L)^{1/3})` per inflow tag,
+    /// where `(g Q/L)^{1/3}` is both the critical velocity the inflow enters with and the
+    /// wave speed √(g h_c) at its critical depth h_c = ((Q/L)²/g)^{1/3}, and ℓ_in the
+    /// smallest ℓ_e of the elements on the tag. `dt_max` without inflow.
+    fn inflow_dt(&self, f: &Forcing<R>) -> R {
+        let mut dt = self.p.dt_max;
+        for tag in 0..MAX_TAGS {
+            let len = self.inflow_len[tag];
+            let q = f.discharge_m3s[tag];
+            if len > R::ZERO && q > R::ZERO && q.is_finite() {
+                let s = R::from_f64(2.0) * (self.p.gravity * q / len).cbrt();
+                let d = self.p.courant * self.inflow_ell[tag] / s;
+                if d < dt {
+                    dt = d;
+                }
+            }
+        }
         dt
     }
 
-    /// One step of `min(stable_dt, t_end − t)` from time `t`, s. Returns the ledger.
-    /// [`Error::Unstable`] if the stable step collapsed below `dt_min`; a final sliver
-    /// `t_end − t` shorter than `dt_min` is stepped as it is.
-    pub fn advance(&mut self, t: R, t_end: R, forcing: &Forcing<R>) -> Result<Ledger> {
+    /// One step from time `t`, s, towards `t_end`, with the boundary inputs `forcing`
+    /// (a [`Forcing`], constant, or any [`ForcingSource`]). Returns the ledger.
+    ///
+    /// The step is `min(stable_dt, t_end − t)`, further limited so that the inflow's
+    /// characteristic speed (see `inflow_dt`) at the start and at the end of the step
+    /// satisfies the CFL condition: a dry domain with a hydrograph rising from zero takes
+    /// a CFL-sized first step, not `dt_max`. The forcing of the step is evaluated at its
+    /// midpoint (exact inflow volume for a hydrograph linear over the step).
+    ///
+    /// Admissibility: after the step the Courant number is measured again on the new state,
+    /// `Δt · max_e s_e / ℓ_e`; if it exceeds [`COURANT_MAX`] the step is rolled back and
+    /// retried with Δt/2, up to [`MAX_STEP_HALVINGS`] times ([`Ledger::halvings`]).
+    ///
+    /// Errors ([`Error::Unstable`], state rolled back): the stable step collapsed below
+    /// `dt_min`, or the step is still inadmissible after the halvings (index = the
+    /// element with the largest end-of-step Courant number). A final sliver `t_end − t`
+    /// shorter than `dt_min` is stepped as it is.
+    pub fn advance<F: ForcingSource<R> + ?Sized>(
+        &mut self,
+        t: R,
+        t_end: R,
+        forcing: &F,
+    ) -> Result<Ledger> {
         let rem = t_end - t;
         if !(rem > R::ZERO) {
             return Err(Error::BadParameter {
@@ -762,7 +874,39 @@ impl<'a, R: Real> Fluid<'a, R> {
                 t: t.to_f64(),
             });
         }
-        self.step_with(t, stable.min(rem), forcing, false)
+        let mut dt = stable.min(rem);
+        dt = dt.min(self.inflow_dt(&forcing.forcing_at(t)?));
+        // Q(t + Δt) of a rising hydrograph: one reduction gives Δt' with s(Q(t+Δt')) ≤
+        // s(Q(t+Δt)), so Δt' is admissible; the loop re-checks a few times.
+        for _ in 0..MAX_STEP_HALVINGS {
+            let d = self.inflow_dt(&forcing.forcing_at(t + dt)?);
+            if !(d < dt) {
+                break;
+            }
+            dt = d;
+        }
+        let half = R::from_f64(0.5);
+        let mut halvings = 0usize;
+        loop {
+            let fm = forcing.forcing_at(t + half * dt)?;
+            let mut ledger = self.step_with(t, dt, &fm, false)?;
+            let (d_end, worst) = self.courant_dt();
+            if dt * self.p.courant <= R::from_f64(COURANT_MAX) * d_end {
+                self.next_dt = Some(d_end);
+                ledger.halvings = halvings;
+                return Ok(ledger);
+            }
+            self.roll_back();
+            if halvings >= MAX_STEP_HALVINGS || !(half * dt >= self.p.dt_min) {
+                return Err(Error::Unstable {
+                    what: "Courant number of the end-of-step state above COURANT_MAX after halving the step",
+                    index: worst,
+                    t: t.to_f64(),
+                });
+            }
+            dt = half * dt;
+            halvings += 1;
+        }
     }
 
     fn roll_back(&mut self) {
@@ -807,6 +951,7 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     fn step_with(&mut self, t: R, dt: R, forcing: &Forcing<R>, min_check: bool) -> Result<Ledger> {
+        self.next_dt = None;
         if !dt.is_finite() || !t.is_finite() || !(dt > R::ZERO) {
             return Err(Error::NonFinite {
                 what: "time or time step",

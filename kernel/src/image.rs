@@ -863,7 +863,7 @@ pub fn run<R: Real>(
     let mut next_out = dt_out;
     while t < t_end - tol {
         let target = next_out.min(t_end);
-        let fo = img.forcing::<R>(t)?;
+        let fo = |tt: R| img.forcing::<R>(tt.to_f64());
         let ledger = sim
             .fluid
             .advance(R::from_f64(t), R::from_f64(target), &fo)?;

@@ -14,7 +14,7 @@
 use crate::coupling::{self, CouplingMode, FluidFlow, MeshTerrain};
 use crate::dem::{Dem, DemStepReport, DEFAULT_CONTACTS};
 use crate::error::Result;
-use crate::fluid::{Fluid, Forcing, Ledger};
+use crate::fluid::{Fluid, ForcingSource, Ledger};
 use crate::real::Real;
 
 /// What one coupled step did.
@@ -47,7 +47,12 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
     }
 
     /// One coupled step from `t` towards `t_end`, s (see the module doc).
-    pub fn advance(&mut self, t: R, t_end: R, forcing: &Forcing<R>) -> Result<StepReport<R>> {
+    pub fn advance<F: ForcingSource<R> + ?Sized>(
+        &mut self,
+        t: R,
+        t_end: R,
+        forcing: &F,
+    ) -> Result<StepReport<R>> {
         let ledger = self.fluid.advance(t, t_end, forcing)?;
         let dt = R::from_f64(ledger.dt_s);
         let dem = self.advance_particles(t, dt)?;
