@@ -11,7 +11,9 @@
 
 use debrisflow_kernel::coupling::{CouplingMode, MeshTerrain};
 use debrisflow_kernel::dem::{DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
-use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, Hydrograph, Ledger};
+use debrisflow_kernel::fluid::{
+    BoundaryKind, Fluid, FluidParams, Forcing, Hydrograph, Ledger, MomentumForm,
+};
 use debrisflow_kernel::mesh::Mesh;
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_kernel::sim::Coupled;
@@ -219,16 +221,23 @@ fn yield_stress_range() {
 /// Row "bed slopes up to 45°, and a vertical step in the bed": see [`slopes`].
 #[test]
 fn steep_slopes_and_bed_step() {
-    slopes(false);
+    slopes(false, MomentumForm::Conservative);
 }
 
 /// The speed criterion of the steep-slope row, which the kernel fails (measured, over
 /// nodes with H > 1 cm: 9.3 / 18 / 27 m/s at 10° / 30° / 45° against the bounds
 /// 5.3 / 9.9 / 12.8 m/s), see `docs/stability.md`.
 #[test]
-#[ignore = "known kernel failure: speeds above the characteristic bound on steep frictionless slopes, docs/stability.md"]
+#[ignore = "known failure of the default (central) momentum advection: speeds above the characteristic bound on steep frictionless slopes; the donor-cell form passes (steep_slopes_speed_bound_donor), docs/stability.md finding 1"]
 fn steep_slopes_speed_bound() {
-    slopes(true);
+    slopes(true, MomentumForm::Conservative);
+}
+
+/// The steep-slope row with `MomentumForm::ConservativeDonor`, all criteria including
+/// the speed bound over nodes with H > 1 cm.
+#[test]
+fn steep_slopes_speed_bound_donor() {
+    slopes(true, MomentumForm::ConservativeDonor);
 }
 
 /// A 0.2 m × 0.5 m block of
@@ -239,13 +248,14 @@ fn steep_slopes_speed_bound() {
 /// the step for the step); energy at the end ≤ energy at the start. `strict`: the
 /// speed over nodes with H > 1 cm stays below the frictionless characteristic bound
 /// 2√(g h0 cos θ) + g sin θ t (Riemann invariant u + 2c gains g sin θ per second).
-fn slopes(strict: bool) {
+fn slopes(strict: bool, momentum: MomentumForm) {
     for deg in [10.0f64, 30.0, 45.0] {
         let tan = deg.to_radians().tan();
         let g = rect([0.0, 4.0, 0.0, 0.2], 80, 4, Diagonal::Alternating, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes()).map(|i| tan * (4.0 - g.x[i])).collect();
         let p = FluidParams::<f64> {
             h_min: 1e-4,
+            momentum,
             ..FluidParams::default()
         };
         with_fluid(&g, &zb, p, |fl| {
@@ -275,6 +285,7 @@ fn slopes(strict: bool) {
         .collect();
     let p = FluidParams::<f64> {
         h_min: 1e-4,
+        momentum,
         ..FluidParams::default()
     };
     with_fluid(&g, &zb, p, |fl| {
@@ -349,10 +360,14 @@ fn manning_up_to_0_3() {
 /// box slams into the end wall, 1 s. Criteria: finite, H ≥ 0, volume ≤ 1e-12; energy
 /// has dropped at the end (the bore dissipates); `strict`: energy never grows by more
 /// than 1e-9 E0 from one step to the next and no speed exceeds 30 m/s × 1.05.
-fn fast_layer(strict: bool) {
+fn fast_layer(strict: bool, momentum: MomentumForm) {
     let g = rect([0.0, 20.0, 0.0, 1.0], 80, 4, Diagonal::Alternating, [0; 4]);
     let zb = vec![0.0; g.nodes()];
-    with_fluid(&g, &zb, FluidParams::<f64>::default(), |fl| {
+    let p = FluidParams::<f64> {
+        momentum,
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, p, |fl| {
         let (h, qx, _) = fl.state_mut();
         for i in 0..h.len() {
             h[i] = 1.0;
@@ -393,16 +408,23 @@ fn fast_layer(strict: bool) {
 /// the energy has dropped at the end.
 #[test]
 fn speeds_up_to_30_m_s() {
-    fast_layer(false);
+    fast_layer(false, MomentumForm::Conservative);
 }
 
 /// The speed and per-step energy criteria of the 30 m/s row, which the kernel fails
 /// (measured: 487 m/s at a thin node, 150 m/s where H > 0.1 m, one step with energy
 /// growth 3.7e-6 E0), see `docs/stability.md`.
 #[test]
-#[ignore = "known kernel failure: spurious speeds behind a receding 30 m/s flow, docs/stability.md"]
+#[ignore = "known failure of the default (central) momentum advection: spurious speeds behind a receding 30 m/s flow; the donor-cell form passes (speeds_up_to_30_m_s_speed_bound_donor), docs/stability.md finding 1"]
 fn speeds_up_to_30_m_s_speed_bound() {
-    fast_layer(true);
+    fast_layer(true, MomentumForm::Conservative);
+}
+
+/// The 30 m/s row with `MomentumForm::ConservativeDonor`: max |u| ≤ 31.5 m/s and no step
+/// grows the energy by more than 1e-9 E0.
+#[test]
+fn speeds_up_to_30_m_s_speed_bound_donor() {
+    fast_layer(true, MomentumForm::ConservativeDonor);
 }
 
 // ------------------------------------------------------------------ Courant

@@ -93,6 +93,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     f.u8(match fp.momentum {
         MomentumForm::Conservative => 0,
         MomentumForm::Velocity => 1,
+        MomentumForm::ConservativeDonor => 2,
     });
     match fp.rheology {
         Some(r) => {

@@ -172,6 +172,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         momentum: match fp.momentum {
             scene::MomentumForm::Conservative => MomentumForm::Conservative,
             scene::MomentumForm::Velocity => MomentumForm::Velocity,
+            scene::MomentumForm::ConservativeDonor => MomentumForm::ConservativeDonor,
         },
         rheology: Some(rheology),
         boundary,

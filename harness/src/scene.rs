@@ -313,6 +313,10 @@ pub enum MomentumForm {
     Conservative,
     /// The paper's velocity form (eqs 2-3).
     Velocity,
+    /// q = H u with donor-cell momentum transfers (robust for fast, steep and receding
+    /// fronts, more diffusive; `docs/stability.md`).
+    #[serde(rename = "conservative-donor")]
+    ConservativeDonor,
 }
 
 /// Scalar backend of the run.

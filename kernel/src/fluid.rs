@@ -110,6 +110,14 @@ pub enum MomentumForm {
     /// The paper's velocity form (eqs 2-3) with Galerkin group advection and lumping of u.
     /// Known to get shocks wrong (Stoker plateau 0.447 instead of 0.396).
     Velocity,
+    /// q = Hu like [`MomentumForm::Conservative`], but each limited transfer carries the
+    /// start-of-step velocity uⁿ of its source node (donor cell) instead of the central
+    /// (u_i + u_j)/2 of the stage. A node's new velocity from advection is then a convex
+    /// combination of uⁿ of itself and its sources: no advective speed above the largest
+    /// |uⁿ| around, and advection never adds kinetic energy (Jensen). It removes the
+    /// spurious speeds of fast, steep and receding fronts (`docs/stability.md`, finding
+    /// 1) at the price of first-order upwind diffusion: Ritter L1 +57 % at nx = 200.
+    ConservativeDonor,
 }
 
 /// Boundary condition of one tag.
@@ -910,16 +918,11 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     fn roll_back(&mut self) {
-        let velocity_form = self.p.momentum == MomentumForm::Velocity;
         for i in 0..self.h.len() {
             self.h[i] = self.h0[i];
-            if velocity_form {
-                self.qx[i] = self.h0[i] * self.qx0[i];
-                self.qy[i] = self.h0[i] * self.qy0[i];
-            } else {
-                self.qx[i] = self.qx0[i];
-                self.qy[i] = self.qy0[i];
-            }
+            // Both forms keep uⁿ in qx0/qy0; qⁿ = Hⁿ uⁿ.
+            self.qx[i] = self.h0[i] * self.qx0[i];
+            self.qy[i] = self.h0[i] * self.qy0[i];
         }
     }
 
@@ -974,10 +977,10 @@ impl<'a, R: Real> Fluid<'a, R> {
                 });
             }
         }
-        let r = if self.p.momentum == MomentumForm::Velocity {
-            self.step_inner::<true>(t, dt, forcing)
-        } else {
-            self.step_inner::<false>(t, dt, forcing)
+        let r = match self.p.momentum {
+            MomentumForm::Velocity => self.step_inner::<true, false>(t, dt, forcing),
+            MomentumForm::Conservative => self.step_inner::<false, false>(t, dt, forcing),
+            MomentumForm::ConservativeDonor => self.step_inner::<false, true>(t, dt, forcing),
         };
         if r.is_err() {
             self.roll_back();
@@ -988,7 +991,12 @@ impl<'a, R: Real> Fluid<'a, R> {
     #[allow(clippy::needless_range_loop)]
     /// The step body, monomorphised for the momentum form (`VEL` = velocity form) so the
     /// hot loops carry no form branches.
-    fn step_inner<const VEL: bool>(&mut self, t: R, dt: R, forcing: &Forcing<R>) -> Result<Ledger> {
+    fn step_inner<const VEL: bool, const DONOR: bool>(
+        &mut self,
+        t: R,
+        dt: R,
+        forcing: &Forcing<R>,
+    ) -> Result<Ledger> {
         let mesh = self.mesh;
         // Distinct fields as distinct slices: the optimiser then knows they do not alias.
         let boundary = self.p.boundary;
@@ -1036,6 +1044,14 @@ impl<'a, R: Real> Fluid<'a, R> {
         let thin = R::from_f64(THIN_FACTOR) * hmin;
         let velocity_form = VEL;
         let one_e = R::ONE - self.p.lumping;
+        // Arrested by the yield stress: qⁿ = 0 (conservative form) or uⁿ = 0 (velocity).
+        let at_rest = |h: R, u: R, v: R| {
+            if VEL {
+                u == R::ZERO && v == R::ZERO
+            } else {
+                h * u == R::ZERO && h * v == R::ZERO
+            }
+        };
         let twelfth = R::ONE / R::from_f64(12.0);
         let third = R::ONE / R::from_f64(3.0);
         let half = R::from_f64(0.5);
@@ -1113,13 +1129,9 @@ impl<'a, R: Real> Fluid<'a, R> {
                 ux[i] = u;
                 uy[i] = v;
             }
-            if velocity_form {
-                qx0[i] = ux[i];
-                qy0[i] = uy[i];
-            } else {
-                qx0[i] = h0[i] * ux[i];
-                qy0[i] = h0[i] * uy[i];
-            }
+            // uⁿ (both forms; the conservative form's qⁿ is Hⁿ uⁿ).
+            qx0[i] = ux[i];
+            qy0[i] = uy[i];
             cap[i] = R::ZERO;
         }
         // Thin-node cap: max |uⁿ| over the node and its neighbours (|uⁿ| once per node,
@@ -1141,8 +1153,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             for &i in &v {
                 cap[i] = cap[i].max(m);
             }
-            let arrested =
-                has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO);
+            let arrested = has_yield && (0..3).all(|j| at_rest(h0[v[j]], qx0[v[j]], qy0[v[j]]));
             let d = if arrested {
                 R::ZERO
             } else {
@@ -1244,7 +1255,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                 }
                 // Lumping coefficient for the velocity form's (M̃ − M_L) uⁿ.
                 let d = if velocity_form
-                    && !(has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO))
+                    && !(has_yield && (0..3).all(|j| at_rest(h0[v[j]], qx0[v[j]], qy0[v[j]])))
                 {
                     one_e * a * twelfth
                 } else {
@@ -1335,8 +1346,13 @@ impl<'a, R: Real> Fluid<'a, R> {
                     dm[ni] -= tp;
                     dm[nj] += tp;
                     if !velocity_form {
-                        let fx = tp * half * (ux[ni] + ux[nj]);
-                        let fy = tp * half * (uy[ni] + uy[nj]);
+                        let (fx, fy) = if DONOR {
+                            // Donor cell: the volume carries its source's uⁿ.
+                            let d = if tp > R::ZERO { ni } else { nj };
+                            (tp * qx0[d], tp * qy0[d])
+                        } else {
+                            (tp * half * (ux[ni] + ux[nj]), tp * half * (uy[ni] + uy[nj]))
+                        };
                         dqx[ni] -= fx;
                         dqx[nj] += fx;
                         dqy[ni] -= fy;
@@ -1402,7 +1418,12 @@ impl<'a, R: Real> Fluid<'a, R> {
                     hn = hs;
                 }
                 // Momentum (or velocity) predictor.
-                let (mut sx, mut sy) = (qx0[i] + mgx * inv_m, qy0[i] + mgy * inv_m);
+                let (q0x, q0y) = if velocity_form {
+                    (qx0[i], qy0[i])
+                } else {
+                    (h0[i] * qx0[i], h0[i] * qy0[i])
+                };
+                let (mut sx, mut sy) = (q0x + mgx * inv_m, q0y + mgy * inv_m);
                 if !(hn.is_finite() && sx.is_finite() && sy.is_finite()) {
                     return Err(Error::Unstable {
                         what: "non-finite fluid state",

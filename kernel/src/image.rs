@@ -538,6 +538,7 @@ impl<'a> Image<'a> {
         p.momentum = match r.u8()? {
             0 => MomentumForm::Conservative,
             1 => MomentumForm::Velocity,
+            2 => MomentumForm::ConservativeDonor,
             _ => return bad("unknown momentum form", at),
         };
         let at = r.pos;
