@@ -120,12 +120,21 @@ fn centroid_x<R: Real>(fl: &Fluid<'_, R>) -> f64 {
 /// A film of `film` m on the upper half of a dry 10 % slope (2 m × 0.2 m, walls), run 5 s.
 /// Returns (relative volume change, max speed, centroid shift downhill m, steps).
 fn thin_film<R: Real>(film: f64, h_min: f64) -> (f64, f64, f64, usize) {
+    thin_film_with::<R>(film, h_min, MomentumForm::Conservative)
+}
+
+fn thin_film_with<R: Real>(
+    film: f64,
+    h_min: f64,
+    momentum: MomentumForm,
+) -> (f64, f64, f64, usize) {
     let g = rect([0.0, 2.0, 0.0, 0.2], 40, 4, Diagonal::Alternating, [0; 4]);
     let zb: Vec<f64> = (0..g.nodes()).map(|i| 0.1 * (2.0 - g.x[i])).collect();
     let p = FluidParams::<R> {
         h_min: R::from_f64(h_min),
         rheology: Some(Rheology::manning(R::from_f64(1000.0), R::from_f64(0.03))),
         dt_max: R::from_f64(0.05),
+        momentum,
         ..FluidParams::default()
     };
     with_fluid(&g, &zb, p, |fl| {
@@ -160,6 +169,30 @@ fn thin_films_on_dry_slope() {
                 assert!(umax <= vmax, "speed {umax}");
                 assert!(dx >= -1e-9, "moved uphill {dx}");
             }
+        }
+    }
+}
+
+/// The thin-film row with `MomentumForm::ConservativeDonor`, whose lumping transfer is
+/// limited to what a wave of the element's speed sweeps out of the donor in Δt: the
+/// same criteria, and the film's centroid travels no farther than the characteristic
+/// speed allows, (max |u| + √(g film)) × 5 s.
+#[test]
+fn thin_films_on_dry_slope_donor() {
+    let vmax = (2.0 * G * 0.2f64).sqrt();
+    for film in [1e-6, 1e-9] {
+        let h_min = film / 10.0;
+        let r64 = thin_film_with::<f64>(film, h_min, MomentumForm::ConservativeDonor);
+        let r32 = thin_film_with::<f32>(film, h_min, MomentumForm::ConservativeDonor);
+        for (name, (dv, umax, dx, n), tol) in [("f64", r64, 1e-12), ("f32", r32, 1e-6)] {
+            let travel = (umax + (G * film).sqrt()) * 5.0;
+            println!(
+                "donor: film {film:e} m, h_min {h_min:e}, {name}: {n} steps, dV/V {dv:+.2e}, max|u| {umax:.3e} m/s, centroid {dx:+.3e} m (allowed {travel:.3e})"
+            );
+            assert!(dv.abs() <= tol, "volume {dv:e}");
+            assert!(umax <= vmax, "speed {umax}");
+            assert!(dx >= -1e-9, "moved uphill {dx}");
+            assert!(dx <= travel, "film travelled {dx} m > {travel} m");
         }
     }
 }

@@ -25,7 +25,8 @@
 //!   outflow per stage (including free outflow through the boundary) is capped at its
 //!   available volume `M_L,i Hⁿ_i`. Mass is exact to round-off and H ≥ 0.
 //! - **Momentum** rides on the same limited transfers with the central face velocity
-//!   `(u_i + u_j)/2`; gravity is Galerkin weighted, `g (A/12)(H_i + ΣH) ∇η*`, with
+//!   `(u_i + u_j)/2` ([`MomentumForm::ConservativeDonor`]: the source's uⁿ, and each
+//!   lumping transfer at most `(A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e)`); gravity is Galerkin weighted, `g (A/12)(H_i + ΣH) ∇η*`, with
 //!   `η*_dry = min(η_dry, mean wet η)` in partly dry elements.
 //! - **Friction** per node and stage through [`Rheology::friction_factor`] with the stage
 //!   length `α_k Δt` (implicit: stops a flow, never reverses it).
@@ -35,7 +36,9 @@
 //! - **Optional Lapidus viscosity** `ν_e = c · 2A · ‖∇u‖_F` as edge conductances
 //!   `ν_e (−b_i b_j − c_i c_j)/(4A)` on η* (mass) and on u weighted by min(H_i, H_j)
 //!   (momentum); off where the element's min H < 10 h_min.
-//! - **Time step** `Δt = Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))` ([`Fluid::stable_dt`]).
+//! - **Time step** `Δt = Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))` ([`Fluid::stable_dt`]),
+//!   Cr ≤ [`COURANT_MAX`]; [`Fluid::advance`] also bounds it by the inflow's critical
+//!   speed and halves a step whose end-of-step Courant number exceeds the limit.
 //!
 //! # Boundaries (by tag, [`BoundaryKind`])
 //! - `Wall { slip }`: normal velocity 0, tangential × `slip` (paper's 90 % slip is 0.9);
@@ -115,8 +118,11 @@ pub enum MomentumForm {
     /// (u_i + u_j)/2 of the stage. A node's new velocity from advection is then a convex
     /// combination of uⁿ of itself and its sources: no advective speed above the largest
     /// |uⁿ| around, and advection never adds kinetic energy (Jensen). It removes the
-    /// spurious speeds of fast, steep and receding fronts (`docs/stability.md`, finding
-    /// 1) at the price of first-order upwind diffusion: Ritter L1 +57 % at nx = 200.
+    /// spurious speeds of fast, steep and receding fronts (finding 1 of
+    /// `docs/stability.md`) at the price of first-order upwind diffusion: Ritter L1
+    /// +57 % at nx = 200. This form also limits each lumping transfer to what a wave of
+    /// the element's speed sweeps out of the donor in Δt, so thin films move per second,
+    /// not per step (finding 3 there).
     ConservativeDonor,
 }
 
@@ -1053,6 +1059,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             }
         };
         let twelfth = R::ONE / R::from_f64(12.0);
+        let sixth = R::ONE / R::from_f64(6.0);
         let third = R::ONE / R::from_f64(3.0);
         let half = R::from_f64(0.5);
         let lap_c = self.p.lapidus;
@@ -1136,12 +1143,22 @@ impl<'a, R: Real> Fluid<'a, R> {
         }
         // Thin-node cap: max |uⁿ| over the node and its neighbours (|uⁿ| once per node,
         // kept in `pout` until the first stage clears it).
+        // Donor form: wave speed |uⁿ| + √(g Hⁿ) per node in `dm` (zero again before the
+        // stages).
         for i in 0..nn {
             pout[i] = (ux[i].sq() + uy[i].sq()).sqrt();
+            if DONOR {
+                dm[i] = pout[i] + (g * h0[i].max(R::ZERO)).sqrt();
+            }
         }
+        let ell = mesh.ell();
         // Lumping transfers (M̃ − M_L) ηⁿ as pair transfers i → j, (1−e)(A/12)(ηⁿ_i − ηⁿ_j):
         // fixed for the step, blocked out of dry nodes, off where all three nodes are
-        // arrested by a yield stress (1D prototype, Bingham stopping). Same pass: the cap.
+        // arrested by a yield stress (1D prototype, Bingham stopping). In the donor form,
+        // also at most what a wave of the element's speed s_e = max(|uⁿ| + √(g Hⁿ)) sweeps
+        // out of the donor's share A/3 of the element in Δt, over its two pairs:
+        // (A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e) — the lumping then moves volume per unit time,
+        // not per step (docs/stability.md finding 3). Same pass: the thin-node cap.
         for ai in 0..na {
             let e = active_a[ai] as usize;
             let v = [
@@ -1159,16 +1176,32 @@ impl<'a, R: Real> Fluid<'a, R> {
             } else {
                 one_e * area[e] * twelfth
             };
+            let sweep = if DONOR {
+                let se = dm[v[0]].max(dm[v[1]]).max(dm[v[2]]);
+                area[e] * sixth * (dt * se / ell[e]).min(R::ONE)
+            } else {
+                R::ZERO
+            };
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
                 let mut tw = d * ((zb[ni] + h0[ni]) - (zb[nj] + h0[nj]));
                 if (tw > R::ZERO && !(h0[ni] > hmin)) || (tw < R::ZERO && !(h0[nj] > hmin)) {
                     tw = R::ZERO;
                 }
+                if DONOR {
+                    if tw > R::ZERO {
+                        tw = tw.min(sweep * h0[ni]);
+                    } else if tw < R::ZERO {
+                        tw = tw.max(-(sweep * h0[nj]));
+                    }
+                }
                 lump[3 * e + p] = tw;
             }
         }
         pout.fill(R::ZERO);
+        if DONOR {
+            dm.fill(R::ZERO);
+        }
 
         // ---- Four stages.
         for (k, &alpha) in ALPHAS.iter().enumerate() {
