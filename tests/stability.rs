@@ -11,7 +11,9 @@
 
 use debrisflow_kernel::coupling::{CouplingMode, MeshTerrain};
 use debrisflow_kernel::dem::{DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
-use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, Hydrograph, Ledger};
+use debrisflow_kernel::fluid::{
+    BoundaryKind, Fluid, FluidParams, Forcing, Hydrograph, Ledger, MomentumForm,
+};
 use debrisflow_kernel::mesh::Mesh;
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_kernel::sim::Coupled;
@@ -118,12 +120,21 @@ fn centroid_x<R: Real>(fl: &Fluid<'_, R>) -> f64 {
 /// A film of `film` m on the upper half of a dry 10 % slope (2 m × 0.2 m, walls), run 5 s.
 /// Returns (relative volume change, max speed, centroid shift downhill m, steps).
 fn thin_film<R: Real>(film: f64, h_min: f64) -> (f64, f64, f64, usize) {
+    thin_film_with::<R>(film, h_min, MomentumForm::Conservative)
+}
+
+fn thin_film_with<R: Real>(
+    film: f64,
+    h_min: f64,
+    momentum: MomentumForm,
+) -> (f64, f64, f64, usize) {
     let g = rect([0.0, 2.0, 0.0, 0.2], 40, 4, Diagonal::Alternating, [0; 4]);
     let zb: Vec<f64> = (0..g.nodes()).map(|i| 0.1 * (2.0 - g.x[i])).collect();
     let p = FluidParams::<R> {
         h_min: R::from_f64(h_min),
         rheology: Some(Rheology::manning(R::from_f64(1000.0), R::from_f64(0.03))),
         dt_max: R::from_f64(0.05),
+        momentum,
         ..FluidParams::default()
     };
     with_fluid(&g, &zb, p, |fl| {
@@ -158,6 +169,30 @@ fn thin_films_on_dry_slope() {
                 assert!(umax <= vmax, "speed {umax}");
                 assert!(dx >= -1e-9, "moved uphill {dx}");
             }
+        }
+    }
+}
+
+/// The thin-film row with `MomentumForm::ConservativeDonor`, whose lumping transfer is
+/// limited to what a wave of the element's speed sweeps out of the donor in Δt: the
+/// same criteria, and the film's centroid travels no farther than the characteristic
+/// speed allows, (max |u| + √(g film)) × 5 s.
+#[test]
+fn thin_films_on_dry_slope_donor() {
+    let vmax = (2.0 * G * 0.2f64).sqrt();
+    for film in [1e-6, 1e-9] {
+        let h_min = film / 10.0;
+        let r64 = thin_film_with::<f64>(film, h_min, MomentumForm::ConservativeDonor);
+        let r32 = thin_film_with::<f32>(film, h_min, MomentumForm::ConservativeDonor);
+        for (name, (dv, umax, dx, n), tol) in [("f64", r64, 1e-12), ("f32", r32, 1e-6)] {
+            let travel = (umax + (G * film).sqrt()) * 5.0;
+            println!(
+                "donor: film {film:e} m, h_min {h_min:e}, {name}: {n} steps, dV/V {dv:+.2e}, max|u| {umax:.3e} m/s, centroid {dx:+.3e} m (allowed {travel:.3e})"
+            );
+            assert!(dv.abs() <= tol, "volume {dv:e}");
+            assert!(umax <= vmax, "speed {umax}");
+            assert!(dx >= -1e-9, "moved uphill {dx}");
+            assert!(dx <= travel, "film travelled {dx} m > {travel} m");
         }
     }
 }
@@ -219,16 +254,23 @@ fn yield_stress_range() {
 /// Row "bed slopes up to 45°, and a vertical step in the bed": see [`slopes`].
 #[test]
 fn steep_slopes_and_bed_step() {
-    slopes(false);
+    slopes(false, MomentumForm::Conservative);
 }
 
 /// The speed criterion of the steep-slope row, which the kernel fails (measured, over
 /// nodes with H > 1 cm: 9.3 / 18 / 27 m/s at 10° / 30° / 45° against the bounds
 /// 5.3 / 9.9 / 12.8 m/s), see `docs/stability.md`.
 #[test]
-#[ignore = "known kernel failure: speeds above the characteristic bound on steep frictionless slopes, docs/stability.md"]
+#[ignore = "known failure of the default (central) momentum advection: speeds above the characteristic bound on steep frictionless slopes; the donor-cell form passes (steep_slopes_speed_bound_donor), docs/stability.md finding 1"]
 fn steep_slopes_speed_bound() {
-    slopes(true);
+    slopes(true, MomentumForm::Conservative);
+}
+
+/// The steep-slope row with `MomentumForm::ConservativeDonor`, all criteria including
+/// the speed bound over nodes with H > 1 cm.
+#[test]
+fn steep_slopes_speed_bound_donor() {
+    slopes(true, MomentumForm::ConservativeDonor);
 }
 
 /// A 0.2 m × 0.5 m block of
@@ -239,13 +281,14 @@ fn steep_slopes_speed_bound() {
 /// the step for the step); energy at the end ≤ energy at the start. `strict`: the
 /// speed over nodes with H > 1 cm stays below the frictionless characteristic bound
 /// 2√(g h0 cos θ) + g sin θ t (Riemann invariant u + 2c gains g sin θ per second).
-fn slopes(strict: bool) {
+fn slopes(strict: bool, momentum: MomentumForm) {
     for deg in [10.0f64, 30.0, 45.0] {
         let tan = deg.to_radians().tan();
         let g = rect([0.0, 4.0, 0.0, 0.2], 80, 4, Diagonal::Alternating, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes()).map(|i| tan * (4.0 - g.x[i])).collect();
         let p = FluidParams::<f64> {
             h_min: 1e-4,
+            momentum,
             ..FluidParams::default()
         };
         with_fluid(&g, &zb, p, |fl| {
@@ -275,6 +318,7 @@ fn slopes(strict: bool) {
         .collect();
     let p = FluidParams::<f64> {
         h_min: 1e-4,
+        momentum,
         ..FluidParams::default()
     };
     with_fluid(&g, &zb, p, |fl| {
@@ -349,10 +393,14 @@ fn manning_up_to_0_3() {
 /// box slams into the end wall, 1 s. Criteria: finite, H ≥ 0, volume ≤ 1e-12; energy
 /// has dropped at the end (the bore dissipates); `strict`: energy never grows by more
 /// than 1e-9 E0 from one step to the next and no speed exceeds 30 m/s × 1.05.
-fn fast_layer(strict: bool) {
+fn fast_layer(strict: bool, momentum: MomentumForm) {
     let g = rect([0.0, 20.0, 0.0, 1.0], 80, 4, Diagonal::Alternating, [0; 4]);
     let zb = vec![0.0; g.nodes()];
-    with_fluid(&g, &zb, FluidParams::<f64>::default(), |fl| {
+    let p = FluidParams::<f64> {
+        momentum,
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, p, |fl| {
         let (h, qx, _) = fl.state_mut();
         for i in 0..h.len() {
             h[i] = 1.0;
@@ -393,35 +441,77 @@ fn fast_layer(strict: bool) {
 /// the energy has dropped at the end.
 #[test]
 fn speeds_up_to_30_m_s() {
-    fast_layer(false);
+    fast_layer(false, MomentumForm::Conservative);
 }
 
 /// The speed and per-step energy criteria of the 30 m/s row, which the kernel fails
 /// (measured: 487 m/s at a thin node, 150 m/s where H > 0.1 m, one step with energy
 /// growth 3.7e-6 E0), see `docs/stability.md`.
 #[test]
-#[ignore = "known kernel failure: spurious speeds behind a receding 30 m/s flow, docs/stability.md"]
+#[ignore = "known failure of the default (central) momentum advection: spurious speeds behind a receding 30 m/s flow; the donor-cell form passes (speeds_up_to_30_m_s_speed_bound_donor), docs/stability.md finding 1"]
 fn speeds_up_to_30_m_s_speed_bound() {
-    fast_layer(true);
+    fast_layer(true, MomentumForm::Conservative);
+}
+
+/// The 30 m/s row with `MomentumForm::ConservativeDonor`: max |u| ≤ 31.5 m/s and no step
+/// grows the energy by more than 1e-9 E0.
+#[test]
+fn speeds_up_to_30_m_s_speed_bound_donor() {
+    fast_layer(true, MomentumForm::ConservativeDonor);
 }
 
 // ------------------------------------------------------------------ Courant
 
 /// Row "Courant number at and past the limit: the solver reduces the step or stops with
 /// a clear error, never NaN". A radial dam break (R0 = 0.3 m, 1 m over a dry bed, e = 0.8,
-/// [−1, 1]², 30 × 30 cells, walls), to 0.3 s, at Cr = 1, 2.85 (the linear limit), 3, 5,
-/// 10, 50. Criteria: every step either returns a finite, non-negative state, or the run
-/// stops with `Error::Unstable`/`Error::NonFinite` and the state rolled back to the last
-/// good one (finite, H ≥ 0, volume to 1e-12). Both outcomes are printed.
+/// [−1, 1]², 50 × 50 cells, walls), to 0.3 s, at Cr = 1, 2, 2.5, 2.85 (the limit,
+/// `COURANT_MAX`), 3, 5, 10, 50. Criteria: above the limit the parameters are refused,
+/// `FluidParams::validate` and `Fluid::new` both return `BadParameter` naming `courant`
+/// and the limit. At or below it, every step either returns a finite, non-negative
+/// state, or the run stops with `Error::Unstable` and the state rolled back to the last
+/// good one (finite, H ≥ 0, volume to 1e-12); and a run that goes on keeps max H < 1.5
+/// (the 2D prototype's criterion) — no finite nonsense. The steps `advance` halved
+/// (end-of-step Courant number above the limit) are counted and printed.
 #[test]
 fn courant_at_and_past_the_limit() {
+    use debrisflow_kernel::fluid::COURANT_MAX;
     let g = rect([-1.0, 1.0, -1.0, 1.0], 50, 50, Diagonal::Slash, [0; 4]);
     let zb = vec![0.0; g.nodes()];
-    for cr in [1.0, 2.85, 3.0, 5.0, 10.0, 50.0] {
+    for cr in [1.0, 2.0, 2.5, 2.85, 3.0, 5.0, 10.0, 50.0] {
         let p = FluidParams::<f64> {
             courant: cr,
             ..FluidParams::default()
         };
+        if cr > COURANT_MAX {
+            let e = p.validate().expect_err("past the limit");
+            let msg = e.to_string();
+            println!("Cr {cr}: refused: {msg}");
+            assert!(
+                matches!(
+                    e,
+                    Error::BadParameter {
+                        what: "courant",
+                        ..
+                    }
+                ),
+                "Cr {cr}: {e}"
+            );
+            assert!(msg.contains("2.85"), "the message names the limit: {msg}");
+            let (x, y) = g.coords::<f64>();
+            let ml = Mesh::<f64>::storage_len(g.nodes(), g.elems());
+            let mut mr = vec![0.0; ml.reals];
+            let mut mu = vec![0u32; ml.indices];
+            let mesh = Mesh::new_checked(&x, &y, &zb, &g.tri, &g.tags, &mut mr, &mut mu).unwrap();
+            let fl = Fluid::<f64>::storage_len(g.nodes(), g.elems());
+            let mut fr = vec![0.0; fl.reals];
+            let mut fu = vec![0u32; fl.indices];
+            assert_eq!(
+                Fluid::new(&mesh, p, &mut fr, &mut fu).err(),
+                Some(e),
+                "Fluid::new must refuse Cr {cr}"
+            );
+            continue;
+        }
         with_fluid(&g, &zb, p, |fl| {
             let (h, _, _) = fl.state_mut();
             for i in 0..h.len() {
@@ -433,14 +523,16 @@ fn courant_at_and_past_the_limit() {
             }
             let v0 = fl.volume();
             let f = Forcing::default();
-            let (mut t, mut n) = (0.0, 0);
+            let (mut t, mut n, mut halved) = (0.0, 0, 0);
             let mut outcome = String::from("completed");
             let mut hmax: f64 = 0.0;
+            let mut stopped = false;
             while t < 0.3 - 1e-12 {
                 match fl.advance(t, 0.3, &f) {
                     Ok(l) => {
                         t += l.dt_s;
                         n += 1;
+                        halved += l.halvings;
                     }
                     Err(e) => {
                         assert!(
@@ -449,6 +541,7 @@ fn courant_at_and_past_the_limit() {
                         );
                         outcome = format!("stopped at t = {t:.4} s: {e}");
                         check(fl, "rolled back");
+                        stopped = true;
                         break;
                     }
                 }
@@ -456,11 +549,11 @@ fn courant_at_and_past_the_limit() {
                 hmax = hmax.max(fl.depth().iter().copied().fold(0.0, f64::max));
             }
             let dv = (fl.volume() - v0) / v0;
-            println!("Cr {cr}: {n} steps, max H {hmax:.3}, dV/V {dv:+.1e}: {outcome}");
+            println!(
+                "Cr {cr}: {n} steps ({halved} halved), max H {hmax:.3}, dV/V {dv:+.1e}: {outcome}"
+            );
             assert!(dv.abs() <= 1e-12);
-            if cr <= 1.0 {
-                assert!(hmax < 1.5, "Cr {cr}: max H {hmax}");
-            }
+            assert!(stopped || hmax < 1.5, "Cr {cr}: max H {hmax}");
         });
     }
 }
@@ -841,11 +934,13 @@ fn million_steps_closed_basin() {
 /// Row "dry start with a hydrograph that rises from zero". A dry 10 % slope (4 m ×
 /// 0.4 m, inflow on the left edge, free outflow on the right, walls on the sides, the
 /// paper's mud), Q(t) rising linearly from 0 at t = 0 to 2 L/s at 1 s, then constant, 3 s,
-/// forcing evaluated at the start of each step with the step capped at 10 ms
-/// (`dt_max`: a dry domain otherwise takes the 1e3 s step in one go and a zero inflow
-/// with it). Criteria: finite, H ≥ 0; the ledger balance V − V_in + V_out = 0 to 1e-12 of
-/// V_in; V_in within 1 % of ∫Q dt = 5 L; the front advances monotonically and reaches
-/// the outlet half of the slope.
+/// default `dt_max` (1e3 s). The hydrograph is handed to `Fluid::advance` as a
+/// `ForcingSource`: the kernel limits the step by the inflow's characteristic speed at
+/// the start and end of the step (a dry domain takes a CFL-sized first step, not dt_max)
+/// and evaluates Q at the step's midpoint. Criteria: finite, H ≥ 0; the first step is
+/// shorter than 0.1 s; the ledger balance V − V_in + V_out = 0 to 1e-12 of V_in; V_in
+/// within 1 % of ∫Q dt = 5 L; the front advances monotonically and reaches the outlet
+/// half of the slope.
 #[test]
 fn dry_start_rising_hydrograph() {
     let g = rect(
@@ -859,7 +954,6 @@ fn dry_start_rising_hydrograph() {
     let mut p = FluidParams::<f64> {
         h_min: 1e-5,
         rheology: Some(Rheology::bingham(1410.0, 0.0362, 5.0, 0.0)),
-        dt_max: 0.01,
         ..FluidParams::default()
     };
     p.boundary[1] = BoundaryKind::Inflow;
@@ -869,10 +963,17 @@ fn dry_start_rising_hydrograph() {
     with_fluid(&g, &zb, p, |fl| {
         let (mut t, mut vin, mut vout, mut front, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0);
         let mut last = Ledger::default();
-        while t < 3.0 - 1e-12 {
+        let source = |tt: f64| -> debrisflow_kernel::Result<Forcing<f64>> {
             let mut fo = Forcing::default();
-            fo.discharge_m3s[1] = hg.at(t).0;
-            let l = fl.advance(t, 3.0, &fo).unwrap();
+            fo.discharge_m3s[1] = hg.at(tt).0;
+            Ok(fo)
+        };
+        let mut first_dt = f64::NAN;
+        while t < 3.0 - 1e-12 {
+            let l = fl.advance(t, 3.0, &source).unwrap();
+            if n == 0 {
+                first_dt = l.dt_s;
+            }
             t += l.dt_s;
             n += 1;
             vin += l.volume_in_m3.iter().sum::<f64>();
@@ -888,7 +989,8 @@ fn dry_start_rising_hydrograph() {
         }
         let bal = (fl.volume() - vin + vout) / vin;
         let exact = 0.5 * 0.002 + 2.0 * 0.002;
-        println!("hydrograph: {n} steps, V_in {vin:.5e} m3 (exact {exact:.5e}), V_out {vout:.3e}, balance {bal:+.1e}, front {front:.2} m, last dt {:.1e} s", last.dt_s);
+        println!("hydrograph: {n} steps, first dt {first_dt:.3e} s, V_in {vin:.5e} m3 (exact {exact:.5e}, rel {:+.1e}), V_out {vout:.3e}, balance {bal:+.1e}, front {front:.2} m, last dt {:.1e} s", vin / exact - 1.0, last.dt_s);
+        assert!(first_dt < 0.1, "first step {first_dt} s");
         assert!(bal.abs() <= 1e-12);
         assert!((vin / exact - 1.0).abs() <= 0.01);
         assert!(front >= 1.0);

@@ -318,6 +318,10 @@ pub enum MomentumForm {
     Conservative,
     /// The paper's velocity form (eqs 2-3).
     Velocity,
+    /// q = H u with donor-cell momentum transfers (robust for fast, steep and receding
+    /// fronts, more diffusive; `docs/stability.md`).
+    #[serde(rename = "conservative-donor")]
+    ConservativeDonor,
 }
 
 /// Scalar backend of the run.
@@ -1679,7 +1683,7 @@ fn resolve_fluid(cx: &Ctx<'_>, f: &RawFluid, init: &InitialState) -> Result<Flui
             "fluid.courant",
             f.courant.unwrap_or(0.5),
             0.0,
-            2.85,
+            debrisflow_kernel::fluid::COURANT_MAX,
             true,
             false,
             "(linear stability limit 2.85)",

@@ -25,7 +25,8 @@
 //!   outflow per stage (including free outflow through the boundary) is capped at its
 //!   available volume `M_L,i Hⁿ_i`. Mass is exact to round-off and H ≥ 0.
 //! - **Momentum** rides on the same limited transfers with the central face velocity
-//!   `(u_i + u_j)/2`; gravity is Galerkin weighted, `g (A/12)(H_i + ΣH) ∇η*`, with
+//!   `(u_i + u_j)/2` ([`MomentumForm::ConservativeDonor`]: the source's uⁿ, and each
+//!   lumping transfer at most `(A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e)`); gravity is Galerkin weighted, `g (A/12)(H_i + ΣH) ∇η*`, with
 //!   `η*_dry = min(η_dry, mean wet η)` in partly dry elements.
 //! - **Friction** per node and stage through [`Rheology::friction_factor`] with the stage
 //!   length `α_k Δt` (implicit: stops a flow, never reverses it).
@@ -35,7 +36,9 @@
 //! - **Optional Lapidus viscosity** `ν_e = c · 2A · ‖∇u‖_F` as edge conductances
 //!   `ν_e (−b_i b_j − c_i c_j)/(4A)` on η* (mass) and on u weighted by min(H_i, H_j)
 //!   (momentum); off where the element's min H < 10 h_min.
-//! - **Time step** `Δt = Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))` ([`Fluid::stable_dt`]).
+//! - **Time step** `Δt = Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))` ([`Fluid::stable_dt`]),
+//!   Cr ≤ [`COURANT_MAX`]; [`Fluid::advance`] also bounds it by the inflow's critical
+//!   speed and halves a step whose end-of-step Courant number exceeds the limit.
 //!
 //! # Boundaries (by tag, [`BoundaryKind`])
 //! - `Wall { slip }`: normal velocity 0, tangential × `slip` (paper's 90 % slip is 0.9);
@@ -90,6 +93,16 @@ use crate::storage::{Carve, Tally};
 pub const ALPHAS: [f64; 4] = [0.25, 1.0 / 3.0, 0.5, 1.0];
 /// Thin-node factor: the velocity cap acts where H < `THIN_FACTOR · h_min` (prototypes).
 pub const THIN_FACTOR: f64 = 10.0;
+/// Largest admissible Courant number Cr = (|u| + √(gH)) Δt / ℓ_e, ℓ_e = 2A / longest
+/// edge: the linear stability limit of the four-stage scheme as the 2D prototype measured
+/// it (stable to 2.85, unstable at 3.0, e = 0.8 and 0.9; its finding 7 and test 6), the
+/// 1D von Neumann value at e = 0.9 (methods §1.4; 2.83 = 2√2 at e = 1, 2.90 at e = 0.5).
+/// [`FluidParams::validate`] refuses a larger `courant`; [`Fluid::advance`] halves a step
+/// whose Courant number measured on the end-of-step state exceeds it. (With e = 1,
+/// Cr ∈ (2.83, 2.85] is within 0.7 % past that e's linear limit.)
+pub const COURANT_MAX: f64 = 2.85;
+/// Halvings of the step [`Fluid::advance`] tries before it reports [`Error::Unstable`].
+pub const MAX_STEP_HALVINGS: usize = 4;
 
 /// Which momentum equation is solved.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -100,6 +113,17 @@ pub enum MomentumForm {
     /// The paper's velocity form (eqs 2-3) with Galerkin group advection and lumping of u.
     /// Known to get shocks wrong (Stoker plateau 0.447 instead of 0.396).
     Velocity,
+    /// q = Hu like [`MomentumForm::Conservative`], but each limited transfer carries the
+    /// start-of-step velocity uⁿ of its source node (donor cell) instead of the central
+    /// (u_i + u_j)/2 of the stage. A node's new velocity from advection is then a convex
+    /// combination of uⁿ of itself and its sources: no advective speed above the largest
+    /// |uⁿ| around, and advection never adds kinetic energy (Jensen). It removes the
+    /// spurious speeds of fast, steep and receding fronts (finding 1 of
+    /// `docs/stability.md`) at the price of first-order upwind diffusion: Ritter L1
+    /// +57 % at nx = 200. This form also limits each lumping transfer to what a wave of
+    /// the element's speed sweeps out of the donor in Δt, so thin films move per second,
+    /// not per step (finding 3 there).
+    ConservativeDonor,
 }
 
 /// Boundary condition of one tag.
@@ -143,7 +167,8 @@ pub struct FluidParams<R> {
     pub gravity: R,
     /// Selective-lumping weight e ∈ [0.5, 1] (methods §1.2; 0.8 recommended).
     pub lumping: R,
-    /// Courant number Cr (0.5 recommended, 2D prototype finding 7).
+    /// Courant number Cr, 0 < Cr ≤ [`COURANT_MAX`] (0.5 recommended, 2D prototype
+    /// finding 7; nonlinear dry-bed runs of the prototype failed from 1.25).
     pub courant: R,
     /// Dry threshold h_min, m (1e-3 … 1e-4 of the typical depth, 1D prototype 5).
     pub h_min: R,
@@ -197,7 +222,12 @@ impl<R: Real> FluidParams<R> {
             "e in [0, 1]",
             self.lumping >= R::ZERO && self.lumping <= R::ONE,
         )?;
-        chk(self.courant, "courant", "Cr > 0", self.courant > R::ZERO)?;
+        chk(
+            self.courant,
+            "courant",
+            "0 < Cr <= 2.85 (COURANT_MAX, the linear stability limit of the four-stage scheme)",
+            self.courant > R::ZERO && self.courant <= R::from_f64(COURANT_MAX),
+        )?;
         chk(self.h_min, "h_min", "> 0 m", self.h_min > R::ZERO)?;
         chk(self.lapidus, "lapidus", ">= 0", self.lapidus >= R::ZERO)?;
         chk(self.dt_min, "dt_min", "> 0 s", self.dt_min > R::ZERO)?;
@@ -242,6 +272,27 @@ impl<R: Real> Default for Forcing<R> {
             cv: [R::ZERO; MAX_TAGS],
             stage_m: [R::ZERO; MAX_TAGS],
         }
+    }
+}
+
+/// Boundary inputs as a function of time, s, for [`Fluid::advance`], which reads them at
+/// the start, end and midpoint of a candidate step (it chooses the step, so the caller
+/// cannot know when to evaluate a hydrograph). A plain [`Forcing`] is constant in time; a
+/// closure `Fn(t) -> Result<Forcing>` is a time-varying source.
+pub trait ForcingSource<R> {
+    /// The boundary inputs at time `t`, s.
+    fn forcing_at(&self, t: R) -> Result<Forcing<R>>;
+}
+
+impl<R: Real> ForcingSource<R> for Forcing<R> {
+    fn forcing_at(&self, _t: R) -> Result<Forcing<R>> {
+        Ok(*self)
+    }
+}
+
+impl<R: Real, F: Fn(R) -> Result<Forcing<R>>> ForcingSource<R> for F {
+    fn forcing_at(&self, t: R) -> Result<Forcing<R>> {
+        self(t)
     }
 }
 
@@ -329,6 +380,9 @@ pub struct Ledger {
     pub min_depth_m: f64,
     /// Node-stages whose outflow was limited by the available volume.
     pub limited_node_stages: usize,
+    /// Times [`Fluid::advance`] halved the step because the Courant number measured on
+    /// the end-of-step state exceeded [`COURANT_MAX`].
+    pub halvings: usize,
 }
 
 /// The fluid state and its solver (see the module doc).
@@ -361,6 +415,11 @@ pub struct Fluid<'a, R: Real> {
     mark: &'a mut [u32],
     active: &'a mut [u32],
     inflow_len: [R; MAX_TAGS],
+    /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
+    inflow_ell: [R; MAX_TAGS],
+    /// `min(dt_max, min_e Cr ℓ_e / s_e)` of the current state, when known (set at the end
+    /// of an accepted [`Fluid::advance`], cleared by every other change of the state).
+    next_dt: Option<R>,
     n_active: usize,
 }
 
@@ -546,6 +605,19 @@ impl<'a, R: Real> Fluid<'a, R> {
                 inflow_len[(role[i] & 0xff) as usize % MAX_TAGS] += bhalf[i];
             }
         }
+        let mut inflow_ell = [R::ZERO; MAX_TAGS];
+        let ell = mesh.ell();
+        for e in 0..ne {
+            for k in 0..3 {
+                let r = role[tri[3 * e + k] as usize];
+                if (r >> 8) & 0xff == ROLE_INFLOW {
+                    let tag = (r & 0xff) as usize % MAX_TAGS;
+                    if inflow_ell[tag] == R::ZERO || ell[e] < inflow_ell[tag] {
+                        inflow_ell[tag] = ell[e];
+                    }
+                }
+            }
+        }
         let rheo = params
             .rheology
             .unwrap_or_else(|| Rheology::manning(R::from_f64(1000.0), R::ZERO));
@@ -579,6 +651,8 @@ impl<'a, R: Real> Fluid<'a, R> {
             mark,
             active,
             inflow_len,
+            inflow_ell,
+            next_dt: None,
             n_active: 0,
         })
     }
@@ -606,6 +680,7 @@ impl<'a, R: Real> Fluid<'a, R> {
     /// Mutable state `(H, q_x, q_y)` for initial conditions (H ≥ 0 is the caller's duty;
     /// [`Fluid::check_state`] verifies it).
     pub fn state_mut(&mut self) -> (&mut [R], &mut [R], &mut [R]) {
+        self.next_dt = None;
         (&mut *self.h, &mut *self.qx, &mut *self.qy)
     }
     /// Verifies that the state is finite and H ≥ 0.
@@ -671,6 +746,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                 index: i,
             });
         }
+        self.next_dt = None;
         let ml = self.mesh.lumped_area();
         match (ml.get(i), self.qx.get_mut(i)) {
             (Some(&m), Some(q)) => *q += dmx / m,
@@ -714,8 +790,17 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     /// The stable step `Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))`, s, capped at
-    /// `dt_max` (which is also the answer for a dry domain).
+    /// `dt_max` (which is also the answer for a dry domain). Methods §1.4 (CFL for 2D).
     pub fn stable_dt(&mut self) -> R {
+        match self.next_dt {
+            Some(d) => d,
+            None => self.courant_dt().0,
+        }
+    }
+
+    /// `(min(dt_max, min_e Cr ℓ_e / s_e), e)` with s_e = max over the element's nodes of
+    /// |u| + √(gH), and e the element that sets it (0 if none does).
+    fn courant_dt(&mut self) -> (R, usize) {
         let g = self.p.gravity;
         let hmin = self.p.h_min;
         let nn = self.h.len();
@@ -728,6 +813,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let tri = self.mesh.triangles();
         let ell = self.mesh.ell();
         let mut dt = self.p.dt_max;
+        let mut worst = 0usize;
         for e in 0..ell.len() {
             let s = self.pout[tri[3 * e] as usize]
                 .max(self.pout[tri[3 * e + 1] as usize])
@@ -736,17 +822,57 @@ impl<'a, R: Real> Fluid<'a, R> {
                 let d = self.p.courant * ell[e] / s;
                 if d < dt {
                     dt = d;
+                    worst = e;
                 }
             }
         }
         self.pout.fill(R::ZERO);
+        (dt, worst)
+    }
+
+    /// The step the inflows of `f` allow: `Cr ℓ_in / (2 (g Q/L)^{1/3})` per inflow tag,
+    /// where `(g Q/L)^{1/3}` is both the critical velocity the inflow enters with and the
+    /// wave speed √(g h_c) at its critical depth h_c = ((Q/L)²/g)^{1/3}, and ℓ_in the
+    /// smallest ℓ_e of the elements on the tag. `dt_max` without inflow.
+    fn inflow_dt(&self, f: &Forcing<R>) -> R {
+        let mut dt = self.p.dt_max;
+        for tag in 0..MAX_TAGS {
+            let len = self.inflow_len[tag];
+            let q = f.discharge_m3s[tag];
+            if len > R::ZERO && q > R::ZERO && q.is_finite() {
+                let s = R::from_f64(2.0) * (self.p.gravity * q / len).cbrt();
+                let d = self.p.courant * self.inflow_ell[tag] / s;
+                if d < dt {
+                    dt = d;
+                }
+            }
+        }
         dt
     }
 
-    /// One step of `min(stable_dt, t_end − t)` from time `t`, s. Returns the ledger.
-    /// [`Error::Unstable`] if the stable step collapsed below `dt_min`; a final sliver
-    /// `t_end − t` shorter than `dt_min` is stepped as it is.
-    pub fn advance(&mut self, t: R, t_end: R, forcing: &Forcing<R>) -> Result<Ledger> {
+    /// One step from time `t`, s, towards `t_end`, with the boundary inputs `forcing`
+    /// (a [`Forcing`], constant, or any [`ForcingSource`]). Returns the ledger.
+    ///
+    /// The step is `min(stable_dt, t_end − t)`, further limited so that the inflow's
+    /// characteristic speed (see `inflow_dt`) at the start and at the end of the step
+    /// satisfies the CFL condition: a dry domain with a hydrograph rising from zero takes
+    /// a CFL-sized first step, not `dt_max`. The forcing of the step is evaluated at its
+    /// midpoint (exact inflow volume for a hydrograph linear over the step).
+    ///
+    /// Admissibility: after the step the Courant number is measured again on the new state,
+    /// `Δt · max_e s_e / ℓ_e`; if it exceeds [`COURANT_MAX`] the step is rolled back and
+    /// retried with Δt/2, up to [`MAX_STEP_HALVINGS`] times ([`Ledger::halvings`]).
+    ///
+    /// Errors ([`Error::Unstable`], state rolled back): the stable step collapsed below
+    /// `dt_min`, or the step is still inadmissible after the halvings (index = the
+    /// element with the largest end-of-step Courant number). A final sliver `t_end − t`
+    /// shorter than `dt_min` is stepped as it is.
+    pub fn advance<F: ForcingSource<R> + ?Sized>(
+        &mut self,
+        t: R,
+        t_end: R,
+        forcing: &F,
+    ) -> Result<Ledger> {
         let rem = t_end - t;
         if !(rem > R::ZERO) {
             return Err(Error::BadParameter {
@@ -762,20 +888,47 @@ impl<'a, R: Real> Fluid<'a, R> {
                 t: t.to_f64(),
             });
         }
-        self.step_with(t, stable.min(rem), forcing, false)
+        let mut dt = stable.min(rem);
+        dt = dt.min(self.inflow_dt(&forcing.forcing_at(t)?));
+        // Q(t + Δt) of a rising hydrograph: one reduction gives Δt' with s(Q(t+Δt')) ≤
+        // s(Q(t+Δt)), so Δt' is admissible; the loop re-checks a few times.
+        for _ in 0..MAX_STEP_HALVINGS {
+            let d = self.inflow_dt(&forcing.forcing_at(t + dt)?);
+            if !(d < dt) {
+                break;
+            }
+            dt = d;
+        }
+        let half = R::from_f64(0.5);
+        let mut halvings = 0usize;
+        loop {
+            let fm = forcing.forcing_at(t + half * dt)?;
+            let mut ledger = self.step_with(t, dt, &fm, false)?;
+            let (d_end, worst) = self.courant_dt();
+            if dt * self.p.courant <= R::from_f64(COURANT_MAX) * d_end {
+                self.next_dt = Some(d_end);
+                ledger.halvings = halvings;
+                return Ok(ledger);
+            }
+            self.roll_back();
+            if halvings >= MAX_STEP_HALVINGS || !(half * dt >= self.p.dt_min) {
+                return Err(Error::Unstable {
+                    what: "Courant number of the end-of-step state above COURANT_MAX after halving the step",
+                    index: worst,
+                    t: t.to_f64(),
+                });
+            }
+            dt = half * dt;
+            halvings += 1;
+        }
     }
 
     fn roll_back(&mut self) {
-        let velocity_form = self.p.momentum == MomentumForm::Velocity;
         for i in 0..self.h.len() {
             self.h[i] = self.h0[i];
-            if velocity_form {
-                self.qx[i] = self.h0[i] * self.qx0[i];
-                self.qy[i] = self.h0[i] * self.qy0[i];
-            } else {
-                self.qx[i] = self.qx0[i];
-                self.qy[i] = self.qy0[i];
-            }
+            // Both forms keep uⁿ in qx0/qy0; qⁿ = Hⁿ uⁿ.
+            self.qx[i] = self.h0[i] * self.qx0[i];
+            self.qy[i] = self.h0[i] * self.qy0[i];
         }
     }
 
@@ -807,6 +960,7 @@ impl<'a, R: Real> Fluid<'a, R> {
     }
 
     fn step_with(&mut self, t: R, dt: R, forcing: &Forcing<R>, min_check: bool) -> Result<Ledger> {
+        self.next_dt = None;
         if !dt.is_finite() || !t.is_finite() || !(dt > R::ZERO) {
             return Err(Error::NonFinite {
                 what: "time or time step",
@@ -829,10 +983,10 @@ impl<'a, R: Real> Fluid<'a, R> {
                 });
             }
         }
-        let r = if self.p.momentum == MomentumForm::Velocity {
-            self.step_inner::<true>(t, dt, forcing)
-        } else {
-            self.step_inner::<false>(t, dt, forcing)
+        let r = match self.p.momentum {
+            MomentumForm::Velocity => self.step_inner::<true, false>(t, dt, forcing),
+            MomentumForm::Conservative => self.step_inner::<false, false>(t, dt, forcing),
+            MomentumForm::ConservativeDonor => self.step_inner::<false, true>(t, dt, forcing),
         };
         if r.is_err() {
             self.roll_back();
@@ -843,7 +997,12 @@ impl<'a, R: Real> Fluid<'a, R> {
     #[allow(clippy::needless_range_loop)]
     /// The step body, monomorphised for the momentum form (`VEL` = velocity form) so the
     /// hot loops carry no form branches.
-    fn step_inner<const VEL: bool>(&mut self, t: R, dt: R, forcing: &Forcing<R>) -> Result<Ledger> {
+    fn step_inner<const VEL: bool, const DONOR: bool>(
+        &mut self,
+        t: R,
+        dt: R,
+        forcing: &Forcing<R>,
+    ) -> Result<Ledger> {
         let mesh = self.mesh;
         // Distinct fields as distinct slices: the optimiser then knows they do not alias.
         let boundary = self.p.boundary;
@@ -891,7 +1050,16 @@ impl<'a, R: Real> Fluid<'a, R> {
         let thin = R::from_f64(THIN_FACTOR) * hmin;
         let velocity_form = VEL;
         let one_e = R::ONE - self.p.lumping;
+        // Arrested by the yield stress: qⁿ = 0 (conservative form) or uⁿ = 0 (velocity).
+        let at_rest = |h: R, u: R, v: R| {
+            if VEL {
+                u == R::ZERO && v == R::ZERO
+            } else {
+                h * u == R::ZERO && h * v == R::ZERO
+            }
+        };
         let twelfth = R::ONE / R::from_f64(12.0);
+        let sixth = R::ONE / R::from_f64(6.0);
         let third = R::ONE / R::from_f64(3.0);
         let half = R::from_f64(0.5);
         let lap_c = self.p.lapidus;
@@ -968,23 +1136,29 @@ impl<'a, R: Real> Fluid<'a, R> {
                 ux[i] = u;
                 uy[i] = v;
             }
-            if velocity_form {
-                qx0[i] = ux[i];
-                qy0[i] = uy[i];
-            } else {
-                qx0[i] = h0[i] * ux[i];
-                qy0[i] = h0[i] * uy[i];
-            }
+            // uⁿ (both forms; the conservative form's qⁿ is Hⁿ uⁿ).
+            qx0[i] = ux[i];
+            qy0[i] = uy[i];
             cap[i] = R::ZERO;
         }
         // Thin-node cap: max |uⁿ| over the node and its neighbours (|uⁿ| once per node,
         // kept in `pout` until the first stage clears it).
+        // Donor form: wave speed |uⁿ| + √(g Hⁿ) per node in `dm` (zero again before the
+        // stages).
         for i in 0..nn {
             pout[i] = (ux[i].sq() + uy[i].sq()).sqrt();
+            if DONOR {
+                dm[i] = pout[i] + (g * h0[i].max(R::ZERO)).sqrt();
+            }
         }
+        let ell = mesh.ell();
         // Lumping transfers (M̃ − M_L) ηⁿ as pair transfers i → j, (1−e)(A/12)(ηⁿ_i − ηⁿ_j):
         // fixed for the step, blocked out of dry nodes, off where all three nodes are
-        // arrested by a yield stress (1D prototype, Bingham stopping). Same pass: the cap.
+        // arrested by a yield stress (1D prototype, Bingham stopping). In the donor form,
+        // also at most what a wave of the element's speed s_e = max(|uⁿ| + √(g Hⁿ)) sweeps
+        // out of the donor's share A/3 of the element in Δt, over its two pairs:
+        // (A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e) — the lumping then moves volume per unit time,
+        // not per step (docs/stability.md finding 3). Same pass: the thin-node cap.
         for ai in 0..na {
             let e = active_a[ai] as usize;
             let v = [
@@ -996,12 +1170,17 @@ impl<'a, R: Real> Fluid<'a, R> {
             for &i in &v {
                 cap[i] = cap[i].max(m);
             }
-            let arrested =
-                has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO);
+            let arrested = has_yield && (0..3).all(|j| at_rest(h0[v[j]], qx0[v[j]], qy0[v[j]]));
             let d = if arrested {
                 R::ZERO
             } else {
                 one_e * area[e] * twelfth
+            };
+            let sweep = if DONOR {
+                let se = dm[v[0]].max(dm[v[1]]).max(dm[v[2]]);
+                area[e] * sixth * (dt * se / ell[e]).min(R::ONE)
+            } else {
+                R::ZERO
             };
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
@@ -1009,10 +1188,20 @@ impl<'a, R: Real> Fluid<'a, R> {
                 if (tw > R::ZERO && !(h0[ni] > hmin)) || (tw < R::ZERO && !(h0[nj] > hmin)) {
                     tw = R::ZERO;
                 }
+                if DONOR {
+                    if tw > R::ZERO {
+                        tw = tw.min(sweep * h0[ni]);
+                    } else if tw < R::ZERO {
+                        tw = tw.max(-(sweep * h0[nj]));
+                    }
+                }
                 lump[3 * e + p] = tw;
             }
         }
         pout.fill(R::ZERO);
+        if DONOR {
+            dm.fill(R::ZERO);
+        }
 
         // ---- Four stages.
         for (k, &alpha) in ALPHAS.iter().enumerate() {
@@ -1099,7 +1288,7 @@ impl<'a, R: Real> Fluid<'a, R> {
                 }
                 // Lumping coefficient for the velocity form's (M̃ − M_L) uⁿ.
                 let d = if velocity_form
-                    && !(has_yield && (0..3).all(|j| qx0[v[j]] == R::ZERO && qy0[v[j]] == R::ZERO))
+                    && !(has_yield && (0..3).all(|j| at_rest(h0[v[j]], qx0[v[j]], qy0[v[j]])))
                 {
                     one_e * a * twelfth
                 } else {
@@ -1190,8 +1379,13 @@ impl<'a, R: Real> Fluid<'a, R> {
                     dm[ni] -= tp;
                     dm[nj] += tp;
                     if !velocity_form {
-                        let fx = tp * half * (ux[ni] + ux[nj]);
-                        let fy = tp * half * (uy[ni] + uy[nj]);
+                        let (fx, fy) = if DONOR {
+                            // Donor cell: the volume carries its source's uⁿ.
+                            let d = if tp > R::ZERO { ni } else { nj };
+                            (tp * qx0[d], tp * qy0[d])
+                        } else {
+                            (tp * half * (ux[ni] + ux[nj]), tp * half * (uy[ni] + uy[nj]))
+                        };
                         dqx[ni] -= fx;
                         dqx[nj] += fx;
                         dqy[ni] -= fy;
@@ -1257,7 +1451,12 @@ impl<'a, R: Real> Fluid<'a, R> {
                     hn = hs;
                 }
                 // Momentum (or velocity) predictor.
-                let (mut sx, mut sy) = (qx0[i] + mgx * inv_m, qy0[i] + mgy * inv_m);
+                let (q0x, q0y) = if velocity_form {
+                    (qx0[i], qy0[i])
+                } else {
+                    (h0[i] * qx0[i], h0[i] * qy0[i])
+                };
+                let (mut sx, mut sy) = (q0x + mgx * inv_m, q0y + mgy * inv_m);
                 if !(hn.is_finite() && sx.is_finite() && sy.is_finite()) {
                     return Err(Error::Unstable {
                         what: "non-finite fluid state",
