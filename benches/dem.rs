@@ -9,7 +9,16 @@
 //!   5 cm deep flow: one bed contact each, no pair contacts;
 //! - **dense**: a 20 × 20 × 25 simple-cubic block at spacing 0.999 d in a box, under
 //!   gravity: six particle contacts each (plus bed and walls at the faces).
+//! - **rest_90 / rest_off**: the dry bed lattice settled; every tenth row (1,000 particles)
+//!   is kept moving (each iteration its velocity is set to a small oscillation,
+//!   0.2 cos(ωk) m/s along x, ±2 mm), the other 9,000 are at rest (rest_90) or, with
+//!   resting disabled, still stepped (rest_off);
+//! - **rest_all**: the same lattice with every particle at rest: an `advance` is the
+//!   O(N) wake checks and no sub-step. Throughput counts the `N × 10` particle-steps
+//!   the fluid step stands for.
 //!
+//! The first three run with resting disabled (`rest_speed = 0`), so they measure the
+//! stepping of moving particles.
 //! Also prints the bytes of state per particle. Run: `cargo bench --bench dem`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -38,6 +47,7 @@ fn params<T: Real>() -> DemParams<T> {
         viscosity: T::from_f64(0.05),
     };
     p.ct_ratio = T::ONE;
+    p.rest_speed = T::ZERO;
     p
 }
 
@@ -116,6 +126,61 @@ enum Case {
     Dense,
 }
 
+/// The resting benchmarks: `moving_rows` = every tenth row kept moving (or none), with
+/// resting on or off.
+fn bench_rest<T: Real>(c: &mut Criterion, name: &str, moving_rows: bool, rest: bool) {
+    let bx = BoxTerrain::<T>::new(304.0 * D, 304.0 * D);
+    let dry = UniformFlow::<T>::dry();
+    let mut buf = DemBuffers::<T, 16>::new(DemLayout::new(N, CELLS_PER_PARTICLE * N));
+    let mut p = params::<T>();
+    if rest {
+        p.rest_speed = T::from_f64(0.01);
+    }
+    let mut dem = buf.dem(p).unwrap();
+    on_bed(&mut dem, &bx);
+    // Settle (and, resting on, go to rest): 0.6 s in fluid steps of 10 ms.
+    let mut t = T::ZERO;
+    for _ in 0..60 {
+        black_box(dem.advance(&bx, &dry, T::from_f64(0.01), t).unwrap());
+        t += T::from_f64(0.01);
+    }
+    let settled = dem.resting_count();
+    let movers: Vec<usize> = if moving_rows {
+        (0..N).filter(|k| (k / 100) % 10 == 0).collect()
+    } else {
+        Vec::new()
+    };
+    let dt = dem.contact_substep().unwrap();
+    let dt_fluid = dt * T::from_f64(SUBSTEPS as f64 * 0.999_999);
+    let mut k = 0u64;
+    let kick = |dem: &mut Dem<'_, T, 16>, k: u64| {
+        let v = T::from_f64(0.2 * (0.05 * SUBSTEPS as f64 * k as f64).cos());
+        for &i in &movers {
+            dem.set_velocity(i, [v, T::ZERO, T::ZERO]).unwrap();
+        }
+    };
+    kick(&mut dem, k);
+    let rep = dem.advance(&bx, &dry, dt_fluid, t).unwrap();
+    println!(
+        "{name} [{}]: {settled} of {N} at rest after settling; {} at rest, {} sub-steps per fluid step",
+        T::NAME,
+        rep.resting,
+        rep.substeps
+    );
+    let mut g = c.benchmark_group("dem_step");
+    g.throughput(Throughput::Elements((SUBSTEPS * N) as u64));
+    g.bench_function(format!("{name}_{}", T::NAME), |b| {
+        b.iter(|| {
+            k += 1;
+            kick(&mut dem, k);
+            let rep = dem.advance(&bx, &dry, dt_fluid, t).unwrap();
+            t += dt_fluid;
+            black_box(rep)
+        })
+    });
+    g.finish();
+}
+
 fn bench_case<T: Real>(c: &mut Criterion, name: &str, case: Case) {
     let side = match case {
         Case::Dense => 20.0 * 0.999 * D + D * 1.0001,
@@ -180,6 +245,9 @@ fn dem_benches(c: &mut Criterion) {
         bench_case::<f64>(c, name, case);
         bench_case::<f32>(c, name, case);
     }
+    bench_rest::<f64>(c, "rest_off", true, false);
+    bench_rest::<f64>(c, "rest_90", true, true);
+    bench_rest::<f64>(c, "rest_all", false, true);
 }
 
 criterion_group!(benches, dem_benches);

@@ -19,7 +19,8 @@ pub struct ParticleView<'v, R> {
     pub position: &'v [R],
     /// Radii, m.
     pub radius: &'v [R],
-    /// State code of each particle (0 moving, 1 deposited, 2 exited); use
+    /// State code of each particle (0 moving, 1 deposited, 2 exited, 3 resting: an
+    /// obstacle that does not move); use
     /// [`ParticleView::is_active`].
     pub active: &'v [u32],
     /// Number of particles.
@@ -325,7 +326,9 @@ impl<'a, R: Real> NeighbourList<'a, R> {
         let half = self.skin * R::from_f64(0.5);
         let lim = half * half;
         for i in 0..view.len {
-            if !view.is_active(i) {
+            // A resting particle has not moved since it was put to rest, when it was
+            // within the bound: it still is.
+            if !view.is_active(i) || view.active[i] == super::STATE_RESTING {
                 continue;
             }
             let mut d2 = R::ZERO;

@@ -40,6 +40,35 @@
 //! position); the vertical component is the lead's to decide (a depth-averaged fluid has
 //! no vertical momentum).
 //!
+//! ## Resting particles (sleeping)
+//! A deposit is not stepped like a moving particle ("dry elements and absent physics cost
+//! nothing"). With [`DemParams::rest_speed`] `v_r > 0`:
+//! - **calm**: after each sub-step a particle is calm when `|v| < v_r`, it touched the bed,
+//!   a wall or another particle, and it is dry or the fluid at it is slower than `v_r`;
+//!   its calm time grows by the sub-step, and any other sub-step resets it to 0;
+//! - **rest**: at the end of a fluid step, a particle calm for [`DemParams::rest_time`]
+//!   is put to rest, provided each of its particle partners in contact is resting or put
+//!   to rest with it (a group decision, iterated to a fixed point). It keeps its position
+//!   and contact histories (overlaps and tangential springs frozen), its velocity is set
+//!   to 0, and the fluid force at zero velocity `F_ref = F_B e_z + D(|u|) u` is recorded;
+//! - **skipped**: a resting particle takes no part in body forces, contact forces or
+//!   integration, and applies no drag to the fluid (its drag impulse is 0: it is in fluid
+//!   slower than `v_r`, and woken as soon as that changes). It stays in the neighbour
+//!   search as an obstacle; the Verlet-list validity check skips it (it does not move);
+//! - **wake**: (a) at the start of every fluid step, when the fluid at it is faster than
+//!   `v_r` or `|F − F_ref| > `[`DemParams::rest_force_ratio`]` m g`; (b) at the start of
+//!   every sub-step, when an awake particle overlaps it; (c) by
+//!   [`Dem::set_velocity`]. A woken particle wakes the resting particles in contact with
+//!   it, transitively (its support may go; they may be supported by it);
+//! - when no particle is awake, [`Dem::advance`] takes no sub-step: its cost is the O(N)
+//!   wake checks.
+//!
+//! Energy: putting to rest removes the kinetic energy `½ m v² < ½ m v_r²` and nothing
+//! else (positions, overlaps and springs are kept); waking starts from `v = 0` with the
+//! same positions and springs, so neither can create energy (`tests/dem_rest.rs`).
+//! Invariant: no awake particle overlaps a resting one during force evaluation, so every
+//! contact force acts between two integrated particles (or a particle and the terrain).
+//!
 //! ## Storage
 //! Everything lives in three caller buffers sized by [`DemLayout`]: scalars `R`, `u32`
 //! words, and one fixed-capacity contact-history list per particle ([`ContactList`]).
@@ -195,6 +224,21 @@ pub struct DemParams<R> {
     /// `r_i + r_j + skin` are listed and the list is kept until a particle has moved
     /// `skin/2`. 0 rebuilds the cell grid every sub-step. Results do not depend on it.
     pub skin_ratio: R,
+    /// Rest (sleep) speed, m/s (≥ 0; **0 disables resting**). A particle that stays slower
+    /// than this, in contact with something, in fluid slower than this (or dry), for
+    /// [`DemParams::rest_time`], together with all its particle partners, is put to rest:
+    /// frozen, skipped in integration and force evaluation (see "Resting particles" in the
+    /// module doc). Default 0.01 m/s (0.6 % of `√(g R)` for a 0.25 m boulder, 0.2 % for a
+    /// 3 m one; a sleeping particle loses at most `½ m v²` = 5·10⁻⁵ J/kg).
+    pub rest_speed: R,
+    /// Time (s, > 0) a particle must satisfy the rest criterion without interruption
+    /// before it may be put to rest. Default 0.5 s: a particle creeping from rest with an
+    /// acceleration below `rest_speed / rest_time` = 0.02 m/s² (0.2 % g) can be frozen.
+    pub rest_time: R,
+    /// Wake threshold on the fluid force (dimensionless, > 0): a resting particle wakes
+    /// when its buoyant weight plus drag at zero velocity changes by more than this times
+    /// its weight `m g` from the value it had when put to rest. Default 0.02.
+    pub rest_force_ratio: R,
 }
 
 impl<R: Real> DemParams<R> {
@@ -202,7 +246,8 @@ impl<R: Real> DemParams<R> {
     /// g = 9.81 m/s², water (1000 kg/m³, dry below 1 mm), `C_d = 0.44`, `K_T/K_N = 2/7`,
     /// no tangential dashpot, μ_f = 0.5 everywhere, sub-step factor 0.05 (t_c/20), at most
     /// 10⁶ sub-steps,
-    /// deposited below 1 mm/s, neighbour skin 0.2 R_max.
+    /// deposited below 1 mm/s, neighbour skin 0.2 R_max, resting below 0.01 m/s for
+    /// 0.5 s, woken by a fluid-force change of 2 % of the weight.
     pub fn new(stiffness: Stiffness<R>, restitution: R) -> Self {
         let f = R::from_f64;
         DemParams {
@@ -221,6 +266,9 @@ impl<R: Real> DemParams<R> {
             max_substeps: 1_000_000,
             deposit_speed: f(1e-3),
             skin_ratio: f(0.2),
+            rest_speed: f(0.01),
+            rest_time: f(0.5),
+            rest_force_ratio: f(0.02),
         }
     }
 
@@ -300,6 +348,15 @@ impl<R: Real> DemParams<R> {
         if !(fin(self.skin_ratio) && self.skin_ratio >= R::ZERO) {
             return bad("skin_ratio", "finite, >= 0");
         }
+        if !(fin(self.rest_speed) && self.rest_speed >= R::ZERO) {
+            return bad("rest_speed", "finite, >= 0 m/s (0 disables resting)");
+        }
+        if !(fin(self.rest_time) && self.rest_time > R::ZERO) {
+            return bad("rest_time", "finite, > 0 s");
+        }
+        if !(fin(self.rest_force_ratio) && self.rest_force_ratio > R::ZERO) {
+            return bad("rest_force_ratio", "finite, > 0");
+        }
         Ok(())
     }
 }
@@ -325,7 +382,8 @@ pub enum ParticleState<R> {
     /// Moving with the flow or under gravity.
     Moving,
     /// Touching the bed and slower than [`DemParams::deposit_speed`] at the end of the
-    /// last fluid step (still simulated: it can be entrained again).
+    /// last fluid step (still simulated: it can be entrained again), or at rest
+    /// ([`Dem::is_resting`]: frozen until woken, possibly on other resting particles).
     Deposited,
     /// Left the mesh; no longer simulated.
     Exited {
@@ -341,6 +399,8 @@ pub enum ParticleState<R> {
 pub(crate) const STATE_MOVING: u32 = 0;
 pub(crate) const STATE_DEPOSITED: u32 = 1;
 pub(crate) const STATE_EXITED: u32 = 2;
+/// At rest (sleeping): frozen, an obstacle for the others, reported as deposited.
+pub(crate) const STATE_RESTING: u32 = 3;
 
 /// Kinds of contact partner, in the top bits of a [`Contact`] key.
 const KIND_PARTICLE: u64 = 0;
@@ -372,12 +432,12 @@ pub type ContactList<R, const C: usize> = heapless::Vec<Contact<R>, C>;
 
 /// Scalars per particle: position 3, velocity 3, force 3, fluid velocity 3, drag
 /// coefficient 1, radius 1, mass 1, density 1, drag impulse 3, drag position 3, exit
-/// time 1, neighbour-list reference position 3.
-pub const REALS_PER_PARTICLE: usize = 26;
+/// time 1, neighbour-list reference position 3, calm time 1, fluid force at rest 3.
+pub const REALS_PER_PARTICLE: usize = 30;
 /// Default neighbour-list slots per particle (partners of higher index within reach).
 pub const DEFAULT_NEIGHBOURS: usize = 32;
-/// `u32` words per particle outside the grid: state, element, drag element.
-pub const WORDS_PER_PARTICLE: usize = 3;
+/// `u32` words per particle outside the grid: state, element, drag element, rest flags.
+pub const WORDS_PER_PARTICLE: usize = 4;
 
 /// Buffer sizes for a particle capacity and a grid cell capacity.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -453,6 +513,10 @@ pub struct DemStepReport<R> {
     pub contacts: u32,
     /// Largest overlap over the step as a fraction of the smaller diameter in contact.
     pub max_overlap_ratio: R,
+    /// Particles at rest at the end of the step.
+    pub resting: u32,
+    /// Wake-ups during the step (a particle woken twice counts twice).
+    pub woken: u32,
 }
 
 /// Constants derived once from [`DemParams`].
@@ -490,7 +554,15 @@ struct Store<'a, R, const C: usize> {
     jdrag: &'a mut [R],
     dpos: &'a mut [R],
     exit_t: &'a mut [R],
+    /// Time (s) the rest criterion has held without interruption.
+    calm_t: &'a mut [R],
+    /// Buoyant weight plus drag at zero velocity (N) when put to rest.
+    fref: &'a mut [R],
     state: &'a mut [u32],
+    /// Per-sub-step flags of the rest bookkeeping (`step::FLAG_*`).
+    rest: &'a mut [u32],
+    /// A particle was woken outside [`Dem::advance`]: propagate to its resting partners.
+    wake_pending: bool,
     elem: &'a mut [u32],
     delem: &'a mut [u32],
     contacts: &'a mut [ContactList<R, C>],
@@ -552,10 +624,13 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         let dpos = cr.take(3 * n, "drag positions")?;
         let exit_t = cr.take(n, "exit times")?;
         let nl_reals = cr.take(3 * n, "neighbour list reference positions")?;
+        let calm_t = cr.take(n, "calm times")?;
+        let fref = cr.take(3 * n, "fluid forces at rest")?;
         let mut cw = Carve::new(words);
         let state = cw.take(n, "particle states")?;
         let elem = cw.take(n, "particle elements")?;
         let delem = cw.take(n, "drag elements")?;
+        let rest = cw.take(n, "rest flags")?;
         if layout.neighbours == 0 {
             return Err(Error::BadParameter {
                 what: "neighbours per particle",
@@ -609,7 +684,11 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
                 jdrag,
                 dpos,
                 exit_t,
+                calm_t,
+                fref,
                 state,
+                rest,
+                wake_pending: false,
                 elem,
                 delem,
                 contacts,
@@ -684,6 +763,11 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         s.mass[i] = mass;
         s.density[i] = p.density;
         s.exit_t[i] = R::ZERO;
+        s.calm_t[i] = R::ZERO;
+        for k in 0..3 {
+            s.fref[3 * i + k] = R::ZERO;
+        }
+        s.rest[i] = 0;
         s.state[i] = STATE_MOVING;
         s.elem[i] = e;
         s.delem[i] = e;
@@ -725,6 +809,12 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         for (k, x) in v.iter().enumerate() {
             self.store.vel[3 * i + k] = *x;
         }
+        // Launched: a resting particle wakes (its resting partners at the next advance).
+        self.store.calm_t[i] = R::ZERO;
+        if self.store.state[i] == STATE_RESTING {
+            self.store.state[i] = STATE_MOVING;
+            self.store.wake_pending = true;
+        }
         Ok(())
     }
 
@@ -752,7 +842,7 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
     pub fn state(&self, i: usize) -> Option<ParticleState<R>> {
         (i < self.store.len).then(|| match self.store.state[i] {
             STATE_MOVING => ParticleState::Moving,
-            STATE_DEPOSITED => ParticleState::Deposited,
+            STATE_DEPOSITED | STATE_RESTING => ParticleState::Deposited,
             _ => {
                 let p = &self.store.pos;
                 ParticleState::Exited {
@@ -762,6 +852,21 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
                 }
             }
         })
+    }
+
+    /// Whether particle `i` is at rest (sleeping: frozen and skipped until woken; its
+    /// [`Dem::state`] is [`ParticleState::Deposited`]).
+    pub fn is_resting(&self, i: usize) -> Option<bool> {
+        (i < self.store.len).then(|| self.store.state[i] == STATE_RESTING)
+    }
+
+    /// Number of particles at rest.
+    pub fn resting_count(&self) -> usize {
+        let s = &self.store;
+        s.state[..s.len]
+            .iter()
+            .filter(|&&x| x == STATE_RESTING)
+            .count()
     }
 
     /// Contact history of particle `i` (bed, walls, and particles of higher index).

@@ -7,11 +7,26 @@ use super::{add3, set3, v3};
 use super::{
     Contact, DemParams, DemStepReport, Derived, FlowField, Locate, PairSearch, ParticleView,
     Stiffness, Store, Terrain, KIND_BED, KIND_PARTICLE, KIND_WALL, STATE_DEPOSITED, STATE_EXITED,
-    STATE_MOVING,
+    STATE_MOVING, STATE_RESTING,
 };
 use crate::error::{Error, Result};
 use crate::real::Real;
 use nalgebra::Vector3;
+
+/// Rest flag: the particle touched something in the last contact evaluation.
+const FLAG_TOUCHED: u32 = 1;
+/// Rest flag: the particle is a candidate to be put to rest at the end of this step.
+const FLAG_CAND: u32 = 2;
+/// Rest flag: the particle was wet in the last body-force evaluation.
+const FLAG_WET: u32 = 4;
+/// Rest flag: an awake particle overlaps this resting one.
+const FLAG_WAKE: u32 = 8;
+
+/// Whether particle `i` is awake: in the domain and not resting.
+#[inline]
+fn awake(state: u32) -> bool {
+    state != STATE_EXITED && state != STATE_RESTING
+}
 
 /// `factor × t_c` for the lightest pair.
 pub(super) fn contact_dt<R: Real, const C: usize>(
@@ -92,12 +107,20 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
         exited: 0,
         contacts: 0,
         max_overlap_ratio: R::ZERO,
+        resting: 0,
+        woken: 0,
     };
     let Some(dt_c) = contact_dt(params, derived, s) else {
         rep.dt_min = R::ZERO;
         return Ok(rep);
     };
-    let mut remaining = dt_fluid;
+    let rest_on = params.rest_speed > R::ZERO;
+    if rest_on || s.wake_pending {
+        rep.woken += wake_by_flow(params, s, flow, rest_on);
+    }
+    // Nothing awake: no sub-step (the O(N) checks above are the whole cost).
+    let any_awake = (0..n).any(|i| awake(s.state[i]));
+    let mut remaining = if any_awake { dt_fluid } else { R::ZERO };
     let mut elapsed = R::ZERO;
     while remaining > R::ZERO {
         if rep.substeps >= params.max_substeps {
@@ -106,6 +129,17 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
                 index: 0,
                 t: (t + elapsed).to_f64(),
             });
+        }
+        // 0. Neighbour search (positions as at the sub-step's start) and wake-up of the
+        // resting particles an awake one overlaps.
+        search.build(&ParticleView {
+            position: &s.pos[..3 * n],
+            radius: &s.radius[..n],
+            active: &s.state[..n],
+            len: n,
+        })?;
+        if rest_on {
+            rep.woken += wake_by_contact(s, search);
         }
         // 1. Body forces (eqs 13-15) and the drag relaxation limit.
         let tau = body_forces(params, s, flow);
@@ -124,18 +158,15 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
             remaining / R::from_f64(nsteps as f64)
         };
         // 2. Contacts (eqs 16-21).
-        search.build(&ParticleView {
-            position: &s.pos[..3 * n],
-            radius: &s.radius[..n],
-            active: &s.state[..n],
-            len: n,
-        })?;
         let (ncontacts, ovl) = contact_forces(params, derived, s, terrain, search, dt)?;
         rep.contacts = rep.contacts.max(ncontacts);
         rep.max_overlap_ratio = rep.max_overlap_ratio.max(ovl);
         // 3. Integration and location.
         elapsed += dt;
         rep.exited += integrate(s, terrain, dt, t + elapsed)?;
+        if rest_on {
+            calm_update(params, s, dt);
+        }
         remaining = if nsteps <= 1 { R::ZERO } else { remaining - dt };
         rep.substeps += 1;
         rep.dt_min = rep.dt_min.min(dt);
@@ -144,9 +175,13 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     if rep.substeps == 0 {
         rep.dt_min = R::ZERO;
     }
-    // Deposited: slow and touching the bed.
+    if rest_on {
+        put_to_rest(params, s, flow);
+    }
+    // Deposited: slow and touching the bed (resting particles stay resting).
     for i in 0..n {
-        if s.state[i] == STATE_EXITED {
+        if !awake(s.state[i]) {
+            rep.resting += (s.state[i] == STATE_RESTING) as u32;
             continue;
         }
         let v = v3(s.vel, i);
@@ -174,7 +209,7 @@ fn body_forces<R: Real, const C: usize, F: FlowField<R>>(
         s.force[3 * i + 1] = R::ZERO;
         s.force[3 * i + 2] = R::ZERO;
         s.dcoef[i] = R::ZERO;
-        if s.state[i] == STATE_EXITED {
+        if !awake(s.state[i]) {
             continue;
         }
         let x = v3(s.pos, i);
@@ -187,6 +222,11 @@ fn body_forces<R: Real, const C: usize, F: FlowField<R>>(
         } else {
             (R::ZERO, R::ZERO)
         };
+        if wet {
+            s.rest[i] |= FLAG_WET;
+        } else {
+            s.rest[i] &= !FLAG_WET;
+        }
         // Eq 14 (plain weight when dry).
         s.force[3 * i + 2] = forces::buoyant_weight(m, params.fluid_density, vol, params.gravity);
         s.uflow[3 * i] = fs.u;
@@ -241,7 +281,7 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     let mut count: u32 = 0;
     let mut max_ovl = R::ZERO;
     for i in 0..n {
-        if s.state[i] == STATE_EXITED {
+        if !awake(s.state[i]) {
             continue;
         }
         let xi_pos = v3(s.pos, i);
@@ -295,8 +335,9 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
             let pos = &*s.pos;
             let radius = &*s.radius;
             let state = &*s.state;
+            // A resting `j` cannot overlap: `wake_by_contact` woke it.
             search.candidates(i, |j| {
-                if j >= n || j <= i || state[j] == STATE_EXITED {
+                if j >= n || j <= i || !awake(state[j]) {
                     return;
                 }
                 let d = xi_pos - v3(pos, j);
@@ -402,10 +443,14 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
             add3(s.force, i, &f);
             if let Some(j) = c.other {
                 add3(s.force, j, &(-f));
+                s.rest[j] |= FLAG_TOUCHED;
             }
             max_ovl = max_ovl.max(c.overlap / dmin);
         }
         count += cands.len() as u32;
+        if !cands.is_empty() {
+            s.rest[i] |= FLAG_TOUCHED;
+        }
         // Copy only the live entries (assigning the whole list would copy its capacity).
         let list = &mut s.contacts[i];
         list.clear();
@@ -426,7 +471,7 @@ fn integrate<R: Real, const C: usize, T: Terrain<R>>(
     let half = R::from_f64(0.5);
     let mut exited = 0;
     for i in 0..s.len {
-        if s.state[i] == STATE_EXITED {
+        if !awake(s.state[i]) {
             continue;
         }
         let m = s.mass[i];
@@ -467,4 +512,281 @@ fn integrate<R: Real, const C: usize, T: Terrain<R>>(
         }
     }
     Ok(exited)
+}
+
+/// Wakes particle `i` (velocity already 0: it was frozen).
+#[inline]
+fn wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>, i: usize) {
+    s.state[i] = STATE_MOVING;
+    s.calm_t[i] = R::ZERO;
+    s.rest[i] = 0;
+}
+
+/// Buoyant weight (eq 14) plus the drag (eq 15) at zero particle velocity, N, on particle
+/// `i` in the current flow; with the squared fluid speed (m²/s², 0 when dry).
+fn fluid_force_at_rest<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &Store<'_, R, C>,
+    i: usize,
+    flow: &F,
+) -> (Vector3<R>, R) {
+    let x = v3(s.pos, i);
+    let r = s.radius[i];
+    let m = s.mass[i];
+    let fs = flow.sample(s.elem[i], x.x, x.y);
+    let wet = fs.depth > params.dry_depth && fs.depth.is_finite() && fs.eta.is_finite();
+    let (vol, area) = if wet {
+        forces::submerged_cap(r, x.z, fs.eta)
+    } else {
+        (R::ZERO, R::ZERO)
+    };
+    let fz = forces::buoyant_weight(m, params.fluid_density, vol, params.gravity);
+    let mut f = Vector3::new(R::ZERO, R::ZERO, fz);
+    if !wet {
+        return (f, R::ZERO);
+    }
+    let u = Vector3::new(fs.u, fs.v, R::ZERO);
+    if area > R::ZERO {
+        let dc =
+            forces::drag_coefficient(&params.drag, area, r + r, params.fluid_density, norm(&u));
+        f += u * dc.d;
+    }
+    (f, u.dot(&u))
+}
+
+/// Start of a fluid step: wakes every resting particle whose fluid is faster than
+/// `rest_speed` or whose fluid force moved by more than `rest_force_ratio × m g` since it
+/// was put to rest, then their resting partners. Returns the number woken.
+fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    flow: &F,
+    rest_on: bool,
+) -> u32 {
+    let mut woke = 0;
+    let mut any = s.wake_pending;
+    s.wake_pending = false;
+    let rs2 = params.rest_speed * params.rest_speed;
+    let ratio = params.rest_force_ratio * params.gravity;
+    for i in 0..s.len {
+        if s.state[i] != STATE_RESTING {
+            continue;
+        }
+        // Resting switched off since: everything wakes.
+        let wakes = !rest_on || {
+            let (f, u2) = fluid_force_at_rest(params, s, i, flow);
+            let df = f - v3(s.fref, i);
+            let lim = ratio * s.mass[i];
+            // Negated comparisons: a non-finite sample wakes.
+            !(u2 < rs2) || !(df.dot(&df) <= lim * lim)
+        };
+        if wakes {
+            wake(s, i);
+            woke += 1;
+            any = true;
+        }
+    }
+    if any {
+        woke += propagate_wake(s);
+    }
+    woke
+}
+
+/// Wakes every resting particle in contact (by the histories) with an awake one, to a
+/// fixed point: a woken particle may have supported, or been supported by, the others.
+fn propagate_wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>) -> u32 {
+    let n = s.len;
+    let mut woke = 0;
+    loop {
+        let mut changed = false;
+        for i in 0..n {
+            if s.state[i] == STATE_EXITED {
+                continue;
+            }
+            for k in 0..s.contacts[i].len() {
+                let key = s.contacts[i][k].key;
+                if key >> 32 != KIND_PARTICLE {
+                    continue;
+                }
+                let j = (key as u32) as usize;
+                if j >= n || s.state[j] == STATE_EXITED {
+                    continue;
+                }
+                let (ri, rj) = (s.state[i] == STATE_RESTING, s.state[j] == STATE_RESTING);
+                if ri != rj {
+                    wake(s, if ri { i } else { j });
+                    woke += 1;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return woke;
+        }
+    }
+}
+
+/// Start of a sub-step (after the search is built): wakes every resting particle that an
+/// awake one overlaps, then their resting partners. A resting particle outside the box of
+/// the awake ones (grown by the radii) is not searched. Returns the number woken.
+fn wake_by_contact<R: Real, const C: usize, S: PairSearch<R>>(
+    s: &mut Store<'_, R, C>,
+    search: &S,
+) -> u32 {
+    let n = s.len;
+    let mut lo = [R::MAX; 3];
+    let mut hi = [-R::MAX; 3];
+    let mut r_aw = R::ZERO;
+    let (mut any_awake, mut any_rest) = (false, false);
+    for i in 0..n {
+        match s.state[i] {
+            STATE_EXITED => {}
+            STATE_RESTING => any_rest = true,
+            _ => {
+                any_awake = true;
+                r_aw = r_aw.max(s.radius[i]);
+                for k in 0..3 {
+                    lo[k] = lo[k].min(s.pos[3 * i + k]);
+                    hi[k] = hi[k].max(s.pos[3 * i + k]);
+                }
+            }
+        }
+    }
+    if !(any_awake && any_rest) {
+        return 0;
+    }
+    let mut hits = 0u32;
+    for i in 0..n {
+        let st = s.state[i];
+        if st == STATE_EXITED {
+            continue;
+        }
+        let ri = s.radius[i];
+        let i_rest = st == STATE_RESTING;
+        if i_rest {
+            let g = ri + r_aw;
+            let outside = (0..3).any(|k| {
+                let x = s.pos[3 * i + k];
+                x + g < lo[k] || x - g > hi[k]
+            });
+            if outside {
+                continue;
+            }
+        }
+        let xi = v3(s.pos, i);
+        let pos = &*s.pos;
+        let radius = &*s.radius;
+        let state = &*s.state;
+        let rest = &mut *s.rest;
+        search.candidates(i, |j| {
+            if j >= n || j <= i || state[j] == STATE_EXITED {
+                return;
+            }
+            if (state[j] == STATE_RESTING) == i_rest {
+                return;
+            }
+            let d = xi - v3(pos, j);
+            let rs = ri + radius[j];
+            if d.dot(&d) < rs * rs {
+                let k = if i_rest { i } else { j };
+                if rest[k] & FLAG_WAKE == 0 {
+                    rest[k] |= FLAG_WAKE;
+                    hits += 1;
+                }
+            }
+        });
+    }
+    if hits == 0 {
+        return 0;
+    }
+    for i in 0..n {
+        if s.state[i] == STATE_RESTING && s.rest[i] & FLAG_WAKE != 0 {
+            wake(s, i);
+        }
+    }
+    hits + propagate_wake(s)
+}
+
+/// End of a sub-step: the calm time of every awake particle grows by `dt` if it is slower
+/// than `rest_speed`, touched something, and is dry or in fluid slower than `rest_speed`;
+/// else it is reset.
+fn calm_update<R: Real, const C: usize>(params: &DemParams<R>, s: &mut Store<'_, R, C>, dt: R) {
+    let rs2 = params.rest_speed * params.rest_speed;
+    for i in 0..s.len {
+        if !awake(s.state[i]) {
+            continue;
+        }
+        let flags = s.rest[i];
+        s.rest[i] = flags & !FLAG_TOUCHED;
+        let v = v3(s.vel, i);
+        let u = v3(s.uflow, i);
+        let calm = flags & FLAG_TOUCHED != 0
+            && v.dot(&v) < rs2
+            && (flags & FLAG_WET == 0 || u.dot(&u) < rs2);
+        s.calm_t[i] = if calm { s.calm_t[i] + dt } else { R::ZERO };
+    }
+}
+
+/// End of a fluid step: puts to rest every particle calm for `rest_time` whose particle
+/// partners in contact are all resting or put to rest with it (fixed point).
+fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    flow: &F,
+) {
+    let n = s.len;
+    let mut any = false;
+    for i in 0..n {
+        if awake(s.state[i]) && s.calm_t[i] >= params.rest_time {
+            s.rest[i] |= FLAG_CAND;
+            any = true;
+        }
+    }
+    if !any {
+        return;
+    }
+    let ok =
+        |s: &Store<'_, R, C>, i: usize| s.state[i] == STATE_RESTING || s.rest[i] & FLAG_CAND != 0;
+    loop {
+        let mut changed = false;
+        for i in 0..n {
+            if s.state[i] == STATE_EXITED {
+                continue;
+            }
+            for k in 0..s.contacts[i].len() {
+                let key = s.contacts[i][k].key;
+                if key >> 32 != KIND_PARTICLE {
+                    continue;
+                }
+                let j = (key as u32) as usize;
+                if j >= n || s.state[j] == STATE_EXITED {
+                    continue;
+                }
+                let (oi, oj) = (ok(s, i), ok(s, j));
+                if s.rest[i] & FLAG_CAND != 0 && !oj {
+                    s.rest[i] &= !FLAG_CAND;
+                    changed = true;
+                }
+                if s.rest[j] & FLAG_CAND != 0 && !oi {
+                    s.rest[j] &= !FLAG_CAND;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    for i in 0..n {
+        if s.rest[i] & FLAG_CAND == 0 {
+            continue;
+        }
+        s.rest[i] = 0;
+        s.state[i] = STATE_RESTING;
+        for k in 0..3 {
+            s.vel[3 * i + k] = R::ZERO;
+        }
+        let (f, _) = fluid_force_at_rest(params, s, i, flow);
+        set3(s.fref, i, &f);
+    }
 }
