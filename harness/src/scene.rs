@@ -272,6 +272,7 @@ struct RawDem {
     drag: Option<DragLaw>,
     substep_factor: Option<f64>,
     coupling: Option<Coupling>,
+    rest_speed: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -505,6 +506,10 @@ pub struct DemParams {
     pub substep_factor: f64,
     /// Coupling.
     pub coupling: Coupling,
+    /// Rest (sleep) speed, m/s: a boulder slower than this, in contact, in fluid slower
+    /// than this (or dry), for 0.5 s is frozen until woken (kernel
+    /// `DemParams::rest_speed`); 0 disables resting. Default 0.01.
+    pub rest_speed: f64,
 }
 
 /// A named probe point.
@@ -2030,5 +2035,14 @@ fn resolve_dem(cx: &Ctx<'_>, d: &RawDem) -> Result<DemParams> {
             "(DEM steps per contact duration)",
         )?,
         coupling: d.coupling.unwrap_or_default(),
+        rest_speed: cx.range(
+            "dem.rest_speed",
+            d.rest_speed.unwrap_or(0.01),
+            0.0,
+            10.0,
+            false,
+            false,
+            "m/s (0 disables resting)",
+        )?,
     })
 }
