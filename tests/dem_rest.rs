@@ -397,3 +397,30 @@ fn determinism_and_oracle_with_resting() {
     assert!(max_rest as usize > NP / 2);
     assert!(woken > 0);
 }
+
+/// A long fluid step (a dry start) is not stepped in full once everything rests: one
+/// `advance` of 5 s for a marble dropped from 2 mm. Norms: at rest at the end; fewer
+/// than a fifth of the sub-steps of the run without resting; resting position within
+/// 1 µm of that run's.
+#[test]
+fn long_fluid_step_stops_when_all_rest() {
+    let plane = FlatPlane::new(0.0, 10.0);
+    let dry = UniformFlow::dry();
+    let mut out = Vec::new();
+    for rest in [true, false] {
+        let (mut buf, p) = resting_target(rest);
+        let mut dem = buf.dem(p).unwrap();
+        dem.insert(&plane, ball(0.0, 0.0, R + 0.002, [0.0; 3]))
+            .unwrap();
+        let rep = dem.advance(&plane, &dry, 5.0, 0.0).unwrap();
+        assert_eq!(rep.resting, rest as u32);
+        out.push((rep.substeps, dem.position(0).unwrap()));
+    }
+    let dz = (out[0].1[2] - out[1].1[2]).abs();
+    println!(
+        "long step: {} sub-steps (resting) vs {} (no resting); z diff {dz:.2e} m",
+        out[0].0, out[1].0
+    );
+    assert!(out[0].0 * 5 < out[1].0);
+    assert!(dz < 1e-6);
+}

@@ -46,7 +46,9 @@
 //! - **calm**: after each sub-step a particle is calm when `|v| < v_r`, it touched the bed,
 //!   a wall or another particle, and it is dry or the fluid at it is slower than `v_r`;
 //!   its calm time grows by the sub-step, and any other sub-step resets it to 0;
-//! - **rest**: at the end of a fluid step, a particle calm for [`DemParams::rest_time`]
+//! - **rest**: at the end of a fluid step (and every 64 sub-steps within it, the rest
+//!   of the step being skipped once nothing is awake), a particle calm for
+//!   [`DemParams::rest_time`]
 //!   is put to rest, provided each of its particle partners in contact is resting or put
 //!   to rest with it (a group decision, iterated to a fixed point). It keeps its position
 //!   and contact histories (overlaps and tangential springs frozen), its velocity is set

@@ -22,6 +22,9 @@ const FLAG_WET: u32 = 4;
 /// Rest flag: an awake particle overlaps this resting one.
 const FLAG_WAKE: u32 = 8;
 
+/// Sub-steps between the rest decisions inside a fluid step (also taken at its end).
+const REST_CHECK: u32 = 64;
+
 /// Whether particle `i` is awake: in the domain and not resting.
 #[inline]
 fn awake(state: u32) -> bool {
@@ -164,11 +167,21 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
         // 3. Integration and location.
         elapsed += dt;
         rep.exited += integrate(s, terrain, dt, t + elapsed)?;
-        if rest_on {
-            calm_update(params, s, dt);
-        }
         remaining = if nsteps <= 1 { R::ZERO } else { remaining - dt };
         rep.substeps += 1;
+        // Rest decisions every `REST_CHECK` sub-steps too, so that a long fluid step
+        // (a dry start) is not stepped in full once everything has settled; with nothing
+        // left awake the rest of the fluid step is skipped (nothing would change).
+        if rest_on
+            && calm_update(params, s, dt)
+            && rep.substeps % REST_CHECK == 0
+            && remaining > R::ZERO
+        {
+            put_to_rest(params, s, flow);
+            if !(0..n).any(|i| awake(s.state[i])) {
+                remaining = R::ZERO;
+            }
+        }
         rep.dt_min = rep.dt_min.min(dt);
         rep.dt_max = rep.dt_max.max(dt);
     }
@@ -709,9 +722,14 @@ fn wake_by_contact<R: Real, const C: usize, S: PairSearch<R>>(
 
 /// End of a sub-step: the calm time of every awake particle grows by `dt` if it is slower
 /// than `rest_speed`, touched something, and is dry or in fluid slower than `rest_speed`;
-/// else it is reset.
-fn calm_update<R: Real, const C: usize>(params: &DemParams<R>, s: &mut Store<'_, R, C>, dt: R) {
+/// else it is reset. Returns whether some particle has been calm for `rest_time`.
+fn calm_update<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    dt: R,
+) -> bool {
     let rs2 = params.rest_speed * params.rest_speed;
+    let mut ready = false;
     for i in 0..s.len {
         if !awake(s.state[i]) {
             continue;
@@ -724,7 +742,9 @@ fn calm_update<R: Real, const C: usize>(params: &DemParams<R>, s: &mut Store<'_,
             && v.dot(&v) < rs2
             && (flags & FLAG_WET == 0 || u.dot(&u) < rs2);
         s.calm_t[i] = if calm { s.calm_t[i] + dt } else { R::ZERO };
+        ready |= s.calm_t[i] >= params.rest_time;
     }
+    ready
 }
 
 /// End of a fluid step: puts to rest every particle calm for `rest_time` whose particle
