@@ -506,8 +506,8 @@ pub struct DemParams {
     pub substep_factor: f64,
     /// Coupling.
     pub coupling: Coupling,
-    /// Rest (sleep) speed, m/s: a boulder slower than this, in contact, in fluid slower
-    /// than this (or dry), for 0.5 s is frozen until woken (kernel
+    /// Rest (sleep) speed, m/s: a boulder drifting less than this on average, in contact,
+    /// in fluid slower than this (or dry), for 0.5 s is frozen until woken (kernel
     /// `DemParams::rest_speed`); 0 disables resting. Default 0.01.
     pub rest_speed: f64,
 }

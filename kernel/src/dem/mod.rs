@@ -43,9 +43,12 @@
 //! ## Resting particles (sleeping)
 //! A deposit is not stepped like a moving particle ("dry elements and absent physics cost
 //! nothing"). With [`DemParams::rest_speed`] `v_r > 0`:
-//! - **calm**: after each sub-step a particle is calm when `|v| < v_r`, it touched the bed,
-//!   a wall or another particle, and it is dry or the fluid at it is slower than `v_r`;
-//!   its calm time grows by the sub-step, and any other sub-step resets it to 0;
+//! - **calm**: after each sub-step a particle is calm when it touched the bed, a wall or
+//!   another particle, it is dry or the fluid at it is slower than `v_r`, `|v| < 10 v_r`
+//!   (a deposit's undamped tangential springs ring at a few cm/s), and it has moved less
+//!   than `v_r × rest_time` since its calm window began (net drift below `v_r` on
+//!   average); its calm time grows by the sub-step, and any other sub-step restarts the
+//!   window;
 //! - **rest**: at the end of a fluid step (and every 64 sub-steps within it, the rest
 //!   of the step being skipped once nothing is awake), a particle calm for
 //!   [`DemParams::rest_time`]
@@ -65,7 +68,7 @@
 //! - when no particle is awake, [`Dem::advance`] takes no sub-step: its cost is the O(N)
 //!   wake checks.
 //!
-//! Energy: putting to rest removes the kinetic energy `½ m v² < ½ m v_r²` and nothing
+//! Energy: putting to rest removes the kinetic energy `½ m v² < ½ m (10 v_r)²` and nothing
 //! else (positions, overlaps and springs are kept); waking starts from `v = 0` with the
 //! same positions and springs, so neither can create energy (`tests/dem_rest.rs`).
 //! Invariant: no awake particle overlaps a resting one during force evaluation, so every
@@ -226,16 +229,17 @@ pub struct DemParams<R> {
     /// `r_i + r_j + skin` are listed and the list is kept until a particle has moved
     /// `skin/2`. 0 rebuilds the cell grid every sub-step. Results do not depend on it.
     pub skin_ratio: R,
-    /// Rest (sleep) speed, m/s (≥ 0; **0 disables resting**). A particle that stays slower
-    /// than this, in contact with something, in fluid slower than this (or dry), for
-    /// [`DemParams::rest_time`], together with all its particle partners, is put to rest:
+    /// Rest (sleep) speed, m/s (≥ 0; **0 disables resting**). A particle that drifts less
+    /// than this on average (net displacement below `rest_speed × rest_time`, speed below
+    /// `10 × rest_speed`), in contact with something, in fluid slower than this (or dry),
+    /// for [`DemParams::rest_time`], together with all its particle partners, is put to rest:
     /// frozen, skipped in integration and force evaluation (see "Resting particles" in the
     /// module doc). Default 0.01 m/s (0.6 % of `√(g R)` for a 0.25 m boulder, 0.2 % for a
-    /// 3 m one; a sleeping particle loses at most `½ m v²` = 5·10⁻⁵ J/kg).
+    /// 3 m one; a sleeping particle loses at most `½ m (10 v)²` = 5·10⁻³ J/kg).
     pub rest_speed: R,
     /// Time (s, > 0) a particle must satisfy the rest criterion without interruption
     /// before it may be put to rest. Default 0.5 s: a particle creeping from rest with an
-    /// acceleration below `rest_speed / rest_time` = 0.02 m/s² (0.2 % g) can be frozen.
+    /// acceleration below `2 rest_speed / rest_time` = 0.04 m/s² (0.4 % g) can be frozen.
     pub rest_time: R,
     /// Wake threshold on the fluid force (dimensionless, > 0): a resting particle wakes
     /// when its buoyant weight plus drag at zero velocity changes by more than this times

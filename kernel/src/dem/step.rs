@@ -22,6 +22,11 @@ const FLAG_WET: u32 = 4;
 /// Rest flag: an awake particle overlaps this resting one.
 const FLAG_WAKE: u32 = 8;
 
+/// A calm particle may vibrate up to this many times `rest_speed` (a deposit's undamped
+/// tangential springs ring at a few cm/s) as long as its net displacement over the calm
+/// window stays below `rest_speed × rest_time`.
+const VIBRATION: f64 = 10.0;
+
 /// Sub-steps between the rest decisions inside a fluid step (also taken at its end).
 const REST_CHECK: u32 = 64;
 
@@ -720,15 +725,19 @@ fn wake_by_contact<R: Real, const C: usize, S: PairSearch<R>>(
     hits + propagate_wake(s)
 }
 
-/// End of a sub-step: the calm time of every awake particle grows by `dt` if it is slower
-/// than `rest_speed`, touched something, and is dry or in fluid slower than `rest_speed`;
-/// else it is reset. Returns whether some particle has been calm for `rest_time`.
+/// End of a sub-step: the calm time of every awake particle grows by `dt` if it touched
+/// something, is dry or in fluid slower than `rest_speed`, is slower than
+/// `VIBRATION × rest_speed`, and has moved less than `rest_speed × rest_time` since its
+/// calm window began (the window start is kept in `fref` while awake); else the window
+/// restarts. Returns whether some particle has been calm for `rest_time`.
 fn calm_update<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     dt: R,
 ) -> bool {
     let rs2 = params.rest_speed * params.rest_speed;
+    let vib = R::from_f64(VIBRATION) * params.rest_speed;
+    let reach = params.rest_speed * params.rest_time;
     let mut ready = false;
     for i in 0..s.len {
         if !awake(s.state[i]) {
@@ -738,10 +747,25 @@ fn calm_update<R: Real, const C: usize>(
         s.rest[i] = flags & !FLAG_TOUCHED;
         let v = v3(s.vel, i);
         let u = v3(s.uflow, i);
+        let x = v3(s.pos, i);
         let calm = flags & FLAG_TOUCHED != 0
-            && v.dot(&v) < rs2
+            && v.dot(&v) < vib * vib
             && (flags & FLAG_WET == 0 || u.dot(&u) < rs2);
-        s.calm_t[i] = if calm { s.calm_t[i] + dt } else { R::ZERO };
+        if !calm {
+            s.calm_t[i] = R::ZERO;
+            continue;
+        }
+        if s.calm_t[i] == R::ZERO {
+            set3(s.fref, i, &x);
+        }
+        let d = x - v3(s.fref, i);
+        if d.dot(&d) < reach * reach {
+            s.calm_t[i] += dt;
+        } else {
+            // Drifting: a new window from here.
+            set3(s.fref, i, &x);
+            s.calm_t[i] = dt;
+        }
         ready |= s.calm_t[i] >= params.rest_time;
     }
     ready
