@@ -229,6 +229,10 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         }
         d.u32(p.max_substeps);
         d.f64(p.skin_ratio);
+        // Version 2: the resting criterion.
+        d.f64(p.rest_speed);
+        d.f64(p.rest_time);
+        d.f64(p.rest_force_ratio);
         d.u32(0);
         for p in &scene.particles {
             let loc = hm.locate(p.x, p.y).ok_or_else(|| {

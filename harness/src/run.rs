@@ -228,6 +228,7 @@ pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemParams) -> DemParams<R> 
     p.mu_wall = f(d.wall_friction);
     // The scene counts DEM steps per contact duration; the kernel takes the fraction.
     p.substep_factor = f(1.0 / d.substep_factor);
+    p.rest_speed = f(d.rest_speed);
     p
 }
 

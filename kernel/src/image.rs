@@ -4,7 +4,7 @@
 //! (`include_bytes!`) and calls the same [`run`] as the host, so the two give the same
 //! digest by construction (the [determinism contract](crate)).
 //!
-//! ## Layout (version 1)
+//! ## Layout (version 2: version 1 plus the DEM resting criterion)
 //! A fixed [`HEADER_LEN`]-byte header, then the payload, a sequence of sections
 //! `(id: u32, len: u32, bytes)` in the order mesh, fluid, forcing, initial state and (only
 //! when the header says so) DEM. All integers are little-endian `u32` unless noted,
@@ -26,8 +26,8 @@
 //! exported for: they are exactly the values the harness converts with `R::from_f64`, so
 //! storing them rounded loses nothing for that precision. Every parameter, time,
 //! hydrograph point and particle is stored as f64, because the harness computes with
-//! them in f64 before converting (forcing is interpolated in f64 at the step's start
-//! time, exactly as the harness does).
+//! them in f64 before converting (forcing is interpolated in f64 at the time the fluid
+//! step asks for, its midpoint, exactly as the harness does).
 //!
 //! ## Validation
 //! [`Image::parse`] checks the magic, version, header and section lengths against the
@@ -51,7 +51,7 @@ use crate::storage::Carve;
 /// The first 8 bytes of every image.
 pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
 /// The format version this kernel reads and the harness writes.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
 
@@ -81,7 +81,7 @@ pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
 /// Bytes of one hydrograph point (t, Q, Cv).
 pub const POINT_LEN: usize = 3 * 8;
 /// Bytes of the DEM parameter block.
-pub const DEM_PARAMS_LEN: usize = 3 * 8 + 1 + 2 * 8 + 1 + 8 + 8 * 8 + 4 + 8 + 4;
+pub const DEM_PARAMS_LEN: usize = 3 * 8 + 1 + 2 * 8 + 1 + 8 + 8 * 8 + 4 + 8 + 3 * 8 + 4;
 /// Bytes of one particle record.
 pub const PARTICLE_LEN: usize = 10 * 8 + 4;
 
@@ -632,6 +632,9 @@ impl<'a> Image<'a> {
         p.deposit_speed = f(r.f64()?);
         p.max_substeps = r.u32()?;
         p.skin_ratio = f(r.f64()?);
+        p.rest_speed = f(r.f64()?);
+        p.rest_time = f(r.f64()?);
+        p.rest_force_ratio = f(r.f64()?);
         let at = r.pos;
         if r.u32()? != 0 {
             return bad("reserved DEM word must be 0", at);
