@@ -171,8 +171,17 @@ fn cmd_run(
     match run_scene(&sc, &opt) {
         Ok(s) => {
             println!(
-                "{}: {} steps to t = {} s in {:.2} s wall (fluid {:.2} s, particles {:.2} s, output {:.2} s); digest {:016x}",
-                sc.name, s.steps, s.t, s.wall_s, s.split_s[0], s.split_s[1], s.split_s[2], s.digest
+                "{}: {} steps to t = {} s in {:.2} s wall (fluid {:.2} s, particles {:.2} s = DEM {:.2} s + coupling {:.2} s, output {:.2} s); digest {:016x}",
+                sc.name,
+                s.steps,
+                s.t,
+                s.wall_s,
+                s.split_s[0],
+                s.split_s[1] + s.split_s[3],
+                s.split_s[1],
+                s.split_s[3],
+                s.split_s[2],
+                s.digest
             );
             if s.complete {
                 println!("results in {}", s.out.display());

@@ -96,8 +96,9 @@ pub struct RunSummary {
     pub digest: u64,
     /// Whether the run reached its end time (false after Ctrl-C).
     pub complete: bool,
-    /// Wall time split: fluid, particles (DEM + coupling), output, s.
-    pub split_s: [f64; 3],
+    /// Wall time split: fluid, DEM (sub-steps, including sampling the flow at each
+    /// particle), output, coupling (drag reaction onto the fluid, eq 4), s.
+    pub split_s: [f64; 4],
 }
 
 /// Mapping from scene boundary tags to the kernel's tag slots (0 = untagged wall).
@@ -417,7 +418,7 @@ fn run_in<R: Real>(
     let (mut vin, mut vout) = (0.0f64, 0.0f64);
     let mut t = 0.0f64;
     let mut steps = 0usize;
-    let mut split = [0.0f64; 3];
+    let mut split = [0.0f64; 4];
     let mut last = k::fluid::Ledger::default();
     let progress = Progress::new(opt.quiet, t_end);
 
@@ -453,10 +454,17 @@ fn run_in<R: Real>(
             .advance(R::from_f64(t), R::from_f64(target), &fo)
             .map_err(kerr("stepping the fluid", t))?;
         let t1 = Instant::now();
-        sim.advance_particles(R::from_f64(t), R::from_f64(ledger.dt_s))
+        let moved = sim
+            .advance_dem(R::from_f64(t), R::from_f64(ledger.dt_s))
             .map_err(kerr("stepping the particles", t))?;
+        let t2 = Instant::now();
+        if moved.is_some() {
+            sim.apply_reaction()
+                .map_err(kerr("returning the drag to the fluid", t))?;
+        }
         split[0] += (t1 - t0).as_secs_f64();
-        split[1] += t1.elapsed().as_secs_f64();
+        split[1] += (t2 - t1).as_secs_f64();
+        split[3] += t2.elapsed().as_secs_f64();
         t += ledger.dt_s;
         // Also snap when t and the target are the same number in the working precision:
         // in f32 the accumulated t can stop a few ulps short of an output time, and the
@@ -538,8 +546,12 @@ fn run_in<R: Real>(
     rec.pvd.write(&out.file("series.pvd"))?;
     write_pictures(scene, &sim, &host, &rec, &out)?;
     let timing = format!(
-        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s\n{wall_s},{},{},{},{steps},{t}\n",
-        split[0], split[1], split[2]
+        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s\n{wall_s},{},{},{},{steps},{t},{},{}\n",
+        split[0],
+        split[1] + split[3],
+        split[2],
+        split[1],
+        split[3]
     );
     out.write("timing.txt", timing.as_bytes())?;
     split[2] += tw.elapsed().as_secs_f64();

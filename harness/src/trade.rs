@@ -468,7 +468,7 @@ struct Exp2State {
     particles: Vec<[f64; 3]>,
     steps: u64,
     wall_s: f64,
-    split: [f64; 3],
+    split: [f64; 4],
     retries: u32,
 }
 
@@ -868,7 +868,7 @@ fn exp2_plan(quick: bool) -> (Vec<f64>, f64, f64) {
 }
 
 /// The Exp 2 reference run: (cell size m, steps, wall s, [fluid, particles, output] s).
-pub type RefRun = (f64, u64, f64, [f64; 3]);
+pub type RefRun = (f64, u64, f64, [f64; 4]);
 
 fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, RefRun), String> {
     let (levels, h_ref, end) = exp2_plan(plan.quick);
@@ -1227,8 +1227,8 @@ pub fn report(study: &Study, quick: bool) -> String {
     let (h, st, w, sp) = study.exp2_reference;
     let _ = writeln!(
         s,
-        "\nExp 2 reference: f64, h = {h} m, {st} steps, {w:.2} s wall (fluid {:.2} s, particles {:.2} s, output {:.2} s).\n",
-        sp[0], sp[1], sp[2]
+        "\nExp 2 reference: f64, h = {h} m, {st} steps, {w:.2} s wall (fluid {:.2} s, DEM {:.2} s, coupling {:.2} s, output {:.2} s).\n",
+        sp[0], sp[1], sp[3], sp[2]
     );
     let _ = writeln!(s, "## All points\n");
     let _ = writeln!(s, "| case | sweep | precision | mesh | Cr | e | DEM Δt/t_c | error | front m | particles m | wall s | steps | Ir | pareto | status |");

@@ -59,23 +59,41 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
         Ok(StepReport { ledger, dem })
     }
 
-    /// Steps 2-3 of the module doc on their own (the harness times them separately).
+    /// Steps 2-3 of the module doc on their own: [`Coupled::advance_dem`] then
+    /// [`Coupled::apply_reaction`].
     pub fn advance_particles(&mut self, t: R, dt: R) -> Result<Option<DemStepReport<R>>> {
+        let report = self.advance_dem(t, dt)?;
+        if report.is_some() {
+            self.apply_reaction()?;
+        }
+        Ok(report)
+    }
+
+    /// Step 2 alone: the DEM sub-steps over `[t, t + dt]` in the new flow (the flow is
+    /// sampled at each particle in every sub-step). `None` without particles.
+    pub fn advance_dem(&mut self, t: R, dt: R) -> Result<Option<DemStepReport<R>>> {
         let Some(dem) = self.dem.as_mut() else {
             return Ok(None);
         };
         if dem.is_empty() {
             return Ok(None);
         }
-        let report = {
-            let terrain = MeshTerrain::new(self.fluid.mesh(), &self.fluid.params().boundary);
-            let flow = FluidFlow::new(&self.fluid);
-            dem.advance(&terrain, &flow, dt, t)?
+        let terrain = MeshTerrain::new(self.fluid.mesh(), &self.fluid.params().boundary);
+        let flow = FluidFlow::new(&self.fluid);
+        dem.advance(&terrain, &flow, dt, t).map(Some)
+    }
+
+    /// Step 3 alone: the drag impulses of the last [`Coupled::advance_dem`] returned to
+    /// the fluid (paper eq 4), in two-way coupling; nothing otherwise. Call it once after
+    /// each `advance_dem` (the harness does, and times the two separately).
+    pub fn apply_reaction(&mut self) -> Result<()> {
+        let Some(dem) = self.dem.as_mut() else {
+            return Ok(());
         };
-        if self.mode == CouplingMode::TwoWay {
+        if self.mode == CouplingMode::TwoWay && !dem.is_empty() {
             let rho = dem.params().fluid_density;
             coupling::apply_drag_reaction(dem, &mut self.fluid, rho)?;
         }
-        Ok(Some(report))
+        Ok(())
     }
 }
