@@ -560,7 +560,7 @@ fn run_in<R: Real>(
     } else {
         let p = out.path().to_path_buf();
         crate::output::write_atomic(
-            &p.join("INCOMPLETE"),
+            &p.join(crate::output::INCOMPLETE),
             format!("interrupted at t = {t} s of {t_end} s\n").as_bytes(),
         )?;
         p

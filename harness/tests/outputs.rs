@@ -223,6 +223,12 @@ fn output_dir_is_complete_only_after_finish() {
     assert!(!is_complete(&d));
     drop(o);
     assert!(!is_complete(&d));
+    // A stale INCOMPLETE marker of an interrupted run goes too.
+    std::fs::write(d.join("INCOMPLETE"), "interrupted\n").unwrap();
+    let o = OutputDir::create(&d).unwrap();
+    assert!(!d.join("INCOMPLETE").exists());
+    o.finish("scene exp2\n").unwrap();
+    assert!(is_complete(&d) && !d.join("INCOMPLETE").exists());
 }
 
 #[test]

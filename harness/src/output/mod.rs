@@ -18,6 +18,9 @@ pub mod vtk;
 use crate::error::{InputError, Result};
 use std::path::{Path, PathBuf};
 
+/// Marker of a run that stopped early (Ctrl-C), with where it stopped.
+pub const INCOMPLETE: &str = "INCOMPLETE";
+
 /// Name of the marker file of a finished output directory.
 pub const COMPLETE: &str = "COMPLETE";
 
@@ -45,12 +48,16 @@ pub struct OutputDir {
 }
 
 impl OutputDir {
-    /// Creates `dir` (and parents) and removes a stale `COMPLETE` marker.
+    /// Creates `dir` (and parents) and removes the stale `COMPLETE` and `INCOMPLETE` markers.
     pub fn create(dir: &Path) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| csvfmt::write_err(dir, &e))?;
-        let marker = dir.join(COMPLETE);
-        if marker.exists() {
-            std::fs::remove_file(&marker).map_err(|e| csvfmt::write_err(&marker, &e))?;
+        // Both markers of an earlier run in the same directory go first: a stale
+        // `INCOMPLETE` next to this run's `COMPLETE` would contradict it.
+        for name in [COMPLETE, INCOMPLETE] {
+            let marker = dir.join(name);
+            if marker.exists() {
+                std::fs::remove_file(&marker).map_err(|e| csvfmt::write_err(&marker, &e))?;
+            }
         }
         Ok(OutputDir {
             dir: dir.to_path_buf(),
