@@ -424,3 +424,63 @@ fn long_fluid_step_stops_when_all_rest() {
     assert!(out[0].0 * 5 < out[1].0);
     assert!(dz < 1e-6);
 }
+
+/// A boulder (R = 0.5 m, 2600 kg/m³) on a flat bed under 2 m of water flowing at
+/// 0.2 m/s: the drag at rest, ½ ρ C_d π R² u² = 6.9 N, is far inside the friction limit
+/// ½ μ_bed W_b = 2.1 kN, so the boulder goes to rest while the water moves, and its drag
+/// still reaches the fluid. Then the flow jumps to 10 m/s (drag 8.6 kN > μ W_b = 4.1 kN):
+/// it wakes and slides. Norms: resting after 2 s; while resting, its drag impulse over a
+/// 10 ms step equals the closed form × 10 ms to 1e-12 relative, in x only; woken in the
+/// first fast step, moved > 1 cm downstream within 1 s.
+#[test]
+fn held_in_moving_fluid_rests_and_drags_the_fluid() {
+    let plane = FlatPlane::new(0.0, 50.0);
+    let slow = UniformFlow::new(2.0, 2.0, 0.2, 0.0);
+    let fast = UniformFlow::new(2.0, 2.0, 10.0, 0.0);
+    let mut p = DemParams::new(Stiffness::Constant { k_n: 1e8 }, 0.3);
+    p.ct_ratio = 1.0;
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
+    let mut dem = buf.dem(p).unwrap();
+    let r = 0.5;
+    dem.insert(
+        &plane,
+        NewParticle {
+            position: [0.0, 0.0, r],
+            velocity: [0.0; 3],
+            radius: r,
+            density: 2600.0,
+            element_hint: 0,
+        },
+    )
+    .unwrap();
+    let dt = 0.01;
+    let mut t = 0.0;
+    for _ in 0..200 {
+        dem.advance(&plane, &slow, dt, t).unwrap();
+        t += dt;
+    }
+    assert!(dem.is_resting(0).unwrap(), "not resting in slow flow");
+    let rep = dem.advance(&plane, &slow, dt, t).unwrap();
+    t += dt;
+    assert_eq!(rep.substeps, 0);
+    let (j, _, _) = dem.drag_impulse(0).unwrap();
+    let f = 0.5 * 1000.0 * 0.44 * std::f64::consts::PI * r * r * 0.2 * 0.2;
+    println!(
+        "resting in 0.2 m/s: drag impulse {:.6e} N s, closed form {:.6e}",
+        j[0],
+        f * dt
+    );
+    assert!((j[0] - f * dt).abs() <= 1e-12 * f * dt, "{j:?}");
+    assert_eq!((j[1], j[2]), (0.0, 0.0));
+    let x0 = dem.position(0).unwrap()[0];
+    let rep = dem.advance(&plane, &fast, dt, t).unwrap();
+    t += dt;
+    assert_eq!(rep.woken, 1);
+    for _ in 1..100 {
+        dem.advance(&plane, &fast, dt, t).unwrap();
+        t += dt;
+    }
+    let dx = dem.position(0).unwrap()[0] - x0;
+    println!("10 m/s: woken, slid {dx:.3} m in 1 s");
+    assert!(dx > 0.01);
+}

@@ -44,7 +44,7 @@
 //! A deposit is not stepped like a moving particle ("dry elements and absent physics cost
 //! nothing"). With [`DemParams::rest_speed`] `v_r > 0`:
 //! - **calm**: after each sub-step a particle is calm when it touched the bed, a wall or
-//!   another particle, it is dry or the fluid at it is slower than `v_r`, `|v| < 10 v_r`
+//!   another particle, `|v| < 10 v_r`
 //!   (a deposit's undamped tangential springs ring at a few cm/s), and it has moved less
 //!   than `v_r × rest_time` since its calm window began (net drift below `v_r` on
 //!   average); its calm time grows by the sub-step, and any other sub-step restarts the
@@ -52,16 +52,21 @@
 //! - **rest**: at the end of a fluid step (and every 64 sub-steps within it, the rest
 //!   of the step being skipped once nothing is awake), a particle calm for
 //!   [`DemParams::rest_time`]
-//!   is put to rest, provided each of its particle partners in contact is resting or put
-//!   to rest with it (a group decision, iterated to a fixed point). It keeps its position
+//!   is put to rest if it is dry, or the fluid at it is slower than `v_r`, or the fluid
+//!   force at zero velocity leaves it held by bed friction with a margin of 2
+//!   (`|F_xy| ≤ ½ μ_bed W_b`, on the bed), and provided each of its particle partners in
+//!   contact is resting or put to rest with it (a group decision, iterated to a fixed
+//!   point). It keeps its position
 //!   and contact histories (overlaps and tangential springs frozen), its velocity is set
 //!   to 0, and the fluid force at zero velocity `F_ref = F_B e_z + D(|u|) u` is recorded;
 //! - **skipped**: a resting particle takes no part in body forces, contact forces or
-//!   integration, and applies no drag to the fluid (its drag impulse is 0: it is in fluid
-//!   slower than `v_r`, and woken as soon as that changes). It stays in the neighbour
+//!   integration; in moving fluid its drag at zero velocity acts on the fluid over each
+//!   fluid step (impulse `D(|u|) u Δt`, eq 4), the bed taking the reaction through the
+//!   frozen contacts. It stays in the neighbour
 //!   search as an obstacle; the Verlet-list validity check skips it (it does not move);
-//! - **wake**: (a) at the start of every fluid step, when the fluid at it is faster than
-//!   `v_r` or `|F − F_ref| > `[`DemParams::rest_force_ratio`]` m g`; (b) at the start of
+//! - **wake**: (a) at the start of every fluid step, when `|F − F_ref| >
+//!   `[`DemParams::rest_force_ratio`]` m g`, or the fluid at it is faster than `v_r` and
+//!   no longer holds it as above; (b) at the start of
 //!   every sub-step, when an awake particle overlaps it; (c) by
 //!   [`Dem::set_velocity`]. A woken particle wakes the resting particles in contact with
 //!   it, transitively (its support may go; they may be supported by it);
@@ -231,8 +236,9 @@ pub struct DemParams<R> {
     pub skin_ratio: R,
     /// Rest (sleep) speed, m/s (≥ 0; **0 disables resting**). A particle that drifts less
     /// than this on average (net displacement below `rest_speed × rest_time`, speed below
-    /// `10 × rest_speed`), in contact with something, in fluid slower than this (or dry),
-    /// for [`DemParams::rest_time`], together with all its particle partners, is put to rest:
+    /// `10 × rest_speed`), in contact with something, for [`DemParams::rest_time`], in
+    /// fluid slower than this (or dry) or held on the bed by friction with a margin of 2
+    /// against the fluid force, together with all its particle partners, is put to rest:
     /// frozen, skipped in integration and force evaluation (see "Resting particles" in the
     /// module doc). Default 0.01 m/s (0.6 % of `√(g R)` for a 0.25 m boulder, 0.2 % for a
     /// 3 m one; a sleeping particle loses at most `½ m (10 v)²` = 5·10⁻³ J/kg).

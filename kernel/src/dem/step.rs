@@ -124,7 +124,7 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     };
     let rest_on = params.rest_speed > R::ZERO;
     if rest_on || s.wake_pending {
-        rep.woken += wake_by_flow(params, s, flow, rest_on);
+        rep.woken += wake_by_flow(params, s, flow, rest_on, dt_fluid);
     }
     // Nothing awake: no sub-step (the O(N) checks above are the whole cost).
     let any_awake = (0..n).any(|i| awake(s.state[i]));
@@ -572,6 +572,29 @@ fn fluid_force_at_rest<R: Real, const C: usize, F: FlowField<R>>(
     (f, u.dot(&u))
 }
 
+/// Safety factor of [`held_by_friction`]: the fluid's horizontal push must stay below
+/// this fraction of the bed friction `μ_bed W_b` on level ground.
+const HOLD_MARGIN: f64 = 0.5;
+
+/// Whether the fluid force `f` at zero velocity (buoyant weight in z, drag in x-y) leaves
+/// particle `i` safely held by bed friction: `|f_xy| ≤ ½ μ_bed W_b`, `W_b = −f_z` the
+/// buoyant weight. The factor ½ covers the bed slope (its down-slope pull is
+/// `W_b sin θ`, 0.1 W_b on a 6° fan against `μ_bed W_b` = 0.5 W_b) and the particle
+/// contacts: below the Coulomb limit the tangential springs stick, so a held particle
+/// does not creep, and it stays held until the force changes (then it is woken).
+fn held_by_friction<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &Store<'_, R, C>,
+    i: usize,
+    f: &Vector3<R>,
+) -> bool {
+    let on_bed = s.contacts[i].iter().any(|c| c.key >> 32 == KIND_BED);
+    let wb = -f.z;
+    let push2 = f.x * f.x + f.y * f.y;
+    let cap = R::from_f64(HOLD_MARGIN) * params.mu_bed * wb;
+    on_bed && wb > R::ZERO && push2 <= cap * cap
+}
+
 /// Start of a fluid step: wakes every resting particle whose fluid is faster than
 /// `rest_speed` or whose fluid force moved by more than `rest_force_ratio × m g` since it
 /// was put to rest, then their resting partners. Returns the number woken.
@@ -580,6 +603,7 @@ fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
     s: &mut Store<'_, R, C>,
     flow: &F,
     rest_on: bool,
+    dt_fluid: R,
 ) -> u32 {
     let mut woke = 0;
     let mut any = s.wake_pending;
@@ -591,17 +615,23 @@ fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
             continue;
         }
         // Resting switched off since: everything wakes.
+        let (f, u2) = fluid_force_at_rest(params, s, i, flow);
         let wakes = !rest_on || {
-            let (f, u2) = fluid_force_at_rest(params, s, i, flow);
             let df = f - v3(s.fref, i);
             let lim = ratio * s.mass[i];
             // Negated comparisons: a non-finite sample wakes.
-            !(u2 < rs2) || !(df.dot(&df) <= lim * lim)
+            !(df.dot(&df) <= lim * lim) || !(u2 < rs2 || held_by_friction(params, s, i, &f))
         };
         if wakes {
             wake(s, i);
             woke += 1;
             any = true;
+        } else {
+            // Still held: its drag at zero velocity (the horizontal part of `f`) acts on
+            // the fluid over the whole step, as an awake particle's would (eq 4).
+            s.jdrag[3 * i] = f.x * dt_fluid;
+            s.jdrag[3 * i + 1] = f.y * dt_fluid;
+            s.jdrag[3 * i + 2] = R::ZERO;
         }
     }
     if any {
@@ -748,9 +778,10 @@ fn calm_update<R: Real, const C: usize>(
         let v = v3(s.vel, i);
         let u = v3(s.uflow, i);
         let x = v3(s.pos, i);
-        let calm = flags & FLAG_TOUCHED != 0
-            && v.dot(&v) < vib * vib
-            && (flags & FLAG_WET == 0 || u.dot(&u) < rs2);
+        // In moving mud a particle may be calm too (held on the bed); whether the fluid
+        // force leaves it safely inside the friction limit is decided in `put_to_rest`.
+        let _ = (u, rs2);
+        let calm = flags & FLAG_TOUCHED != 0 && v.dot(&v) < vib * vib;
         if !calm {
             s.calm_t[i] = R::ZERO;
             continue;
@@ -780,10 +811,14 @@ fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
 ) {
     let n = s.len;
     let mut any = false;
+    let rs2 = params.rest_speed * params.rest_speed;
     for i in 0..n {
         if awake(s.state[i]) && s.calm_t[i] >= params.rest_time {
-            s.rest[i] |= FLAG_CAND;
-            any = true;
+            let (f, u2) = fluid_force_at_rest(params, s, i, flow);
+            if u2 < rs2 || held_by_friction(params, s, i, &f) {
+                s.rest[i] |= FLAG_CAND;
+                any = true;
+            }
         }
     }
     if !any {
