@@ -577,8 +577,9 @@ fn fluid_force_at_rest<R: Real, const C: usize, F: FlowField<R>>(
 const HOLD_MARGIN: f64 = 0.5;
 
 /// Whether the fluid force `f` at zero velocity (buoyant weight in z, drag in x-y) leaves
-/// particle `i` safely held by bed friction: `|f_xy| ≤ ½ μ_bed W_b`, `W_b = −f_z` the
-/// buoyant weight. The factor ½ covers the bed slope (its down-slope pull is
+/// particle `i`, in contact with something, safely held by friction: `|f_xy| ≤ ½ μ W_b`,
+/// `W_b = −f_z` the buoyant weight, μ the smallest of the bed, particle and wall friction
+/// coefficients. The factor ½ covers the bed slope (its down-slope pull is
 /// `W_b sin θ`, 0.1 W_b on a 6° fan against `μ_bed W_b` = 0.5 W_b) and the particle
 /// contacts: below the Coulomb limit the tangential springs stick, so a held particle
 /// does not creep, and it stays held until the force changes (then it is woken).
@@ -588,11 +589,14 @@ fn held_by_friction<R: Real, const C: usize>(
     i: usize,
     f: &Vector3<R>,
 ) -> bool {
-    let on_bed = s.contacts[i].iter().any(|c| c.key >> 32 == KIND_BED);
+    // Supported by the bed, a wall or other particles (a resting group decides together,
+    // so a particle's supports are held too); the weakest friction coefficient counts.
+    let supported = !s.contacts[i].is_empty();
+    let mu = params.mu_bed.min(params.mu_particle).min(params.mu_wall);
     let wb = -f.z;
     let push2 = f.x * f.x + f.y * f.y;
-    let cap = R::from_f64(HOLD_MARGIN) * params.mu_bed * wb;
-    on_bed && wb > R::ZERO && push2 <= cap * cap
+    let cap = R::from_f64(HOLD_MARGIN) * mu * wb;
+    supported && wb > R::ZERO && push2 <= cap * cap
 }
 
 /// Start of a fluid step: wakes every resting particle whose fluid is faster than
