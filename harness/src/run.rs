@@ -293,6 +293,8 @@ struct Records {
     front: Vec<(f64, f64)>,
     pvd: vtk::PvdSeries,
     snapshot: usize,
+    /// Largest particle overlap over the output interval, fraction of the smaller diameter.
+    max_overlap: f64,
 }
 
 fn run_in<R: Real>(
@@ -407,12 +409,15 @@ fn run_in<R: Real>(
             "max_speed_ms",
             "min_depth_m",
             "particles",
+            "resting_particles",
+            "max_overlap_ratio",
         ]),
         probes: ProbeRecorder::new(&scene.probes),
         maxima: MaxTracker::new(n, scene.output.arrival_depth, scene.output.speed_depth),
         front: Vec::new(),
         pvd: vtk::PvdSeries::new(),
         snapshot: 0,
+        max_overlap: 0.0,
     };
     let v0 = sim.fluid.volume();
     let (mut vin, mut vout) = (0.0f64, 0.0f64);
@@ -458,6 +463,9 @@ fn run_in<R: Real>(
             .advance_dem(R::from_f64(t), R::from_f64(ledger.dt_s))
             .map_err(kerr("stepping the particles", t))?;
         let t2 = Instant::now();
+        if let Some(r) = &moved {
+            rec.max_overlap = rec.max_overlap.max(r.max_overlap_ratio.to_f64());
+        }
         if moved.is_some() {
             sim.apply_reaction()
                 .map_err(kerr("returning the drag to the fluid", t))?;
@@ -664,6 +672,7 @@ fn record<R: Real>(
 ) -> Result<(), RunError> {
     let fl = &sim.fluid;
     let np = sim.dem.as_ref().map_or(0, |d| d.len());
+    let resting = sim.dem.as_ref().map_or(0, |d| d.resting_count());
     rec.ledger.push(vec![
         t.into(),
         l.dt_s.into(),
@@ -676,7 +685,10 @@ fn record<R: Real>(
         l.max_speed_ms.into(),
         l.min_depth_m.into(),
         np.into(),
+        resting.into(),
+        rec.max_overlap.into(),
     ]);
+    rec.max_overlap = 0.0;
     host.load(fl);
     rec.probes
         .record(t, &scene.mesh, &scene.probes, &host.h, &host.u, &host.v);
