@@ -119,7 +119,7 @@ fn corrupt_images_are_errors_not_panics() {
     // Header fields, resealed: bad magic, version, precision, flags, counts, times.
     for (at, v) in [
         (0usize, b'X'),
-        (8, 2),
+        (8, 99),
         (12, 3),
         (13, 0x80),
         (16, 0xff),
