@@ -6,12 +6,16 @@
 //! |---|---|---|
 //! | `clear_spot_is_kept_bit_for_bit` | one sphere on an empty bed, then one next to it | both `AsDrawn`, positions identical to the drawn ones |
 //! | `drawn_onto_each_other_start_clear` | 40 spheres R = 0.5 m all drawn on one spot of a 20 m box | no two closer than R_i + R_j + 1 % R; all rest on the bed (z = R exactly); after 1 s dry with K_N = 1e8 N/m the largest speed is < 1e-6 m/s; the same release without placement throws spheres at > 1 m/s |
+//! | `with_flow_takes_the_fluid_velocity_along_the_bed` | a 10 m × 10 m plane z = −0.1 x + 0.05 y, H = 1 m for x ≤ 5 m and dry beyond, q = H (1 + 0.1 x, 0.5 − 0.02 y) | wet release: (vx, vy) equal the linear field at the centre to 1e-12 m/s (P1 interpolation is exact for it) and v · n = 0 to 1e-12 m/s; dry release: v = 0 exactly; position, radius, density unchanged bit for bit |
 //! | `no_room_raises_and_falls` | a 1.04 m box holding one R = 0.5 m sphere, a second drawn onto it | `Raised`, resting on top of the first (gap 1 % R); during the fall the kinetic energy never exceeds the potential energy released m g Δz (+1e-9 relative) |
 
 use debrisflow_kernel::dem::{DemLayout, DemParams, NewParticle, Stiffness};
-use debrisflow_kernel::release::{place_clear, Placement, CLEARANCE};
+use debrisflow_kernel::fluid::FluidParams;
+use debrisflow_kernel::release::{place_clear, with_flow, Placement, CLEARANCE};
 use debrisflow_kernel::Real;
 use debrisflow_suite::dem_scenes::{BoxTerrain, DemBuffers, UniformFlow};
+use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::run::with_fluid;
 
 const G: f64 = 9.81;
 
@@ -188,4 +192,56 @@ fn placement_is_the_same_in_f32() {
             assert!(d2.to_f64().sqrt() >= 1.0, "{i} {j}");
         }
     }
+}
+
+#[test]
+fn with_flow_takes_the_fluid_velocity_along_the_bed() {
+    let grid = rect(
+        [0.0, 10.0, 0.0, 10.0],
+        10,
+        10,
+        Diagonal::Alternating,
+        [1, 1, 1, 1],
+    );
+    let (x, y) = grid.coords::<f64>();
+    let (gx, gy) = (-0.1, 0.05);
+    let zb: Vec<f64> = x
+        .iter()
+        .zip(&y)
+        .map(|(x, y)| 5.0 + gx * x + gy * y)
+        .collect();
+    let field = |x: f64, y: f64| (1.0 + 0.1 * x, 0.5 - 0.02 * y);
+    with_fluid(&grid, &zb, FluidParams::<f64>::default(), |fluid| {
+        let (h, qx, qy) = fluid.state_mut();
+        for i in 0..h.len() {
+            let wet = x[i] <= 5.0;
+            let (u, v) = field(x[i], y[i]);
+            h[i] = if wet { 1.0 } else { 0.0 };
+            qx[i] = h[i] * u;
+            qy[i] = h[i] * v;
+        }
+        let at = |px: f64, py: f64| NewParticle {
+            position: [px, py, 5.0 + gx * px + gy * py + 0.6],
+            velocity: [7.0, -3.0, 1.0],
+            radius: 0.5,
+            density: 2600.0,
+            element_hint: 0,
+        };
+        // Wet: the linear field, turned along the bed plane.
+        let p = at(2.3, 4.1);
+        let q = with_flow(fluid, p);
+        let (u, v) = field(2.3, 4.1);
+        assert!((q.velocity[0] - u).abs() < 1e-12, "{:?}", q.velocity);
+        assert!((q.velocity[1] - v).abs() < 1e-12, "{:?}", q.velocity);
+        // Bed normal ∝ (−gx, −gy, 1): the release velocity lies in the bed plane.
+        let vn = -gx * q.velocity[0] - gy * q.velocity[1] + q.velocity[2];
+        assert!(vn.abs() < 1e-12, "v.n = {vn}");
+        assert_eq!(
+            (q.position, q.radius, q.density),
+            (p.position, p.radius, p.density)
+        );
+        // Dry: at rest.
+        let q = with_flow(fluid, at(8.0, 5.0));
+        assert_eq!(q.velocity, [0.0; 3]);
+    });
 }

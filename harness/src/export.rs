@@ -235,20 +235,23 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         d.f64(p.rest_force_ratio);
         d.u32(0);
         for p in &scene.particles {
-            let loc = hm.locate(p.x, p.y).ok_or_else(|| {
-                InputError::key(
-                    &scene.file,
-                    "particles",
-                    format!(
-                        "particle {} at ({}, {}) is outside the mesh",
-                        p.id, p.x, p.y
-                    ),
-                )
-            })?;
+            let (loc, z) = crate::run::release_spot(scene, p)?;
             let r = 0.5 * p.d;
-            let z = p.z.unwrap_or_else(|| crate::run::resting_z(hm, &loc, r));
             for v in [
-                p.time, p.x, p.y, z, p.v[0], p.v[1], p.v[2], r, p.density, 0.0,
+                p.time,
+                p.x,
+                p.y,
+                z,
+                p.v[0],
+                p.v[1],
+                p.v[2],
+                r,
+                p.density,
+                if p.with_flow {
+                    image::RELEASE_WITH_FLOW
+                } else {
+                    image::RELEASE_AS_GIVEN
+                },
             ] {
                 d.f64(v);
             }

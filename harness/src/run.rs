@@ -602,27 +602,21 @@ fn insert_due<R: Real>(
     let terrain = MeshTerrain::new(mesh, &sim.fluid.params().boundary);
     while *next < scene.particles.len() && scene.particles[*next].time <= t {
         let p = &scene.particles[*next];
-        let loc = scene.mesh.locate(p.x, p.y).ok_or_else(|| {
-            InputError::key(
-                &scene.file,
-                "particles",
-                format!(
-                    "particle {} at ({}, {}) is outside the mesh",
-                    p.id, p.x, p.y
-                ),
-            )
-        })?;
-        let r = 0.5 * p.d;
-        let z = p.z.unwrap_or_else(|| resting_z(&scene.mesh, &loc, r));
+        let (loc, z) = release_spot(scene, p)?;
         let f = R::from_f64;
         let drawn = NewParticle {
             position: [f(p.x), f(p.y), f(z)],
             velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
-            radius: f(r),
+            radius: f(0.5 * p.d),
             density: f(p.density),
             element_hint: loc.triangle,
         };
         let (np, how) = k::release::place_clear(dem, &terrain, drawn);
+        let np = if p.with_flow {
+            k::release::with_flow(&sim.fluid, np)
+        } else {
+            np
+        };
         placed[match how {
             k::release::Placement::AsDrawn => 0,
             k::release::Placement::Moved { .. } => 1,
@@ -634,6 +628,28 @@ fn insert_due<R: Real>(
         *next += 1;
     }
     Ok(())
+}
+
+/// Where scene particle `p` is drawn: its mesh location and the elevation of its centre
+/// (`p.z`, or resting on the bed, [`resting_z`]). Shared by `run` and `export`, so both
+/// give the particle the same bits; a particle outside the mesh is an input error.
+pub fn release_spot(
+    scene: &Scene,
+    p: &scene::ParticleInit,
+) -> Result<(crate::mesh_io::Located, f64), InputError> {
+    let loc = scene.mesh.locate(p.x, p.y).ok_or_else(|| {
+        InputError::key(
+            &scene.file,
+            "particles",
+            format!(
+                "particle {} at ({}, {}) is outside the mesh",
+                p.id, p.x, p.y
+            ),
+        )
+    })?;
+    let z =
+        p.z.unwrap_or_else(|| resting_z(&scene.mesh, &loc, 0.5 * p.d));
+    Ok((loc, z))
 }
 
 /// Elevation of the centre of a sphere of radius `r` (m) resting on the bed at `loc`: the

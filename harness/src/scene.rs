@@ -263,6 +263,7 @@ struct RawSource {
     density: Option<f64>,
     polygon: Vec<[f64; 2]>,
     seed: u64,
+    with_flow: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -487,6 +488,9 @@ pub struct ParticleInit {
     pub density: f64,
     /// Velocity, m/s.
     pub v: [f64; 3],
+    /// Released with the local depth-averaged fluid velocity instead of `v`
+    /// (`with_flow = true` in a `[[particles.source]]`; see `release::with_flow`).
+    pub with_flow: bool,
 }
 
 /// How the contact stiffness is set.
@@ -1928,6 +1932,7 @@ fn resolve_particles(
                 d: r.d,
                 density,
                 v: r.v,
+                with_flow: false,
             });
         }
     }
@@ -1949,6 +1954,7 @@ fn resolve_particles(
             d,
             density: dens(&format!("{key}.density"), r.density)?,
             v,
+            with_flow: false,
         });
         next_id += 1;
     }
@@ -2020,6 +2026,7 @@ fn resolve_particles(
                     d,
                     density,
                     v: [0.0; 3],
+                    with_flow: s.with_flow.unwrap_or(false),
                 });
             }
         }

@@ -70,6 +70,29 @@ fn the_coupled_fixture_runs_identically_through_the_image() {
     }
 }
 
+/// A release carried by the flow (`with_flow`, image release mode 1) runs the same
+/// through the image as through the harness, and it does change the run (the two timed
+/// boulders land in moving mud, so their start velocity is not zero).
+#[test]
+fn releases_with_the_flow_run_identically_through_the_image() {
+    let at_rest = fixture("coupled.toml");
+    let mut scene = fixture("coupled.toml");
+    let mut n = 0;
+    for p in scene.particles.iter_mut().filter(|p| p.time > 0.0) {
+        p.with_flow = true;
+        n += 1;
+    }
+    assert_eq!(n, 2);
+    for p in [Precision::F64, Precision::F32] {
+        let img = export::image_bytes(&scene, p).unwrap();
+        let r = export::run_image_any(&img).unwrap();
+        let (d, steps) = harness_digest(&scene, p, "with_flow");
+        assert_eq!((r.digest, r.steps as usize), (d, steps), "{}", p.name());
+        let (d0, _) = harness_digest(&at_rest, p, "at_rest");
+        assert_ne!(d, d0, "{}: with_flow changed nothing", p.name());
+    }
+}
+
 /// Flipped, truncated or resealed-but-wrong images are errors, never panics.
 #[test]
 fn corrupt_images_are_errors_not_panics() {

@@ -29,6 +29,10 @@
 //! them in f64 before converting (forcing is interpolated in f64 at the time the fluid
 //! step asks for, its midpoint, exactly as the harness does).
 //!
+//! A particle record is: release time, x, y, z, vx, vy, vz, radius, density, release
+//! mode (f64: [`RELEASE_AS_GIVEN`] or, since version 3, [`RELEASE_WITH_FLOW`]), start
+//! element (u32).
+//!
 //! ## Validation
 //! [`Image::parse`] checks the magic, version, header and section lengths against the
 //! counts, the checksum, that every scalar is finite, every index in range and every
@@ -51,7 +55,7 @@ use crate::storage::Carve;
 /// The first 8 bytes of every image.
 pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
 /// The format version this kernel reads and the harness writes.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
 
@@ -82,6 +86,11 @@ pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
 pub const POINT_LEN: usize = 3 * 8;
 /// Bytes of the DEM parameter block.
 pub const DEM_PARAMS_LEN: usize = 3 * 8 + 1 + 2 * 8 + 1 + 8 + 8 * 8 + 4 + 8 + 3 * 8 + 4;
+/// Release mode of a particle record: start with the stored velocity.
+pub const RELEASE_AS_GIVEN: f64 = 0.0;
+/// Release mode of a particle record: start with the flow ([`crate::release::with_flow`]).
+pub const RELEASE_WITH_FLOW: f64 = 1.0;
+
 /// Bytes of one particle record.
 pub const PARTICLE_LEN: usize = 10 * 8 + 4;
 
@@ -512,6 +521,9 @@ impl<'a> Image<'a> {
             for _ in 0..h.particles {
                 let at = r.pos;
                 let p = particle::<f64>(&mut r)?;
+                if p.2.is_none() {
+                    return bad("unknown particle release mode", at + 9 * 8);
+                }
                 if p.1.element_hint as usize >= h.triangles {
                     return bad("particle element hint out of range", at);
                 }
@@ -672,15 +684,23 @@ fn forcing_entry(r: &mut Reader<'_>) -> Result<(usize, u8, f64, usize)> {
     Ok((slot, kind, value, n))
 }
 
-/// `(release time, particle)` of the record at `r`.
-fn particle<R: Real>(r: &mut Reader<'_>) -> Result<(f64, NewParticle<R>)> {
+/// `(release time, particle, with the flow?)` of the record at `r`; the last is `None`
+/// for an unknown release mode.
+fn particle<R: Real>(r: &mut Reader<'_>) -> Result<(f64, NewParticle<R>, Option<bool>)> {
     let f = R::from_f64;
     let time = r.f64()?;
     let position = [f(r.f64()?), f(r.f64()?), f(r.f64()?)];
     let velocity = [f(r.f64()?), f(r.f64()?), f(r.f64()?)];
     let radius = f(r.f64()?);
     let density = f(r.f64()?);
-    let _reserved = r.f64()?;
+    let mode = r.f64()?;
+    let with_flow = if mode == RELEASE_AS_GIVEN {
+        Some(false)
+    } else if mode == RELEASE_WITH_FLOW {
+        Some(true)
+    } else {
+        None
+    };
     let element_hint = r.u32()?;
     Ok((
         time,
@@ -691,6 +711,7 @@ fn particle<R: Real>(r: &mut Reader<'_>) -> Result<(f64, NewParticle<R>)> {
             density,
             element_hint,
         },
+        with_flow,
     ))
 }
 
@@ -910,11 +931,16 @@ fn insert_due<R: Real>(
     let terrain = MeshTerrain::new(sim.fluid.mesh(), &sim.fluid.params().boundary);
     while *next < h.particles {
         let mut peek = r.clone();
-        let (time, p) = particle::<R>(&mut peek)?;
+        let (time, p, with_flow) = particle::<R>(&mut peek)?;
         if !(time <= t) {
             break;
         }
         let (p, _) = crate::release::place_clear(dem, &terrain, p);
+        let p = if with_flow == Some(true) {
+            crate::release::with_flow(&sim.fluid, p)
+        } else {
+            p
+        };
         dem.insert(&terrain, p)?;
         *r = peek;
         *next += 1;

@@ -20,8 +20,15 @@
 //!    normal (so a sphere released resting on the bed rests on the bed at its new spot);
 //! 3. if no candidate is clear, the sphere is raised at its drawn spot until it clears
 //!    every particle below it, and falls onto them (energy m g Δz, not a spring's).
+//!
+//! A release may also be *carried by the flow* ([`with_flow`]): a boulder that reaches a
+//! fan apex arrives with the flow that brought it, not at rest in it. It then starts with
+//! the depth-averaged fluid velocity at its (placed) centre, turned tangent to the bed,
+//! and zero velocity where the bed is dry. Both paths call it after [`place_clear`].
 
 use crate::dem::{Dem, Locate, NewParticle, ParticleState, Terrain};
+use crate::fluid::Fluid;
+use crate::mesh::Location;
 use crate::real::Real;
 
 /// Rings of the square spiral searched around an occupied spot.
@@ -118,6 +125,34 @@ pub fn place_clear<R: Real, T: Terrain<R>, const C: usize>(
         c[2] = lift;
     }
     (NewParticle { position: c, ..p }, Placement::Raised)
+}
+
+/// The particle `p` released with the flow: its velocity becomes the depth-averaged
+/// fluid velocity at its centre (paper eqs 1-3, interpolated with the P1 shape
+/// functions, methods §7), `(u, v, u ∂z_b/∂x + v ∂z_b/∂y)` so that it moves along the
+/// bed plane of its element. Where the depth there is at most `h_min` (dry), or the
+/// centre is outside the mesh, the velocity is zero. Nothing else changes.
+pub fn with_flow<R: Real>(fluid: &Fluid<'_, R>, p: NewParticle<R>) -> NewParticle<R> {
+    let mesh = fluid.mesh();
+    let [x, y, _] = p.position;
+    let still = NewParticle {
+        velocity: [R::ZERO; 3],
+        ..p
+    };
+    let Location::Inside { elem, w } = mesh.locate(x, y, p.element_hint as usize) else {
+        return still;
+    };
+    if !(fluid.depth_at(elem, w) > fluid.params().h_min) {
+        return still;
+    }
+    let Some((_, gx, gy)) = mesh.bed_plane(elem) else {
+        return still;
+    };
+    let (u, v) = fluid.velocity_at(elem, w);
+    NewParticle {
+        velocity: [u, v, u * gx + v * gy],
+        ..p
+    }
 }
 
 /// Calls `f(i, j)` for the `8 · ring` integer offsets with `max(|i|, |j|) = ring`, in a

@@ -647,8 +647,26 @@ fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
 /// Wakes every resting particle in contact (by the histories) with an awake one, to a
 /// fixed point: a woken particle may have supported, or been supported by, the others.
 fn propagate_wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>) -> u32 {
-    let n = s.len;
     let mut woke = 0;
+    over_contacts_to_fixed_point(s, |s, i, j| {
+        let (ri, rj) = (s.state[i] == STATE_RESTING, s.state[j] == STATE_RESTING);
+        if ri != rj {
+            wake(s, if ri { i } else { j });
+            woke += 1;
+        }
+        ri != rj
+    });
+    woke
+}
+
+/// Calls `f(s, i, j)` for every particle–particle contact (i, j) in the histories, both
+/// present, in index order, and repeats the sweep until a whole sweep returns no `true`.
+/// Shared by the wake and rest decisions, so both walk the contacts the same way.
+fn over_contacts_to_fixed_point<R: Real, const C: usize, F>(s: &mut Store<'_, R, C>, mut f: F)
+where
+    F: FnMut(&mut Store<'_, R, C>, usize, usize) -> bool,
+{
+    let n = s.len;
     loop {
         let mut changed = false;
         for i in 0..n {
@@ -664,16 +682,11 @@ fn propagate_wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>) -> u32 {
                 if j >= n || s.state[j] == STATE_EXITED {
                     continue;
                 }
-                let (ri, rj) = (s.state[i] == STATE_RESTING, s.state[j] == STATE_RESTING);
-                if ri != rj {
-                    wake(s, if ri { i } else { j });
-                    woke += 1;
-                    changed = true;
-                }
+                changed |= f(s, i, j);
             }
         }
         if !changed {
-            return woke;
+            return;
         }
     }
 }
@@ -830,36 +843,19 @@ fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
     }
     let ok =
         |s: &Store<'_, R, C>, i: usize| s.state[i] == STATE_RESTING || s.rest[i] & FLAG_CAND != 0;
-    loop {
+    over_contacts_to_fixed_point(s, |s, i, j| {
+        let (oi, oj) = (ok(s, i), ok(s, j));
         let mut changed = false;
-        for i in 0..n {
-            if s.state[i] == STATE_EXITED {
-                continue;
-            }
-            for k in 0..s.contacts[i].len() {
-                let key = s.contacts[i][k].key;
-                if key >> 32 != KIND_PARTICLE {
-                    continue;
-                }
-                let j = (key as u32) as usize;
-                if j >= n || s.state[j] == STATE_EXITED {
-                    continue;
-                }
-                let (oi, oj) = (ok(s, i), ok(s, j));
-                if s.rest[i] & FLAG_CAND != 0 && !oj {
-                    s.rest[i] &= !FLAG_CAND;
-                    changed = true;
-                }
-                if s.rest[j] & FLAG_CAND != 0 && !oi {
-                    s.rest[j] &= !FLAG_CAND;
-                    changed = true;
-                }
-            }
+        if s.rest[i] & FLAG_CAND != 0 && !oj {
+            s.rest[i] &= !FLAG_CAND;
+            changed = true;
         }
-        if !changed {
-            break;
+        if s.rest[j] & FLAG_CAND != 0 && !oi {
+            s.rest[j] &= !FLAG_CAND;
+            changed = true;
         }
-    }
+        changed
+    });
     for i in 0..n {
         if s.rest[i] & FLAG_CAND == 0 {
             continue;
