@@ -215,3 +215,77 @@ fn drag_impulse_is_exact() {
     println!("drag impulse: worst relative mismatch {worst:.2e}");
     assert!(worst < 1e-12);
 }
+
+/// The field case's boulder mobility: in the 2.2 h channel flow of the synthetic fan
+/// without boulders (`caraballeda_fluid.toml`: H ≈ 1.7 m, U ≈ 6.5 m/s, docs/validation.md)
+/// a boulder at rest on a flat bed slides exactly when the drag at zero particle velocity
+/// (eq 15, Ansley-Smith, wetted segment) exceeds μ_f times its buoyant weight (eq 14,
+/// submerged cap). The threshold diameter d* comes from that balance by bisection on the
+/// kernel's own force functions; the DEM must then move a boulder of 0.9 d* by more than
+/// 1 m in 5 s and hold one of 1.1 d* to within 1 cm.
+#[test]
+fn field_flow_moves_boulders_below_the_friction_threshold_only() {
+    use debrisflow_kernel::dem::forces::{drag_coefficient, submerged_cap};
+    let (h, u, rho, rho_p, mu_f) = (1.7, 6.5, 1531.0, 2600.0, 0.5);
+    let law = DragLaw::Bingham {
+        viscosity: 0.11,
+        yield_stress: 105.0,
+    };
+    // Drag minus Coulomb limit at rest, N (positive: the flow wins).
+    let excess = |d: f64| {
+        let r = 0.5 * d;
+        let (v_sub, area) = submerged_cap(r, r, h);
+        let drag = drag_coefficient(&law, area, d, rho, u).d * u;
+        let w_b = (rho_p * 4.0 / 3.0 * PI * r.powi(3) - rho * v_sub) * G;
+        drag - mu_f * w_b
+    };
+    let (mut lo, mut hi) = (0.2, 6.0);
+    assert!(excess(lo) > 0.0 && excess(hi) < 0.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if excess(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let d_star = 0.5 * (lo + hi);
+    println!("field flow H = {h} m, U = {u} m/s: boulders below d* = {d_star:.3} m move");
+    for (f, moves) in [(0.9, true), (1.1, false)] {
+        let r = 0.5 * f * d_star;
+        let mut p = DemParams::new(Stiffness::ContactDuration { t_c: 0.05 }, 0.3);
+        p.drag = law;
+        p.fluid_density = rho;
+        p.mu_bed = mu_f;
+        p.mu_particle = mu_f;
+        p.mu_wall = mu_f;
+        let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
+        let mut dem: Dem<'_, f64, 16> = buf.dem(p).unwrap();
+        let plane = FlatPlane::new(0.0, 1e4);
+        let flow = UniformFlow::new(h, h, u, 0.0);
+        let start = [0.0, 0.0, r];
+        dem.insert(
+            &plane,
+            NewParticle {
+                position: start,
+                velocity: [0.0; 3],
+                radius: r,
+                density: rho_p,
+                element_hint: 0,
+            },
+        )
+        .unwrap();
+        let mut t = 0.0;
+        for _ in 0..100 {
+            dem.advance(&plane, &flow, 0.05, t).unwrap();
+            t += 0.05;
+        }
+        let x = dem.position(0).unwrap();
+        let moved = (x[0] - start[0]).hypot(x[1] - start[1]);
+        if moves {
+            assert!(moved > 1.0, "d = {:.3} m moved only {moved} m", 2.0 * r);
+        } else {
+            assert!(moved < 0.01, "d = {:.3} m moved {moved} m", 2.0 * r);
+        }
+    }
+}

@@ -522,10 +522,12 @@ fn field_report(base: &Path, img: &Path) {
                     .map(|(_, &r)| r)
                     .collect();
                 println!(
-                    "     d in [{lo}, {hi}) m: {} boulders, median travel {:.0} m, 90 % {:.0} m",
+                    "     d in [{lo}, {hi}) m: {} boulders, median travel {:.1} m, 90 % {:.1} m, largest {:.0} m; {} travelled more than 50 m",
                     v.len(),
                     cases::quantile(&v, 0.5),
-                    cases::quantile(&v, 0.9)
+                    cases::quantile(&v, 0.9),
+                    cases::quantile(&v, 1.0),
+                    v.iter().filter(|&&r| r > 50.0).count()
                 );
             }
         }
