@@ -380,7 +380,34 @@ fn field_report(base: &Path, img: &Path) {
         let wall = timing.col("wall_time_s").unwrap()[0];
         let dem = timing.col("particles_s").unwrap()[0];
         let fl = timing.col("fluid_s").unwrap()[0];
-        let n = Nodes::read(&dir).unwrap();
+        let n = match Nodes::read(&dir) {
+            Ok(n) => n,
+            Err(e) => {
+                println!("{s}: skipped, outputs of an older format ({e})");
+                continue;
+            }
+        };
+        // Where each boulder really started: the first particle snapshot that holds it
+        // (after the clear placement, which may move a release by up to 12 radii from
+        // the drawn spot); the drawn spot when no snapshots were written.
+        let mut release = release;
+        let mut seen = std::collections::BTreeSet::new();
+        for k in 0.. {
+            let snap = dir.join(format!("particles_{k:05}.vtu"));
+            if !snap.is_file() {
+                break;
+            }
+            if let (Ok(ids), Ok(pts)) = (
+                cases::vtu_array(&snap, "id"),
+                cases::vtu_array(&snap, "Points"),
+            ) {
+                for (j, id) in ids.iter().enumerate() {
+                    if seen.insert(*id as i64) {
+                        release.insert(*id as i64, (pts[3 * j], pts[3 * j + 1]));
+                    }
+                }
+            }
+        }
         let wet: Vec<f64> = (0..n.h.len())
             .filter(|&i| n.h[i] > 0.1)
             .map(|i| n.speed[i])
@@ -445,7 +472,8 @@ fn field_report(base: &Path, img: &Path) {
         let p = cases::particles(&dir).unwrap_or_default();
         if !p.is_empty() {
             let d: Vec<f64> = p.iter().map(|q| q.d).collect();
-            // Travel: from the release point; boulders that left the mesh rank farthest.
+            // Travel: from the placed release point; boulders that left the mesh rank
+            // farthest.
             let dist: Vec<f64> = p
                 .iter()
                 .map(|q| {
