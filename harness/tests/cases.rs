@@ -549,13 +549,15 @@ fn field_report(base: &Path, img: &Path) {
                     .filter(|(q, _)| q.d >= lo && q.d < hi)
                     .map(|(_, &r)| r)
                     .collect();
+                let inside: Vec<f64> = v.iter().copied().filter(|&r| r < 1e9).collect();
                 println!(
-                    "     d in [{lo}, {hi}) m: {} boulders, median travel {:.1} m, 90 % {:.1} m, largest {:.0} m; {} travelled more than 50 m",
+                    "     d in [{lo}, {hi}) m: {} boulders, median travel {:.1} m, 90 % {:.1} m, largest inside {:.0} m; {} travelled more than 50 m, {} exited",
                     v.len(),
                     cases::quantile(&v, 0.5),
                     cases::quantile(&v, 0.9),
-                    cases::quantile(&v, 1.0),
-                    v.iter().filter(|&&r| r > 50.0).count()
+                    cases::quantile(&inside, 1.0),
+                    v.iter().filter(|&&r| r > 50.0).count(),
+                    v.len() - inside.len()
                 );
             }
         }
