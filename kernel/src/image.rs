@@ -4,7 +4,8 @@
 //! (`include_bytes!`) and calls the same [`run`] as the host, so the two give the same
 //! digest by construction (the [determinism contract](crate)).
 //!
-//! ## Layout (version 2: version 1 plus the DEM resting criterion)
+//! ## Layout (version 3: version 2, which added the DEM resting criterion, plus the
+//! release mode of each particle record)
 //! A fixed [`HEADER_LEN`]-byte header, then the payload, a sequence of sections
 //! `(id: u32, len: u32, bytes)` in the order mesh, fluid, forcing, initial state and (only
 //! when the header says so) DEM. All integers are little-endian `u32` unless noted,
