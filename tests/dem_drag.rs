@@ -4,7 +4,7 @@
 //! applied).
 
 use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
-use debrisflow_suite::dem_scenes::{DemBuffers, FlatPlane, UniformFlow};
+use debrisflow_suite::dem_scenes::{still_sphere, DemBuffers, FlatPlane, UniformFlow};
 use std::f64::consts::PI;
 
 const R: f64 = 0.005;
@@ -264,17 +264,7 @@ fn field_flow_moves_boulders_below_the_friction_threshold_only() {
         let plane = FlatPlane::new(0.0, 1e4);
         let flow = UniformFlow::new(h, h, u, 0.0);
         let start = [0.0, 0.0, r];
-        dem.insert(
-            &plane,
-            NewParticle {
-                position: start,
-                velocity: [0.0; 3],
-                radius: r,
-                density: rho_p,
-                element_hint: 0,
-            },
-        )
-        .unwrap();
+        dem.insert(&plane, still_sphere(start, r, rho_p)).unwrap();
         let mut t = 0.0;
         for _ in 0..100 {
             dem.advance(&plane, &flow, 0.05, t).unwrap();

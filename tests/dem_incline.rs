@@ -6,8 +6,8 @@
 //! spring carried across). Marble: R = 12.5 mm, ρ_p = 2500 kg/m³, K_N = 1e6 N/m (paper),
 //! e = 0.5, K_T = 2/7 K_N, μ_bed = 0.4, dry, g = 9.81 m/s².
 
-use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, NewParticle, Stiffness};
-use debrisflow_suite::dem_scenes::{DemBuffers, InclinedPlane, UniformFlow};
+use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, Stiffness};
+use debrisflow_suite::dem_scenes::{still_sphere, DemBuffers, InclinedPlane, UniformFlow};
 use std::f64::consts::PI;
 
 const R: f64 = 0.0125;
@@ -34,17 +34,7 @@ fn run(theta: f64, x0: f64, t_end: f64) -> Vec<(f64, f64, f64)> {
     let y0 = 0.03;
     let base = [x0, y0, -x0 * theta.tan()];
     let p = [0, 1, 2].map(|k| base[k] + n[k] * (R - delta));
-    dem.insert(
-        &plane,
-        NewParticle {
-            position: p,
-            velocity: [0.0; 3],
-            radius: R,
-            density: RHO,
-            element_hint: 0,
-        },
-    )
-    .unwrap();
+    dem.insert(&plane, still_sphere(p, R, RHO)).unwrap();
     let dt = 1e-2;
     let mut out = vec![(0.0, 0.0, 0.0)];
     let mut t = 0.0;
@@ -113,17 +103,8 @@ fn shared_edges_and_nodes_count_once() {
         params.ct_ratio = 1.0;
         let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
         let mut dem: Dem<'_, f64, 16> = buf.dem(params).unwrap();
-        dem.insert(
-            &plane,
-            NewParticle {
-                position: [x, y, R - 0.5 * delta],
-                velocity: [0.0; 3],
-                radius: R,
-                density: RHO,
-                element_hint: 0,
-            },
-        )
-        .unwrap();
+        dem.insert(&plane, still_sphere([x, y, R - 0.5 * delta], R, RHO))
+            .unwrap();
         let mut t = 0.0;
         for _ in 0..50 {
             dem.advance(&plane, &dry, 0.01, t).unwrap();

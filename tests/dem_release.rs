@@ -13,7 +13,7 @@ use debrisflow_kernel::dem::{DemLayout, DemParams, NewParticle, Stiffness};
 use debrisflow_kernel::fluid::FluidParams;
 use debrisflow_kernel::release::{place_clear, with_flow, Placement, CLEARANCE};
 use debrisflow_kernel::Real;
-use debrisflow_suite::dem_scenes::{BoxTerrain, DemBuffers, UniformFlow};
+use debrisflow_suite::dem_scenes::{still_sphere, BoxTerrain, DemBuffers, UniformFlow};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::with_fluid;
 
@@ -28,13 +28,7 @@ fn params() -> DemParams<f64> {
 }
 
 fn sphere(x: f64, y: f64, r: f64) -> NewParticle<f64> {
-    NewParticle {
-        position: [x, y, r],
-        velocity: [0.0; 3],
-        radius: r,
-        density: 2600.0,
-        element_hint: 0,
-    }
+    still_sphere([x, y, r], r, 2600.0)
 }
 
 fn max_speed(dem: &debrisflow_kernel::dem::Dem<'_, f64, 16>) -> f64 {

@@ -11,7 +11,7 @@
 
 use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, NewParticle, Stiffness};
 use debrisflow_suite::dem_scenes::{
-    hash01, AllPairs, BoxTerrain, DemBuffers, FlatPlane, UniformFlow,
+    hash01, still_sphere, AllPairs, BoxTerrain, DemBuffers, FlatPlane, UniformFlow,
 };
 
 const R: f64 = 0.0125;
@@ -442,17 +442,8 @@ fn held_in_moving_fluid_rests_and_drags_the_fluid() {
     let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
     let mut dem = buf.dem(p).unwrap();
     let r = 0.5;
-    dem.insert(
-        &plane,
-        NewParticle {
-            position: [0.0, 0.0, r],
-            velocity: [0.0; 3],
-            radius: r,
-            density: 2600.0,
-            element_hint: 0,
-        },
-    )
-    .unwrap();
+    dem.insert(&plane, still_sphere([0.0, 0.0, r], r, 2600.0))
+        .unwrap();
     let dt = 0.01;
     let mut t = 0.0;
     for _ in 0..200 {

@@ -18,7 +18,7 @@ use debrisflow_kernel::mesh::Mesh;
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_kernel::sim::Coupled;
 use debrisflow_kernel::{Error, Real};
-use debrisflow_suite::dem_scenes::{hash01, DemBuffers, FlatPlane, UniformFlow};
+use debrisflow_suite::dem_scenes::{hash01, still_sphere, DemBuffers, FlatPlane, UniformFlow};
 use debrisflow_suite::grid::{rect, Diagonal, Grid};
 use debrisflow_suite::run::with_fluid;
 use std::f64::consts::PI;
@@ -578,17 +578,8 @@ fn contact_stiffness_up_to_1e10() {
         let plane = FlatPlane::new(0.0, 1.0);
         let dry = UniformFlow::dry();
         let z0 = r + 0.05;
-        dem.insert(
-            &plane,
-            NewParticle {
-                position: [0.0, 0.0, z0],
-                velocity: [0.0; 3],
-                radius: r,
-                density: rho,
-                element_hint: 0,
-            },
-        )
-        .unwrap();
+        dem.insert(&plane, still_sphere([0.0, 0.0, z0], r, rho))
+            .unwrap();
         let (mut t, mut zmax_after, mut sub, mut bounced) = (0.0, 0.0f64, 0u64, false);
         for _ in 0..400 {
             let rep = dem.advance(&plane, &dry, 1e-3, t).unwrap();
@@ -682,13 +673,7 @@ fn coupled_box<T>(
 }
 
 fn marble(x: f64, y: f64, z: f64, r: f64) -> NewParticle<f64> {
-    NewParticle {
-        position: [x, y, z],
-        velocity: [0.0; 3],
-        radius: r,
-        density: 2500.0,
-        element_hint: 0,
-    }
+    still_sphere([x, y, z], r, 2500.0)
 }
 
 fn mud_dem() -> DemParams<f64> {

@@ -5,7 +5,7 @@
 //! and four walls; a still or uniform flow.
 
 use debrisflow_kernel::dem::{
-    ContactList, Dem, DemLayout, DemParams, FlowField, FlowSample, Locate, PairSearch,
+    ContactList, Dem, DemLayout, DemParams, FlowField, FlowSample, Locate, NewParticle, PairSearch,
     ParticleView, Terrain,
 };
 use debrisflow_kernel::{Real, Result};
@@ -280,6 +280,18 @@ impl<R: Real> PairSearch<R> for AllPairs {
 }
 
 /// A deterministic pseudo-random number in [0, 1) from an integer (SplitMix64).
+/// A sphere released at rest at `position` (m) with `radius` (m) and `density` (kg/m³),
+/// located from element 0: the particle most DEM tests start from.
+pub fn still_sphere(position: [f64; 3], radius: f64, density: f64) -> NewParticle<f64> {
+    NewParticle {
+        position,
+        velocity: [0.0; 3],
+        radius,
+        density,
+        element_hint: 0,
+    }
+}
+
 pub fn hash01(k: u64) -> f64 {
     let mut z = k.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
