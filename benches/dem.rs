@@ -141,7 +141,7 @@ fn bench_rest<T: Real>(c: &mut Criterion, name: &str, moving_rows: bool, rest: b
     // Settle (and, resting on, go to rest): 0.6 s in fluid steps of 10 ms.
     let mut t = T::ZERO;
     for _ in 0..60 {
-        black_box(dem.advance(&bx, &dry, T::from_f64(0.01), t).unwrap());
+        black_box(dem.advance(&bx, &dry, t, T::from_f64(0.01)).unwrap());
         t += T::from_f64(0.01);
     }
     let settled = dem.resting_count();
@@ -160,7 +160,7 @@ fn bench_rest<T: Real>(c: &mut Criterion, name: &str, moving_rows: bool, rest: b
         }
     };
     kick(&mut dem, k);
-    let rep = dem.advance(&bx, &dry, dt_fluid, t).unwrap();
+    let rep = dem.advance(&bx, &dry, t, dt_fluid).unwrap();
     println!(
         "{name} [{}]: {settled} of {N} at rest after settling; {} at rest, {} sub-steps per fluid step",
         T::NAME,
@@ -173,7 +173,7 @@ fn bench_rest<T: Real>(c: &mut Criterion, name: &str, moving_rows: bool, rest: b
         b.iter(|| {
             k += 1;
             kick(&mut dem, k);
-            let rep = dem.advance(&bx, &dry, dt_fluid, t).unwrap();
+            let rep = dem.advance(&bx, &dry, t, dt_fluid).unwrap();
             t += dt_fluid;
             black_box(rep)
         })
@@ -204,11 +204,11 @@ fn bench_case<T: Real>(c: &mut Criterion, name: &str, case: Case) {
     let mut t = T::ZERO;
     // Warm up the contact histories.
     for _ in 0..50 {
-        let rep = dem.advance(&bx, &flow, dt, t).unwrap();
+        let rep = dem.advance(&bx, &flow, t, dt).unwrap();
         t += dt;
         black_box(rep);
     }
-    let rep = dem.advance(&bx, &flow, dt, t).unwrap();
+    let rep = dem.advance(&bx, &flow, t, dt).unwrap();
     println!(
         "{name} [{}]: {} contacts per sub-step ({:.2} per particle), sub-step {:.3e} s",
         T::NAME,
@@ -221,7 +221,7 @@ fn bench_case<T: Real>(c: &mut Criterion, name: &str, case: Case) {
     let dt_fluid = dt * T::from_f64(SUBSTEPS as f64 * 0.999_999);
     g.bench_function(format!("{name}_{}", T::NAME), |b| {
         b.iter(|| {
-            let rep = dem.advance(&bx, &flow, dt_fluid, t).unwrap();
+            let rep = dem.advance(&bx, &flow, t, dt_fluid).unwrap();
             debug_assert_eq!(rep.substeps as usize, SUBSTEPS);
             t += dt_fluid;
             black_box(rep)

@@ -46,7 +46,7 @@ fn run(p: DemParams<f64>, u: f64, v0: [f64; 3], dt: f64, t_end: f64) -> Vec<(f64
     let mut t = 0.0;
     let n = (t_end / dt).round() as usize;
     for _ in 0..n {
-        dem.advance(&plane, &flow, dt, t).unwrap();
+        dem.advance(&plane, &flow, t, dt).unwrap();
         t += dt;
         out.push((t, dem.velocity(0).unwrap()));
     }
@@ -194,7 +194,7 @@ fn drag_impulse_is_exact() {
     for _ in 0..20 {
         let v0: Vec<[f64; 3]> = (0..4).map(|i| dem.velocity(i).unwrap()).collect();
         let x0: Vec<[f64; 3]> = (0..4).map(|i| dem.position(i).unwrap()).collect();
-        let rep = dem.advance(&plane, &flow, dt, t).unwrap();
+        let rep = dem.advance(&plane, &flow, t, dt).unwrap();
         t += dt;
         for i in 0..3 {
             let (j, e, pos) = dem.drag_impulse(i).unwrap();
@@ -267,7 +267,7 @@ fn field_flow_moves_boulders_below_the_friction_threshold_only() {
         dem.insert(&plane, still_sphere(start, r, rho_p)).unwrap();
         let mut t = 0.0;
         for _ in 0..100 {
-            dem.advance(&plane, &flow, 0.05, t).unwrap();
+            dem.advance(&plane, &flow, t, 0.05).unwrap();
             t += 0.05;
         }
         let x = dem.position(0).unwrap();

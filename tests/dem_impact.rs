@@ -10,11 +10,12 @@ use debrisflow_kernel::dem::{DemLayout, DemParams, NewParticle, Stiffness};
 use debrisflow_suite::dem_scenes::{BoxTerrain, DemBuffers, FlatPlane, UniformFlow};
 use std::f64::consts::PI;
 
-/// Sub-step factor of these tests: Δt = t_c/1000 of the lightest pair. The rebound error of
-/// the explicit dashpot is first order in Δt; worst over these tests (e = 0.2), measured:
-/// factor 0.05 → 1.7 %, 0.01 → 1.7 %, 0.002 → 0.28 %, 0.001 → 0.15 % (durations 0.6 %,
-/// 0.5 %, 0.1 %, 0.05 %). The 0.5 % criterion at low e therefore needs about t_c/500.
-const FACTOR: f64 = 0.001;
+/// DEM sub-steps per contact duration in these tests: Δt = t_c/1000 of the lightest pair.
+/// The rebound error of the explicit dashpot is first order in Δt; worst over these tests
+/// (e = 0.2), measured: 20 steps → 1.7 %, 100 → 1.7 %, 500 → 0.28 %, 1000 → 0.15 %
+/// (durations 0.6 %, 0.5 %, 0.1 %, 0.05 %). The 0.5 % criterion at low e therefore needs
+/// about t_c/500.
+const STEPS_PER_CONTACT: f64 = 1000.0;
 /// Fluid steps (sampling interval of the gap) per expected contact duration.
 const SAMPLES_PER_TC: f64 = 100.0;
 
@@ -54,7 +55,7 @@ fn two_spheres(mat: &Material, r: f64, v: f64, e: f64) -> (Impact, f64) {
     let tc = expected_tc(k, m_star, e);
     let mut params = DemParams::new(Stiffness::Constant { k_n: k }, e);
     params.gravity = 0.0;
-    params.substep_factor = FACTOR;
+    params.steps_per_contact = STEPS_PER_CONTACT;
     let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 64));
     let mut dem = buf.dem(params).unwrap();
     let plane = FlatPlane::new(-100.0, 1e3);
@@ -108,7 +109,7 @@ fn run<T: debrisflow_kernel::dem::Terrain<f64>>(
     let mut t_in = None;
     let mut t_out = None;
     for _ in 0..(10.0 * SAMPLES_PER_TC) as usize {
-        dem.advance(terrain, flow, dt, t).unwrap();
+        dem.advance(terrain, flow, t, dt).unwrap();
         t += dt;
         let g = gap(dem);
         if g_prev > 0.0 && g <= 0.0 && t_in.is_none() {
@@ -145,7 +146,7 @@ fn sphere_wall(
     let tc = expected_tc(k, m, e);
     let mut params = DemParams::new(Stiffness::Constant { k_n: k }, e);
     params.gravity = 0.0;
-    params.substep_factor = FACTOR;
+    params.steps_per_contact = STEPS_PER_CONTACT;
     params.mu_wall = mu;
     if let Some(kt) = kt_ratio {
         params.kt_ratio = kt;
@@ -360,7 +361,7 @@ fn contact_duration_stiffness() {
         for (r1, r2) in [(0.5, 0.5), (0.5, 3.0), (3.0, 3.0)] {
             let mut params = DemParams::new(Stiffness::ContactDuration { t_c: tc }, e);
             params.gravity = 0.0;
-            params.substep_factor = FACTOR;
+            params.steps_per_contact = STEPS_PER_CONTACT;
             let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 64));
             let mut dem = buf.dem(params).unwrap();
             let plane = FlatPlane::new(-100.0, 1e3);

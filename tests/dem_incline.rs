@@ -39,7 +39,7 @@ fn run(theta: f64, x0: f64, t_end: f64) -> Vec<(f64, f64, f64)> {
     let mut out = vec![(0.0, 0.0, 0.0)];
     let mut t = 0.0;
     while t < t_end - 1e-12 {
-        dem.advance(&plane, &dry, dt, t).unwrap();
+        dem.advance(&plane, &dry, t, dt).unwrap();
         t += dt;
         let x = dem.position(0).unwrap();
         let v = dem.velocity(0).unwrap();
@@ -107,7 +107,7 @@ fn shared_edges_and_nodes_count_once() {
             .unwrap();
         let mut t = 0.0;
         for _ in 0..50 {
-            dem.advance(&plane, &dry, 0.01, t).unwrap();
+            dem.advance(&plane, &dry, t, 0.01).unwrap();
             t += 0.01;
         }
         let ovl = R - dem.position(0).unwrap()[2];

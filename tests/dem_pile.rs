@@ -97,7 +97,7 @@ fn pile_settles_in_a_box() {
     let mut steps = 0u64;
     let start = std::time::Instant::now();
     for _ in 0..80 {
-        let rep = dem.advance(&bx, &dry, dt, t).unwrap();
+        let rep = dem.advance(&bx, &dry, t, dt).unwrap();
         steps += rep.substeps as u64;
         t += dt;
         ke.push(dem.kinetic_energy());
@@ -164,10 +164,10 @@ fn grid_matches_all_pairs_oracle() {
     let mut t = 0.0;
     let mut contacts = 0;
     for _ in 0..10 {
-        let r1 = verlet.advance(&bx, &dry, 0.01, t).unwrap();
-        let r2 = grid.advance(&bx, &dry, 0.01, t).unwrap();
-        let r3 = oracle.advance_with(&bx, &dry, 0.01, t, &mut pairs).unwrap();
-        let r4 = coarse.advance(&bx, &dry, 0.01, t).unwrap();
+        let r1 = verlet.advance(&bx, &dry, t, 0.01).unwrap();
+        let r2 = grid.advance(&bx, &dry, t, 0.01).unwrap();
+        let r3 = oracle.advance_with(&bx, &dry, t, 0.01, &mut pairs).unwrap();
+        let r4 = coarse.advance(&bx, &dry, t, 0.01).unwrap();
         t += 0.01;
         assert_eq!(r4, r3);
         assert_eq!(coarse.digest(), oracle.digest(), "t = {t}");
@@ -197,7 +197,7 @@ fn runs_are_bit_reproducible() {
         fill(&mut dem, &bx);
         let mut t = T::ZERO;
         for _ in 0..5 {
-            dem.advance(&bx, &dry, T::from_f64(0.01), t).unwrap();
+            dem.advance(&bx, &dry, t, T::from_f64(0.01)).unwrap();
             t += T::from_f64(0.01);
         }
         dem.digest()

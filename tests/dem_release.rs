@@ -107,7 +107,7 @@ fn drawn_onto_each_other_start_clear() {
     }
     let mut t = 0.0;
     for _ in 0..100 {
-        dem.advance(&bx, &dry, 0.01, t).unwrap();
+        dem.advance(&bx, &dry, t, 0.01).unwrap();
         t += 0.01;
     }
     let v = max_speed(&dem);
@@ -121,7 +121,7 @@ fn drawn_onto_each_other_start_clear() {
     let mut vmax: f64 = 0.0;
     let mut t = 0.0;
     for _ in 0..10 {
-        let _ = raw.advance(&bx, &dry, 0.01, t);
+        let _ = raw.advance(&bx, &dry, t, 0.01);
         t += 0.01;
         vmax = vmax.max(max_speed(&raw));
     }
@@ -148,7 +148,7 @@ fn no_room_raises_and_falls() {
     let mut worst: f64 = 0.0;
     let z0 = q.position[2];
     for _ in 0..100 {
-        dem.advance(&bx, &dry, 0.001, t).unwrap();
+        dem.advance(&bx, &dry, t, 0.001).unwrap();
         t += 0.001;
         let v = dem.velocity(1).unwrap();
         let ke = 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);

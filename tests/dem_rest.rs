@@ -107,7 +107,7 @@ fn pile_goes_to_rest_and_stays_bit_identical() {
         let mut all_at = None;
         let mut substeps = 0u64;
         for k in 0..300 {
-            let rep = dem.advance(&bx, &dry, dt, t).unwrap();
+            let rep = dem.advance(&bx, &dry, t, dt).unwrap();
             substeps += rep.substeps as u64;
             t += dt;
             if rep.resting as usize == NP {
@@ -125,7 +125,7 @@ fn pile_goes_to_rest_and_stays_bit_identical() {
         let d0 = dem.digest();
         let e0 = energy(&dem);
         for _ in 0..100 {
-            let rep = dem.advance(&bx, &dry, dt, t).unwrap();
+            let rep = dem.advance(&bx, &dry, t, dt).unwrap();
             t += dt;
             assert_eq!(rep.substeps, 0);
             assert_eq!(rep.resting as usize, NP);
@@ -166,7 +166,7 @@ fn impact_wakes_resting_particle_like_without_resting() {
         let dt = 0.01;
         let mut t = 0.0;
         for _ in 0..100 {
-            dem.advance(&plane, &dry, dt, t).unwrap();
+            dem.advance(&plane, &dry, t, dt).unwrap();
             t += dt;
         }
         assert_eq!(dem.is_resting(0).unwrap(), rest, "target at rest: {rest}");
@@ -177,7 +177,7 @@ fn impact_wakes_resting_particle_like_without_resting() {
         let mut woken = 0;
         let mut vz_max: f64 = -1.0;
         for _ in 0..10 {
-            let rep = dem.advance(&plane, &dry, dt, t).unwrap();
+            let rep = dem.advance(&plane, &dry, t, dt).unwrap();
             woken += rep.woken;
             t += dt;
             vz_max = vz_max.max(dem.velocity(1).unwrap()[2]);
@@ -218,19 +218,19 @@ fn starting_flow_wakes_and_drags() {
         let dt = 0.01;
         let mut t = 0.0;
         for _ in 0..100 {
-            dem.advance(&plane, &still, dt, t).unwrap();
+            dem.advance(&plane, &still, t, dt).unwrap();
             t += dt;
         }
         assert_eq!(dem.is_resting(0).unwrap(), rest);
         let x0 = dem.position(0).unwrap()[0];
-        let rep = dem.advance(&plane, &flow, dt, t).unwrap();
+        let rep = dem.advance(&plane, &flow, t, dt).unwrap();
         t += dt;
         if rest {
             assert_eq!(rep.woken, 1);
             assert!(rep.substeps > 0);
         }
         for _ in 1..100 {
-            dem.advance(&plane, &flow, dt, t).unwrap();
+            dem.advance(&plane, &flow, t, dt).unwrap();
             t += dt;
         }
         assert!(!dem.is_resting(0).unwrap());
@@ -270,7 +270,7 @@ fn energy_never_increases_across_sleep_and_wake() {
         let mut e = vec![energy(&dem)];
         let mut resting = vec![0];
         for _ in 0..steps {
-            let rep = dem.advance(&bx, &dry, dt, t).unwrap();
+            let rep = dem.advance(&bx, &dry, t, dt).unwrap();
             t += dt;
             e.push(energy(&dem));
             resting.push(rep.resting);
@@ -308,7 +308,7 @@ fn energy_never_increases_across_sleep_and_wake() {
         fill(&mut d, &bx);
         let mut t = 0.0;
         for _ in 0..steps {
-            d.advance(&bx, &dry, dt, t).unwrap();
+            d.advance(&bx, &dry, t, dt).unwrap();
             t += dt;
         }
         d
@@ -323,7 +323,7 @@ fn energy_never_increases_across_sleep_and_wake() {
     let mut t = steps as f64 * dt;
     let mut rise: f64 = f64::NEG_INFINITY;
     for _ in 0..100 {
-        dem.advance(&bx, &dry, dt, t).unwrap();
+        dem.advance(&bx, &dry, t, dt).unwrap();
         t += dt;
         rise = rise.max(energy(&dem) - e_wake);
     }
@@ -378,9 +378,9 @@ fn determinism_and_oracle_with_resting() {
         let mut reps = Vec::new();
         for (a, d) in dems.iter_mut().enumerate() {
             reps.push(if a == 3 {
-                d.advance_with(&bx, &dry, dt, t, &mut pairs).unwrap()
+                d.advance_with(&bx, &dry, t, dt, &mut pairs).unwrap()
             } else {
-                d.advance(&bx, &dry, dt, t).unwrap()
+                d.advance(&bx, &dry, t, dt).unwrap()
             });
         }
         t += dt;
@@ -412,7 +412,7 @@ fn long_fluid_step_stops_when_all_rest() {
         let mut dem = buf.dem(p).unwrap();
         dem.insert(&plane, ball(0.0, 0.0, R + 0.002, [0.0; 3]))
             .unwrap();
-        let rep = dem.advance(&plane, &dry, 5.0, 0.0).unwrap();
+        let rep = dem.advance(&plane, &dry, 0.0, 5.0).unwrap();
         assert_eq!(rep.resting, rest as u32);
         out.push((rep.substeps, dem.position(0).unwrap()));
     }
@@ -447,11 +447,11 @@ fn held_in_moving_fluid_rests_and_drags_the_fluid() {
     let dt = 0.01;
     let mut t = 0.0;
     for _ in 0..200 {
-        dem.advance(&plane, &slow, dt, t).unwrap();
+        dem.advance(&plane, &slow, t, dt).unwrap();
         t += dt;
     }
     assert!(dem.is_resting(0).unwrap(), "not resting in slow flow");
-    let rep = dem.advance(&plane, &slow, dt, t).unwrap();
+    let rep = dem.advance(&plane, &slow, t, dt).unwrap();
     t += dt;
     assert_eq!(rep.substeps, 0);
     let (j, _, _) = dem.drag_impulse(0).unwrap();
@@ -464,11 +464,11 @@ fn held_in_moving_fluid_rests_and_drags_the_fluid() {
     assert!((j[0] - f * dt).abs() <= 1e-12 * f * dt, "{j:?}");
     assert_eq!((j[1], j[2]), (0.0, 0.0));
     let x0 = dem.position(0).unwrap()[0];
-    let rep = dem.advance(&plane, &fast, dt, t).unwrap();
+    let rep = dem.advance(&plane, &fast, t, dt).unwrap();
     t += dt;
     assert_eq!(rep.woken, 1);
     for _ in 1..100 {
-        dem.advance(&plane, &fast, dt, t).unwrap();
+        dem.advance(&plane, &fast, t, dt).unwrap();
         t += dt;
     }
     let dx = dem.position(0).unwrap()[0] - x0;

@@ -30,7 +30,7 @@ fn capacity_and_mid_run_insertion() {
     let plane = FlatPlane::new(0.0, 10.0);
     let dry = UniformFlow::dry();
     dem.insert(&plane, ball(0.0, 0.0, 1.0, [0.0; 3])).unwrap();
-    dem.advance(&plane, &dry, 0.01, 0.0).unwrap();
+    dem.advance(&plane, &dry, 0.0, 0.01).unwrap();
     dem.insert(&plane, ball(1.0, 0.0, 1.0, [0.0; 3])).unwrap();
     dem.insert(&plane, ball(2.0, 0.0, 1.0, [0.0; 3])).unwrap();
     let before = dem.digest();
@@ -94,7 +94,7 @@ fn contact_list_overflow_is_an_error() {
         .unwrap();
     dem.insert(&plane, ball(0.0, 0.019, 1.0, [0.0; 3])).unwrap();
     assert_eq!(
-        dem.advance(&plane, &dry, 1e-3, 0.0),
+        dem.advance(&plane, &dry, 0.0, 1e-3),
         Err(Error::TooManyContacts {
             particle: 0,
             capacity: 2
@@ -119,11 +119,11 @@ fn bad_parameters_and_short_buffers() {
         })
     ));
     let mut p = params();
-    p.substep_factor = 0.9;
+    p.steps_per_contact = 1.5;
     assert!(matches!(
         Dem::<f64, DEFAULT_CONTACTS>::new(p, layout, &mut reals, &mut words, &mut lists),
         Err(Error::BadParameter {
-            what: "substep_factor",
+            what: "steps_per_contact",
             ..
         })
     ));
@@ -149,7 +149,7 @@ fn bad_parameters_and_short_buffers() {
     assert!(matches!(
         Dem::<f64, DEFAULT_CONTACTS>::new(params(), layout, &mut reals, &mut words, &mut lists)
             .unwrap()
-            .advance(&FlatPlane::new(0.0, 1.0), &UniformFlow::dry(), -1.0, 0.0),
+            .advance(&FlatPlane::new(0.0, 1.0), &UniformFlow::dry(), 0.0, -1.0),
         Err(Error::BadParameter {
             what: "dt_fluid",
             ..
@@ -176,7 +176,7 @@ fn exit_is_reported_with_time_and_place() {
     let mut exited = 0;
     let mut dt_sub = 0.0f64;
     for _ in 0..50 {
-        let rep = dem.advance(&plane, &dry, 0.01, t).unwrap();
+        let rep = dem.advance(&plane, &dry, t, 0.01).unwrap();
         exited += rep.exited;
         dt_sub = dt_sub.max(rep.dt_max);
         t += 0.01;
@@ -216,11 +216,11 @@ fn deposited_and_remobilised() {
         .unwrap();
     let mut t = 0.0;
     for _ in 0..50 {
-        dem.advance(&plane, &dry, 0.01, t).unwrap();
+        dem.advance(&plane, &dry, t, 0.01).unwrap();
         t += 0.01;
     }
     assert_eq!(dem.state(0).unwrap(), ParticleState::Deposited);
     dem.set_velocity(0, [1.0, 0.0, 0.0]).unwrap();
-    dem.advance(&plane, &dry, 0.01, t).unwrap();
+    dem.advance(&plane, &dry, t, 0.01).unwrap();
     assert_eq!(dem.state(0).unwrap(), ParticleState::Moving);
 }

@@ -582,7 +582,7 @@ fn contact_stiffness_up_to_1e10() {
             .unwrap();
         let (mut t, mut zmax_after, mut sub, mut bounced) = (0.0, 0.0f64, 0u64, false);
         for _ in 0..400 {
-            let rep = dem.advance(&plane, &dry, 1e-3, t).unwrap();
+            let rep = dem.advance(&plane, &dry, t, 1e-3).unwrap();
             sub = sub.max(rep.substeps as u64);
             t += 1e-3;
             let z = dem.position(0).unwrap()[2];

@@ -13,10 +13,8 @@ use crate::error::InputError;
 use crate::run::{dem_params, fluid_params, TagMap};
 use crate::scene::{BoundaryCondition, Coupling, Precision, Scene};
 use debrisflow_kernel as k;
-use debrisflow_kernel::dem::{ContactList, DragLaw, Stiffness, DEFAULT_CONTACTS};
-use debrisflow_kernel::fluid::{BoundaryKind, MomentumForm};
-use debrisflow_kernel::image::{self, forcing_kind, section, Image, RunResult};
-use debrisflow_kernel::rheology::RheologyKind;
+use debrisflow_kernel::dem::{ContactList, DEFAULT_CONTACTS};
+use debrisflow_kernel::image::{self, code, forcing_kind, section, Image, RunResult};
 use debrisflow_kernel::Real;
 use std::path::Path;
 
@@ -59,12 +57,60 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         Precision::F32 | Precision::Fast32 => 4,
     };
     let tags = TagMap::new(scene)?;
-    let hm = &scene.mesh;
     let sz = scene.sizes();
-    let has_dem = scene.dem.is_some() && sz.particle_capacity > 0;
-    let np = if has_dem { sz.particle_capacity } else { 0 };
+    let dem = scene.dem.as_ref().filter(|_| sz.particle_capacity > 0);
+    let forcing = forcing_section(scene, &tags);
+    let mut payload = W(Vec::new());
+    section(&mut payload, section::MESH, mesh_section(scene, &tags, pb));
+    section(&mut payload, section::FLUID, fluid_section(scene, &tags));
+    section(&mut payload, section::FORCING, forcing.bytes);
+    section(&mut payload, section::INITIAL, initial_section(scene, pb));
+    if let Some(d) = dem {
+        section(&mut payload, section::DEM, dem_section(scene, d)?);
+    }
+    let mut out = W(Vec::with_capacity(image::HEADER_LEN + payload.0.len()));
+    out.0.extend_from_slice(&image::MAGIC);
+    out.u32(image::VERSION);
+    out.u8(pb);
+    let mut flags = 0u8;
+    if dem.is_some() {
+        flags |= image::FLAG_DEM;
+    }
+    if dem.is_none_or(|d| d.coupling != Coupling::OneWay) {
+        flags |= image::FLAG_TWO_WAY;
+    }
+    out.u8(flags);
+    out.u16(0);
+    let np = if dem.is_some() {
+        sz.particle_capacity
+    } else {
+        0
+    };
+    for n in [
+        sz.nodes,
+        sz.triangles,
+        sz.boundary_edges,
+        np,
+        forcing.entries,
+        forcing.points,
+    ] {
+        out.u32(n as u32);
+    }
+    out.f64(scene.run.end_time);
+    out.f64(scene.run.output_interval);
+    out.u32(payload.0.len() as u32);
+    out.0.extend_from_slice(&[0; 8]);
+    debug_assert_eq!(out.0.len(), image::HEADER_LEN);
+    out.0.extend_from_slice(&payload.0);
+    let sum = image::checksum(&out.0);
+    out.0[image::HEADER_LEN - 8..image::HEADER_LEN].copy_from_slice(&sum.to_le_bytes());
+    Ok(out.0)
+}
 
-    // Mesh.
+/// Node coordinates and bed in the export precision, triangles, tagged boundary edges
+/// (tag slots of [`TagMap`]).
+fn mesh_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
+    let hm = &scene.mesh;
     let mut m = W(Vec::new());
     for a in [&hm.x, &hm.y, &hm.z] {
         for &v in a.iter() {
@@ -81,30 +127,23 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         m.u32(b);
         m.u32(tags.slot.get(&t).copied().unwrap_or(0));
     }
+    m
+}
 
-    // Fluid parameters, exactly as `run` builds them (in f64).
-    let fp = fluid_params::<f64>(scene, &tags);
+/// Fluid parameters, exactly as `run` builds them (in f64).
+fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
+    let fp = fluid_params::<f64>(scene, tags);
     let mut f = W(Vec::new());
     for v in [
         fp.gravity, fp.lumping, fp.courant, fp.h_min, fp.lapidus, fp.dt_min, fp.dt_max,
     ] {
         f.f64(v);
     }
-    f.u8(match fp.momentum {
-        MomentumForm::Conservative => 0,
-        MomentumForm::Velocity => 1,
-        MomentumForm::ConservativeDonor => 2,
-    });
+    f.u8(code::momentum_code(fp.momentum));
     match fp.rheology {
         Some(r) => {
             f.u8(1);
-            f.u8(match r.kind {
-                RheologyKind::Manning => 0,
-                RheologyKind::Newtonian => 1,
-                RheologyKind::Bingham => 2,
-                RheologyKind::Cross => 3,
-                RheologyKind::BinghamSheet => 4,
-            });
+            f.u8(code::rheology_code(r.kind));
             for v in [
                 r.density,
                 r.viscosity,
@@ -127,178 +166,135 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         }
     }
     for b in fp.boundary {
-        let (kind, slip) = match b {
-            BoundaryKind::Wall { slip } => (0, slip),
-            BoundaryKind::Inflow => (1, 0.0),
-            BoundaryKind::Outflow => (2, 0.0),
-            BoundaryKind::Stage => (3, 0.0),
-        };
+        let (kind, slip) = code::boundary_code(b);
         f.u8(kind);
         f.f64(slip);
     }
+    f
+}
 
-    // Forcing: the scene's inflows and stages in scene order (later ones win, as in `run`).
-    let mut fo = W(Vec::new());
-    let (mut nforce, mut npoints) = (0usize, 0usize);
+/// The forcing section and its counts for the header.
+struct ForcingSection {
+    bytes: W,
+    entries: usize,
+    points: usize,
+}
+
+/// The scene's inflows and stages in scene order (later ones win, as in `run`).
+fn forcing_section(scene: &Scene, tags: &TagMap) -> ForcingSection {
+    let mut fo = ForcingSection {
+        bytes: W(Vec::new()),
+        entries: 0,
+        points: 0,
+    };
     for b in &scene.boundaries {
         let Some(&s) = tags.slot.get(&b.tag) else {
             continue;
         };
+        let w = &mut fo.bytes;
         match &b.condition {
-            BoundaryCondition::Inflow { hydrograph, cv } => {
-                let h = hydrograph;
-                fo.u8(s as u8);
-                fo.u8(forcing_kind::INFLOW);
-                fo.u16(0);
-                fo.f64(0.0);
-                fo.u32(h.t.len() as u32);
+            BoundaryCondition::Inflow { hydrograph: h, cv } => {
+                w.u8(s as u8);
+                w.u8(forcing_kind::INFLOW);
+                w.u16(0);
+                w.f64(0.0);
+                w.u32(h.t.len() as u32);
                 // Without a Cv column, the constant (or 0) in every row: interpolating a
                 // constant column gives that constant exactly, as `run`'s fallback does.
                 let c0 = cv.unwrap_or(0.0);
                 for i in 0..h.t.len() {
-                    fo.f64(h.t[i]);
-                    fo.f64(h.q[i]);
-                    fo.f64(h.cv.as_ref().map_or(c0, |c| c[i]));
+                    w.f64(h.t[i]);
+                    w.f64(h.q[i]);
+                    w.f64(h.cv.as_ref().map_or(c0, |c| c[i]));
                 }
-                nforce += 1;
-                npoints += h.t.len();
+                fo.entries += 1;
+                fo.points += h.t.len();
             }
             BoundaryCondition::Stage(eta) => {
-                fo.u8(s as u8);
-                fo.u8(forcing_kind::STAGE);
-                fo.u16(0);
-                fo.f64(*eta);
-                fo.u32(0);
-                nforce += 1;
+                w.u8(s as u8);
+                w.u8(forcing_kind::STAGE);
+                w.u16(0);
+                w.f64(*eta);
+                w.u32(0);
+                fo.entries += 1;
             }
             _ => {}
         }
     }
+    fo
+}
 
-    // Initial state: q = H u computed in f64, then rounded, as `run` does.
+/// Initial state: q = H u computed in f64, then rounded, as `run` does.
+fn initial_section(scene: &Scene, pb: u8) -> W {
     let mut ini = W(Vec::new());
     let st = &scene.initial;
-    for i in 0..sz.nodes {
+    let n = scene.sizes().nodes;
+    for i in 0..n {
         ini.real(st.h[i], pb);
     }
-    for i in 0..sz.nodes {
+    for i in 0..n {
         ini.real(st.h[i] * st.u[i], pb);
     }
-    for i in 0..sz.nodes {
+    for i in 0..n {
         ini.real(st.h[i] * st.v[i], pb);
     }
+    ini
+}
 
-    // DEM parameters and the particles, resolved as `run` inserts them.
+/// DEM parameters, exactly as `run` builds them (in f64), and the particles, resolved as
+/// `run` inserts them.
+fn dem_section(scene: &Scene, sd: &crate::scene::DemParams) -> Result<W, InputError> {
     let mut d = W(Vec::new());
-    let mut two_way = true;
-    if let (true, Some(sd)) = (has_dem, scene.dem.as_ref()) {
-        two_way = sd.coupling != Coupling::OneWay;
-        let p = dem_params::<f64>(scene, sd);
-        d.f64(p.gravity);
-        d.f64(p.fluid_density);
-        d.f64(p.dry_depth);
-        let (dk, d0, d1) = match p.drag {
-            DragLaw::Constant { cd } => (0, cd, 0.0),
-            DragLaw::Stokes { viscosity } => (1, viscosity, 0.0),
-            DragLaw::SchillerNaumann { viscosity } => (2, viscosity, 0.0),
-            DragLaw::Bingham {
-                viscosity,
-                yield_stress,
-            } => (3, viscosity, yield_stress),
-        };
-        d.u8(dk);
-        d.f64(d0);
-        d.f64(d1);
-        let (sk, s0) = match p.stiffness {
-            Stiffness::Constant { k_n } => (0, k_n),
-            Stiffness::ContactDuration { t_c } => (1, t_c),
-        };
-        d.u8(sk);
-        d.f64(s0);
+    let p = dem_params::<f64>(scene, sd);
+    d.f64(p.gravity);
+    d.f64(p.fluid_density);
+    d.f64(p.dry_depth);
+    let (dk, d0, d1) = code::drag_code(p.drag);
+    d.u8(dk);
+    d.f64(d0);
+    d.f64(d1);
+    let (sk, s0) = code::stiffness_code(p.stiffness);
+    d.u8(sk);
+    d.f64(s0);
+    for v in [
+        p.restitution,
+        p.kt_ratio,
+        p.ct_ratio,
+        p.mu_particle,
+        p.mu_bed,
+        p.mu_wall,
+        p.steps_per_contact,
+        p.deposit_speed,
+    ] {
+        d.f64(v);
+    }
+    d.u32(p.max_substeps);
+    d.f64(p.skin_ratio);
+    // Version 2: the resting criterion.
+    d.f64(p.rest_speed);
+    d.f64(p.rest_time);
+    d.f64(p.rest_force_ratio);
+    d.u32(0);
+    for p in &scene.particles {
+        let (loc, z) = crate::run::release_spot(scene, p)?;
+        let r = 0.5 * p.d;
         for v in [
-            p.restitution,
-            p.kt_ratio,
-            p.ct_ratio,
-            p.mu_particle,
-            p.mu_bed,
-            p.mu_wall,
-            p.substep_factor,
-            p.deposit_speed,
+            p.time,
+            p.x,
+            p.y,
+            z,
+            p.v[0],
+            p.v[1],
+            p.v[2],
+            r,
+            p.density,
+            image::release_mode(p.with_flow),
         ] {
             d.f64(v);
         }
-        d.u32(p.max_substeps);
-        d.f64(p.skin_ratio);
-        // Version 2: the resting criterion.
-        d.f64(p.rest_speed);
-        d.f64(p.rest_time);
-        d.f64(p.rest_force_ratio);
-        d.u32(0);
-        for p in &scene.particles {
-            let (loc, z) = crate::run::release_spot(scene, p)?;
-            let r = 0.5 * p.d;
-            for v in [
-                p.time,
-                p.x,
-                p.y,
-                z,
-                p.v[0],
-                p.v[1],
-                p.v[2],
-                r,
-                p.density,
-                if p.with_flow {
-                    image::RELEASE_WITH_FLOW
-                } else {
-                    image::RELEASE_AS_GIVEN
-                },
-            ] {
-                d.f64(v);
-            }
-            d.u32(loc.triangle);
-        }
+        d.u32(loc.triangle);
     }
-
-    let mut payload = W(Vec::new());
-    section(&mut payload, section::MESH, m);
-    section(&mut payload, section::FLUID, f);
-    section(&mut payload, section::FORCING, fo);
-    section(&mut payload, section::INITIAL, ini);
-    if has_dem {
-        section(&mut payload, section::DEM, d);
-    }
-    let mut out = W(Vec::with_capacity(image::HEADER_LEN + payload.0.len()));
-    out.0.extend_from_slice(&image::MAGIC);
-    out.u32(image::VERSION);
-    out.u8(pb);
-    let mut flags = 0u8;
-    if has_dem {
-        flags |= image::FLAG_DEM;
-    }
-    if two_way {
-        flags |= image::FLAG_TWO_WAY;
-    }
-    out.u8(flags);
-    out.u16(0);
-    for n in [
-        sz.nodes,
-        sz.triangles,
-        sz.boundary_edges,
-        np,
-        nforce,
-        npoints,
-    ] {
-        out.u32(n as u32);
-    }
-    out.f64(scene.run.end_time);
-    out.f64(scene.run.output_interval);
-    out.u32(payload.0.len() as u32);
-    out.0.extend_from_slice(&[0; 8]);
-    debug_assert_eq!(out.0.len(), image::HEADER_LEN);
-    out.0.extend_from_slice(&payload.0);
-    let sum = image::checksum(&out.0);
-    out.0[image::HEADER_LEN - 8..image::HEADER_LEN].copy_from_slice(&sum.to_le_bytes());
-    Ok(out.0)
+    Ok(d)
 }
 
 /// Runs an image on the host through [`image::run`], over buffers sized by its header.

@@ -23,18 +23,19 @@ pub struct Hydrograph {
     pub cv: Option<Vec<f64>>,
 }
 
+/// Column `v` against the times `t` at time `at`, s, by the kernel's hydrograph rule
+/// ([`debrisflow_kernel::fluid::interpolate`], the one the scene images use). A column
+/// without samples (never read from a file: [`read_hydrograph`] wants one row) gives 0.
 fn interp(t: &[f64], v: &[f64], at: f64) -> f64 {
-    if at <= t[0] {
-        return v[0];
-    }
-    let n = t.len();
-    if at >= t[n - 1] {
-        return v[n - 1];
-    }
-    let k = t.partition_point(|&ti| ti <= at);
-    let (t0, t1) = (t[k - 1], t[k]);
-    let w = (at - t0) / (t1 - t0);
-    v[k - 1] + w * (v[k] - v[k - 1])
+    let sample = |k: usize| {
+        t.get(k).zip(v.get(k)).map(|(&tk, &vk)| (tk, vk)).ok_or(
+            debrisflow_kernel::Error::BadParameter {
+                what: "hydrograph",
+                expected: "as many values as times",
+            },
+        )
+    };
+    debrisflow_kernel::fluid::interpolate(t.len(), sample, at).unwrap_or(0.0)
 }
 
 impl Hydrograph {

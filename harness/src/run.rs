@@ -1,10 +1,15 @@
 //! `debrisflow run`: builds the kernel's state from a resolved [`Scene`], drives the time
 //! loop, and writes every output.
 //!
+//! The time loop is the kernel's own, [`drive::run`] (the one scene images run through,
+//! on the host and on a device); this module builds its state, feeds it the scene's
+//! boundary forcing and particles, and watches it ([`drive::Observer`]) to time its
+//! phases, track maxima, show progress and write the outputs.
+//!
 //! Storage is sized from the scene: the kernel's mesh, fluid and (only when the scene has
 //! particles) DEM buffers are allocated once, with exactly the lengths the kernel's
-//! `storage_len`/`DemLayout` functions give, before the time loop; nothing is allocated
-//! per step except the host-side output rows at output times.
+//! `storage_len`/[`drive::dem_layout`] functions give, before the time loop; nothing is
+//! allocated per step except the host-side output rows at output times.
 
 use crate::error::InputError;
 use crate::mesh_io::HostMesh;
@@ -13,10 +18,13 @@ use crate::output::tables::{self, MaxTracker, ProbeRecorder};
 use crate::output::{asc, png, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
-use debrisflow_kernel::coupling::{CouplingMode, MeshTerrain};
+use debrisflow_kernel::coupling::CouplingMode;
 use debrisflow_kernel::dem::{
-    ContactList, Dem, DemLayout, DemParams, DragLaw, NewParticle, ParticleState, Stiffness,
-    DEFAULT_CONTACTS,
+    ContactList, Dem, DemLayout, DemParams, DemStepReport, DragLaw, NewParticle, ParticleState,
+    Stiffness, DEFAULT_CONTACTS,
+};
+use debrisflow_kernel::drive::{
+    self, DriveError, Observer, Outcome, Progress, Release, ReleaseCursor, Schedule,
 };
 use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, MomentumForm};
 use debrisflow_kernel::mesh::{Mesh, MAX_TAGS};
@@ -74,6 +82,19 @@ impl fmt::Display for RunError {
 impl From<InputError> for RunError {
     fn from(e: InputError) -> Self {
         RunError::Input(e)
+    }
+}
+
+impl From<DriveError<RunError>> for RunError {
+    fn from(e: DriveError<RunError>) -> Self {
+        match e {
+            DriveError::Kernel { error, t, phase } => RunError::Kernel {
+                error,
+                t,
+                during: phase.doing(),
+            },
+            DriveError::Observer(e) => e,
+        }
     }
 }
 
@@ -227,8 +248,8 @@ pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemParams) -> DemParams<R> 
     p.mu_particle = f(d.friction);
     p.mu_bed = f(d.wall_friction);
     p.mu_wall = f(d.wall_friction);
-    // The scene counts DEM steps per contact duration; the kernel takes the fraction.
-    p.substep_factor = f(1.0 / d.substep_factor);
+    // DEM sub-steps per contact duration, in the scene as in the kernel.
+    p.steps_per_contact = f(d.substep_factor);
     p.rest_speed = f(d.rest_speed);
     p
 }
@@ -239,15 +260,11 @@ pub fn state_bytes<R: Real>(scene: &Scene) -> (usize, usize, usize) {
     let m = Mesh::<R>::storage_len(sz.nodes, sz.triangles).bytes::<R>();
     let fl = Fluid::<R>::storage_len(sz.nodes, sz.triangles).bytes::<R>();
     let dem = if sz.particle_capacity > 0 {
-        dem_layout(sz.particle_capacity).bytes::<R, DEFAULT_CONTACTS>()
+        drive::dem_layout(sz.particle_capacity).bytes::<R, DEFAULT_CONTACTS>()
     } else {
         0
     };
     (m, fl, dem)
-}
-
-fn dem_layout(capacity: usize) -> DemLayout {
-    DemLayout::new(capacity, (4 * capacity).max(64))
 }
 
 /// Runs `scene` and writes its outputs into `opt.out`.
@@ -297,6 +314,38 @@ struct Records {
     max_overlap: f64,
 }
 
+impl Records {
+    fn new(scene: &Scene) -> Self {
+        Records {
+            ledger: CsvTable::new(&[
+                "t_s",
+                "dt_s",
+                "steps",
+                "wet_elements",
+                "active_elements",
+                "volume_m3",
+                "volume_in_m3",
+                "volume_out_m3",
+                "max_speed_ms",
+                "min_depth_m",
+                "particles",
+                "resting_particles",
+                "max_overlap_ratio",
+            ]),
+            probes: ProbeRecorder::new(&scene.probes),
+            maxima: MaxTracker::new(
+                scene.sizes().nodes,
+                scene.output.arrival_depth,
+                scene.output.speed_depth,
+            ),
+            front: Vec::new(),
+            pvd: vtk::PvdSeries::new(),
+            snapshot: 0,
+            max_overlap: 0.0,
+        }
+    }
+}
+
 fn run_in<R: Real>(
     scene: &Scene,
     opt: &RunOptions,
@@ -304,224 +353,358 @@ fn run_in<R: Real>(
 ) -> Result<RunSummary, RunError> {
     let wall0 = Instant::now();
     let out = OutputDir::create(&opt.out)?;
-    let hm = &scene.mesh;
     let tags = TagMap::new(scene)?;
     let sizes = scene.sizes();
-
-    // Mesh, in the run's precision, over buffers sized by the kernel.
-    let x: Vec<R> = hm.x.iter().map(|&v| R::from_f64(v)).collect();
-    let y: Vec<R> = hm.y.iter().map(|&v| R::from_f64(v)).collect();
-    let z: Vec<R> = hm.z.iter().map(|&v| R::from_f64(v)).collect();
-    let tri: Vec<u32> = hm.triangles.iter().flatten().copied().collect();
-    let edge_tags: Vec<[u32; 3]> = hm
-        .boundary
-        .iter()
-        .map(|&(a, b, t)| [a, b, tags.slot.get(&t).copied().unwrap_or(0)])
-        .collect();
-    let ml = Mesh::<R>::storage_len(sizes.nodes, sizes.triangles);
-    let mut mr = vec![R::ZERO; ml.reals];
-    let mut mu = vec![0u32; ml.indices];
-    let mesh = Mesh::new_checked(&x, &y, &z, &tri, &edge_tags, &mut mr, &mut mu)
-        .map_err(kerr("building the mesh", 0.0))?;
-
+    let mut mb = MeshBuffers::<R>::new(scene, &tags);
+    let mesh = mb.mesh()?;
     if !opt.quiet {
-        // Bad triangles inflate the lumping diffusion everywhere (it scales with 1/Δt and
-        // Δt is set by the worst element): say how good the mesh is.
-        let q = mesh.quality();
-        eprintln!(
-            "mesh: {} nodes, {} triangles, min angle {:.1} deg, shortest edge {:.4e} m, min height {:.4e} m{}",
-            sizes.nodes,
-            sizes.triangles,
-            q.min_angle_deg,
-            q.min_edge_m,
-            q.min_ell_m,
-            if q.reoriented > 0 {
-                format!(", {} clockwise triangles reoriented", q.reoriented)
-            } else {
-                String::new()
-            }
-        );
+        log_mesh(&mesh, &sizes);
     }
-    let params = fluid_params::<R>(scene, &tags);
     let fl = Fluid::<R>::storage_len(sizes.nodes, sizes.triangles);
-    let mut fr = vec![R::ZERO; fl.reals];
-    let mut fu = vec![0u32; fl.indices];
-    let mut fluid =
-        Fluid::new(&mesh, params, &mut fr, &mut fu).map_err(kerr("setting up the fluid", 0.0))?;
-    {
-        let (h, qx, qy) = fluid.state_mut();
-        for i in 0..sizes.nodes {
-            h[i] = R::from_f64(scene.initial.h[i]);
-            qx[i] = R::from_f64(scene.initial.h[i] * scene.initial.u[i]);
-            qy[i] = R::from_f64(scene.initial.h[i] * scene.initial.v[i]);
-        }
-    }
-    fluid
-        .check_state()
-        .map_err(kerr("checking the initial state", 0.0))?;
-
-    // Particles: storage only when the scene has some.
-    let layout = dem_layout(sizes.particle_capacity.max(1));
-    let (mut dr, mut dw, mut dc) = if sizes.particle_capacity > 0 {
-        (
-            vec![R::ZERO; layout.reals()],
-            vec![0u32; layout.words()],
-            vec![ContactList::<R, DEFAULT_CONTACTS>::new(); layout.contact_lists()],
-        )
-    } else {
-        (Vec::new(), Vec::new(), Vec::new())
-    };
-    let dem = match (&scene.dem, sizes.particle_capacity > 0) {
-        (Some(d), true) => Some(
-            Dem::<R, DEFAULT_CONTACTS>::new(
-                dem_params::<R>(scene, d),
-                layout,
-                &mut dr,
-                &mut dw,
-                &mut dc,
-            )
-            .map_err(kerr("setting up the particles", 0.0))?,
-        ),
-        _ => None,
-    };
+    let (mut fr, mut fu) = (vec![R::ZERO; fl.reals], vec![0u32; fl.indices]);
+    let fluid = initial_fluid(
+        scene,
+        &mesh,
+        fluid_params::<R>(scene, &tags),
+        &mut fr,
+        &mut fu,
+    )?;
+    let mut db = DemBuffers::<R>::new(sizes.particle_capacity);
+    let dem = db.dem(scene)?;
     let mode = match scene.dem.as_ref().map(|d| d.coupling) {
         Some(scene::Coupling::OneWay) => CouplingMode::OneWay,
         _ => CouplingMode::TwoWay,
     };
     let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
-    let mut ids: Vec<u64> = Vec::with_capacity(sizes.particle_capacity);
-    let mut next_particle = 0usize;
-
+    let mut releases = SceneReleases::<R>::new(scene, sim.dem.is_some())?;
     let t_end = opt.until.unwrap_or(scene.run.end_time);
-    let dt_out = scene.run.output_interval;
-    let n = sizes.nodes;
-    let mut host = HostState::new(n);
-    let mut rec = Records {
-        ledger: CsvTable::new(&[
-            "t_s",
-            "dt_s",
-            "steps",
-            "wet_elements",
-            "active_elements",
-            "volume_m3",
-            "volume_in_m3",
-            "volume_out_m3",
-            "max_speed_ms",
-            "min_depth_m",
-            "particles",
-            "resting_particles",
-            "max_overlap_ratio",
-        ]),
-        probes: ProbeRecorder::new(&scene.probes),
-        maxima: MaxTracker::new(n, scene.output.arrival_depth, scene.output.speed_depth),
-        front: Vec::new(),
-        pvd: vtk::PvdSeries::new(),
-        snapshot: 0,
-        max_overlap: 0.0,
+    let schedule = Schedule {
+        end_time: t_end,
+        output_interval: scene.run.output_interval,
     };
+    // The kernel picks the step and evaluates the boundary data where it needs them
+    // (start, end and midpoint of the step, `Fluid::advance`).
+    let fo = |tt: R| -> k::Result<Forcing<R>> { Ok(forcing::<R>(scene, &tags, tt.to_f64())) };
+    let mut watch = Watch::new(scene, opt, stop, out, t_end, wall0);
     let v0 = sim.fluid.volume();
-    let (mut vin, mut vout) = (0.0f64, 0.0f64);
-    let mut t = 0.0f64;
-    let mut steps = 0usize;
-    let mut split = [0.0f64; 4];
-    let mut last = k::fluid::Ledger::default();
-    let progress = Progress::new(opt.quiet, t_end);
-
-    let mut placed = [0usize; 3];
-    insert_due(
-        scene,
-        &mut sim,
-        &mut ids,
-        &mut next_particle,
-        &mut placed,
-        t,
-    )?;
-    let tw = Instant::now();
-    record(
-        scene, &sim, &ids, t, steps, &last, &mut host, &mut rec, &out,
-    )?;
-    split[2] += tw.elapsed().as_secs_f64();
-    let mut next_out = dt_out;
-    let mut complete = true;
-    let tol = 1e-9 * t_end.max(1.0);
-    while t < t_end - tol {
-        if stop.load(Ordering::Relaxed) {
-            complete = false;
-            break;
-        }
-        let target = next_out.min(t_end);
-        // The kernel picks the step and evaluates the boundary data where it needs them
-        // (start, end and midpoint of the step, `Fluid::advance`).
-        let fo = |tt: R| -> k::Result<Forcing<R>> { Ok(forcing::<R>(scene, &tags, tt.to_f64())) };
-        let t0 = Instant::now();
-        let ledger = sim
-            .fluid
-            .advance(R::from_f64(t), R::from_f64(target), &fo)
-            .map_err(kerr("stepping the fluid", t))?;
-        let t1 = Instant::now();
-        let moved = sim
-            .advance_dem(R::from_f64(t), R::from_f64(ledger.dt_s))
-            .map_err(kerr("stepping the particles", t))?;
-        let t2 = Instant::now();
-        if let Some(r) = &moved {
-            rec.max_overlap = rec.max_overlap.max(r.max_overlap_ratio.to_f64());
-        }
-        if moved.is_some() {
-            sim.apply_reaction()
-                .map_err(kerr("returning the drag to the fluid", t))?;
-        }
-        split[0] += (t1 - t0).as_secs_f64();
-        split[1] += (t2 - t1).as_secs_f64();
-        split[3] += t2.elapsed().as_secs_f64();
-        t += ledger.dt_s;
-        // Also snap when t and the target are the same number in the working precision:
-        // in f32 the accumulated t can stop a few ulps short of an output time, and the
-        // next step (from t to t) would be refused.
-        if (t - target).abs() <= tol || R::from_f64(t) == R::from_f64(target) {
-            t = target;
-        }
-        steps += 1;
-        vin += ledger.volume_in_m3.iter().sum::<f64>();
-        vout += ledger.volume_out_m3.iter().sum::<f64>();
-        last = ledger;
-        host.load(&sim.fluid);
-        rec.maxima.update(t, &host.h, &host.u, &host.v);
-        insert_due(
-            scene,
-            &mut sim,
-            &mut ids,
-            &mut next_particle,
-            &mut placed,
-            t,
-        )?;
-        if t >= next_out - tol || t >= t_end - tol {
-            let tw = Instant::now();
-            record(
-                scene, &sim, &ids, t, steps, &last, &mut host, &mut rec, &out,
-            )?;
-            split[2] += tw.elapsed().as_secs_f64();
-            next_out += dt_out;
-        }
-        progress.show(t, wall0.elapsed().as_secs_f64());
-    }
-    progress.done();
-    if !opt.quiet && placed[1] + placed[2] > 0 {
+    let end = drive::run(&mut sim, schedule, &fo, &mut releases, &mut watch)?;
+    watch.progress.done();
+    if !opt.quiet && watch.placed[1] + watch.placed[2] > 0 {
         eprintln!(
             "particles: {} released, {} moved sideways off an occupied spot, {} raised above a full one",
-            placed.iter().sum::<usize>(),
-            placed[1],
-            placed[2]
+            watch.placed.iter().sum::<usize>(),
+            watch.placed[1],
+            watch.placed[2]
         );
     }
+    finish(scene, &sim, &end, watch, v0)
+}
 
-    // Final state, digest, and every output.
+/// The mesh's input arrays in the run's precision and its storage, sized by the kernel.
+struct MeshBuffers<R> {
+    x: Vec<R>,
+    y: Vec<R>,
+    z: Vec<R>,
+    tri: Vec<u32>,
+    edge_tags: Vec<[u32; 3]>,
+    reals: Vec<R>,
+    indices: Vec<u32>,
+}
+
+impl<R: Real> MeshBuffers<R> {
+    fn new(scene: &Scene, tags: &TagMap) -> Self {
+        let hm = &scene.mesh;
+        let conv = |a: &[f64]| a.iter().map(|&v| R::from_f64(v)).collect::<Vec<R>>();
+        let sz = scene.sizes();
+        let ml = Mesh::<R>::storage_len(sz.nodes, sz.triangles);
+        MeshBuffers {
+            x: conv(&hm.x),
+            y: conv(&hm.y),
+            z: conv(&hm.z),
+            tri: hm.triangles.iter().flatten().copied().collect(),
+            edge_tags: hm
+                .boundary
+                .iter()
+                .map(|&(a, b, t)| [a, b, tags.slot.get(&t).copied().unwrap_or(0)])
+                .collect(),
+            reals: vec![R::ZERO; ml.reals],
+            indices: vec![0u32; ml.indices],
+        }
+    }
+
+    fn mesh(&mut self) -> Result<Mesh<'_, R>, RunError> {
+        let MeshBuffers {
+            x,
+            y,
+            z,
+            tri,
+            edge_tags,
+            reals,
+            indices,
+        } = self;
+        Mesh::new_checked(x, y, z, tri, edge_tags, reals, indices)
+            .map_err(kerr("building the mesh", 0.0))
+    }
+}
+
+/// Bad triangles inflate the lumping diffusion everywhere (it scales with 1/Δt and Δt is
+/// set by the worst element): says how good the mesh is.
+fn log_mesh<R: Real>(mesh: &Mesh<'_, R>, sizes: &scene::SceneSizes) {
+    let q = mesh.quality();
+    eprintln!(
+        "mesh: {} nodes, {} triangles, min angle {:.1} deg, shortest edge {:.4e} m, min height {:.4e} m{}",
+        sizes.nodes,
+        sizes.triangles,
+        q.min_angle_deg,
+        q.min_edge_m,
+        q.min_ell_m,
+        if q.reoriented > 0 {
+            format!(", {} clockwise triangles reoriented", q.reoriented)
+        } else {
+            String::new()
+        }
+    );
+}
+
+/// The fluid on `mesh` with the scene's initial state (q = H u computed in f64).
+fn initial_fluid<'a, R: Real>(
+    scene: &Scene,
+    mesh: &'a Mesh<'a, R>,
+    params: FluidParams<R>,
+    reals: &'a mut [R],
+    indices: &'a mut [u32],
+) -> Result<Fluid<'a, R>, RunError> {
+    let mut fluid =
+        Fluid::new(mesh, params, reals, indices).map_err(kerr("setting up the fluid", 0.0))?;
+    let st = &scene.initial;
+    let (h, qx, qy) = fluid.state_mut();
+    for i in 0..h.len() {
+        h[i] = R::from_f64(st.h[i]);
+        qx[i] = R::from_f64(st.h[i] * st.u[i]);
+        qy[i] = R::from_f64(st.h[i] * st.v[i]);
+    }
+    fluid
+        .check_state()
+        .map_err(kerr("checking the initial state", 0.0))?;
+    Ok(fluid)
+}
+
+/// The particles' storage: only when the scene has some.
+struct DemBuffers<R: Real> {
+    /// Particles the scene may hold (0: no particle phase).
+    capacity: usize,
+    layout: DemLayout,
+    reals: Vec<R>,
+    words: Vec<u32>,
+    contacts: Vec<ContactList<R, DEFAULT_CONTACTS>>,
+}
+
+impl<R: Real> DemBuffers<R> {
+    fn new(capacity: usize) -> Self {
+        let layout = drive::dem_layout(capacity.max(1));
+        if capacity == 0 {
+            return DemBuffers {
+                capacity,
+                layout,
+                reals: Vec::new(),
+                words: Vec::new(),
+                contacts: Vec::new(),
+            };
+        }
+        DemBuffers {
+            capacity,
+            layout,
+            reals: vec![R::ZERO; layout.reals()],
+            words: vec![0u32; layout.words()],
+            contacts: vec![ContactList::new(); layout.contact_lists()],
+        }
+    }
+
+    /// The (empty) solid phase of `scene`, `None` without particles.
+    fn dem(&mut self, scene: &Scene) -> Result<Option<Dem<'_, R, DEFAULT_CONTACTS>>, RunError> {
+        let (Some(d), true) = (&scene.dem, self.capacity > 0) else {
+            return Ok(None);
+        };
+        let p = dem_params::<R>(scene, d);
+        Dem::new(
+            p,
+            self.layout,
+            &mut self.reals,
+            &mut self.words,
+            &mut self.contacts,
+        )
+        .map(Some)
+        .map_err(kerr("setting up the particles", 0.0))
+    }
+}
+
+/// The scene's particles in release order, each resolved ([`release_spot`]) before the
+/// run, as the kernel's [`ReleaseCursor`].
+struct SceneReleases<R> {
+    particles: Vec<(f64, Release<R>)>,
+    next: usize,
+}
+
+impl<R: Real> SceneReleases<R> {
+    /// Resolves every particle of `scene` (none when the run has no particle phase).
+    fn new(scene: &Scene, with_dem: bool) -> Result<Self, InputError> {
+        let f = R::from_f64;
+        let mut particles = Vec::new();
+        for p in scene.particles.iter().filter(|_| with_dem) {
+            let (loc, z) = release_spot(scene, p)?;
+            let particle = NewParticle {
+                position: [f(p.x), f(p.y), f(z)],
+                velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
+                radius: f(0.5 * p.d),
+                density: f(p.density),
+                element_hint: loc.triangle,
+            };
+            let r = Release {
+                particle,
+                with_flow: p.with_flow,
+                id: p.id,
+            };
+            particles.push((p.time, r));
+        }
+        Ok(SceneReleases { particles, next: 0 })
+    }
+}
+
+impl<R: Real> ReleaseCursor<R> for SceneReleases<R> {
+    fn peek(&mut self) -> k::Result<Option<(f64, Release<R>)>> {
+        Ok(self.particles.get(self.next).copied())
+    }
+    fn advance(&mut self) {
+        self.next += 1;
+    }
+}
+
+/// The harness's view of a run ([`drive::Observer`]): the timing split, the records at
+/// output times, the maxima after every step, the progress bar, the interrupt flag and
+/// the ids and placements of the released particles.
+struct Watch<'s> {
+    scene: &'s Scene,
+    out: OutputDir,
+    stop: &'s AtomicBool,
+    host: HostState,
+    rec: Records,
+    progress: ProgressBar,
+    wall0: Instant,
+    /// Start of the current phase.
+    clock: Instant,
+    /// Fluid, DEM, output, coupling wall time, s.
+    split: [f64; 4],
+    vin: f64,
+    vout: f64,
+    /// Scene id of each inserted particle, in insertion order.
+    ids: Vec<u64>,
+    /// Releases kept as drawn, moved sideways, raised.
+    placed: [usize; 3],
+}
+
+impl<'s> Watch<'s> {
+    fn new(
+        scene: &'s Scene,
+        opt: &RunOptions,
+        stop: &'s AtomicBool,
+        out: OutputDir,
+        t_end: f64,
+        wall0: Instant,
+    ) -> Self {
+        Watch {
+            scene,
+            out,
+            stop,
+            host: HostState::new(scene.sizes().nodes),
+            rec: Records::new(scene),
+            progress: ProgressBar::new(opt.quiet, t_end),
+            wall0,
+            clock: Instant::now(),
+            split: [0.0; 4],
+            vin: 0.0,
+            vout: 0.0,
+            ids: Vec::with_capacity(scene.particles.len()),
+            placed: [0; 3],
+        }
+    }
+
+    /// Seconds since the phase clock was last read; restarts it.
+    fn lap(&mut self) -> f64 {
+        let now = Instant::now();
+        let s = (now - self.clock).as_secs_f64();
+        self.clock = now;
+        s
+    }
+}
+
+impl<R: Real> Observer<R> for Watch<'_> {
+    type Error = RunError;
+
+    fn stop_requested(&mut self, _t: f64) -> bool {
+        self.clock = Instant::now();
+        self.stop.load(Ordering::Relaxed)
+    }
+
+    fn fluid_done(&mut self, ledger: &k::fluid::Ledger) {
+        self.split[0] += self.lap();
+        self.vin += ledger.volume_in_m3.iter().sum::<f64>();
+        self.vout += ledger.volume_out_m3.iter().sum::<f64>();
+    }
+
+    fn dem_done(&mut self, report: Option<&DemStepReport<R>>) {
+        self.split[1] += self.lap();
+        if let Some(r) = report {
+            self.rec.max_overlap = self.rec.max_overlap.max(r.max_overlap_ratio.to_f64());
+        }
+    }
+
+    fn reaction_done(&mut self) {
+        self.split[3] += self.lap();
+    }
+
+    fn released(&mut self, id: u64, how: k::release::Placement) {
+        self.ids.push(id);
+        self.placed[match how {
+            k::release::Placement::AsDrawn => 0,
+            k::release::Placement::Moved { .. } => 1,
+            k::release::Placement::Raised => 2,
+        }] += 1;
+    }
+
+    fn output(&mut self, now: &Progress<'_>, sim: &Coupled<'_, R>) -> Result<(), RunError> {
+        let tw = Instant::now();
+        record(self, sim, now)?;
+        self.split[2] += tw.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn step_done(&mut self, now: &Progress<'_>, sim: &Coupled<'_, R>) -> Result<(), RunError> {
+        self.host.load(&sim.fluid);
+        let h = &self.host;
+        self.rec.maxima.update(now.t, &h.h, &h.u, &h.v);
+        self.progress
+            .show(now.t, self.wall0.elapsed().as_secs_f64());
+        Ok(())
+    }
+}
+
+/// After the time loop: the digest, `summary.csv`, every table and picture, timing.txt
+/// and the completion marker.
+fn finish<R: Real>(
+    scene: &Scene,
+    sim: &Coupled<'_, R>,
+    end: &Outcome,
+    mut w: Watch<'_>,
+    v0: f64,
+) -> Result<RunSummary, RunError> {
     let tw = Instant::now();
-    let digest = state_digest(&sim);
+    let (t, steps) = (end.t, end.steps as usize);
+    let digest = drive::state_digest(sim);
     let vol = sim.fluid.volume();
     // Relative to the largest volume the domain held or received, so that a dry start
     // (V0 = 0) still gives a meaningful ratio.
-    let vol_err = (vol - v0 - vin + vout) / v0.abs().max(vin).max(f64::MIN_POSITIVE);
-    let wall_s = wall0.elapsed().as_secs_f64();
+    let vol_err = (vol - v0 - w.vin + w.vout) / v0.abs().max(w.vin).max(f64::MIN_POSITIVE);
+    let wall_s = w.wall0.elapsed().as_secs_f64();
     let mut summary = CsvTable::new(&[
         "scene",
         "precision",
@@ -542,17 +725,11 @@ fn run_in<R: Real>(
         Cell::from(vol),
         Cell::from(vol_err),
         Cell::from(format!("{digest:016x}")),
-        Cell::from(if complete { "true" } else { "false" }),
+        Cell::from(if end.complete { "true" } else { "false" }),
     ]);
-    summary.write(&out.file("summary.csv"))?;
-    rec.ledger.write(&out.file("ledger.csv"))?;
-    rec.probes.table().write(&out.file("probes.csv"))?;
-    host.load(&sim.fluid);
-    tables::nodes_table(hm, &host.h, &host.u, &host.v).write(&out.file("nodes.csv"))?;
-    rec.maxima.table(hm).write(&out.file("max.csv"))?;
-    tables::particles_table(&particle_snapshots(&sim, &ids)).write(&out.file("particles.csv"))?;
-    rec.pvd.write(&out.file("series.pvd"))?;
-    write_pictures(scene, &sim, &host, &rec, &out)?;
+    summary.write(&w.out.file("summary.csv"))?;
+    write_tables(scene, sim, &mut w)?;
+    let split = &mut w.split;
     let timing = format!(
         "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s\n{wall_s},{},{},{},{steps},{t},{},{}\n",
         split[0],
@@ -561,15 +738,16 @@ fn run_in<R: Real>(
         split[1],
         split[3]
     );
-    out.write("timing.txt", timing.as_bytes())?;
+    w.out.write("timing.txt", timing.as_bytes())?;
     split[2] += tw.elapsed().as_secs_f64();
-    let dir = if complete {
-        out.finish(&format!("{} {} {digest:016x}\n", scene.name, R::NAME))?
+    let dir = if end.complete {
+        w.out
+            .finish(&format!("{} {} {digest:016x}\n", scene.name, R::NAME))?
     } else {
-        let p = out.path().to_path_buf();
+        let p = w.out.path().to_path_buf();
         crate::output::write_atomic(
             &p.join(crate::output::INCOMPLETE),
-            format!("interrupted at t = {t} s of {t_end} s\n").as_bytes(),
+            format!("interrupted at t = {t} s of {} s\n", w.progress.t_end).as_bytes(),
         )?;
         p
     };
@@ -579,55 +757,29 @@ fn run_in<R: Real>(
         t,
         wall_s,
         digest,
-        complete,
-        split_s: split,
+        complete: end.complete,
+        split_s: w.split,
     })
 }
 
-/// Inserts every scene particle whose release time has come, each at a spot clear of
-/// the particles already there ([`k::release::place_clear`]); `placed` counts the
-/// releases kept as drawn, moved sideways, and raised.
-fn insert_due<R: Real>(
+/// The end-of-run tables (ledger, probes, nodes, maxima, particles), the VTK series and
+/// the pictures.
+fn write_tables<R: Real>(
     scene: &Scene,
-    sim: &mut Coupled<'_, R>,
-    ids: &mut Vec<u64>,
-    next: &mut usize,
-    placed: &mut [usize; 3],
-    t: f64,
+    sim: &Coupled<'_, R>,
+    w: &mut Watch<'_>,
 ) -> Result<(), RunError> {
-    let Some(dem) = sim.dem.as_mut() else {
-        return Ok(());
-    };
-    let mesh = sim.fluid.mesh();
-    let terrain = MeshTerrain::new(mesh, &sim.fluid.params().boundary);
-    while *next < scene.particles.len() && scene.particles[*next].time <= t {
-        let p = &scene.particles[*next];
-        let (loc, z) = release_spot(scene, p)?;
-        let f = R::from_f64;
-        let drawn = NewParticle {
-            position: [f(p.x), f(p.y), f(z)],
-            velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
-            radius: f(0.5 * p.d),
-            density: f(p.density),
-            element_hint: loc.triangle,
-        };
-        let (np, how) = k::release::place_clear(dem, &terrain, drawn);
-        let np = if p.with_flow {
-            k::release::with_flow(&sim.fluid, np)
-        } else {
-            np
-        };
-        placed[match how {
-            k::release::Placement::AsDrawn => 0,
-            k::release::Placement::Moved { .. } => 1,
-            k::release::Placement::Raised => 2,
-        }] += 1;
-        dem.insert(&terrain, np)
-            .map_err(kerr("inserting a particle", t))?;
-        ids.push(p.id);
-        *next += 1;
-    }
-    Ok(())
+    let (hm, out) = (&scene.mesh, &w.out);
+    let rec = &w.rec;
+    rec.ledger.write(&out.file("ledger.csv"))?;
+    rec.probes.table().write(&out.file("probes.csv"))?;
+    w.host.load(&sim.fluid);
+    let host = &w.host;
+    tables::nodes_table(hm, &host.h, &host.u, &host.v).write(&out.file("nodes.csv"))?;
+    rec.maxima.table(hm).write(&out.file("max.csv"))?;
+    tables::particles_table(&particle_snapshots(sim, &w.ids)).write(&out.file("particles.csv"))?;
+    rec.pvd.write(&out.file("series.pvd"))?;
+    write_pictures(scene, sim, host, rec, out)
 }
 
 /// Where scene particle `p` is drawn: its mesh location and the elevation of its centre
@@ -674,18 +826,13 @@ fn bed_gradient(m: &HostMesh, t: usize) -> (f64, f64) {
 }
 
 /// Writes the output-time rows and the VTK snapshot.
-#[allow(clippy::too_many_arguments)]
 fn record<R: Real>(
-    scene: &Scene,
+    w: &mut Watch<'_>,
     sim: &Coupled<'_, R>,
-    ids: &[u64],
-    t: f64,
-    steps: usize,
-    l: &k::fluid::Ledger,
-    host: &mut HostState,
-    rec: &mut Records,
-    out: &OutputDir,
+    now: &Progress<'_>,
 ) -> Result<(), RunError> {
+    let (scene, out, rec, host) = (w.scene, &w.out, &mut w.rec, &mut w.host);
+    let (t, steps, l) = (now.t, now.steps as usize, now.ledger);
     let fl = &sim.fluid;
     let np = sim.dem.as_ref().map_or(0, |d| d.len());
     let resting = sim.dem.as_ref().map_or(0, |d| d.resting_count());
@@ -716,7 +863,7 @@ fn record<R: Real>(
         rec.pvd.push(t, 0, &name);
         if sim.dem.is_some() {
             let pname = format!("particles_{:05}.vtu", rec.snapshot);
-            vtk::write_particles_vtu(&out.file(&pname), &particle_snapshots(sim, ids))?;
+            vtk::write_particles_vtu(&out.file(&pname), &particle_snapshots(sim, &w.ids))?;
             rec.pvd.push(t, 1, &pname);
         }
         rec.snapshot += 1;
@@ -746,18 +893,6 @@ fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::Pa
             })
         })
         .collect()
-}
-
-/// FNV-1a over the canonical bits of H, qx, qy, then the particles' digest.
-fn state_digest<R: Real>(sim: &Coupled<'_, R>) -> u64 {
-    let mut d = k::digest::Digest::new();
-    d.reals(sim.fluid.depth())
-        .reals(sim.fluid.qx())
-        .reals(sim.fluid.qy());
-    if let Some(dem) = sim.dem.as_ref() {
-        d.u64(dem.digest());
-    }
-    d.value()
 }
 
 fn write_pictures<R: Real>(
@@ -796,15 +931,15 @@ fn write_pictures<R: Real>(
 }
 
 /// A progress bar on stderr: only on a terminal, only after the first second.
-struct Progress {
+struct ProgressBar {
     on: bool,
     t_end: f64,
     last: std::cell::Cell<f64>,
 }
 
-impl Progress {
+impl ProgressBar {
     fn new(quiet: bool, t_end: f64) -> Self {
-        Progress {
+        ProgressBar {
             on: !quiet && std::io::stderr().is_terminal(),
             t_end,
             last: std::cell::Cell::new(0.0),

@@ -334,7 +334,7 @@ fn dem_impact<R: Real>(factor: f64) -> Outcome {
     let f = R::from_f64;
     let mut p = DemParams::new(Stiffness::Constant { k_n: f(k) }, f(e));
     p.gravity = R::ZERO;
-    p.substep_factor = f(factor);
+    p.steps_per_contact = f(1.0 / factor);
     let mut buf = DemBuffers::<R, 16>::new(DemLayout::new(2, 64));
     let mut dem: Dem<'_, R, 16> = match buf.dem(p) {
         Ok(d) => d,
@@ -360,7 +360,7 @@ fn dem_impact<R: Real>(factor: f64) -> Outcome {
     // One host step of 3 t_c holds the whole contact (it starts after 0.1 t_c), so the
     // sub-step is the factor's own.
     let w = Instant::now();
-    let sub = match dem.advance(&plane, &dry, f(3.0 * tc), R::ZERO) {
+    let sub = match dem.advance(&plane, &dry, R::ZERO, f(3.0 * tc)) {
         Ok(rep) => rep.substeps as u64,
         Err(e) => return Outcome::failed(e.to_string(), 0, w.elapsed().as_secs_f64()),
     };
@@ -385,7 +385,7 @@ fn dem_incline<R: Real>(factor: f64) -> Outcome {
     let f = R::from_f64;
     let mut p = DemParams::new(Stiffness::Constant { k_n: f(k) }, f(0.5));
     p.mu_bed = f(mu);
-    p.substep_factor = f(factor);
+    p.steps_per_contact = f(1.0 / factor);
     let mut buf = DemBuffers::<R, 16>::new(DemLayout::new(1, 16));
     let mut dem: Dem<'_, R, 16> = match buf.dem(p) {
         Ok(d) => d,
@@ -417,7 +417,7 @@ fn dem_incline<R: Real>(factor: f64) -> Outcome {
     let (mut v02, mut v09) = (f64::NAN, f64::NAN);
     let w = Instant::now();
     for step in 1..=90 {
-        match dem.advance(&plane, &dry, f(dt), f(t)) {
+        match dem.advance(&plane, &dry, f(t), f(dt)) {
             Ok(rep) => sub += rep.substeps as u64,
             Err(e) => return Outcome::failed(e.to_string(), sub, w.elapsed().as_secs_f64()),
         }

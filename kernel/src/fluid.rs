@@ -336,23 +336,67 @@ impl<'a, R: Real> Hydrograph<'a, R> {
         Ok(Hydrograph { points })
     }
 
-    /// `(Q, Cv)` at time `t`, s.
+    /// `(Q, Cv)` at time `t`, s, by [`interpolate`]. (Never fails: [`Hydrograph::new`]
+    /// admits no empty hydrograph; were one to reach here, it would give no inflow.)
     pub fn at(&self, t: R) -> (R, R) {
         let p = self.points;
-        let first = p[0];
-        if !(t > first[0]) {
-            return (first[1], first[2]);
-        }
-        for w in p.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            if t <= b[0] {
-                let s = (t - a[0]) / (b[0] - a[0]);
-                return (a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2]));
+        let column = |c: usize| {
+            move |k: usize| {
+                p.get(k).map(|s| (s[0], s[c])).ok_or(Error::BadParameter {
+                    what: "hydrograph sample",
+                    expected: "an index below the number of points",
+                })
             }
-        }
-        let last = p[p.len() - 1];
-        (last[1], last[2])
+        };
+        let q = interpolate(p.len(), column(1), t).unwrap_or(R::ZERO);
+        let cv = interpolate(p.len(), column(2), t).unwrap_or(R::ZERO);
+        (q, cv)
     }
+}
+
+/// The value at time `at` of a series of `n` samples `sample(k) = (t_k, v_k)` with
+/// strictly increasing times: linear between samples, held constant before the first and
+/// after the last (`v_0` for `at <= t_0`, `v_{n-1}` for `at >= t_{n-1}`, otherwise
+/// `v_{k-1} + w (v_k - v_{k-1})` with `w = (at - t_{k-1}) / (t_k - t_{k-1})` and `k` the
+/// first sample later than `at`). The one hydrograph rule: the harness's scene
+/// hydrographs (in f64), the image's forcing entries (in f64) and [`Hydrograph`] (in `R`)
+/// all interpolate through it, so they cannot drift apart.
+///
+/// `sample` is only called with `k < n`. Errors: `n == 0`, or whatever `sample` returns.
+pub fn interpolate<R: Real>(
+    n: usize,
+    sample: impl Fn(usize) -> Result<(R, R)>,
+    at: R,
+) -> Result<R> {
+    if n == 0 {
+        return Err(Error::BadParameter {
+            what: "hydrograph",
+            expected: "at least one (t, Q, Cv) point",
+        });
+    }
+    let (t_first, v_first) = sample(0)?;
+    if at <= t_first {
+        return Ok(v_first);
+    }
+    let (t_last, v_last) = sample(n - 1)?;
+    if at >= t_last || n < 2 {
+        return Ok(v_last);
+    }
+    // The first k in 1 ..= n-1 with t_k > at (bisection; the times increase strictly, so
+    // it is the k a linear scan finds). A NaN `at` ends at k = 1 and gives NaN.
+    let (mut lo, mut hi) = (1, n - 1);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if sample(mid)?.0 <= at {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    let (t0, v0) = sample(lo - 1)?;
+    let (t1, v1) = sample(lo)?;
+    let w = (at - t0) / (t1 - t0);
+    Ok(v0 + w * (v1 - v0))
 }
 
 /// What one step did, for the caller's log and balance checks.

@@ -2,10 +2,13 @@
 //! needs for a run, and [`run`], which runs one to completion over caller-provided
 //! buffers. The host harness writes images (`debrisflow export`); a device embeds one
 //! (`include_bytes!`) and calls the same [`run`] as the host, so the two give the same
-//! digest by construction (the [determinism contract](crate)).
+//! digest by construction (the [determinism contract](crate)): both are the kernel's one
+//! time loop, [`drive::run`].
 //!
-//! ## Layout (version 3: version 2, which added the DEM resting criterion, plus the
-//! release mode of each particle record)
+//! ## Layout (version 4: the DEM sub-step stored as sub-steps per contact duration,
+//! [`DemParams::steps_per_contact`], where version 3 stored its inverse; version 3 added
+//! the release mode of each particle record to version 2, which added the DEM resting
+//! criterion)
 //! A fixed [`HEADER_LEN`]-byte header, then the payload, a sequence of sections
 //! `(id: u32, len: u32, bytes)` in the order mesh, fluid, forcing, initial state and (only
 //! when the header says so) DEM. All integers are little-endian `u32` unless noted,
@@ -32,7 +35,8 @@
 //!
 //! A particle record is: release time, x, y, z, vx, vy, vz, radius, density, release
 //! mode (f64: [`RELEASE_AS_GIVEN`] or, since version 3, [`RELEASE_WITH_FLOW`]), start
-//! element (u32).
+//! element (u32). The enum codes of the fluid and DEM sections are the named constants
+//! of [`code`], whose `*_code` and decoding functions the writer and this reader share.
 //!
 //! ## Validation
 //! [`Image::parse`] checks the magic, version, header and section lengths against the
@@ -40,23 +44,22 @@
 //! enum code known; a corrupt or truncated image is an [`Error::BadImage`] (or the
 //! kernel's own parameter/mesh error when it builds the state), never a panic.
 
-use crate::coupling::{CouplingMode, MeshTerrain};
-use crate::dem::{
-    ContactList, Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness, DEFAULT_CONTACTS,
-};
+use crate::coupling::CouplingMode;
+use crate::dem::{ContactList, Dem, DemParams, DragLaw, NewParticle, Stiffness, DEFAULT_CONTACTS};
 use crate::digest::Digest;
+use crate::drive::{self, DriveError, Release, ReleaseCursor, Schedule};
 use crate::error::{Error, Result};
-use crate::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, MomentumForm};
+use crate::fluid::{self, Fluid, FluidParams, Forcing};
 use crate::mesh::{Mesh, MAX_TAGS};
 use crate::real::Real;
-use crate::rheology::{Rheology, RheologyKind};
+use crate::rheology::Rheology;
 use crate::sim::Coupled;
 use crate::storage::Carve;
 
 /// The first 8 bytes of every image.
 pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
 /// The format version this kernel reads and the harness writes.
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
 
@@ -101,6 +104,185 @@ pub mod forcing_kind {
     pub const INFLOW: u8 = 1;
     /// A constant stage (the entry's value, no points).
     pub const STAGE: u8 = 2;
+}
+
+/// The release mode of a particle record ([`RELEASE_WITH_FLOW`] or [`RELEASE_AS_GIVEN`]).
+pub fn release_mode(with_flow: bool) -> f64 {
+    if with_flow {
+        RELEASE_WITH_FLOW
+    } else {
+        RELEASE_AS_GIVEN
+    }
+}
+
+/// Whether release mode `mode` starts the particle with the flow; `None` if unknown.
+pub fn release_with_flow(mode: f64) -> Option<bool> {
+    if mode == RELEASE_AS_GIVEN {
+        Some(false)
+    } else if mode == RELEASE_WITH_FLOW {
+        Some(true)
+    } else {
+        None
+    }
+}
+
+/// The enum codes of the fluid and DEM sections (one `u8` each), with the encoding
+/// (`*_code`) and decoding functions that the writer (`debrisflow export`) and this
+/// reader share. Values carried by a variant travel beside its code (a wall's slip, a
+/// drag law's viscosity and yield stress, the stiffness).
+pub mod code {
+    use crate::dem::{DragLaw, Stiffness};
+    use crate::fluid::{BoundaryKind, MomentumForm};
+    use crate::real::Real;
+    use crate::rheology::RheologyKind;
+
+    /// [`MomentumForm::Conservative`].
+    pub const MOMENTUM_CONSERVATIVE: u8 = 0;
+    /// [`MomentumForm::Velocity`].
+    pub const MOMENTUM_VELOCITY: u8 = 1;
+    /// [`MomentumForm::ConservativeDonor`].
+    pub const MOMENTUM_CONSERVATIVE_DONOR: u8 = 2;
+
+    /// [`RheologyKind::Manning`].
+    pub const RHEOLOGY_MANNING: u8 = 0;
+    /// [`RheologyKind::Newtonian`].
+    pub const RHEOLOGY_NEWTONIAN: u8 = 1;
+    /// [`RheologyKind::Bingham`].
+    pub const RHEOLOGY_BINGHAM: u8 = 2;
+    /// [`RheologyKind::Cross`].
+    pub const RHEOLOGY_CROSS: u8 = 3;
+    /// [`RheologyKind::BinghamSheet`].
+    pub const RHEOLOGY_BINGHAM_SHEET: u8 = 4;
+
+    /// [`BoundaryKind::Wall`] (value: the slip factor).
+    pub const BOUNDARY_WALL: u8 = 0;
+    /// [`BoundaryKind::Inflow`].
+    pub const BOUNDARY_INFLOW: u8 = 1;
+    /// [`BoundaryKind::Outflow`].
+    pub const BOUNDARY_OUTFLOW: u8 = 2;
+    /// [`BoundaryKind::Stage`].
+    pub const BOUNDARY_STAGE: u8 = 3;
+
+    /// [`DragLaw::Constant`] (values: C_d, 0).
+    pub const DRAG_CONSTANT: u8 = 0;
+    /// [`DragLaw::Stokes`] (values: viscosity, 0).
+    pub const DRAG_STOKES: u8 = 1;
+    /// [`DragLaw::SchillerNaumann`] (values: viscosity, 0).
+    pub const DRAG_SCHILLER_NAUMANN: u8 = 2;
+    /// [`DragLaw::Bingham`] (values: viscosity, yield stress).
+    pub const DRAG_BINGHAM: u8 = 3;
+
+    /// [`Stiffness::Constant`] (value: K_N).
+    pub const STIFFNESS_CONSTANT: u8 = 0;
+    /// [`Stiffness::ContactDuration`] (value: t_c).
+    pub const STIFFNESS_CONTACT_DURATION: u8 = 1;
+
+    /// The code of a momentum form.
+    pub fn momentum_code(m: MomentumForm) -> u8 {
+        match m {
+            MomentumForm::Conservative => MOMENTUM_CONSERVATIVE,
+            MomentumForm::Velocity => MOMENTUM_VELOCITY,
+            MomentumForm::ConservativeDonor => MOMENTUM_CONSERVATIVE_DONOR,
+        }
+    }
+
+    /// The momentum form of a code.
+    pub fn momentum_form(c: u8) -> Option<MomentumForm> {
+        Some(match c {
+            MOMENTUM_CONSERVATIVE => MomentumForm::Conservative,
+            MOMENTUM_VELOCITY => MomentumForm::Velocity,
+            MOMENTUM_CONSERVATIVE_DONOR => MomentumForm::ConservativeDonor,
+            _ => return None,
+        })
+    }
+
+    /// The code of a rheology.
+    pub fn rheology_code(k: RheologyKind) -> u8 {
+        match k {
+            RheologyKind::Manning => RHEOLOGY_MANNING,
+            RheologyKind::Newtonian => RHEOLOGY_NEWTONIAN,
+            RheologyKind::Bingham => RHEOLOGY_BINGHAM,
+            RheologyKind::Cross => RHEOLOGY_CROSS,
+            RheologyKind::BinghamSheet => RHEOLOGY_BINGHAM_SHEET,
+        }
+    }
+
+    /// The rheology of a code.
+    pub fn rheology_kind(c: u8) -> Option<RheologyKind> {
+        Some(match c {
+            RHEOLOGY_MANNING => RheologyKind::Manning,
+            RHEOLOGY_NEWTONIAN => RheologyKind::Newtonian,
+            RHEOLOGY_BINGHAM => RheologyKind::Bingham,
+            RHEOLOGY_CROSS => RheologyKind::Cross,
+            RHEOLOGY_BINGHAM_SHEET => RheologyKind::BinghamSheet,
+            _ => return None,
+        })
+    }
+
+    /// The code and value (slip, or 0) of a boundary kind.
+    pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> (u8, R) {
+        match b {
+            BoundaryKind::Wall { slip } => (BOUNDARY_WALL, slip),
+            BoundaryKind::Inflow => (BOUNDARY_INFLOW, R::ZERO),
+            BoundaryKind::Outflow => (BOUNDARY_OUTFLOW, R::ZERO),
+            BoundaryKind::Stage => (BOUNDARY_STAGE, R::ZERO),
+        }
+    }
+
+    /// The boundary kind of a code and its value.
+    pub fn boundary_kind<R: Real>(c: u8, slip: R) -> Option<BoundaryKind<R>> {
+        Some(match c {
+            BOUNDARY_WALL => BoundaryKind::Wall { slip },
+            BOUNDARY_INFLOW => BoundaryKind::Inflow,
+            BOUNDARY_OUTFLOW => BoundaryKind::Outflow,
+            BOUNDARY_STAGE => BoundaryKind::Stage,
+            _ => return None,
+        })
+    }
+
+    /// The code and two values of a drag law.
+    pub fn drag_code<R: Real>(d: DragLaw<R>) -> (u8, R, R) {
+        match d {
+            DragLaw::Constant { cd } => (DRAG_CONSTANT, cd, R::ZERO),
+            DragLaw::Stokes { viscosity } => (DRAG_STOKES, viscosity, R::ZERO),
+            DragLaw::SchillerNaumann { viscosity } => (DRAG_SCHILLER_NAUMANN, viscosity, R::ZERO),
+            DragLaw::Bingham {
+                viscosity,
+                yield_stress,
+            } => (DRAG_BINGHAM, viscosity, yield_stress),
+        }
+    }
+
+    /// The drag law of a code and its two values.
+    pub fn drag_law<R: Real>(c: u8, d0: R, d1: R) -> Option<DragLaw<R>> {
+        Some(match c {
+            DRAG_CONSTANT => DragLaw::Constant { cd: d0 },
+            DRAG_STOKES => DragLaw::Stokes { viscosity: d0 },
+            DRAG_SCHILLER_NAUMANN => DragLaw::SchillerNaumann { viscosity: d0 },
+            DRAG_BINGHAM => DragLaw::Bingham {
+                viscosity: d0,
+                yield_stress: d1,
+            },
+            _ => return None,
+        })
+    }
+
+    /// The code and value of a stiffness.
+    pub fn stiffness_code<R: Real>(s: Stiffness<R>) -> (u8, R) {
+        match s {
+            Stiffness::Constant { k_n } => (STIFFNESS_CONSTANT, k_n),
+            Stiffness::ContactDuration { t_c } => (STIFFNESS_CONTACT_DURATION, t_c),
+        }
+    }
+
+    /// The stiffness of a code and its value.
+    pub fn stiffness<R: Real>(c: u8, s0: R) -> Option<Stiffness<R>> {
+        Some(match c {
+            STIFFNESS_CONSTANT => Stiffness::Constant { k_n: s0 },
+            STIFFNESS_CONTACT_DURATION => Stiffness::ContactDuration { t_c: s0 },
+            _ => return None,
+        })
+    }
 }
 
 /// The header of an image.
@@ -158,23 +340,18 @@ impl RunStorage {
     }
 }
 
-/// The DEM layout the harness uses for `capacity` particles.
-pub const fn dem_layout(capacity: usize) -> DemLayout {
-    let cells = if 4 * capacity > 64 { 4 * capacity } else { 64 };
-    DemLayout::new(capacity, cells)
-}
-
 /// Buffer lengths for a run over a mesh of `nodes`/`triangles` with `edges` tagged
 /// boundary edges and `particles` particles (0: fluid only). A `const fn`, so a device
 /// can size its statics at compile time.
 pub const fn storage(nodes: usize, triangles: usize, edges: usize, particles: usize) -> RunStorage {
-    // Mesh::storage_len and Fluid::storage_len, spelled out to be const.
+    // Mesh::storage_len and Fluid::storage_len, spelled out to be const (the unit test
+    // `storage_adds_up` holds them equal).
     let mesh_reals = 8 * triangles + 3 * nodes;
     let mesh_idx = 9 * triangles + 2 * nodes + 1;
     let fluid_reals = 16 * nodes + 6 * triangles;
     let fluid_idx = 2 * nodes + triangles;
     let (dr, dw, dc) = if particles > 0 {
-        let l = dem_layout(particles);
+        let l = drive::dem_layout(particles);
         (l.reals(), l.words(), l.contact_lists())
     } else {
         (0, 0, 0)
@@ -548,11 +725,9 @@ impl<'a> Image<'a> {
             ..FluidParams::default()
         };
         let at = r.pos;
-        p.momentum = match r.u8()? {
-            0 => MomentumForm::Conservative,
-            1 => MomentumForm::Velocity,
-            2 => MomentumForm::ConservativeDonor,
-            _ => return bad("unknown momentum form", at),
+        p.momentum = match code::momentum_form(r.u8()?) {
+            Some(m) => m,
+            None => return bad("unknown momentum form", at),
         };
         let at = r.pos;
         let has_rheo = r.u8()?;
@@ -565,13 +740,9 @@ impl<'a> Image<'a> {
         p.rheology = match has_rheo {
             0 => None,
             1 => Some(Rheology {
-                kind: match kind {
-                    0 => RheologyKind::Manning,
-                    1 => RheologyKind::Newtonian,
-                    2 => RheologyKind::Bingham,
-                    3 => RheologyKind::Cross,
-                    4 => RheologyKind::BinghamSheet,
-                    _ => return bad("unknown rheology", at_kind),
+                kind: match code::rheology_kind(kind) {
+                    Some(k) => k,
+                    None => return bad("unknown rheology", at_kind),
                 },
                 density: f(v[0]),
                 viscosity: f(v[1]),
@@ -588,12 +759,9 @@ impl<'a> Image<'a> {
             let at = r.pos;
             let kind = r.u8()?;
             let slip = r.f64()?;
-            *b = match kind {
-                0 => BoundaryKind::Wall { slip: f(slip) },
-                1 => BoundaryKind::Inflow,
-                2 => BoundaryKind::Outflow,
-                3 => BoundaryKind::Stage,
-                _ => return bad("unknown boundary kind", at),
+            *b = match code::boundary_kind(kind, f(slip)) {
+                Some(b) => b,
+                None => return bad("unknown boundary kind", at),
             };
         }
         p.validate()?;
@@ -613,23 +781,16 @@ impl<'a> Image<'a> {
         let at = r.pos;
         let dk = r.u8()?;
         let (d0, d1) = (r.f64()?, r.f64()?);
-        let drag = match dk {
-            0 => DragLaw::Constant { cd: f(d0) },
-            1 => DragLaw::Stokes { viscosity: f(d0) },
-            2 => DragLaw::SchillerNaumann { viscosity: f(d0) },
-            3 => DragLaw::Bingham {
-                viscosity: f(d0),
-                yield_stress: f(d1),
-            },
-            _ => return bad("unknown drag law", at),
+        let drag: DragLaw<R> = match code::drag_law(dk, f(d0), f(d1)) {
+            Some(d) => d,
+            None => return bad("unknown drag law", at),
         };
         let at = r.pos;
         let sk = r.u8()?;
         let s0 = r.f64()?;
-        let stiffness = match sk {
-            0 => Stiffness::Constant { k_n: f(s0) },
-            1 => Stiffness::ContactDuration { t_c: f(s0) },
-            _ => return bad("unknown stiffness kind", at),
+        let stiffness: Stiffness<R> = match code::stiffness(sk, f(s0)) {
+            Some(s) => s,
+            None => return bad("unknown stiffness kind", at),
         };
         let mut p = DemParams::new(stiffness, f(r.f64()?));
         p.gravity = gravity;
@@ -641,7 +802,7 @@ impl<'a> Image<'a> {
         p.mu_particle = f(r.f64()?);
         p.mu_bed = f(r.f64()?);
         p.mu_wall = f(r.f64()?);
-        p.substep_factor = f(r.f64()?);
+        p.steps_per_contact = f(r.f64()?);
         p.deposit_speed = f(r.f64()?);
         p.max_substeps = r.u32()?;
         p.skin_ratio = f(r.f64()?);
@@ -694,14 +855,7 @@ fn particle<R: Real>(r: &mut Reader<'_>) -> Result<(f64, NewParticle<R>, Option<
     let velocity = [f(r.f64()?), f(r.f64()?), f(r.f64()?)];
     let radius = f(r.f64()?);
     let density = f(r.f64()?);
-    let mode = r.f64()?;
-    let with_flow = if mode == RELEASE_AS_GIVEN {
-        Some(false)
-    } else if mode == RELEASE_WITH_FLOW {
-        Some(true)
-    } else {
-        None
-    };
+    let with_flow = release_with_flow(r.f64()?);
     let element_hint = r.u32()?;
     Ok((
         time,
@@ -716,27 +870,14 @@ fn particle<R: Real>(r: &mut Reader<'_>) -> Result<(f64, NewParticle<R>, Option<
     ))
 }
 
-/// The harness's linear interpolation of a hydrograph column (held constant outside).
+/// Column `col` (1: Q, 2: Cv) of the `n` hydrograph points at `r`, interpolated at time
+/// `at` (s) in f64 by the kernel's one hydrograph rule, [`fluid::interpolate`].
 fn interp(r: &Reader<'_>, n: usize, col: usize, at: f64) -> Result<f64> {
     let get = |k: usize, c: usize| -> Result<f64> {
         let mut q = Reader::new(r.b, r.pos + k * POINT_LEN + c * 8);
         q.f64()
     };
-    if at <= get(0, 0)? {
-        return get(0, col);
-    }
-    if at >= get(n - 1, 0)? {
-        return get(n - 1, col);
-    }
-    // partition_point(|ti| ti <= at): the first k with t_k > at (1 <= k <= n-1 here).
-    let mut k = 1;
-    while k < n && get(k, 0)? <= at {
-        k += 1;
-    }
-    let (t0, t1) = (get(k - 1, 0)?, get(k, 0)?);
-    let w = (at - t0) / (t1 - t0);
-    let (v0, v1) = (get(k - 1, col)?, get(k, col)?);
-    Ok(v0 + w * (v1 - v0))
+    fluid::interpolate(n, |k| Ok((get(k, 0)?, get(k, col)?)), at)
 }
 
 impl Image<'_> {
@@ -763,7 +904,7 @@ impl Image<'_> {
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct RunResult {
     /// FNV-1a over the canonical bits of H, qx, qy, then the particles' digest: the
-    /// harness's final-state digest.
+    /// harness's final-state digest ([`drive::state_digest`]).
     pub digest: u64,
     /// Fluid steps.
     pub steps: u64,
@@ -775,31 +916,17 @@ pub struct RunResult {
     pub particles: usize,
 }
 
-/// The final-state digest of a coupled simulation: FNV-1a over the canonical bits of H,
-/// qx, qy, then the particles' own digest (the harness's `state_digest`).
-pub fn state_digest<R: Real, const C: usize>(sim: &Coupled<'_, R, C>) -> u64 {
-    let mut d = Digest::new();
-    d.reals(sim.fluid.depth())
-        .reals(sim.fluid.qx())
-        .reals(sim.fluid.qy());
-    if let Some(dem) = sim.dem.as_ref() {
-        d.u64(dem.digest());
-    }
-    d.value()
-}
-
 /// Runs `img` to its end time over the caller's buffers (lengths at least
-/// [`Header::storage`]), with the harness's time loop: steps to each output time,
-/// forcing evaluated at each step's start, particles inserted once their release time
-/// has come. `on_step(steps, t)` is called after every step (a device reads a clock
-/// there; the host passes `|_, _| {}`).
+/// [`Header::storage`]) through the kernel's time loop, [`drive::run`], the one the
+/// harness runs scenes with. `on_step(steps, t)` is called after every step (a device
+/// reads a clock there; the host passes `|_, _| {}`).
 pub fn run<R: Real>(
     img: &Image<'_>,
     reals: &mut [R],
     words: &mut [u32],
     edges: &mut [[u32; 3]],
     contacts: &mut [ContactList<R, DEFAULT_CONTACTS>],
-    mut on_step: impl FnMut(u64, f64),
+    on_step: impl FnMut(u64, f64),
 ) -> Result<RunResult> {
     let h = img.header;
     if h.precision as usize != R::BYTES {
@@ -808,20 +935,65 @@ pub fn run<R: Real>(
             expected: "the precision the image was exported for",
         });
     }
-    let (nn, ne, nb) = (h.nodes, h.triangles, h.edges);
     let mut cr = Carve::new(reals);
     let mut cw = Carve::new(words);
-    // Mesh input arrays, from the image.
-    let x = cr.take(nn, "image x")?;
-    let y = cr.take(nn, "image y")?;
-    let z = cr.take(nn, "image z_b")?;
-    let tri = cw.take(3 * ne, "image triangles")?;
-    let tags = Carve::new(edges).take(nb, "image boundary edges")?;
-    {
-        let mut r = img.at(img.mesh);
+    let mesh = img.mesh::<R>(&mut cr, &mut cw, edges)?;
+    let fluid = img.fluid::<R>(&mesh, &mut cr, &mut cw)?;
+    let dem = img.dem::<R>(&mut cr, &mut cw, contacts)?;
+    let mut sim: Coupled<'_, R> = Coupled {
+        fluid,
+        dem,
+        mode: h.coupling(),
+    };
+    let schedule = Schedule {
+        end_time: h.end_time,
+        output_interval: h.output_interval,
+    };
+    let forcing = |tt: R| img.forcing::<R>(tt.to_f64());
+    let mut releases = ImageReleases {
+        r: img.at(img.dem + DEM_PARAMS_LEN),
+        left: h.particles,
+        id: 0,
+    };
+    let mut observer = drive::EachStep(on_step);
+    let out = drive::run(&mut sim, schedule, &forcing, &mut releases, &mut observer).map_err(
+        |e| match e {
+            DriveError::Kernel { error, .. } => error,
+            DriveError::Observer(never) => match never {},
+        },
+    )?;
+    Ok(RunResult {
+        digest: drive::state_digest(&sim),
+        steps: out.steps,
+        t: out.t,
+        volume: sim.fluid.volume(),
+        particles: out.released,
+    })
+}
+
+impl<'a> Image<'a> {
+    /// The mesh, built over storage carved from `cr`/`cw` (its node arrays, triangles and
+    /// tagged edges first staged there and in `edges` from the mesh section).
+    fn mesh<'b, R: Real>(
+        &self,
+        cr: &mut Carve<'b, R>,
+        cw: &mut Carve<'b, u32>,
+        edges: &'b mut [[u32; 3]],
+    ) -> Result<Mesh<'b, R>> {
+        let (nn, ne, w) = (
+            self.header.nodes,
+            self.header.triangles,
+            self.header.precision,
+        );
+        let x = cr.take(nn, "image x")?;
+        let y = cr.take(nn, "image y")?;
+        let z = cr.take(nn, "image z_b")?;
+        let tri = cw.take(3 * ne, "image triangles")?;
+        let tags = Carve::new(edges).take(self.header.edges, "image boundary edges")?;
+        let mut r = self.at(self.mesh);
         for a in [&mut *x, &mut *y, &mut *z] {
             for v in a.iter_mut() {
-                *v = R::from_f64(r.real(h.precision)?);
+                *v = R::from_f64(r.real(w)?);
             }
         }
         for v in tri.iter_mut() {
@@ -832,119 +1004,189 @@ pub fn run<R: Real>(
                 *v = r.u32()?;
             }
         }
+        let ml = Mesh::<R>::storage_len(nn, ne);
+        let mr = cr.take(ml.reals, "mesh reals")?;
+        let mu = cw.take(ml.indices, "mesh indices")?;
+        Mesh::new_checked(x, y, z, tri, tags, mr, mu)
     }
-    let ml = Mesh::<R>::storage_len(nn, ne);
-    let mr = cr.take(ml.reals, "mesh reals")?;
-    let mu = cw.take(ml.indices, "mesh indices")?;
-    let mesh = Mesh::new_checked(x, y, z, tri, tags, mr, mu)?;
-    let fl = Fluid::<R>::storage_len(nn, ne);
-    let fr = cr.take(fl.reals, "fluid reals")?;
-    let fu = cw.take(fl.indices, "fluid indices")?;
-    let mut fluid = Fluid::new(&mesh, img.fluid_params::<R>()?, fr, fu)?;
-    {
+
+    /// The fluid on `mesh` in its initial state, over storage carved from `cr`/`cw`.
+    fn fluid<'m, 'b: 'm, R: Real>(
+        &self,
+        mesh: &'m Mesh<'m, R>,
+        cr: &mut Carve<'b, R>,
+        cw: &mut Carve<'b, u32>,
+    ) -> Result<Fluid<'m, R>> {
+        let fl = Fluid::<R>::storage_len(self.header.nodes, self.header.triangles);
+        let fr = cr.take(fl.reals, "fluid reals")?;
+        let fu = cw.take(fl.indices, "fluid indices")?;
+        let mut fluid = Fluid::new(mesh, self.fluid_params::<R>()?, fr, fu)?;
         let (hh, qx, qy) = fluid.state_mut();
-        let mut r = img.at(img.initial);
+        let mut r = self.at(self.initial);
         for a in [hh, qx, qy] {
             for v in a.iter_mut() {
-                *v = R::from_f64(r.real(h.precision)?);
+                *v = R::from_f64(r.real(self.header.precision)?);
             }
         }
+        fluid.check_state()?;
+        Ok(fluid)
     }
-    fluid.check_state()?;
-    let dem = if h.has_dem() {
-        let layout = dem_layout(h.particles);
+
+    /// The (empty) solid phase, over storage carved from `cr`/`cw` and `contacts`;
+    /// `None` for a fluid-only image.
+    fn dem<'b, R: Real>(
+        &self,
+        cr: &mut Carve<'b, R>,
+        cw: &mut Carve<'b, u32>,
+        contacts: &'b mut [ContactList<R, DEFAULT_CONTACTS>],
+    ) -> Result<Option<Dem<'b, R, DEFAULT_CONTACTS>>> {
+        if !self.header.has_dem() {
+            return Ok(None);
+        }
+        let layout = drive::dem_layout(self.header.particles);
         let dr = cr.take(layout.reals(), "particle reals")?;
         let dw = cw.take(layout.words(), "particle words")?;
         let nc = layout.contact_lists();
-        if contacts.len() < nc {
+        let got = contacts.len();
+        let Some(lists) = contacts.get_mut(..nc) else {
             return Err(Error::StorageTooSmall {
                 what: "contact lists",
                 needed: nc,
-                got: contacts.len(),
+                got,
             });
-        }
-        Some(Dem::<R, DEFAULT_CONTACTS>::new(
-            img.dem_params::<R>()?,
+        };
+        Ok(Some(Dem::new(
+            self.dem_params::<R>()?,
             layout,
             dr,
             dw,
-            &mut contacts[..nc],
-        )?)
-    } else {
-        None
-    };
-    let mut sim: Coupled<'_, R> = Coupled {
-        fluid,
-        dem,
-        mode: h.coupling(),
-    };
-
-    let mut next_particle = 0usize;
-    let mut preader = img.at(img.dem + DEM_PARAMS_LEN);
-    let t_end = h.end_time;
-    let dt_out = h.output_interval;
-    let tol = 1e-9 * t_end.max(1.0);
-    let mut t = 0.0f64;
-    let mut steps = 0u64;
-    insert_due(&mut sim, &h, &mut preader, &mut next_particle, t)?;
-    let mut next_out = dt_out;
-    while t < t_end - tol {
-        let target = next_out.min(t_end);
-        let fo = |tt: R| img.forcing::<R>(tt.to_f64());
-        let ledger = sim
-            .fluid
-            .advance(R::from_f64(t), R::from_f64(target), &fo)?;
-        sim.advance_particles(R::from_f64(t), R::from_f64(ledger.dt_s))?;
-        t += ledger.dt_s;
-        // Also snap when t and the target are the same number in the working precision:
-        // in f32 the accumulated t can stop a few ulps short of an output time, and the
-        // next step (from t to t) would be refused.
-        if (t - target).abs() <= tol || R::from_f64(t) == R::from_f64(target) {
-            t = target;
-        }
-        steps += 1;
-        insert_due(&mut sim, &h, &mut preader, &mut next_particle, t)?;
-        if t >= next_out - tol || t >= t_end - tol {
-            next_out += dt_out;
-        }
-        on_step(steps, t);
+            lists,
+        )?))
     }
-    Ok(RunResult {
-        digest: state_digest(&sim),
-        steps,
-        t,
-        volume: sim.fluid.volume(),
-        particles: next_particle,
-    })
 }
 
-/// Inserts every particle whose release time has come (records are in release order).
-fn insert_due<R: Real>(
-    sim: &mut Coupled<'_, R>,
-    h: &Header,
-    r: &mut Reader<'_>,
-    next: &mut usize,
-    t: f64,
-) -> Result<()> {
-    let Some(dem) = sim.dem.as_mut() else {
-        return Ok(());
-    };
-    let terrain = MeshTerrain::new(sim.fluid.mesh(), &sim.fluid.params().boundary);
-    while *next < h.particles {
-        let mut peek = r.clone();
-        let (time, p, with_flow) = particle::<R>(&mut peek)?;
-        if !(time <= t) {
-            break;
+/// The image's particle records, in release order, as a [`ReleaseCursor`].
+struct ImageReleases<'a> {
+    /// At the next record.
+    r: Reader<'a>,
+    /// Records not yet released.
+    left: usize,
+    /// Index of the next record (its id).
+    id: u64,
+}
+
+impl<R: Real> ReleaseCursor<R> for ImageReleases<'_> {
+    fn peek(&mut self) -> Result<Option<(f64, Release<R>)>> {
+        if self.left == 0 {
+            return Ok(None);
         }
-        let (p, _) = crate::release::place_clear(dem, &terrain, p);
-        let p = if with_flow == Some(true) {
-            crate::release::with_flow(&sim.fluid, p)
-        } else {
-            p
+        let (time, particle, with_flow) = particle::<R>(&mut self.r.clone())?;
+        let release = Release {
+            particle,
+            with_flow: with_flow == Some(true),
+            id: self.id,
         };
-        dem.insert(&terrain, p)?;
-        *r = peek;
-        *next += 1;
+        Ok(Some((time, release)))
     }
-    Ok(())
+
+    fn advance(&mut self) {
+        if self.left > 0 {
+            self.r.pos = self.r.pos.saturating_add(PARTICLE_LEN);
+            self.left -= 1;
+            self.id += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fluid::{BoundaryKind, MomentumForm};
+    use crate::rheology::RheologyKind;
+
+    /// Norm: exact. The const sizing equals the kernel's own storage functions plus the
+    /// staging arrays, with and without particles.
+    #[test]
+    fn storage_adds_up() {
+        for (nn, ne, nb, np) in [(0, 0, 0, 0), (217, 360, 72, 6), (1000, 1900, 98, 0)] {
+            let s = storage(nn, ne, nb, np);
+            let m = Mesh::<f32>::storage_len(nn, ne);
+            let f = Fluid::<f32>::storage_len(nn, ne);
+            let l = drive::dem_layout(np);
+            let (dr, dw, dc) = if np > 0 {
+                (l.reals(), l.words(), l.contact_lists())
+            } else {
+                (0, 0, 0)
+            };
+            assert_eq!(s.reals, 3 * nn + m.reals + f.reals + dr);
+            assert_eq!(s.words, 3 * ne + m.indices + f.indices + dw);
+            assert_eq!((s.edges, s.contact_lists), (nb, dc));
+        }
+    }
+
+    /// Norm: exact. Every enum code decodes to the variant it encodes, the codes of one
+    /// enum are distinct, and an unknown code decodes to nothing.
+    #[test]
+    fn codes_round_trip() {
+        for m in [
+            MomentumForm::Conservative,
+            MomentumForm::Velocity,
+            MomentumForm::ConservativeDonor,
+        ] {
+            assert_eq!(code::momentum_form(code::momentum_code(m)), Some(m));
+        }
+        let kinds = [
+            RheologyKind::Manning,
+            RheologyKind::Newtonian,
+            RheologyKind::Bingham,
+            RheologyKind::Cross,
+            RheologyKind::BinghamSheet,
+        ];
+        for k in kinds {
+            assert_eq!(code::rheology_kind(code::rheology_code(k)), Some(k));
+        }
+        for b in [
+            BoundaryKind::Wall { slip: 0.25 },
+            BoundaryKind::Inflow,
+            BoundaryKind::Outflow,
+            BoundaryKind::Stage,
+        ] {
+            let (c, v) = code::boundary_code(b);
+            assert_eq!(code::boundary_kind(c, v), Some(b));
+        }
+        for d in [
+            DragLaw::Constant { cd: 0.44 },
+            DragLaw::Stokes { viscosity: 0.1 },
+            DragLaw::SchillerNaumann { viscosity: 0.2 },
+            DragLaw::Bingham {
+                viscosity: 0.3,
+                yield_stress: 4.0,
+            },
+        ] {
+            let (c, a, b) = code::drag_code(d);
+            assert_eq!(code::drag_law(c, a, b), Some(d));
+        }
+        for s in [
+            Stiffness::Constant { k_n: 1e6 },
+            Stiffness::ContactDuration { t_c: 1e-3 },
+        ] {
+            let (c, v) = code::stiffness_code(s);
+            assert_eq!(code::stiffness(c, v), Some(s));
+        }
+        for w in [false, true] {
+            assert_eq!(release_with_flow(release_mode(w)), Some(w));
+        }
+        let mut seen = [false; 256];
+        for k in kinds {
+            let c = code::rheology_code(k) as usize;
+            assert!(!seen[c]);
+            seen[c] = true;
+        }
+        assert_eq!(code::momentum_form(3), None);
+        assert_eq!(code::rheology_kind(5), None);
+        assert_eq!(code::boundary_kind(4, 0.0), None);
+        assert_eq!(code::drag_law(4, 0.0, 0.0), None);
+        assert_eq!(code::stiffness(2, 0.0), None);
+        assert_eq!(release_with_flow(0.5), None);
+    }
 }

@@ -32,7 +32,10 @@
 //!   grid, sub-cycled integration and the drag impulses for the coupling (eq 4);
 //! - [`storage`], [`digest`], [`error`]: caller-owned memory, state fingerprints, errors;
 //! - [`release`]: clear placement of particles released mid-run;
-//! - [`image`]: binary scene images and the run-to-completion loop shared by host and device.
+//! - [`sim`]: one coupled step (fluid, particles, drag reaction);
+//! - [`drive`]: the run to completion, the one time loop of host and device (simulated
+//!   time, output schedule, releases, final-state digest);
+//! - [`image`]: binary scene images, run on host and device through [`drive`].
 
 #![no_std]
 #![forbid(unsafe_code)]
@@ -43,6 +46,7 @@
 pub mod coupling;
 pub mod dem;
 pub mod digest;
+pub mod drive;
 pub mod error;
 pub mod fluid;
 pub mod image;

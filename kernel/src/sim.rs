@@ -4,7 +4,7 @@
 //! evaluated at each time step"):
 //! 1. the fluid takes a step of `Δt = min(stable Δt, t_end − t)` (if it fails, its state
 //!    is rolled back and nothing else has moved);
-//! 2. the DEM sub-cycles over the same `Δt` in the new flow, held fixed (methods §5);
+//! 2. the DEM sub-cycles over the same `Δt` in the new flow, held fixed (docs/numerics.md §5);
 //! 3. with [`CouplingMode::TwoWay`], the drag impulses are taken out of the fluid momentum
 //!    (paper eq 4, [`coupling::apply_drag_reaction`]).
 //!
@@ -80,7 +80,7 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
         }
         let terrain = MeshTerrain::new(self.fluid.mesh(), &self.fluid.params().boundary);
         let flow = FluidFlow::new(&self.fluid);
-        dem.advance(&terrain, &flow, dt, t).map(Some)
+        dem.advance(&terrain, &flow, t, dt).map(Some)
     }
 
     /// Step 3 alone: the drag impulses of the last [`Coupled::advance_dem`] returned to

@@ -1,6 +1,6 @@
 //! Runs the scene image embedded at build time (`DEBRISFLOW_IMAGE`, see build.rs) on a
-//! Cortex-M4F through the kernel's `image::run` — the function the host harness uses —
-//! and prints over semihosting the final digest, steps, volume and the footprint:
+//! Cortex-M4F through the kernel's `image::run` — a thin wrapper over `drive::run`, the
+//! time loop `debrisflow run` uses on the host — and prints over semihosting the final digest, steps, volume and the footprint:
 //! static state, stack high-water mark (painted stack), flash, and SysTick ticks, which
 //! under `qemu -icount shift=0` count instructions (calibrated against a loop of known
 //! length). Exit code 0 on success, 1 on a kernel error, via semihosting.

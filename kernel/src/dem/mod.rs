@@ -8,31 +8,32 @@
 //!   where the particle is out of the fluid) — [`forces::submerged_cap`];
 //! - `F_FD = ½ A_w C_d ρ |u − v| (u − v)` (eq 15), with the depth-averaged fluid velocity
 //!   `u = (ū, v̄, 0)` at the particle and the wetted frontal area `A_w` (`πR²` when
-//!   submerged); `C_d` from [`DragLaw`] (methods §6);
+//!   submerged); `C_d` from [`DragLaw`] (docs/numerics.md §6);
 //! - the normal contact force `F_N = K_N δ + C_N δ̇` (eqs 16, 18, 19) with `C_N` from a
-//!   coefficient of restitution (methods §5);
+//!   coefficient of restitution (docs/numerics.md §5);
 //! - the tangential force `F_T = −K_T ξ` (eqs 17, 20), `ξ` the tangential displacement
 //!   accumulated since first contact and projected on the contact plane, capped by
 //!   **`μ_f F_NC = μ_f K_N δ`, the elastic normal part, as in eq 21** (LIGGGHTS caps with
 //!   the total normal force instead; with the elastic cap the tangential impulse of a
-//!   sliding impact is exactly `μ_f (1 + e) m* v_n`, methods §5). No tangential damping
-//!   by default (`F_TD = 0`, as in the paper); [`DemParams::ct_ratio`] adds a dashpot
-//!   `F_TD = −C_T v_t` inside the cap, which a deposit needs to come fully to rest.
+//!   sliding impact is exactly `μ_f (1 + e) m* v_n`, docs/numerics.md §5). No tangential
+//!   damping by default (`F_TD = 0`, as in the paper); [`DemParams::ct_ratio`] adds a
+//!   dashpot `F_TD = −C_T v_t` inside the cap, which a deposit needs to come fully to rest.
 //!
 //! Contacts are particle–particle, particle–bed (the terrain's triangles near the
 //! particle, one-sided, with shared edges and vertices counted once: [`geometry`]) and
 //! particle–wall (vertical planes through wall edges, [`Terrain::for_each_wall`]).
 //!
-//! ## Time integration (methods §5)
+//! ## Time integration (docs/numerics.md §5)
 //! Semi-implicit (symplectic) Euler, `v ← v + Δt F/m`, `x ← x + Δt v`, with the drag
 //! linearised about the current relative velocity and taken at the mean of the old and
 //! new velocities (trapezoidal, A-stable): `F_FD = D (u − (vⁿ + vⁿ⁺¹)/2)`,
 //! `D = ½ A_w C_d ρ |uⁿ − vⁿ|`. The DEM sub-cycles inside each fluid step with the flow
-//! held fixed: the sub-step is `factor × min(t_c, τ_d)`, where `t_c` is the contact
-//! duration of the lightest pair (methods §5) and `τ_d = m/(dF/d|w|)` the shortest drag
-//! relaxation time, and the sub-steps partition the fluid step exactly.
+//! held fixed: the sub-step is `min(t_c, τ_d) / n`, with `n` sub-steps per contact
+//! duration ([`DemParams::steps_per_contact`]), `t_c` the contact duration of the
+//! lightest pair (docs/numerics.md §5) and `τ_d = m/(dF/d|w|)` the shortest drag
+//! relaxation time; the sub-steps partition the fluid step exactly.
 //!
-//! ## Coupling output (eq 4, methods §7)
+//! ## Coupling output (eq 4, docs/numerics.md §7)
 //! Over each [`Dem::advance`] the kernel accumulates, per particle, the drag impulse
 //! `J = Σ F_FD Δt` (N·s, 3D) it actually applied, with the element and position the
 //! particle had at the start of the fluid step ([`Dem::drag_impulse`]). The fluid must
@@ -173,11 +174,11 @@ pub struct FlowSample<R> {
 /// The fluid seen by particles, frozen during the DEM sub-steps of one fluid step.
 pub trait FlowField<R: Real> {
     /// Depth, surface elevation and depth-averaged velocity at `(x, y)` in element `elem`
-    /// (for the FE mesh: the linear interpolant `Σ N_i(x, y) U_i`, methods §7).
+    /// (for the FE mesh: the linear interpolant `Σ N_i(x, y) U_i`, docs/numerics.md §7).
     fn sample(&self, elem: u32, x: R, y: R) -> FlowSample<R>;
 }
 
-/// How the normal stiffness is set (methods §5; §0 for the magnitudes).
+/// How the normal stiffness is set (docs/numerics.md §5; §0 for the magnitudes).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum Stiffness<R> {
     /// The same `K_N` (N/m) for every contact; `C_N` follows from `e` and the contact's
@@ -222,10 +223,12 @@ pub struct DemParams<R> {
     pub mu_bed: R,
     /// Friction coefficient μ_f between a particle and a wall.
     pub mu_wall: R,
-    /// DEM sub-step factor: `Δt = factor × min(t_c, τ_drag)`, in (0, 0.5]. Stable up to
-    /// ~0.3; the rebound error is first order (worst at low e: e = 0.2 comes out 1.7 % low
-    /// at 0.05 and 0.15 % at 0.001), so pick ≤ 0.002 where restitution matters to 0.5 %.
-    pub substep_factor: R,
+    /// DEM sub-steps per contact duration `n` (≥ 2): `Δt = min(t_c, τ_drag) / n`, the
+    /// fraction `1/n` taken as `R::ONE / n` ([`DemParams::substep_fraction`]). Stable
+    /// down to ~3.3; the rebound error is first order (worst at low e: e = 0.2 comes out
+    /// 1.7 % low at 20 and 0.15 % at 1000), so pick ≥ 500 where restitution matters to
+    /// 0.5 %.
+    pub steps_per_contact: R,
     /// Largest number of sub-steps one [`Dem::advance`] may take before it fails.
     pub max_substeps: u32,
     /// Speed (m/s) below which a particle touching the bed is labelled deposited.
@@ -256,7 +259,7 @@ pub struct DemParams<R> {
 impl<R: Real> DemParams<R> {
     /// Parameters with the given stiffness and restitution, and defaults elsewhere:
     /// g = 9.81 m/s², water (1000 kg/m³, dry below 1 mm), `C_d = 0.44`, `K_T/K_N = 2/7`,
-    /// no tangential dashpot, μ_f = 0.5 everywhere, sub-step factor 0.05 (t_c/20), at most
+    /// no tangential dashpot, μ_f = 0.5 everywhere, 20 sub-steps per contact (t_c/20), at most
     /// 10⁶ sub-steps,
     /// deposited below 1 mm/s, neighbour skin 0.2 R_max, resting below 0.01 m/s for
     /// 0.5 s, woken by a fluid-force change of 2 % of the weight.
@@ -274,7 +277,7 @@ impl<R: Real> DemParams<R> {
             mu_particle: f(0.5),
             mu_bed: f(0.5),
             mu_wall: f(0.5),
-            substep_factor: f(0.05),
+            steps_per_contact: f(20.0),
             max_substeps: 1_000_000,
             deposit_speed: f(1e-3),
             skin_ratio: f(0.2),
@@ -282,6 +285,12 @@ impl<R: Real> DemParams<R> {
             rest_time: f(0.5),
             rest_force_ratio: f(0.02),
         }
+    }
+
+    /// The sub-step as a fraction of the contact duration (and of the drag relaxation
+    /// time): `1 / steps_per_contact`.
+    pub fn substep_fraction(&self) -> R {
+        R::ONE / self.steps_per_contact
     }
 
     /// Checks every parameter's range.
@@ -345,11 +354,8 @@ impl<R: Real> DemParams<R> {
                 return bad(what, "finite, >= 0");
             }
         }
-        if !(fin(self.substep_factor)
-            && self.substep_factor > R::ZERO
-            && self.substep_factor <= R::from_f64(0.5))
-        {
-            return bad("substep_factor", "in (0, 0.5]");
+        if !(fin(self.steps_per_contact) && self.steps_per_contact >= R::from_f64(2.0)) {
+            return bad("steps_per_contact", "finite, >= 2");
         }
         if self.max_substeps == 0 {
             return bad("max_substeps", ">= 1");
@@ -930,14 +936,14 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         d.value()
     }
 
-    /// Advances the particles over one fluid step `dt_fluid` (s) starting at time `t` (s),
-    /// with the flow held fixed, using the built-in cell grid for neighbour search.
+    /// Advances the particles over one fluid step of `dt_fluid` (s) starting at time `t`
+    /// (s), with the flow held fixed, using the built-in cell grid for neighbour search.
     pub fn advance<T: Terrain<R>, F: FlowField<R>>(
         &mut self,
         terrain: &T,
         flow: &F,
-        dt_fluid: R,
         t: R,
+        dt_fluid: R,
     ) -> Result<DemStepReport<R>> {
         step(
             &self.params,
@@ -945,8 +951,8 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             &mut self.store,
             terrain,
             flow,
-            dt_fluid,
             t,
+            dt_fluid,
             &mut self.grid,
         )
     }
@@ -956,8 +962,8 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         &mut self,
         terrain: &T,
         flow: &F,
-        dt_fluid: R,
         t: R,
+        dt_fluid: R,
         search: &mut S,
     ) -> Result<DemStepReport<R>> {
         step(
@@ -966,8 +972,8 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             &mut self.store,
             terrain,
             flow,
-            dt_fluid,
             t,
+            dt_fluid,
             search,
         )
     }
@@ -977,7 +983,7 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         self.grid.rebuilds()
     }
 
-    /// The sub-step limit from contacts alone, s: `factor × t_c` of the lightest pair
+    /// The sub-step limit from contacts alone, s: `t_c / steps_per_contact` of the lightest pair
     /// (`m* = m_min/2`), or `None` with no particle in the domain.
     pub fn contact_substep(&self) -> Option<R> {
         contact_dt(&self.params, &self.derived, &self.store)

@@ -36,7 +36,7 @@ fn awake(state: u32) -> bool {
     state != STATE_EXITED && state != STATE_RESTING
 }
 
-/// `factor × t_c` for the lightest pair.
+/// `t_c / steps_per_contact` for the lightest pair.
 pub(super) fn contact_dt<R: Real, const C: usize>(
     params: &DemParams<R>,
     derived: &Derived<R>,
@@ -59,7 +59,7 @@ pub(super) fn contact_dt<R: Real, const C: usize>(
         }
         Stiffness::ContactDuration { t_c } => t_c,
     };
-    Some(params.substep_factor * t_c)
+    Some(params.substep_fraction() * t_c)
 }
 
 /// One contact found for particle `i` in a sub-step.
@@ -83,8 +83,8 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     s: &mut Store<'_, R, C>,
     terrain: &T,
     flow: &F,
-    dt_fluid: R,
     t: R,
+    dt_fluid: R,
     search: &mut S,
 ) -> Result<DemStepReport<R>> {
     if !(dt_fluid.is_finite() && dt_fluid >= R::ZERO) {
@@ -153,7 +153,7 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
         let tau = body_forces(params, s, flow);
         let mut dt_lim = dt_c;
         if let Some(tau) = tau {
-            dt_lim = dt_lim.min(params.substep_factor * tau);
+            dt_lim = dt_lim.min(params.substep_fraction() * tau);
         }
         let q = (remaining / dt_lim).to_f64();
         let mut nsteps = if q < 4.0e9 { q as u64 } else { 4_000_000_000 };
