@@ -344,7 +344,7 @@ pub fn cmd_export(scene: &Scene, out: &Path, precision: Precision) -> Result<Str
 
 /// Stack high-water marks measured by the firmware (painted stack) on the parity scene
 /// under qemu mps2-an386, bytes: the kernel's stack use does not grow with the mesh.
-pub const MEASURED_STACK: [(u8, usize); 2] = [(4, 6116), (8, 10272)];
+pub const MEASURED_STACK: [(u8, usize); 2] = [(4, 6468), (8, 10480)];
 
 /// The Cortex-M4 footprint of an image: static state (the kernel's storage functions),
 /// measured stack, flash for the image, and whether it fits a 256 KiB part.

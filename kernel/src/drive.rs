@@ -1,5 +1,5 @@
-//! The run to completion: the one time loop of `debrisflow run`, of [`image::run`] and so
-//! of the firmware.
+//! The run to completion: the one time loop of `debrisflow run`, of
+//! [`image::run`](crate::image::run) and so of the firmware.
 //!
 //! [`run`] owns simulated time and everything that decides where the steps fall:
 //! - **time** is accumulated in `f64`, `t ← t + Δt`, from the fluid's step length;
@@ -26,8 +26,9 @@
 //! progress bar, updates its maxima and writes its output records there) and asked
 //! before each step whether to stop.
 //!
-//! The buffer sizes of a run are `const fn`s here too ([`dem_layout`]), so a device can
-//! size its statics at compile time with the harness's own numbers.
+//! The DEM layout of a run, [`dem_layout`], is a `const fn` used by the harness's buffers
+//! and by [`image::storage`](crate::image::storage), so a device sizes its statics at
+//! compile time with the harness's own numbers.
 
 use crate::coupling::MeshTerrain;
 use crate::dem::{DemLayout, DemStepReport, NewParticle, DEFAULT_CONTACTS};
