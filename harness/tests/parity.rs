@@ -1,6 +1,9 @@
 //! Digest parity of the kernel's image runner with the harness, on the host and on an
 //! emulated Cortex-M4F.
 
+#[path = "support/provision.rs"]
+mod provision;
+
 use debrisflow::export;
 use debrisflow::run::{self, RunOptions};
 use debrisflow::scene::{Precision, Scene};
@@ -159,14 +162,6 @@ fn corrupt_images_are_errors_not_panics() {
     }
 }
 
-fn find_on_path(exe: &str) -> Option<PathBuf> {
-    std::env::var_os("PATH").and_then(|p| {
-        std::env::split_paths(&p)
-            .map(|d| d.join(exe))
-            .find(|f| f.is_file())
-    })
-}
-
 /// Builds the firmware for `image` and runs it under qemu; returns its output.
 fn run_on_cortex_m4(image: &Path) -> String {
     use std::process::{Command, Stdio};
@@ -245,14 +240,14 @@ fn field<'a>(text: &'a str, key: &str) -> &'a str {
     panic!("no `{key}` in the firmware's output:\n{text}")
 }
 
-/// Issue 8: the same digest on an emulated Cortex-M4F (f32 in hardware, f64 in software)
-/// as on the host, for f32 and f64. Fails, never skips, without qemu or the target.
+/// The same digest on an emulated Cortex-M4F (f32 in hardware, f64 in software) as on the
+/// host, for f32 and f64. Installs the thumbv7em target and qemu-system-arm when they are
+/// missing (`support/provision.rs`); fails, never skips, when they cannot be installed.
 #[test]
 fn cortex_m4_digest_matches_the_host() {
-    assert!(
-        find_on_path("qemu-system-arm").is_some(),
-        "qemu-system-arm is not installed (Debian: apt-get install qemu-system-arm); \
-         .ci/run installs it"
+    provision::cortex_m4_tools(
+        &root().join("kernel/firmware"),
+        &root().join("target/provision"),
     );
     let scene = fixture("coupled.toml");
     let dir = root().join("target/firmware-images");
