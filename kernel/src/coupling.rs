@@ -1,12 +1,12 @@
-//! Two-way coupling of the fluid and the boulders (paper eq 4, methods §7), and the
-//! coupled step.
+//! Two-way coupling of the fluid and the boulders (paper eq 4, docs/numerics.md §7), and
+//! the coupled step.
 //!
 //! # What the particles see
 //! [`MeshTerrain`] presents the finite-element mesh to the DEM as its bed (the planar
 //! triangles of the elements around a particle) and its walls (vertical planes through
 //! the boundary edges whose tag is a wall); [`FluidFlow`] presents the fluid state at the
 //! start of a step as the linear interpolant `Σ N_i(x, y) U_i` of depth, surface and
-//! velocity (methods §7).
+//! velocity (docs/numerics.md §7).
 //!
 //! # What the fluid gets back (eq 4)
 //! The paper adds `F_D = Σ_p F_FD,p / ΔV` to the momentum equations of the cell that holds

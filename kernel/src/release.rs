@@ -129,8 +129,8 @@ pub fn place_clear<R: Real, T: Terrain<R>, const C: usize>(
 
 /// The particle `p` released with the flow: its velocity becomes the depth-averaged
 /// fluid velocity at its centre (paper eqs 1-3, interpolated with the P1 shape
-/// functions, methods §7), `(u, v, u ∂z_b/∂x + v ∂z_b/∂y)` so that it moves along the
-/// bed plane of its element. Where the depth there is at most `h_min` (dry), or the
+/// functions, docs/numerics.md §7), `(u, v, u ∂z_b/∂x + v ∂z_b/∂y)` so that it moves
+/// along the bed plane of its element. Where the depth there is at most `h_min` (dry), or the
 /// centre is outside the mesh, the velocity is zero. Nothing else changes.
 pub fn with_flow<R: Real>(fluid: &Fluid<'_, R>, p: NewParticle<R>) -> NewParticle<R> {
     let mesh = fluid.mesh();

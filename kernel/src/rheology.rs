@@ -9,7 +9,7 @@
 //! ```
 //!
 //! The paper writes its slopes per component (eqs 5-6, 9-10), which makes the yield term
-//! act on each axis with no sign; like `methods.md` §0 we apply every law along the
+//! act on each axis with no sign; like docs/numerics.md §0 we apply every law along the
 //! velocity direction with the speed `|V|` (isotropic, frame independent):
 //!
 //! | kind | `S_f(H, V)` | source |
@@ -18,11 +18,11 @@
 //! | [`RheologyKind::Newtonian`] | `3 μ V / (ρ g H²) + n² V² / H^{4/3}` | laminar sheet + Manning |
 //! | [`RheologyKind::Bingham`] | `τy / (ρ g H) + 3 μ V / (ρ g H²) + n² V² / H^{4/3}` | paper eq 5-6 (O'Brien & Julien 1985) |
 //! | [`RheologyKind::Cross`] | `μ_eff(γ̇) γ̇ / (ρ g H) + n² V² / H^{4/3}`, `γ̇ = 3V/H` | paper eqs 9-11 |
-//! | [`RheologyKind::BinghamSheet`] | `τ_b(H, V) / (ρ g H) + n² V² / H^{4/3}`, `2τ_b³ − (3τy + 6μV/H) τ_b² + τy³ = 0` | exact uniform laminar Bingham sheet (Buckingham-Reiner; methods §3.1) |
+//! | [`RheologyKind::BinghamSheet`] | `τ_b(H, V) / (ρ g H) + n² V² / H^{4/3}`, `2τ_b³ − (3τy + 6μV/H) τ_b² + τy³ = 0` | exact uniform laminar Bingham sheet (Buckingham-Reiner; docs/numerics.md §3.1) |
 //!
 //! The paper's eq 5 is exact only at rest and without yield: for a flowing sheet the
 //! exact bed stress tends to `1.5 τy + 3μV/H`, so eq 5 under-resists by up to `τy/2`
-//! (methods §3.1). [`RheologyKind::BinghamSheet`] uses the exact stress, whose root
+//! (docs/numerics.md §3.1). [`RheologyKind::BinghamSheet`] uses the exact stress, whose root
 //! `τ_b ≥ τy` gives the speed in closed form, `V = τ_b H (1 − ξ)² (2 + ξ) / (6μ)` with
 //! `ξ = τy/τ_b`; it stops the flow exactly like eq 5 (`τ_b = τy` at rest).
 //!
@@ -31,10 +31,11 @@
 //!
 //! Properties follow from the volume concentration by O'Brien & Julien (1988) (paper eqs
 //! 7-8): `μ = α1 exp(β1 Cv)`, `τy = α2 exp(β2 Cv)`; the paper prints "β2 = 17.3" for what
-//! is β1 (methods §0). [`ConcentrationLaw::PAPER_KAOLINITE`] reproduces the paper's Table 1.
+//! is β1 (docs/numerics.md §0). [`ConcentrationLaw::PAPER_KAOLINITE`] reproduces the
+//! paper's Table 1.
 //!
 //! # The friction update
-//! Friction is integrated implicitly (methods §4, "Stopping"): given the momentum `q*`
+//! Friction is integrated implicitly (docs/numerics.md §4.3): given the momentum `q*`
 //! after the explicit part of a stage of length `Δt`, the new momentum keeps the direction
 //! of `q*` and its magnitude `s` solves
 //!
@@ -103,7 +104,8 @@ pub enum RheologyKind {
     /// Cross-regularised Bingham plus Manning (paper eqs 9-11).
     Cross,
     /// Bingham plastic with the exact bed stress of a uniform laminar sheet (the
-    /// Buckingham-Reiner cubic, methods §3.1) instead of eq 5's approximation, plus Manning.
+    /// Buckingham-Reiner cubic, docs/numerics.md §3.1) instead of eq 5's approximation,
+    /// plus Manning.
     BinghamSheet,
 }
 
@@ -196,7 +198,7 @@ impl<R: Real> Rheology<R> {
         )
     }
 
-    /// Bingham with the exact laminar-sheet bed stress (methods §3.1) plus Manning.
+    /// Bingham with the exact laminar-sheet bed stress (docs/numerics.md §3.1) plus Manning.
     pub fn bingham_sheet(density: R, viscosity: R, yield_stress: R, manning_n: R) -> Self {
         Self::base(
             RheologyKind::BinghamSheet,
@@ -282,7 +284,7 @@ impl<R: Real> Rheology<R> {
 
     /// Speed of a uniform laminar Bingham sheet of depth `h` under the bed stress
     /// `τ = τy + δ` (`δ ≥ 0` the excess over the yield stress), m/s:
-    /// `V = τ h (1 − ξ)² (2 + ξ) / (6μ)`, `ξ = τy/τ` (methods §3.1), and dV/dδ =
+    /// `V = τ h (1 − ξ)² (2 + ξ) / (6μ)`, `ξ = τy/τ` (docs/numerics.md §3.1), and dV/dδ =
     /// h (1 − ξ³) / (3μ). Written in δ so that slow flows (τ ≈ τy) keep full precision.
     #[inline]
     fn sheet_speed(&self, h: R, delta: R) -> (R, R) {
@@ -326,8 +328,8 @@ impl<R: Real> Rheology<R> {
     }
 
     /// Exact bed stress of a uniform laminar Bingham sheet of depth `h` moving at
-    /// `speed`, Pa: the root `τ_b ≥ τy` of `2τ³ − (3τy + 6μV/H)τ² + τy³ = 0` (methods §3.1),
-    /// bracketed by `[τy, 1.5 τy + 3μV/H]`.
+    /// `speed`, Pa: the root `τ_b ≥ τy` of `2τ³ − (3τy + 6μV/H)τ² + τy³ = 0`
+    /// (docs/numerics.md §3.1), bracketed by `[τy, 1.5 τy + 3μV/H]`.
     pub fn sheet_stress(&self, h: R, speed: R) -> R {
         let ty = self.yield_stress;
         let visc = R::from_f64(3.0) * self.viscosity * speed / h;
@@ -581,7 +583,7 @@ impl<R: Real> Rheology<R> {
     }
 
     /// Yield depth on a slope, τy/(ρ g S), m: a uniform Bingham layer thinner than this
-    /// never moves (methods §3.1). Infinite for a horizontal bed, zero without yield.
+    /// never moves (docs/numerics.md §3.1). Infinite for a horizontal bed, zero without yield.
     pub fn yield_depth(&self, slope: R) -> R {
         if !self.has_yield() {
             return R::ZERO;

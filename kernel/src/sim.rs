@@ -4,7 +4,8 @@
 //! evaluated at each time step"):
 //! 1. the fluid takes a step of `Δt = min(stable Δt, t_end − t)` (if it fails, its state
 //!    is rolled back and nothing else has moved);
-//! 2. the DEM sub-cycles over the same `Δt` in the new flow, held fixed (methods §5);
+//! 2. the DEM sub-cycles over the same `Δt` in the new flow, held fixed
+//!    (docs/numerics.md §5.2);
 //! 3. with [`CouplingMode::TwoWay`], the drag impulses are taken out of the fluid momentum
 //!    (paper eq 4, [`coupling::apply_drag_reaction`]).
 //!

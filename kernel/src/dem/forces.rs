@@ -1,13 +1,14 @@
 //! Pointwise force kernels of the solid phase: one function per force of paper eq 12.
 //!
 //! - buoyant weight, eq 14, with the submerged volume of a sphere cut by the free surface
-//!   (a spherical cap: methods §7);
+//!   (a spherical cap: docs/numerics.md §7);
 //! - fluid drag, eq 15, `F_FD = ½ A_w C_d ρ |u − v| (u − v)`, with the wetted frontal area
 //!   `A_w` (πR² when submerged) and `C_d` a constant, Schiller–Naumann, or
-//!   Schiller–Naumann fed with the Bingham-corrected Reynolds number (methods §6);
+//!   Schiller–Naumann fed with the Bingham-corrected Reynolds number (docs/numerics.md §6);
 //! - the linear spring-dashpot normal force, eqs 16, 18, 19, with the damping chosen from a
-//!   coefficient of restitution (methods §5), and its contact duration;
-//! - the tangential spring with a Coulomb cap, eqs 17, 20, 21 (methods §5, Cundall–Strack).
+//!   coefficient of restitution (docs/numerics.md §5.1), and its contact duration;
+//! - the tangential spring with a Coulomb cap, eqs 17, 20, 21 (docs/numerics.md §5.3,
+//!   Cundall–Strack).
 //!
 //! Each function is free of loops over particles, so it can be checked alone against
 //! reference values. Units are SI throughout.
@@ -39,8 +40,8 @@ pub fn sphere_volume<R: Real>(radius: R) -> R {
 /// The submerged part is a spherical cap of height `h = clamp(η − (z − R), 0, 2R)`:
 /// `V = π h² (3R − h)/3`. Its frontal area is the circular segment of the sphere's
 /// great circle below the surface, at `s = h − R` above the centre:
-/// `A = R² (π/2 + asin(s/R)) + s √(R² − s²)` (methods §7). A fully submerged sphere gets
-/// exactly `4/3 πR³` and `πR²`; one above the surface gets zeros.
+/// `A = R² (π/2 + asin(s/R)) + s √(R² − s²)` (docs/numerics.md §7). A fully submerged
+/// sphere gets exactly `4/3 πR³` and `πR²`; one above the surface gets zeros.
 pub fn submerged_cap<R: Real>(radius: R, z: R, eta: R) -> (R, R) {
     let two_r = radius + radius;
     let h = eta - (z - radius);
@@ -69,7 +70,7 @@ pub fn buoyant_weight<R: Real>(mass: R, fluid_density: R, submerged_volume: R, g
     (fluid_density * submerged_volume - mass) * gravity
 }
 
-/// The drag law: how `C_d` of eq 15 is obtained (methods §6).
+/// The drag law: how `C_d` of eq 15 is obtained (docs/numerics.md §6).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum DragLaw<R> {
     /// A constant drag coefficient (dimensionless), as in the paper.
@@ -90,7 +91,7 @@ pub enum DragLaw<R> {
         viscosity: R,
     },
     /// Schiller–Naumann with the Bingham-corrected Reynolds number of Ansley & Smith
-    /// (1967), `Re* = ρ w d / [μ (1 + 7π/24 Bi)]`, `Bi = τ_y d/(μ w)` (methods §6).
+    /// (1967), `Re* = ρ w d / [μ (1 + 7π/24 Bi)]`, `Bi = τ_y d/(μ w)` (docs/numerics.md §6).
     Bingham {
         /// Plastic (Bingham) viscosity μ, Pa·s.
         viscosity: R,
@@ -111,8 +112,8 @@ pub struct DragCoefficient<R> {
     /// `F_FD = D w` exactly reproduces eq 15 at the relative velocity `w`.
     pub d: R,
     /// `dF/d|w|` of the rate-dependent (viscous and inertial) part, kg/s: sets the drag
-    /// relaxation time `m / (dF/d|w|)` that limits the DEM sub-step (methods §5). The
-    /// yield part of the Bingham law (constant magnitude) is left out of it.
+    /// relaxation time `m / (dF/d|w|)` that limits the DEM sub-step (docs/numerics.md
+    /// §5.2). The yield part of the Bingham law (constant magnitude) is left out of it.
     pub slope: R,
 }
 
@@ -208,8 +209,8 @@ pub struct NormalModel<R> {
     pub c_n: R,
 }
 
-/// `C_N` for a given `K_N` (N/m), reduced mass `m*` (kg) and `ln e` (methods §5, LIGGGHTS
-/// `normal_model_hooke`): `C_N = 2|ln e| √(m* K_N) / √(π² + ln²e)`.
+/// `C_N` for a given `K_N` (N/m), reduced mass `m*` (kg) and `ln e` (docs/numerics.md
+/// §5.1, LIGGGHTS `normal_model_hooke`): `C_N = 2|ln e| √(m* K_N) / √(π² + ln²e)`.
 #[inline]
 pub fn damping_from_restitution<R: Real>(k_n: R, m_star: R, ln_e: R) -> R {
     let two = R::from_f64(2.0);
@@ -217,7 +218,8 @@ pub fn damping_from_restitution<R: Real>(k_n: R, m_star: R, ln_e: R) -> R {
 }
 
 /// `K_N` and `C_N` giving a contact of duration `t_c` (s) and restitution `e` for reduced
-/// mass `m*` (kg) (methods §5): `K_N = m* (π² + ln²e)/t_c²`, `C_N = −2 m* ln e / t_c`.
+/// mass `m*` (kg) (docs/numerics.md §5.1): `K_N = m* (π² + ln²e)/t_c²`,
+/// `C_N = −2 m* ln e / t_c`.
 #[inline]
 pub fn model_from_duration<R: Real>(t_c: R, m_star: R, ln_e: R) -> NormalModel<R> {
     let two = R::from_f64(2.0);
@@ -228,8 +230,8 @@ pub fn model_from_duration<R: Real>(t_c: R, m_star: R, ln_e: R) -> NormalModel<R
 }
 
 /// Contact duration `t_c = π / (ω_n √(1 − ζ²))` (s) of a linear spring-dashpot with
-/// stiffness `k_n` (N/m), reduced mass `m_star` (kg) and `ln e` (methods §5), where
-/// `ω_n = √(K_N/m*)` and `ζ = −ln e/√(π² + ln²e)`.
+/// stiffness `k_n` (N/m), reduced mass `m_star` (kg) and `ln e` (docs/numerics.md §5.1),
+/// where `ω_n = √(K_N/m*)` and `ζ = −ln e/√(π² + ln²e)`.
 #[inline]
 pub fn contact_duration<R: Real>(k_n: R, m_star: R, ln_e: R) -> R {
     let pi2 = pi::<R>() * pi::<R>();
@@ -242,15 +244,16 @@ pub fn contact_duration<R: Real>(k_n: R, m_star: R, ln_e: R) -> R {
 /// elastic part `K_N δ` and the total `K_N δ + C_N δ̇`, for overlap `δ` (m) and overlap
 /// rate `δ̇` (m/s, positive while approaching). The total is not clipped at zero, so a
 /// slightly attractive force at the end of a damped contact is kept: that is what makes
-/// the rebound ratio equal `e` exactly (methods §5; LIGGGHTS' `limitForce` would raise it).
+/// the rebound ratio equal `e` exactly (docs/numerics.md §5.1; LIGGGHTS' `limitForce`
+/// would raise it).
 #[inline]
 pub fn normal_force<R: Real>(model: &NormalModel<R>, overlap: R, overlap_rate: R) -> (R, R) {
     let f_nc = model.k_n * overlap;
     (f_nc, f_nc + model.c_n * overlap_rate)
 }
 
-/// Tangential force of one contact, eqs 17, 20, 21 (methods §5, Cundall–Strack), updating
-/// the accumulated tangential displacement `xi` (m) in place.
+/// Tangential force of one contact, eqs 17, 20, 21 (docs/numerics.md §5.3,
+/// Cundall–Strack), updating the accumulated tangential displacement `xi` (m) in place.
 ///
 /// `v_rel` is the relative velocity of the particle with respect to the other body (m/s),
 /// `n` the unit contact normal, `dt` the sub-step (s), `k_t` the tangential stiffness
