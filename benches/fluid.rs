@@ -1,7 +1,7 @@
 //! Fluid step throughput: one full four-stage step on ~20k and ~80k triangle meshes,
 //! fully wet and half dry, in f64 and f32. Criterion reports elements/s, i.e.
 //! element-updates per second (elements × steps / s; every element counted, skipped dry
-//! ones included). Target ≥ 5 M element-updates/s in f64 (issue #3).
+//! ones included). Target: ≥ 5 M element-updates/s in f64.
 //!
 //! Scenes (unit square, walls, structured alternating-diagonal mesh, N × N cells, 2N²
 //! triangles): *wet* — 0.5 m of water with a 5 cm Gaussian hump; *half dry* — a dam

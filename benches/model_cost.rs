@@ -1,4 +1,4 @@
-//! "Model only what a scene requires" (issue 7, item 3): the fluid step costs the same
+//! "Model only what a scene requires": the fluid step costs the same
 //! whether it is called bare or through the coupled driver without particles.
 //!
 //! Three ways to take the same step on the same wet scene (unit square, walls, 100 × 100

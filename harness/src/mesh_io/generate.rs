@@ -433,8 +433,8 @@ pub fn flume(p: &FlumeParams) -> Result<HostMesh, String> {
     Ok(mesh)
 }
 
-/// A synthetic alluvial fan of the size and character of the Caraballeda fan (issue #6
-/// item 5), **not** its real topography. Lengths m, angles degrees.
+/// A synthetic alluvial fan of the size and character of the Caraballeda fan (the
+/// paper's field case), **not** its real topography. Lengths m, angles degrees.
 ///
 /// Plan: x runs from the apex (x = 0, y = 0, on the upstream edge) to a straight
 /// shoreline at x = L; the domain is the rectangle `[0, L] × [−W/2, W/2]`.
