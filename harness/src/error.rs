@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// Where in a file an error is.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Location {
+pub enum InputLocation {
     /// The file as a whole (missing, unreadable, empty).
     File,
     /// A 1-based line number.
@@ -31,7 +31,7 @@ pub struct InputError {
     /// The file at fault.
     pub file: PathBuf,
     /// Where in it.
-    pub location: Location,
+    pub location: InputLocation,
     /// What was wrong and what was expected.
     pub message: String,
 }
@@ -41,7 +41,7 @@ impl InputError {
     pub fn file(file: &Path, message: impl Into<String>) -> Self {
         InputError {
             file: file.to_path_buf(),
-            location: Location::File,
+            location: InputLocation::File,
             message: message.into(),
         }
     }
@@ -50,7 +50,7 @@ impl InputError {
     pub fn line(file: &Path, line: usize, message: impl Into<String>) -> Self {
         InputError {
             file: file.to_path_buf(),
-            location: Location::Line(line),
+            location: InputLocation::Line(line),
             message: message.into(),
         }
     }
@@ -59,7 +59,7 @@ impl InputError {
     pub fn key(file: &Path, key: impl Into<String>, message: impl Into<String>) -> Self {
         InputError {
             file: file.to_path_buf(),
-            location: Location::Key(key.into()),
+            location: InputLocation::Key(key.into()),
             message: message.into(),
         }
     }
@@ -68,7 +68,7 @@ impl InputError {
     pub fn item(file: &Path, item: impl Into<String>, message: impl Into<String>) -> Self {
         InputError {
             file: file.to_path_buf(),
-            location: Location::Item(item.into()),
+            location: InputLocation::Item(item.into()),
             message: message.into(),
         }
     }
@@ -83,12 +83,12 @@ impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let file = self.file.display();
         match &self.location {
-            Location::File => write!(f, "{file}: {}", self.message),
-            Location::Line(l) => write!(f, "{file}:{l}: {}", self.message),
-            Location::LineCol(l, c) => write!(f, "{file}:{l}:{c}: {}", self.message),
-            Location::Key(k) => write!(f, "{file}: key `{k}`: {}", self.message),
-            Location::KeyLine(k, l) => write!(f, "{file}:{l}: key `{k}`: {}", self.message),
-            Location::Item(i) => write!(f, "{file}: {i}: {}", self.message),
+            InputLocation::File => write!(f, "{file}: {}", self.message),
+            InputLocation::Line(l) => write!(f, "{file}:{l}: {}", self.message),
+            InputLocation::LineCol(l, c) => write!(f, "{file}:{l}:{c}: {}", self.message),
+            InputLocation::Key(k) => write!(f, "{file}: key `{k}`: {}", self.message),
+            InputLocation::KeyLine(k, l) => write!(f, "{file}:{l}: key `{k}`: {}", self.message),
+            InputLocation::Item(i) => write!(f, "{file}: {i}: {}", self.message),
         }
     }
 }
@@ -99,7 +99,7 @@ impl InputError {
     /// The dotted key, if the error is about one.
     pub fn key_name(&self) -> Option<&str> {
         match &self.location {
-            Location::Key(k) | Location::KeyLine(k, _) => Some(k),
+            InputLocation::Key(k) | InputLocation::KeyLine(k, _) => Some(k),
             _ => None,
         }
     }

@@ -3,18 +3,19 @@
 //! Both are comma-separated with a header row; `#` starts a comment line; cells are
 //! trimmed. Every value must be finite; errors name the file and line.
 //!
-//! - Hydrograph: columns `t,Q` or `t,Q,Cv` (case-insensitive) — time s (strictly
+//! - Hydrograph ([`HydrographTable`]): columns `t,Q` or `t,Q,Cv` (case-insensitive) — time s (strictly
 //!   increasing), discharge m³/s (≥ 0), volume concentration (fraction in [0, 1)).
 //! - Particles: columns `x,y,d` required, `z,density,vx,vy,vz,id` optional, any order —
 //!   position m, diameter m (> 0), density kg/m³ (> 0), velocity m/s. An `id` column
 //!   must hold distinct non-negative integers.
 
-use crate::error::{InputError, Location, Result};
+use crate::error::{InputError, InputLocation, Result};
 use std::path::Path;
 
-/// An inflow hydrograph, linear between samples and constant beyond the ends.
+/// An inflow hydrograph as read: its samples, linear between them and constant beyond
+/// the ends.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Hydrograph {
+pub struct HydrographTable {
     /// Times, s.
     pub t: Vec<f64>,
     /// Discharge, m³/s.
@@ -37,7 +38,7 @@ fn interp(t: &[f64], v: &[f64], at: f64) -> f64 {
     v[k - 1] + w * (v[k] - v[k - 1])
 }
 
-impl Hydrograph {
+impl HydrographTable {
     /// Discharge at time `at`, m³/s.
     pub fn discharge(&self, at: f64) -> f64 {
         interp(&self.t, &self.q, at)
@@ -68,8 +69,8 @@ impl Hydrograph {
     }
 
     /// The same hydrograph with every discharge multiplied by `factor`.
-    pub fn scaled(&self, factor: f64) -> Hydrograph {
-        Hydrograph {
+    pub fn scaled(&self, factor: f64) -> HydrographTable {
+        HydrographTable {
             t: self.t.clone(),
             q: self.q.iter().map(|q| q * factor).collect(),
             cv: self.cv.clone(),
@@ -108,8 +109,8 @@ fn reader(path: &Path) -> Result<csv::Reader<std::fs::File>> {
 /// Maps a csv crate error to an [`InputError`] with the line when known.
 pub(crate) fn csv_err(path: &Path, e: &csv::Error) -> InputError {
     let location = match e.position() {
-        Some(p) => Location::Line(p.line() as usize),
-        None => Location::File,
+        Some(p) => InputLocation::Line(p.line() as usize),
+        None => InputLocation::File,
     };
     let message = match e.kind() {
         csv::ErrorKind::UnequalLengths {
@@ -148,7 +149,7 @@ fn cell(path: &Path, line: usize, col: &str, raw: &str) -> Result<f64> {
 }
 
 /// Reads a hydrograph CSV (`t,Q[,Cv]`).
-pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
+pub fn read_hydrograph(path: &Path) -> Result<HydrographTable> {
     let mut rd = reader(path)?;
     let head: Vec<String> = rd
         .headers()
@@ -175,7 +176,7 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
             ))
         }
     };
-    let mut h = Hydrograph {
+    let mut h = HydrographTable {
         t: Vec::new(),
         q: Vec::new(),
         cv: with_cv.then(Vec::new),

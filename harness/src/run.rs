@@ -733,9 +733,9 @@ fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::Pa
             let p = dem.position(i)?;
             let v = dem.velocity(i)?;
             let state = match dem.state(i)? {
-                ParticleState::Moving => vtk::ParticleState::Moving,
-                ParticleState::Deposited => vtk::ParticleState::Deposited,
-                ParticleState::Exited { .. } => vtk::ParticleState::Exited,
+                ParticleState::Moving => vtk::ParticleStateLabel::Moving,
+                ParticleState::Deposited => vtk::ParticleStateLabel::Deposited,
+                ParticleState::Exited { .. } => vtk::ParticleStateLabel::Exited,
             };
             Some(vtk::ParticleSnapshot {
                 id: ids.get(i).copied().unwrap_or(i as u64),
@@ -777,7 +777,7 @@ fn write_pictures<R: Real>(
         let h = &host.h;
         let dots: Vec<png::Dot> = particle_snapshots(sim, &[])
             .iter()
-            .filter(|p| p.state != vtk::ParticleState::Exited)
+            .filter(|p| p.state != vtk::ParticleStateLabel::Exited)
             .map(|p| png::Dot {
                 x: p.pos[0],
                 y: p.pos[1],

@@ -8,8 +8,8 @@
 //! values out of range and inconsistent settings give an [`InputError`] naming the file,
 //! the key (or line) and what was expected. Paths are relative to the scene file.
 
-use crate::error::{read_text, InputError, Location, Result};
-use crate::inputs::{read_hydrograph, read_particles, Hydrograph};
+use crate::error::{read_text, InputError, InputLocation, Result};
+use crate::inputs::{read_hydrograph, read_particles, HydrographTable};
 use crate::mesh_io::generate::{
     self, FanParams, FlumeParams, PlatformEdges, ReleaseLevel, SideTags, StripParams,
 };
@@ -448,7 +448,7 @@ pub enum BoundaryCondition {
     /// the delivered sediment volume is `sediment_volume`).
     Inflow {
         /// The hydrograph, m³/s against s.
-        hydrograph: Hydrograph,
+        hydrograph: HydrographTable,
         /// Constant concentration when the hydrograph has no `Cv` column (fraction).
         cv: Option<f64>,
     },
@@ -776,9 +776,9 @@ fn with_key_line(path: &Path, text: &str, mut e: InputError) -> InputError {
     if e.file != path {
         return e;
     }
-    if let Location::Key(k) = &e.location {
+    if let InputLocation::Key(k) = &e.location {
         if let Some(line) = key_line(text, k) {
-            e.location = Location::KeyLine(k.clone(), line);
+            e.location = InputLocation::KeyLine(k.clone(), line);
         }
     }
     e
@@ -828,9 +828,9 @@ fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> InputError {
             let upto = &text[..span.start.min(text.len())];
             let line = upto.matches('\n').count() + 1;
             let col = upto.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-            Location::LineCol(line, col)
+            InputLocation::LineCol(line, col)
         }
-        None => Location::File,
+        None => InputLocation::File,
     };
     InputError {
         file: path.to_path_buf(),

@@ -5,7 +5,7 @@
 //! (`tan θ`, positive when the bed goes down as x grows), so a flume at θ is
 //! `PiecewiseX { x: [0, Lc, Lc+Lp], fall: [tan θ, 0], z_end: 0 }`.
 
-use crate::error::{read_text, InputError, Location, Result};
+use crate::error::{read_text, InputError, InputLocation, Result};
 use crate::mesh_io::HostMesh;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -279,7 +279,7 @@ pub fn read_asc(path: &Path) -> Result<AscGrid> {
 pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
     let err = |l: usize, m: String| InputError {
         file: path.to_path_buf(),
-        location: Location::Line(l),
+        location: InputLocation::Line(l),
         message: m,
     };
     let mut ncols = None;

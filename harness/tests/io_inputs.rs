@@ -1,6 +1,6 @@
 //! Raster, hydrograph and particle readers; CSV float round trip; golden comparison.
 
-use debrisflow::error::Location;
+use debrisflow::error::InputLocation;
 use debrisflow::golden::{self, Tolerance};
 use debrisflow::inputs::{read_hydrograph, read_particles};
 use debrisflow::mesh_io::generate::{self, SideTags, StripParams};
@@ -69,7 +69,7 @@ fn asc_errors_and_nodata() {
     ];
     for (text, line, needle) in bad {
         let e = parse_asc(Path::new("bad.asc"), text).expect_err(needle);
-        assert_eq!(e.location, Location::Line(line), "{e}");
+        assert_eq!(e.location, InputLocation::Line(line), "{e}");
         assert!(
             e.to_string().starts_with("bad.asc:") && e.to_string().contains(needle),
             "{e}"
@@ -158,7 +158,7 @@ fn hydrograph_reader() {
         let p = tmp(&format!("h{i}.csv"));
         std::fs::write(&p, text).unwrap();
         let e = read_hydrograph(&p).expect_err(needle);
-        assert_eq!(e.location, Location::Line(*line), "{e}");
+        assert_eq!(e.location, InputLocation::Line(*line), "{e}");
         assert!(e.to_string().contains(needle), "{e}");
     }
     let e = read_hydrograph(Path::new("/nonexistent/h.csv")).unwrap_err();
@@ -191,7 +191,7 @@ fn particle_reader() {
         let p = tmp(&format!("p{i}.csv"));
         std::fs::write(&p, text).unwrap();
         let e = read_particles(&p).expect_err(needle);
-        assert_eq!(e.location, Location::Line(*line), "{e}");
+        assert_eq!(e.location, InputLocation::Line(*line), "{e}");
         assert!(e.to_string().contains(needle), "{e}");
     }
 }

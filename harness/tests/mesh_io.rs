@@ -1,6 +1,6 @@
 //! Mesh readers (round trip and malformed files) and generators.
 
-use debrisflow::error::Location;
+use debrisflow::error::InputLocation;
 use debrisflow::mesh_io::generate::{
     self, FanParams, FlumeParams, PlatformEdges, SideTags, StripParams,
 };
@@ -149,7 +149,7 @@ fn gmsh_errors_name_file_and_line() {
         assert!(s.starts_with("bad.msh"), "{s}");
         assert!(s.contains(needle), "expected `{needle}` in: {s}");
         if line > 0 {
-            assert_eq!(e.location, Location::Line(line), "{s}");
+            assert_eq!(e.location, InputLocation::Line(line), "{s}");
         }
     }
 }
@@ -344,12 +344,12 @@ fn element_errors_point_at_their_line() {
         &GOOD22.replace("2 2 2 1 1 1 2 3", "2 2 2 1 1 1 2 2"),
     )
     .unwrap_err();
-    assert_eq!(e.location, Location::Line(17), "{e}");
+    assert_eq!(e.location, InputLocation::Line(17), "{e}");
     let node = "4 2 0 0\n1 0 0\n2 1 0\n3 0 1\n4 2 0\n";
     let ele = "2 3 0\n1 1 2 3\n2 1 2 4\n";
     let e = triangle::parse_triangle((Path::new("a.node"), node), (Path::new("a.ele"), ele), None)
         .unwrap_err();
-    assert_eq!(e.location, Location::Line(3), "{e}");
+    assert_eq!(e.location, InputLocation::Line(3), "{e}");
     assert!(
         e.to_string().starts_with("a.ele:3: triangle 1: degenerate"),
         "{e}"

@@ -3,7 +3,7 @@
 use debrisflow::mesh_io::generate::{self, FlumeParams, SideTags, StripParams};
 use debrisflow::output::png::{depth_map, line_plot, DepthMapOptions, Dot, Series};
 use debrisflow::output::vtk::{
-    fluid_vtu, particles_vtu, ParticleSnapshot, ParticleState, PvdSeries,
+    fluid_vtu, particles_vtu, ParticleSnapshot, ParticleStateLabel, PvdSeries,
 };
 use debrisflow::output::{asc, is_complete, OutputDir};
 use debrisflow::topo::parse_asc;
@@ -50,7 +50,7 @@ fn vtu_and_pvd() {
         pos: [1.0, 0.5, 0.1],
         vel: [0.0; 3],
         d: 0.025,
-        state: ParticleState::Deposited,
+        state: ParticleStateLabel::Deposited,
     }]);
     assert_eq!(between(&p, "state"), ["1.0"]);
     assert_eq!(between(&p, "types"), ["1"]);
@@ -273,7 +273,7 @@ fn tables_and_maxima() {
         pos: [1.0, 0.5, 0.0],
         vel: [0.0; 3],
         d: 0.025,
-        state: ParticleState::Exited,
+        state: ParticleStateLabel::Exited,
     }]);
     assert_eq!(
         p.to_csv(),

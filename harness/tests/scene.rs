@@ -1,7 +1,7 @@
 //! Scene files: the fixtures load and resolve; malformed scenes give errors naming the
 //! file, the key and what was expected.
 
-use debrisflow::error::Location;
+use debrisflow::error::InputLocation;
 use debrisflow::scene::{BoundaryCondition, MeshSource, Precision, Scene, Stiffness};
 use debrisflow_kernel::rheology::RheologyKind;
 use std::path::{Path, PathBuf};
@@ -122,7 +122,8 @@ fn schema_errors_name_the_key() {
     let e = err_of(&base.replace("wall_slip = 0.9", "wall_slip = 0.9\nwal_slip = 0.9"));
     let s = e.to_string();
     assert!(
-        matches!(e.location, Location::LineCol(_, _)) && s.contains("unknown field `wal_slip`"),
+        matches!(e.location, InputLocation::LineCol(_, _))
+            && s.contains("unknown field `wal_slip`"),
         "{s}"
     );
     // Missing required key.

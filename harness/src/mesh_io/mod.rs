@@ -31,9 +31,10 @@ pub struct HostMesh {
     pub tag_names: BTreeMap<u32, String>,
 }
 
-/// Geometric quality of a mesh.
+/// Geometric quality of a [`HostMesh`] (the kernel's `MeshQuality` is what its `Mesh`
+/// measures when it is built).
 #[derive(Copy, Clone, Debug, PartialEq)]
-pub struct MeshQuality {
+pub struct HostMeshQuality {
     /// Smallest interior angle of any triangle, degrees.
     pub min_angle_deg: f64,
     /// Largest interior angle of any triangle, degrees.
@@ -239,8 +240,8 @@ impl HostMesh {
     }
 
     /// Angles (degrees), edge lengths (m) and area (m²) of the mesh.
-    pub fn quality(&self) -> MeshQuality {
-        let mut q = MeshQuality {
+    pub fn quality(&self) -> HostMeshQuality {
+        let mut q = HostMeshQuality {
             min_angle_deg: 180.0,
             max_angle_deg: 0.0,
             min_edge: f64::INFINITY,

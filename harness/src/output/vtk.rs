@@ -14,9 +14,10 @@ use crate::mesh_io::HostMesh;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// What a particle is doing.
+/// What a particle is doing, as written: `state` of `particles.csv` and the code of the
+/// VTK files (the kernel's `ParticleState` carries the exit data besides).
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum ParticleState {
+pub enum ParticleStateLabel {
     /// In motion.
     Moving,
     /// Come to rest.
@@ -25,22 +26,22 @@ pub enum ParticleState {
     Exited,
 }
 
-impl ParticleState {
+impl ParticleStateLabel {
     /// Name as written in `particles.csv`.
     pub fn name(self) -> &'static str {
         match self {
-            ParticleState::Moving => "moving",
-            ParticleState::Deposited => "deposited",
-            ParticleState::Exited => "exited",
+            ParticleStateLabel::Moving => "moving",
+            ParticleStateLabel::Deposited => "deposited",
+            ParticleStateLabel::Exited => "exited",
         }
     }
 
     /// Integer code as written in VTK files.
     pub fn code(self) -> i32 {
         match self {
-            ParticleState::Moving => 0,
-            ParticleState::Deposited => 1,
-            ParticleState::Exited => 2,
+            ParticleStateLabel::Moving => 0,
+            ParticleStateLabel::Deposited => 1,
+            ParticleStateLabel::Exited => 2,
         }
     }
 }
@@ -57,7 +58,7 @@ pub struct ParticleSnapshot {
     /// Diameter, m.
     pub d: f64,
     /// State.
-    pub state: ParticleState,
+    pub state: ParticleStateLabel,
 }
 
 fn data_array(s: &mut String, name: &str, comps: usize, vals: impl Iterator<Item = f64>) {
