@@ -11,8 +11,9 @@
 
 use crate::error::InputError;
 use crate::run::{dem_params, fluid_params, TagMap};
-use crate::scene::{BoundaryCondition, Coupling, Precision, Scene};
+use crate::scene::{BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
+use debrisflow_kernel::coupling::CouplingMode;
 use debrisflow_kernel::dem::{ContactList, DragLaw, Stiffness, DEFAULT_CONTACTS};
 use debrisflow_kernel::fluid::{BoundaryKind, MomentumForm};
 use debrisflow_kernel::image::{self, forcing_kind, section, Image, RunResult};
@@ -192,7 +193,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     let mut d = W(Vec::new());
     let mut two_way = true;
     if let (true, Some(sd)) = (has_dem, scene.dem.as_ref()) {
-        two_way = sd.coupling != Coupling::OneWay;
+        two_way = sd.coupling != CouplingMode::OneWay;
         let p = dem_params::<f64>(scene, sd);
         d.f64(p.gravity);
         d.f64(p.fluid_density);

@@ -1,13 +1,16 @@
 //! Library side of the `debrisflow` harness, so integration tests can drive it.
 //!
 //! # Host I/O (no solver needed)
-//! - [`scene`]: TOML scenes. [`scene::Scene::load`] reads, validates and resolves a scene
-//!   into plain f64 host data: mesh with the bed applied, fluid parameters (a kernel
+//! - [`scene`]: TOML scenes, in two parts: the schema (the serde types of the file, one
+//!   struct per kind where a table's keys depend on a kind) and the resolution.
+//!   [`scene::Scene::load`] reads, validates and resolves a scene into plain f64 host
+//!   data: mesh with the bed applied, the fluid ([`scene::FluidSpec`], with a kernel
 //!   [`Rheology<f64>`](debrisflow_kernel::rheology::Rheology)), nodal initial state,
 //!   boundary conditions with their hydrographs, particles (timed sources expanded),
-//!   DEM parameters, probes, run and output settings. [`scene::Scene::default_scene`] is
-//!   the embedded Experiment 2; [`scene::Scene::sizes`] gives what storage to allocate;
-//!   [`scene::Scene::describe`] the text for `info`.
+//!   the DEM ([`scene::DemSpec`]), probes, run and output settings.
+//!   [`scene::Scene::default_scene`] is the embedded Experiment 2;
+//!   [`scene::Scene::sizes`] gives what storage to allocate; [`scene::Scene::describe`]
+//!   the text for `info`.
 //! - [`mesh_io`]: [`mesh_io::HostMesh`], the readers ([`mesh_io::read_mesh`]: Gmsh 2.2/4.1,
 //!   Triangle) and writers, the generators ([`mesh_io::generate`]: strip, flume with the
 //!   release level, synthetic Caraballeda fan), quality and point location.

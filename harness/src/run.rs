@@ -18,7 +18,7 @@ use debrisflow_kernel::dem::{
     ContactList, Dem, DemLayout, DemParams, DragLaw, NewParticle, ParticleState, Stiffness,
     DEFAULT_CONTACTS,
 };
-use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, MomentumForm};
+use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing};
 use debrisflow_kernel::mesh::{Mesh, MAX_TAGS};
 use debrisflow_kernel::real::Fast32;
 use debrisflow_kernel::rheology::Rheology;
@@ -170,11 +170,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         courant: f(fp.courant),
         h_min: f(fp.h_min),
         lapidus: f(fp.lapidus),
-        momentum: match fp.momentum {
-            scene::MomentumForm::Conservative => MomentumForm::Conservative,
-            scene::MomentumForm::Velocity => MomentumForm::Velocity,
-            scene::MomentumForm::ConservativeDonor => MomentumForm::ConservativeDonor,
-        },
+        momentum: fp.momentum,
         rheology: Some(rheology),
         boundary,
         ..FluidParams::default()
@@ -203,32 +199,32 @@ fn forcing<R: Real>(scene: &Scene, tags: &TagMap, t: f64) -> Forcing<R> {
 }
 
 /// Kernel DEM parameters from the scene.
-pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemParams) -> DemParams<R> {
+pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemSpec) -> DemParams<R> {
     let f = R::from_f64;
     let r = &scene.fluid.rheology;
     let stiffness = match d.stiffness {
-        scene::Stiffness::Constant(k_n) => Stiffness::Constant { k_n: f(k_n) },
-        scene::Stiffness::ContactDuration(t_c) => Stiffness::ContactDuration { t_c: f(t_c) },
+        Stiffness::Constant { k_n } => Stiffness::Constant { k_n: f(k_n) },
+        Stiffness::ContactDuration { t_c } => Stiffness::ContactDuration { t_c: f(t_c) },
     };
     let mut p = DemParams::new(stiffness, f(d.restitution));
     p.gravity = f(r.gravity);
     p.fluid_density = f(r.density);
     p.dry_depth = f(scene.fluid.h_min);
     p.drag = match d.drag {
-        scene::DragLaw::AnsleySmith => DragLaw::Bingham {
+        scene::DragSpec::AnsleySmith => DragLaw::Bingham {
             viscosity: f(r.viscosity.max(1e-6)),
             yield_stress: f(r.yield_stress),
         },
-        scene::DragLaw::SchillerNaumann => DragLaw::SchillerNaumann {
+        scene::DragSpec::SchillerNaumann => DragLaw::SchillerNaumann {
             viscosity: f(r.viscosity.max(1e-6)),
         },
-        scene::DragLaw::None => DragLaw::Constant { cd: R::ZERO },
+        scene::DragSpec::None => DragLaw::Constant { cd: R::ZERO },
     };
     p.mu_particle = f(d.friction);
     p.mu_bed = f(d.wall_friction);
     p.mu_wall = f(d.wall_friction);
     // The scene counts DEM steps per contact duration; the kernel takes the fraction.
-    p.substep_factor = f(1.0 / d.substep_factor);
+    p.substep_factor = f(1.0 / d.steps_per_contact);
     p.rest_speed = f(d.rest_speed);
     p
 }
@@ -384,10 +380,10 @@ fn run_in<R: Real>(
         ),
         _ => None,
     };
-    let mode = match scene.dem.as_ref().map(|d| d.coupling) {
-        Some(scene::Coupling::OneWay) => CouplingMode::OneWay,
-        _ => CouplingMode::TwoWay,
-    };
+    let mode = scene
+        .dem
+        .as_ref()
+        .map_or(CouplingMode::TwoWay, |d| d.coupling);
     let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
     let mut ids: Vec<u64> = Vec::with_capacity(sizes.particle_capacity);
     let mut next_particle = 0usize;

@@ -883,7 +883,7 @@ fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, 
         let d = sc
             .dem
             .as_ref()
-            .map(|d| 1.0 / d.substep_factor)
+            .map(|d| 1.0 / d.steps_per_contact)
             .unwrap_or(f64::NAN);
         let mut p = Point {
             case: "exp2",
@@ -960,7 +960,7 @@ fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, 
     for &s in steps_per_tc {
         let mut sc = base.clone();
         if let Some(d) = sc.dem.as_mut() {
-            d.substep_factor = s;
+            d.steps_per_contact = s;
         }
         let p = one(&sc, Precision::F64, "substep", hb);
         log(&p);
@@ -984,7 +984,7 @@ fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, 
         let mut sc = exp2_scene(h, end)?;
         sc.fluid.courant = cr;
         if let Some(d) = sc.dem.as_mut() {
-            d.substep_factor = spt;
+            d.steps_per_contact = spt;
         }
         let p = one(&sc, prec, "combination", h);
         log(&p);

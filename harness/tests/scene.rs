@@ -1,8 +1,9 @@
 //! Scene files: the fixtures load and resolve; malformed scenes give errors naming the
-//! file, the key and what was expected.
+//! file, the key and what was expected (and, for tables read by kind, the kind).
 
 use debrisflow::error::InputLocation;
-use debrisflow::scene::{BoundaryCondition, MeshSource, Precision, Scene, Stiffness};
+use debrisflow::scene::{BoundaryCondition, MeshSource, Precision, Scene};
+use debrisflow_kernel::dem::Stiffness;
 use debrisflow_kernel::rheology::RheologyKind;
 use std::path::{Path, PathBuf};
 
@@ -42,7 +43,7 @@ fn exp2_resolves() {
         .iter()
         .all(|p| p.density == 2500.0 && p.d == 0.025));
     assert_eq!(s.sizes().particle_capacity, 14);
-    assert!(matches!(s.dem.as_ref().unwrap().stiffness, Stiffness::Constant(k) if k == 1e6));
+    assert!(matches!(s.dem.as_ref().unwrap().stiffness, Stiffness::Constant { k_n } if k_n == 1e6));
     assert_eq!(s.probes.len(), 2);
     assert_eq!(s.boundaries.len(), 2);
     assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { slip } if slip == 0.9));
@@ -118,12 +119,20 @@ fn key_err(text: &str, key: &str, needle: &str) {
 #[test]
 fn schema_errors_name_the_key() {
     let base = exp2_text();
-    // Unknown key: serde names it, with line and column.
+    // Unknown key of a plain table: serde names it, with line and column.
+    let e = err_of(&base.replace("output_interval = 0.1", "output_interval = 0.1\nend = 1.0"));
+    let s = e.to_string();
+    assert!(
+        matches!(e.location, InputLocation::LineCol(64, 1)) && s.contains("unknown field `end`"),
+        "{s}"
+    );
+    // Unknown key of a table read by kind: the key, its line, the kind and the keys.
     let e = err_of(&base.replace("wall_slip = 0.9", "wall_slip = 0.9\nwal_slip = 0.9"));
     let s = e.to_string();
     assert!(
-        matches!(e.location, InputLocation::LineCol(_, _))
-            && s.contains("unknown field `wal_slip`"),
+        e.location == InputLocation::KeyLine("fluid.wal_slip".into(), 16)
+            && s.contains("unknown field `wal_slip` for rheology = \"bingham\"")
+            && s.contains("`wall_slip`"),
         "{s}"
     );
     // Missing required key.
@@ -196,7 +205,7 @@ fn schema_errors_name_the_key() {
     key_err(
         &base.replace("kind = \"outflow\"", "kind = \"outflow\"\nstage = 1.0"),
         "boundary[1].stage",
-        "not used",
+        "unknown field `stage` for kind = \"outflow\", expected one of `kind`, `tag`",
     );
     key_err(
         &base.replace("tag = \"outflow\"", "tag = \"wall\""),
@@ -230,7 +239,7 @@ fn schema_errors_name_the_key() {
     key_err(
         &base.replace("rheology = \"bingham\"", "rheology = \"manning\""),
         "fluid.cv",
-        "not used",
+        "unknown field `cv` for rheology = \"manning\"",
     );
     key_err(
         &base.replace(
@@ -356,7 +365,11 @@ fn asc_topography_and_tag_types() {
         "[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\n",
         "[topography]\nkind = \"asc\"\nfile = \"tiny.asc\"\nz0 = 1.0\n",
     );
-    key_err(&bad, "topography.z0", "not used by kind = \"asc\"");
+    key_err(
+        &bad,
+        "topography.z0",
+        "unknown field `z0` for kind = \"asc\", expected one of `kind`, `file`",
+    );
     let bad = text.replace("lx = 3.0", "lx = 4.0");
     let e = Scene::from_toml(&fixture("asc_scene.toml"), &bad)
         .unwrap_err()
@@ -410,4 +423,91 @@ fn triangle_mesh_with_scene_tag_names() {
     )
     .unwrap_err();
     assert_eq!(e.key_name(), Some("output.raster_cell"), "{e}");
+}
+
+#[test]
+fn steps_per_contact_and_its_former_name() {
+    let s = Scene::default_scene().unwrap();
+    assert_eq!(s.dem.as_ref().unwrap().steps_per_contact, 20.0);
+    let s = Scene::load(&fixture("../cases/caraballeda.toml")).unwrap();
+    assert_eq!(s.dem.as_ref().unwrap().steps_per_contact, 10.0);
+    let base = exp2_text();
+    assert!(base.contains("steps_per_contact = 20"));
+    key_err(
+        &base.replace("steps_per_contact = 20", "steps_per_contact = 0.5"),
+        "dem.steps_per_contact",
+        "[1, 10000]",
+    );
+    key_err(
+        &base.replace("steps_per_contact = 20", "substep_factor = 20"),
+        "dem.substep_factor",
+        "use `steps_per_contact`",
+    );
+}
+
+#[test]
+fn keys_of_a_kind() {
+    let base = exp2_text();
+    // A wrong type in a table read by kind: the key and its line.
+    let e = err_of(&base.replace("wall_slip = 0.9", "wall_slip = \"x\""));
+    assert_eq!(
+        e.location,
+        InputLocation::KeyLine("fluid.wall_slip".into(), 15),
+        "{e}"
+    );
+    assert!(e.to_string().contains("expected f64"), "{e}");
+    // The kind itself: a name of the list, and a string.
+    key_err(
+        &base.replace("kind = \"outflow\"", "kind = \"outlet\""),
+        "boundary[1].kind",
+        "unknown variant `outlet`, expected one of `wall`, `inflow`, `outflow`, `stage`",
+    );
+    key_err(
+        &base.replace("kind = \"outflow\"", "kind = 3"),
+        "boundary[1].kind",
+        "expected the name of a kind, found `3`",
+    );
+    key_err(
+        &base.replace("rheology = \"bingham\"\n", ""),
+        "fluid.rheology",
+        "missing field `rheology`",
+    );
+    // Each rheology takes its own properties.
+    let newtonian = base.replace("rheology = \"bingham\"", "rheology = \"newtonian\"");
+    let s = Scene::from_toml(&fixture("bad.toml"), &newtonian).unwrap();
+    assert_eq!(s.fluid.rheology.kind, RheologyKind::Newtonian);
+    assert_eq!(s.fluid.rheology.yield_stress, 0.0);
+    key_err(
+        &newtonian.replace("cv = 0.235", "cv = 0.235\nalpha2 = 0.002"),
+        "fluid.alpha2",
+        "unknown field `alpha2` for rheology = \"newtonian\"",
+    );
+    key_err(
+        &base.replace("cv = 0.235", "viscosity = 0.03"),
+        "fluid.yield_stress",
+        "needs `yield_stress` (Pa) or `cv`",
+    );
+    key_err(
+        &base.replace("cv = 0.235", "cv = 0.235\ncross_kb = 1.0"),
+        "fluid.cross_kb",
+        "unknown field `cross_kb` for rheology = \"bingham\"",
+    );
+    let cross = base.replace("rheology = \"bingham\"", "rheology = \"cross\"");
+    let s = Scene::from_toml(
+        &fixture("bad.toml"),
+        &cross.replace("cv = 0.235", "cv = 0.235\ncross_mu0 = 36.2"),
+    )
+    .unwrap();
+    let r = &s.fluid.rheology;
+    assert_eq!(r.cross_mu0, 36.2);
+    assert_eq!(r.cross_kb, 36.2 / r.yield_stress);
+    // A key of another kind of boundary.
+    key_err(
+        &base.replace(
+            "kind = \"outflow\"",
+            "kind = \"wall\"\nhydrograph = \"h.csv\"",
+        ),
+        "boundary[1].hydrograph",
+        "unknown field `hydrograph` for kind = \"wall\", expected one of `kind`, `tag`, `slip`",
+    );
 }

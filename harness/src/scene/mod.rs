@@ -1,0 +1,370 @@
+//! Scene files (TOML): what a run is asked to do, resolved into plain host data
+//! ([`Scene`]): the mesh with its topography, the physical and numerical parameters in
+//! f64 (SI), the nodal initial state, the boundary conditions with their hydrographs,
+//! the particles (explicit and from timed sources, expanded deterministically), DEM
+//! parameters, probes and run settings.
+//!
+//! Two parts, run in this order by [`Scene::from_toml`]:
+//! - `schema`: the serde types of the file. Tables whose keys depend on a kind
+//!   (`[topography] kind`, `[fluid] rheology`, `[[boundary]] kind`) have one struct per
+//!   kind, each denying unknown keys, so a key that the kind does not use is an error
+//!   naming the key and the kind.
+//! - `resolve`: values checked against their ranges, defaults filled in, referenced
+//!   files read, the mesh built and the bed applied, the initial state and the
+//!   particles expanded.
+//!
+//! Every key is documented in `docs/scenes.md`. Unknown keys, missing required keys,
+//! values out of range and inconsistent settings give an
+//! [`InputError`](crate::error::InputError) naming the file,
+//! the key (or line) and what was expected. Paths are relative to the scene file.
+//!
+//! The names here are the harness's: what a scene asks for ([`FluidSpec`], [`DemSpec`],
+//! [`DragSpec`], [`RunSpec`], [`OutputSpec`]); where a choice is the same as the
+//! kernel's, the kernel's type is used (`MomentumForm`, `Stiffness`, `CouplingMode`).
+
+mod describe;
+mod diagnostics;
+mod resolve;
+mod schema;
+
+pub use diagnostics::key_line;
+pub use resolve::point_in_polygon;
+
+use crate::error::{read_text, Result};
+use crate::inputs::HydrographTable;
+use crate::mesh_io::generate::{FanParams, FlumeParams, ReleaseLevel, StripParams};
+use crate::mesh_io::{HostMesh, Located};
+use debrisflow_kernel::coupling::CouplingMode;
+use debrisflow_kernel::dem::Stiffness;
+use debrisflow_kernel::fluid::MomentumForm;
+use debrisflow_kernel::rheology::Rheology;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Which volume the flume release level is fitted to.
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq, Debug, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ReleaseFit {
+    /// The exact volume of the water body behind the gate on the sloping bed (default).
+    #[default]
+    Wedge,
+    /// The volume of the nodal depths with lumped weights (what the solver's mass
+    /// counts): the linear elements past the gate are included, so the run starts with
+    /// exactly the requested volume.
+    Nodal,
+}
+
+/// Scalar backend of the run.
+#[derive(Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// IEEE double with libm.
+    #[default]
+    F64,
+    /// IEEE single with libm.
+    F32,
+    /// Single with micromath approximations.
+    Fast32,
+}
+
+impl Precision {
+    /// Name as in scene files and `--precision`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+            Precision::Fast32 => "fast32",
+        }
+    }
+
+    /// Parses `f64|f32|fast32`.
+    pub fn parse(s: &str) -> Option<Precision> {
+        match s {
+            "f64" => Some(Precision::F64),
+            "f32" => Some(Precision::F32),
+            "fast32" => Some(Precision::Fast32),
+            _ => None,
+        }
+    }
+}
+
+/// The particle drag law a scene asks for; the kernel's `DragLaw` is built from it and
+/// the fluid's properties.
+#[derive(Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DragSpec {
+    /// Schiller–Naumann with the Ansley–Smith Bingham Reynolds number
+    /// (docs/numerics.md §6). Default.
+    #[default]
+    AnsleySmith,
+    /// Schiller–Naumann with the Newtonian Reynolds number.
+    SchillerNaumann,
+    /// No drag.
+    None,
+}
+
+/// Where the mesh came from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MeshSource {
+    /// Read from a file (absolute or relative to the working directory).
+    File(PathBuf),
+    /// [`crate::mesh_io::generate::strip`].
+    Strip(StripParams),
+    /// [`crate::mesh_io::generate::flume`].
+    Flume(FlumeParams),
+    /// [`crate::mesh_io::generate::caraballeda_fan`].
+    Caraballeda(FanParams),
+}
+
+/// The fluid a scene asks for, SI (the kernel's `FluidParams` are built from it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FluidSpec {
+    /// The friction law with its parameters (ρ kg/m³, μ Pa·s, τy Pa, n s/m^{1/3}).
+    pub rheology: Rheology<f64>,
+    /// Volume concentration the properties were derived from, if any (fraction).
+    pub cv: Option<f64>,
+    /// Minimum depth separating wet from dry, m (resolved from `h_min_relative`).
+    pub h_min: f64,
+    /// Wall slip fraction (1 = free slip, 0 = no slip; paper 0.9).
+    pub wall_slip: f64,
+    /// Selective lumping parameter e (1 = consistent mass).
+    pub lumping: f64,
+    /// Lapidus viscosity coefficient c (0 = off).
+    pub lapidus: f64,
+    /// Courant number of the fluid time step.
+    pub courant: f64,
+    /// Momentum form (default [`MomentumForm::Conservative`]).
+    pub momentum: MomentumForm,
+}
+
+/// Nodal initial state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InitialState {
+    /// Depth per node, m.
+    pub h: Vec<f64>,
+    /// Velocity x per node, m/s.
+    pub u: Vec<f64>,
+    /// Velocity y per node, m/s.
+    pub v: Vec<f64>,
+    /// Mean depth over wet nodes (h > 0), m; 0 when dry.
+    pub mean_depth: f64,
+    /// Volume of the nodal depths with lumped (area/3) weights, m³.
+    pub volume: f64,
+    /// The flume release, if the scene asked for one (its `volume` is the exact volume
+    /// behind the gate at that stage, whichever fit was asked for).
+    pub release: Option<ReleaseLevel>,
+}
+
+/// What a boundary tag does.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BoundaryCondition {
+    /// A wall with this slip fraction (the fluid's `wall_slip` unless overridden).
+    Wall {
+        /// Slip fraction in [0, 1].
+        slip: f64,
+    },
+    /// Inflow with a hydrograph (Q already multiplied by `q_scale`, or scaled so that
+    /// the delivered sediment volume is `sediment_volume`).
+    Inflow {
+        /// The hydrograph, m³/s against s.
+        hydrograph: HydrographTable,
+        /// Constant concentration when the hydrograph has no `Cv` column (fraction).
+        cv: Option<f64>,
+    },
+    /// Free outflow.
+    Outflow,
+    /// Imposed free-surface elevation, m.
+    Stage(f64),
+}
+
+/// One boundary entry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Boundary {
+    /// The mesh tag.
+    pub tag: u32,
+    /// Its name, if the mesh names it.
+    pub name: Option<String>,
+    /// The condition.
+    pub condition: BoundaryCondition,
+}
+
+/// A particle to create.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleInit {
+    /// Identifier (unique).
+    pub id: u64,
+    /// Release time, s (0 for the initial particles).
+    pub time: f64,
+    /// Position x, m.
+    pub x: f64,
+    /// Position y, m.
+    pub y: f64,
+    /// Position z, m (`None`: the solver places it on the bed).
+    pub z: Option<f64>,
+    /// Diameter, m.
+    pub d: f64,
+    /// Density, kg/m³.
+    pub density: f64,
+    /// Velocity, m/s.
+    pub v: [f64; 3],
+    /// Released with the local depth-averaged fluid velocity instead of `v`
+    /// (`with_flow = true` in a `[[particles.source]]`; see `release::with_flow`).
+    pub with_flow: bool,
+}
+
+/// The DEM a scene asks for (the kernel's `DemParams` are built from it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DemSpec {
+    /// Contact stiffness: a constant K_N (N/m) or a contact duration t_c (s), from which
+    /// K_N = m*(π² + ln²e)/t_c² per contact (docs/numerics.md §5).
+    pub stiffness: Stiffness<f64>,
+    /// Coefficient of restitution e in (0, 1].
+    pub restitution: f64,
+    /// Particle–particle friction coefficient μ_f.
+    pub friction: f64,
+    /// Particle–wall and particle–bed friction coefficient.
+    pub wall_friction: f64,
+    /// Drag law.
+    pub drag: DragSpec,
+    /// DEM steps per contact duration, ≥ 1 (Δt_DEM = t_c / steps_per_contact).
+    pub steps_per_contact: f64,
+    /// Whether the drag reaction goes back into the fluid (default two-way).
+    pub coupling: CouplingMode,
+    /// Rest (sleep) speed, m/s: a boulder drifting less than this on average, in contact,
+    /// in fluid slower than this (or dry), for 0.5 s is frozen until woken (kernel
+    /// `DemParams::rest_speed`); 0 disables resting. Default 0.01.
+    pub rest_speed: f64,
+}
+
+/// A named probe point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Probe {
+    /// Name (unique).
+    pub name: String,
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// The triangle holding it and its weights.
+    pub at: Located,
+}
+
+/// Run settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSpec {
+    /// End time, s.
+    pub end_time: f64,
+    /// Output interval, s.
+    pub output_interval: f64,
+    /// Scalar backend.
+    pub precision: Precision,
+}
+
+/// Output settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputSpec {
+    /// Write VTK snapshots and the `.pvd` series.
+    pub vtk: bool,
+    /// Write PNG pictures.
+    pub png: bool,
+    /// Write ESRI ASCII hazard grids.
+    pub asc: bool,
+    /// Cell size of the hazard grids and pictures, m.
+    pub raster_cell: f64,
+    /// Depth above which a node counts as reached (arrival time, front), m.
+    pub arrival_depth: f64,
+    /// Depth above which a node's speed counts towards its maximum speed, m. Thin
+    /// fronts carry the least accurate velocities of a depth-averaged model (|q|/H with
+    /// H → 0), so a hazard map of speeds uses a larger threshold than arrival.
+    pub speed_depth: f64,
+}
+
+/// Sizes that the kernel's storage is allocated from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SceneSizes {
+    /// Nodes.
+    pub nodes: usize,
+    /// Triangles.
+    pub triangles: usize,
+    /// Tagged boundary edges.
+    pub boundary_edges: usize,
+    /// Particles ever alive (initial plus every timed release); 0 means the fluid-only path.
+    pub particle_capacity: usize,
+    /// Probes.
+    pub probes: usize,
+}
+
+/// A resolved scene: everything the run needs, in plain f64 host data.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The scene file.
+    pub file: PathBuf,
+    /// Name (the file stem if not given).
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// Where the mesh came from.
+    pub mesh_source: MeshSource,
+    /// The mesh with the topography applied and the tag names.
+    pub mesh: HostMesh,
+    /// Fluid.
+    pub fluid: FluidSpec,
+    /// Initial state.
+    pub initial: InitialState,
+    /// Boundary conditions, in tag order; tags not listed are walls.
+    pub boundaries: Vec<Boundary>,
+    /// Particles, initial ones first then timed releases in time order.
+    pub particles: Vec<ParticleInit>,
+    /// DEM parameters (present exactly when there are particles).
+    pub dem: Option<DemSpec>,
+    /// Probes.
+    pub probes: Vec<Probe>,
+    /// Run settings.
+    pub run: RunSpec,
+    /// Output settings.
+    pub output: OutputSpec,
+}
+
+/// The embedded default scene: the paper's Experiment 2 (`fixtures/io/exp2.toml`),
+/// which references no other file.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../../fixtures/io/exp2.toml");
+
+/// Name that the embedded default scene carries in error messages.
+pub const DEFAULT_SCENE_NAME: &str = "<embedded exp2.toml>";
+
+impl Scene {
+    /// Resolves the embedded default scene ([`DEFAULT_SCENE_TOML`]).
+    pub fn default_scene() -> Result<Scene> {
+        Scene::from_toml(Path::new(DEFAULT_SCENE_NAME), DEFAULT_SCENE_TOML)
+    }
+
+    /// Reads and resolves a scene file.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = read_text(path)?;
+        Scene::from_toml(path, &text)
+    }
+
+    /// Resolves a scene from its text; `path` names it in errors and anchors relative
+    /// paths.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Scene> {
+        schema::read(path, text)
+            .and_then(|keys| resolve::resolve(path, keys))
+            .map_err(|e| diagnostics::with_key_line(path, text, e))
+    }
+
+    /// Sizes for storage.
+    pub fn sizes(&self) -> SceneSizes {
+        SceneSizes {
+            nodes: self.mesh.node_count(),
+            triangles: self.mesh.triangles.len(),
+            boundary_edges: self.mesh.boundary.len(),
+            particle_capacity: self.particles.len(),
+            probes: self.probes.len(),
+        }
+    }
+
+    /// The particles present at t = 0.
+    pub fn initial_particles(&self) -> impl Iterator<Item = &ParticleInit> {
+        self.particles.iter().filter(|p| p.time == 0.0)
+    }
+}

@@ -1,0 +1,164 @@
+//! `[[boundary]]`: which mesh tag each entry is about, and its condition (wall, inflow
+//! with its hydrograph, free outflow, imposed stage).
+
+use super::Ctx;
+use crate::error::Result;
+use crate::inputs::read_hydrograph;
+use crate::mesh_io::HostMesh;
+use crate::scene::schema::{BoundaryKeys, BoundaryKindKeys, InflowKeys};
+use crate::scene::{Boundary, BoundaryCondition};
+use std::collections::BTreeMap;
+
+/// The boundary conditions in tag order; `wall_slip` is the walls' default slip.
+pub(super) fn resolve_boundaries(
+    cx: &Ctx<'_>,
+    bs: &[BoundaryKeys],
+    mesh: &HostMesh,
+    wall_slip: f64,
+) -> Result<Vec<Boundary>> {
+    let mut out: BTreeMap<u32, Boundary> = BTreeMap::new();
+    for (k, b) in bs.iter().enumerate() {
+        let key = format!("boundary[{k}]");
+        let tag = resolve_tag(cx, &key, &b.tag, mesh)?;
+        let condition = condition(cx, &key, &b.kind, wall_slip)?;
+        if out.contains_key(&tag) {
+            return Err(cx.err(
+                &format!("{key}.tag"),
+                format!("tag {tag} already has a boundary condition"),
+            ));
+        }
+        out.insert(
+            tag,
+            Boundary {
+                tag,
+                name: mesh.tag_names.get(&tag).cloned(),
+                condition,
+            },
+        );
+    }
+    Ok(out.into_values().collect())
+}
+
+/// The mesh tag that `tag` (a name or a number) of entry `key` names; it must be on
+/// the mesh boundary.
+fn resolve_tag(cx: &Ctx<'_>, key: &str, tag: &toml::Value, mesh: &HostMesh) -> Result<u32> {
+    let tag = match tag {
+        toml::Value::Integer(t) if (0..=u32::MAX as i64).contains(t) => *t as u32,
+        toml::Value::String(n) => mesh.tag_by_name(n).ok_or_else(|| {
+            cx.err(
+                &format!("{key}.tag"),
+                format!(
+                    "the mesh has no tag named `{n}` (names: {:?})",
+                    mesh.tag_names.values().collect::<Vec<_>>()
+                ),
+            )
+        })?,
+        other => {
+            return Err(cx.err(
+                &format!("{key}.tag"),
+                format!("expected a tag name (string) or number (integer >= 0), found `{other}`"),
+            ))
+        }
+    };
+    let used = mesh.tag_counts();
+    if !used.contains_key(&tag) {
+        return Err(cx.err(
+            &format!("{key}.tag"),
+            format!(
+                "tag {tag} is on no boundary edge of the mesh (tags used: {:?})",
+                used.keys().collect::<Vec<_>>()
+            ),
+        ));
+    }
+    Ok(tag)
+}
+
+fn condition(
+    cx: &Ctx<'_>,
+    key: &str,
+    kind: &BoundaryKindKeys,
+    wall_slip: f64,
+) -> Result<BoundaryCondition> {
+    let kk = |s: &str| format!("{key}.{s}");
+    Ok(match kind {
+        BoundaryKindKeys::Wall(w) => BoundaryCondition::Wall {
+            slip: match w.slip {
+                Some(s) => cx.range(&kk("slip"), s, 0.0, 1.0, false, false, "(fraction)")?,
+                None => wall_slip,
+            },
+        },
+        BoundaryKindKeys::Inflow(i) => inflow(cx, key, i)?,
+        BoundaryKindKeys::Outflow => BoundaryCondition::Outflow,
+        BoundaryKindKeys::Stage(s) => {
+            let s = s.stage.ok_or_else(|| {
+                cx.err(
+                    &kk("stage"),
+                    "a stage boundary needs `stage` (free-surface elevation, m)",
+                )
+            })?;
+            if !s.is_finite() {
+                return Err(cx.err(&kk("stage"), "expected a finite elevation in m"));
+            }
+            BoundaryCondition::Stage(s)
+        }
+    })
+}
+
+/// An inflow: its hydrograph read and scaled by `q_scale`, or so that it delivers
+/// `sediment_volume`.
+fn inflow(cx: &Ctx<'_>, key: &str, b: &InflowKeys) -> Result<BoundaryCondition> {
+    let kk = |s: &str| format!("{key}.{s}");
+    let f = b.hydrograph.as_ref().ok_or_else(|| {
+        cx.err(
+            &kk("hydrograph"),
+            "an inflow needs a hydrograph CSV (`t,Q[,Cv]`)",
+        )
+    })?;
+    let h = read_hydrograph(&cx.path(f))?;
+    let cv = match b.cv {
+        Some(c) => {
+            if h.cv.is_some() {
+                return Err(cx.err(&kk("cv"), "the hydrograph has a Cv column already"));
+            }
+            Some(cx.range(&kk("cv"), c, 0.0, 1.0, false, true, "(volume fraction)")?)
+        }
+        None => None,
+    };
+    let scale = cx.range(
+        &kk("q_scale"),
+        b.q_scale.unwrap_or(1.0),
+        0.0,
+        f64::INFINITY,
+        true,
+        true,
+        "",
+    )?;
+    let scale = match b.sediment_volume {
+        Some(target) => {
+            if b.q_scale.is_some() {
+                return Err(cx.err(
+                    &kk("sediment_volume"),
+                    "give either `q_scale` or `sediment_volume`, not both",
+                ));
+            }
+            let target = cx.positive(&kk("sediment_volume"), target, "m^3")?;
+            let base = match (&h.cv, cv) {
+                (Some(_), _) => h.sediment_volume(),
+                (None, Some(c)) => c * h.volume(),
+                (None, None) => 0.0,
+            };
+            if !(base > 0.0) {
+                return Err(cx.err(
+                    &kk("sediment_volume"),
+                    "needs a hydrograph that delivers sediment (a Cv column or `cv` > 0, and Q > 0)",
+                ));
+            }
+            target / base
+        }
+        None => scale,
+    };
+    Ok(BoundaryCondition::Inflow {
+        hydrograph: h.scaled(scale),
+        cv,
+    })
+}

@@ -1,0 +1,270 @@
+//! `[fluid]`: the friction law with its properties (given, or from the volume
+//! concentration by paper eqs 7-8), the dry threshold and the numerical settings.
+
+use super::Ctx;
+use crate::error::Result;
+use crate::scene::schema::{CrossKeys, FluidCommonKeys, FluidKeys, LawKeys};
+use crate::scene::{FluidSpec, InitialState};
+use debrisflow_kernel::fluid::MomentumForm;
+use debrisflow_kernel::rheology::{ConcentrationLaw, Rheology, RheologyKind, GRAVITY};
+
+/// The fluid of the scene; `init` gives the mean depth `h_min_relative` refers to.
+pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) -> Result<FluidSpec> {
+    let c = &f.common;
+    let kind = f.law.kind();
+    let density = cx.range("fluid.density", c.density, 0.0, 1e5, true, true, "kg/m^3")?;
+    let manning_n = cx.range(
+        "fluid.manning_n",
+        c.manning_n.unwrap_or(0.0),
+        0.0,
+        1.0,
+        false,
+        true,
+        "s/m^(1/3)",
+    )?;
+    let gravity = cx.range(
+        "fluid.gravity",
+        c.gravity.unwrap_or(GRAVITY),
+        0.0,
+        100.0,
+        true,
+        true,
+        "m/s^2",
+    )?;
+    if kind == RheologyKind::Manning && !(manning_n > 0.0) {
+        return Err(cx.err(
+            "fluid.manning_n",
+            "rheology = \"manning\" needs manning_n > 0",
+        ));
+    }
+    let (viscosity, yield_stress) = properties(cx, &f.law)?;
+    let mut rheology = match kind {
+        RheologyKind::Manning => Rheology::manning(density, manning_n),
+        RheologyKind::Newtonian => Rheology::newtonian(density, viscosity, manning_n),
+        RheologyKind::Bingham => Rheology::bingham(density, viscosity, yield_stress, manning_n),
+        RheologyKind::Cross => Rheology::cross(density, viscosity, yield_stress, manning_n),
+        RheologyKind::BinghamSheet => {
+            if !(viscosity > 0.0) {
+                return Err(cx.err(
+                    "fluid.viscosity",
+                    "rheology = \"bingham-sheet\" needs a viscosity > 0 Pa s",
+                ));
+            }
+            Rheology::bingham_sheet(density, viscosity, yield_stress, manning_n)
+        }
+    };
+    rheology.gravity = gravity;
+    if let Some(ck) = f.law.cross() {
+        cross_parameters(cx, ck, yield_stress, &mut rheology)?;
+    }
+    rheology
+        .validate()
+        .map_err(|e| cx.err("fluid", format!("{e}")))?;
+    let h_min = dry_threshold(cx, c, init)?;
+    numerics(cx, c, rheology, f.law.viscous().and_then(|v| v.cv), h_min)
+}
+
+/// Viscosity μ (Pa s) and yield stress τy (Pa) of the law: given, or from `cv`.
+fn properties(cx: &Ctx<'_>, law: &LawKeys) -> Result<(f64, f64)> {
+    let kind = law.kind();
+    let Some(v) = law.viscous() else {
+        return Ok((0.0, 0.0));
+    };
+    let p = law.plastic();
+    let law_given = v.alpha1.is_some()
+        || v.beta1.is_some()
+        || p.is_some_and(|p| p.alpha2.is_some() || p.beta2.is_some());
+    if v.cv.is_none() && law_given {
+        return Err(cx.err(
+            "fluid.alpha1",
+            "alpha1/beta1/alpha2/beta2 are used only with `cv`",
+        ));
+    }
+    if let Some(cv) = v.cv {
+        let cv = cx.range("fluid.cv", cv, 0.0, 1.0, true, true, "(volume fraction)")?;
+        if v.viscosity.is_some() {
+            return Err(cx.err(
+                "fluid.viscosity",
+                "give either `cv` (properties from the concentration law) or `viscosity`, not both",
+            ));
+        }
+        if p.is_some_and(|p| p.yield_stress.is_some()) {
+            return Err(cx.err(
+                "fluid.yield_stress",
+                "give either `cv` or `yield_stress`, not both",
+            ));
+        }
+        let d = ConcentrationLaw::PAPER_KAOLINITE;
+        let law = ConcentrationLaw {
+            alpha1: cx.positive("fluid.alpha1", v.alpha1.unwrap_or(d.alpha1), "Pa s")?,
+            beta1: cx.range(
+                "fluid.beta1",
+                v.beta1.unwrap_or(d.beta1),
+                -1e3,
+                1e3,
+                false,
+                false,
+                "",
+            )?,
+            alpha2: cx.positive(
+                "fluid.alpha2",
+                p.and_then(|p| p.alpha2).unwrap_or(d.alpha2),
+                "Pa",
+            )?,
+            beta2: cx.range(
+                "fluid.beta2",
+                p.and_then(|p| p.beta2).unwrap_or(d.beta2),
+                -1e3,
+                1e3,
+                false,
+                false,
+                "",
+            )?,
+        };
+        let mu: f64 = law.viscosity(cv);
+        let ty: f64 = if p.is_none() {
+            0.0
+        } else {
+            law.yield_stress(cv)
+        };
+        return Ok((mu, ty));
+    }
+    let mu = match v.viscosity {
+        Some(m) => cx.range("fluid.viscosity", m, 0.0, f64::INFINITY, true, true, "Pa s")?,
+        None => {
+            return Err(cx.err(
+                "fluid.viscosity",
+                format!(
+                    "rheology = \"{}\" needs `viscosity` (Pa s) or `cv`",
+                    kind.name()
+                ),
+            ))
+        }
+    };
+    let ty = match p.map(|p| p.yield_stress) {
+        Some(Some(t)) => cx.range(
+            "fluid.yield_stress",
+            t,
+            0.0,
+            f64::INFINITY,
+            false,
+            true,
+            "Pa",
+        )?,
+        Some(None) => {
+            return Err(cx.err(
+                "fluid.yield_stress",
+                format!(
+                    "rheology = \"{}\" needs `yield_stress` (Pa) or `cv`",
+                    kind.name()
+                ),
+            ))
+        }
+        None => 0.0,
+    };
+    Ok((mu, ty))
+}
+
+/// The Cross law's μ0, μ∞ and K_B (paper eq 11b) where the scene gives them; K_B
+/// follows μ0/τy when only μ0 is given.
+fn cross_parameters(
+    cx: &Ctx<'_>,
+    ck: &CrossKeys,
+    yield_stress: f64,
+    rheology: &mut Rheology<f64>,
+) -> Result<()> {
+    if let Some(v) = ck.cross_mu0 {
+        rheology.cross_mu0 = cx.positive("fluid.cross_mu0", v, "Pa s")?;
+        if ck.cross_kb.is_none() && yield_stress > 0.0 {
+            rheology.cross_kb = rheology.cross_mu0 / yield_stress;
+        }
+    }
+    if let Some(v) = ck.cross_mu_inf {
+        rheology.cross_mu_inf = cx.range(
+            "fluid.cross_mu_inf",
+            v,
+            0.0,
+            f64::INFINITY,
+            false,
+            true,
+            "Pa s",
+        )?;
+    }
+    if let Some(v) = ck.cross_kb {
+        rheology.cross_kb = cx.range("fluid.cross_kb", v, 0.0, f64::INFINITY, false, true, "s")?;
+    }
+    if !(rheology.cross_kb > 0.0) {
+        return Err(cx.err(
+            "fluid.cross_kb",
+            "cross needs K_B > 0: give yield_stress > 0 or cross_kb",
+        ));
+    }
+    Ok(())
+}
+
+/// The wet/dry threshold h_min, m: given, or relative to the mean initial depth.
+fn dry_threshold(cx: &Ctx<'_>, c: &FluidCommonKeys, init: &InitialState) -> Result<f64> {
+    match (c.h_min, c.h_min_relative) {
+        (Some(h), None) => cx.positive("fluid.h_min", h, "m"),
+        (None, Some(r)) => {
+            let r = cx.range("fluid.h_min_relative", r, 0.0, 1.0, true, true, "(fraction of the mean initial depth)")?;
+            if !(init.mean_depth > 0.0) {
+                return Err(cx.err("fluid.h_min_relative", "the scene starts dry, so there is no mean initial depth: give `h_min` in m"));
+            }
+            Ok(r * init.mean_depth)
+        }
+        _ => Err(cx.err("fluid.h_min", "give exactly one of `h_min` (m) or `h_min_relative` (fraction of the mean initial depth)")),
+    }
+}
+
+/// The fluid with its numerical settings (wall slip, lumping, Lapidus, Courant, form).
+fn numerics(
+    cx: &Ctx<'_>,
+    c: &FluidCommonKeys,
+    rheology: Rheology<f64>,
+    cv: Option<f64>,
+    h_min: f64,
+) -> Result<FluidSpec> {
+    Ok(FluidSpec {
+        rheology,
+        cv,
+        h_min,
+        wall_slip: cx.range(
+            "fluid.wall_slip",
+            c.wall_slip.unwrap_or(0.9),
+            0.0,
+            1.0,
+            false,
+            false,
+            "(fraction)",
+        )?,
+        lumping: cx.range(
+            "fluid.lumping",
+            c.lumping.unwrap_or(0.8),
+            0.0,
+            1.0,
+            true,
+            false,
+            "",
+        )?,
+        lapidus: cx.range(
+            "fluid.lapidus",
+            c.lapidus.unwrap_or(0.0),
+            0.0,
+            100.0,
+            false,
+            false,
+            "",
+        )?,
+        courant: cx.range(
+            "fluid.courant",
+            c.courant.unwrap_or(0.5),
+            0.0,
+            debrisflow_kernel::fluid::COURANT_MAX,
+            true,
+            false,
+            "(linear stability limit 2.85)",
+        )?,
+        momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
+    })
+}
