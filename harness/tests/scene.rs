@@ -1,5 +1,6 @@
 //! Scene files: the fixtures load and resolve; malformed scenes give errors naming the
-//! file, the key and what was expected (and, for tables read by kind, the kind).
+//! file, the key and what was expected (and, for tables read by kind, the kind); every
+//! example of `docs/scenes.md` is part of a scene that loads.
 
 use debrisflow::error::InputLocation;
 use debrisflow::scene::{BoundaryCondition, MeshSource, Precision, Scene};
@@ -423,6 +424,39 @@ fn triangle_mesh_with_scene_tag_names() {
     )
     .unwrap_err();
     assert_eq!(e.key_name(), Some("output.raster_cell"), "{e}");
+}
+
+/// The strip scene that `docs_examples_load` merges each example of `docs/scenes.md`
+/// into: flat, wet (so `h_min_relative` has a depth to refer to), clear water.
+const DOCS_BASE: &str = "[mesh.strip]\ny0 = -0.5\nlx = 2.0\nly = 1.0\nnx = 8\nny = 4\n\
+    [fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.03\nh_min = 1e-4\n\
+    [[initial.region]]\npolygon = [[-1e4, -1e4], [1e4, -1e4], [1e4, 1e4], [-1e4, 1e4]]\n\
+    depth = 0.1\n[run]\nend_time = 1.0\noutput_interval = 0.1\n";
+
+/// Every TOML block of `docs/scenes.md` is part of a scene that loads: its top-level
+/// keys replace those of [`DOCS_BASE`], and the result resolves (paths relative to
+/// `fixtures/io`).
+#[test]
+fn docs_examples_load() {
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scenes.md"))
+            .unwrap();
+    let blocks: Vec<&str> = doc
+        .split("```toml\n")
+        .skip(1)
+        .map(|b| b.split("```").next().unwrap())
+        .collect();
+    assert!(blocks.len() >= 20, "{} blocks", blocks.len());
+    for block in blocks {
+        let mut scene: toml::Table = DOCS_BASE.parse().unwrap();
+        let part: toml::Table = block
+            .parse()
+            .unwrap_or_else(|e| panic!("not TOML: {e}\n{block}"));
+        scene.extend(part);
+        let text = toml::to_string(&scene).unwrap();
+        Scene::from_toml(&fixture("docs.toml"), &text)
+            .unwrap_or_else(|e| panic!("{e}\nexample:\n{block}"));
+    }
 }
 
 #[test]
