@@ -11,8 +11,9 @@
 
 use crate::error::InputError;
 use crate::run::{dem_params, fluid_params, TagMap};
-use crate::scene::{BoundaryCondition, Coupling, Precision, Scene};
+use crate::scene::{BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
+use debrisflow_kernel::coupling::CouplingMode;
 use debrisflow_kernel::dem::{ContactList, DEFAULT_CONTACTS};
 use debrisflow_kernel::image::{self, code, forcing_kind, section, Image, RunResult};
 use debrisflow_kernel::Real;
@@ -76,7 +77,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     if dem.is_some() {
         flags |= image::FLAG_DEM;
     }
-    if dem.is_none_or(|d| d.coupling != Coupling::OneWay) {
+    if dem.is_none_or(|d| d.coupling != CouplingMode::OneWay) {
         flags |= image::FLAG_TWO_WAY;
     }
     out.u8(flags);
@@ -243,7 +244,7 @@ fn initial_section(scene: &Scene, pb: u8) -> W {
 
 /// DEM parameters, exactly as `run` builds them (in f64), and the particles, resolved as
 /// `run` inserts them.
-fn dem_section(scene: &Scene, sd: &crate::scene::DemParams) -> Result<W, InputError> {
+fn dem_section(scene: &Scene, sd: &crate::scene::DemSpec) -> Result<W, InputError> {
     let mut d = W(Vec::new());
     let p = dem_params::<f64>(scene, sd);
     d.f64(p.gravity);

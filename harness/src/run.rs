@@ -26,7 +26,7 @@ use debrisflow_kernel::dem::{
 use debrisflow_kernel::drive::{
     self, DriveError, Observer, Outcome, Progress, Release, ReleaseCursor, Schedule,
 };
-use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, MomentumForm};
+use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing};
 use debrisflow_kernel::mesh::{Mesh, MAX_TAGS};
 use debrisflow_kernel::real::Fast32;
 use debrisflow_kernel::rheology::Rheology;
@@ -191,11 +191,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         courant: f(fp.courant),
         h_min: f(fp.h_min),
         lapidus: f(fp.lapidus),
-        momentum: match fp.momentum {
-            scene::MomentumForm::Conservative => MomentumForm::Conservative,
-            scene::MomentumForm::Velocity => MomentumForm::Velocity,
-            scene::MomentumForm::ConservativeDonor => MomentumForm::ConservativeDonor,
-        },
+        momentum: fp.momentum,
         rheology: Some(rheology),
         boundary,
         ..FluidParams::default()
@@ -224,32 +220,32 @@ fn forcing<R: Real>(scene: &Scene, tags: &TagMap, t: f64) -> Forcing<R> {
 }
 
 /// Kernel DEM parameters from the scene.
-pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemParams) -> DemParams<R> {
+pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemSpec) -> DemParams<R> {
     let f = R::from_f64;
     let r = &scene.fluid.rheology;
     let stiffness = match d.stiffness {
-        scene::Stiffness::Constant(k_n) => Stiffness::Constant { k_n: f(k_n) },
-        scene::Stiffness::ContactDuration(t_c) => Stiffness::ContactDuration { t_c: f(t_c) },
+        Stiffness::Constant { k_n } => Stiffness::Constant { k_n: f(k_n) },
+        Stiffness::ContactDuration { t_c } => Stiffness::ContactDuration { t_c: f(t_c) },
     };
     let mut p = DemParams::new(stiffness, f(d.restitution));
     p.gravity = f(r.gravity);
     p.fluid_density = f(r.density);
     p.dry_depth = f(scene.fluid.h_min);
     p.drag = match d.drag {
-        scene::DragLaw::AnsleySmith => DragLaw::Bingham {
+        scene::DragSpec::AnsleySmith => DragLaw::Bingham {
             viscosity: f(r.viscosity.max(1e-6)),
             yield_stress: f(r.yield_stress),
         },
-        scene::DragLaw::SchillerNaumann => DragLaw::SchillerNaumann {
+        scene::DragSpec::SchillerNaumann => DragLaw::SchillerNaumann {
             viscosity: f(r.viscosity.max(1e-6)),
         },
-        scene::DragLaw::None => DragLaw::Constant { cd: R::ZERO },
+        scene::DragSpec::None => DragLaw::Constant { cd: R::ZERO },
     };
     p.mu_particle = f(d.friction);
     p.mu_bed = f(d.wall_friction);
     p.mu_wall = f(d.wall_friction);
     // DEM sub-steps per contact duration, in the scene as in the kernel.
-    p.steps_per_contact = f(d.substep_factor);
+    p.steps_per_contact = f(d.steps_per_contact);
     p.rest_speed = f(d.rest_speed);
     p
 }
@@ -371,10 +367,10 @@ fn run_in<R: Real>(
     )?;
     let mut db = DemBuffers::<R>::new(sizes.particle_capacity);
     let dem = db.dem(scene)?;
-    let mode = match scene.dem.as_ref().map(|d| d.coupling) {
-        Some(scene::Coupling::OneWay) => CouplingMode::OneWay,
-        _ => CouplingMode::TwoWay,
-    };
+    let mode = scene
+        .dem
+        .as_ref()
+        .map_or(CouplingMode::TwoWay, |d| d.coupling);
     let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
     let mut releases = SceneReleases::<R>::new(scene, sim.dem.is_some())?;
     let t_end = opt.until.unwrap_or(scene.run.end_time);
@@ -880,9 +876,9 @@ fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::Pa
             let p = dem.position(i)?;
             let v = dem.velocity(i)?;
             let state = match dem.state(i)? {
-                ParticleState::Moving => vtk::ParticleState::Moving,
-                ParticleState::Deposited => vtk::ParticleState::Deposited,
-                ParticleState::Exited { .. } => vtk::ParticleState::Exited,
+                ParticleState::Moving => vtk::ParticleStateLabel::Moving,
+                ParticleState::Deposited => vtk::ParticleStateLabel::Deposited,
+                ParticleState::Exited { .. } => vtk::ParticleStateLabel::Exited,
             };
             Some(vtk::ParticleSnapshot {
                 id: ids.get(i).copied().unwrap_or(i as u64),
@@ -912,7 +908,7 @@ fn write_pictures<R: Real>(
         let h = &host.h;
         let dots: Vec<png::Dot> = particle_snapshots(sim, &[])
             .iter()
-            .filter(|p| p.state != vtk::ParticleState::Exited)
+            .filter(|p| p.state != vtk::ParticleStateLabel::Exited)
             .map(|p| png::Dot {
                 x: p.pos[0],
                 y: p.pos[1],
