@@ -1,0 +1,305 @@
+//! The boundary nodes of the fluid: what each node is (its role, built once by
+//! [`NodeBoundary::build`] from the mesh's tagged edges and the tags' [`BoundaryKind`]s),
+//! and the pointwise rules a stage applies there — the wall projection, free outflow and
+//! the inflow (the `# Boundaries` list of the [module doc](super)).
+//!
+//! A node takes the highest-priority kind among its boundary edges (stage > inflow >
+//! outflow > wall), with the tag of the first such edge. Its half length and normal sum
+//! over its edges of that kind; a wall node whose wall edges turn by more than
+//! [`CORNER_ANGLE_DEG`] from its mean wall normal is a corner (V = 0, docs/numerics.md §2).
+
+// `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Structure-of-arrays loops index several arrays by the same node or element number.
+#![allow(clippy::needless_range_loop)]
+
+use super::{BoundaryKind, Forcing};
+use crate::mesh::{Mesh, BOUNDARY, CORNER_ANGLE_DEG, MAX_TAGS};
+use crate::real::Real;
+
+/// Role code of an interior node.
+pub(super) const ROLE_NONE: u32 = 0;
+/// Role code of a wall node.
+pub(super) const ROLE_WALL: u32 = 1;
+/// Role code of a free-outflow node.
+pub(super) const ROLE_OUTFLOW: u32 = 2;
+/// Role code of an inflow node.
+pub(super) const ROLE_INFLOW: u32 = 3;
+/// Role code of a prescribed-stage node.
+pub(super) const ROLE_STAGE: u32 = 4;
+/// Role flag of a wall corner.
+pub(super) const ROLE_CORNER: u32 = 1 << 16;
+
+impl<R> BoundaryKind<R> {
+    /// The role code of a node of this kind; a larger code wins at a node shared by tags.
+    fn code(&self) -> u32 {
+        match self {
+            BoundaryKind::Wall { .. } => ROLE_WALL,
+            BoundaryKind::Outflow => ROLE_OUTFLOW,
+            BoundaryKind::Inflow => ROLE_INFLOW,
+            BoundaryKind::Stage => ROLE_STAGE,
+        }
+    }
+}
+
+/// The role code of a node role word (`ROLE_NONE` … `ROLE_STAGE`).
+#[inline]
+pub(super) fn kind(role: u32) -> u32 {
+    (role >> 8) & 0xff
+}
+
+/// The boundary tag of a node role word.
+#[inline]
+pub(super) fn tag(role: u32) -> usize {
+    (role & 0xff) as usize % MAX_TAGS
+}
+
+/// Per-node boundary data of the fluid, fixed at construction.
+#[derive(Copy, Clone, Debug)]
+pub(super) struct NodeBoundary<'a, R> {
+    /// Per node: `(role code << 8) | tag`, with [`ROLE_CORNER`] at wall corners.
+    pub role: &'a [u32],
+    /// Half the length of the node's boundary edges of its own kind, m.
+    pub half_len: &'a [R],
+    /// Unit outward normal: the mean of those edges' normals (0 at interior nodes).
+    pub nx: &'a [R],
+    /// See [`NodeBoundary::nx`].
+    pub ny: &'a [R],
+    /// Boundary length L of each inflow tag, m.
+    pub inflow_len: [R; MAX_TAGS],
+    /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
+    pub inflow_ell: [R; MAX_TAGS],
+    /// Slip factor of each tag (1 where the tag is not a wall).
+    pub slip: [R; MAX_TAGS],
+}
+
+impl<'a, R: Real> NodeBoundary<'a, R> {
+    /// Roles, half lengths, normals and corners of `mesh`'s boundary nodes for the tags'
+    /// `kinds`, in the given node arrays (overwritten).
+    pub(super) fn build(
+        mesh: &Mesh<'_, R>,
+        kinds: &[BoundaryKind<R>; MAX_TAGS],
+        role: &'a mut [u32],
+        half_len: &'a mut [R],
+        nx: &'a mut [R],
+        ny: &'a mut [R],
+    ) -> Self {
+        role.fill(ROLE_NONE);
+        half_len.fill(R::ZERO);
+        nx.fill(R::ZERO);
+        ny.fill(R::ZERO);
+        assign_roles(mesh, kinds, role);
+        edge_normals(mesh, kinds, role, half_len, nx, ny);
+        mark_corners(mesh, kinds, role, nx, ny);
+        let mut inflow_len = [R::ZERO; MAX_TAGS];
+        for i in 0..role.len() {
+            if kind(role[i]) == ROLE_INFLOW {
+                inflow_len[tag(role[i])] += half_len[i];
+            }
+        }
+        let mut inflow_ell = [R::ZERO; MAX_TAGS];
+        let tri = mesh.triangles();
+        let ell = mesh.ell();
+        for e in 0..mesh.elems() {
+            for k in 0..3 {
+                let r = role[tri[3 * e + k] as usize];
+                if kind(r) == ROLE_INFLOW {
+                    let t = tag(r);
+                    if inflow_ell[t] == R::ZERO || ell[e] < inflow_ell[t] {
+                        inflow_ell[t] = ell[e];
+                    }
+                }
+            }
+        }
+        let mut slip = [R::ONE; MAX_TAGS];
+        for (s, k) in slip.iter_mut().zip(kinds.iter()) {
+            if let BoundaryKind::Wall { slip: w } = *k {
+                *s = w;
+            }
+        }
+        NodeBoundary {
+            role,
+            half_len,
+            nx,
+            ny,
+            inflow_len,
+            inflow_ell,
+            slip,
+        }
+    }
+
+    /// The velocity (or momentum) `(vx, vy)` at wall node `i` of role word `role` after
+    /// the wall condition: see [`wall_projection`].
+    #[inline]
+    pub(super) fn wall(&self, i: usize, role: u32, vx: R, vy: R) -> (R, R) {
+        wall_projection(role, self.nx[i], self.ny[i], self.slip[tag(role)], vx, vy)
+    }
+
+    /// Free-outflow volume of node `i` in a stage of length `adt`, s, at depth `h` and
+    /// velocity `(u, v)`: `(L/2) max(q·n, 0) adt`, m³ (0 unless an outflow node).
+    #[inline]
+    pub(super) fn outflow(&self, i: usize, role: u32, h: R, u: R, v: R, adt: R) -> R {
+        if kind(role) != ROLE_OUTFLOW {
+            return R::ZERO;
+        }
+        let qn = h * (u * self.nx[i] + v * self.ny[i]);
+        if qn > R::ZERO {
+            adt * self.half_len[i] * qn
+        } else {
+            R::ZERO
+        }
+    }
+
+    /// The inflow at node `i` of inflow tag `t` in a stage of length `adt`, s: the volume
+    /// `adt Q (L_i/2)/L`, m³, and the critical velocity `(g Q/L)^{1/3}`, m/s, it enters
+    /// with along −n; `None` while Q = 0.
+    #[inline]
+    pub(super) fn inflow(
+        &self,
+        i: usize,
+        t: usize,
+        forcing: &Forcing<R>,
+        g: R,
+        adt: R,
+    ) -> Option<(R, R)> {
+        let len = self.inflow_len[t];
+        let qin = forcing.discharge_m3s[t];
+        if len > R::ZERO && qin > R::ZERO {
+            Some((adt * qin * self.half_len[i] / len, (g * qin / len).cbrt()))
+        } else {
+            None
+        }
+    }
+
+    /// The critical velocity `(g Q/L)^{1/3}`, m/s, of inflow tag `t`; `None` while Q = 0.
+    #[inline]
+    pub(super) fn inflow_speed(&self, t: usize, forcing: &Forcing<R>, g: R) -> Option<R> {
+        let len = self.inflow_len[t];
+        let qin = forcing.discharge_m3s[t];
+        if len > R::ZERO && qin > R::ZERO {
+            Some((g * qin / len).cbrt())
+        } else {
+            None
+        }
+    }
+}
+
+/// Wall projection of a vector at a wall node with normal `(nx, ny)`: normal part 0,
+/// tangential × slip; corners 0 (docs/numerics.md §2).
+#[inline]
+pub(super) fn wall_projection<R: Real>(role: u32, nx: R, ny: R, slip: R, vx: R, vy: R) -> (R, R) {
+    if role & ROLE_CORNER != 0 {
+        return (R::ZERO, R::ZERO);
+    }
+    // Divide by |n|² so that an approximate square root in the normal's normalisation
+    // (Fast32) cannot make the projection amplify the velocity.
+    let n2 = nx * nx + ny * ny;
+    if !(n2 > R::ZERO) {
+        return (vx, vy);
+    }
+    let vt = (-vx * ny + vy * nx) / n2;
+    (-slip * vt * ny, slip * vt * nx)
+}
+
+/// Each boundary edge `(a, b)` of `mesh` with its tag's role code, in element and local
+/// edge order: `f(code, tag, a, b)`.
+fn for_each_boundary_edge<R: Real>(
+    mesh: &Mesh<'_, R>,
+    kinds: &[BoundaryKind<R>; MAX_TAGS],
+    mut f: impl FnMut(u32, usize, usize, usize),
+) {
+    let tri = mesh.triangles();
+    let neigh = mesh.neighbours();
+    for e in 0..mesh.elems() {
+        for k in 0..3 {
+            let nb = neigh[3 * e + k];
+            if nb & BOUNDARY == 0 {
+                continue;
+            }
+            let t = (nb & !BOUNDARY) as usize;
+            let code = kinds[t % MAX_TAGS].code();
+            f(
+                code,
+                t,
+                tri[3 * e + k] as usize,
+                tri[3 * e + (k + 1) % 3] as usize,
+            );
+        }
+    }
+}
+
+/// Node roles: the highest-priority kind among the node's boundary edges, with the tag of
+/// the first such edge.
+fn assign_roles<R: Real>(
+    mesh: &Mesh<'_, R>,
+    kinds: &[BoundaryKind<R>; MAX_TAGS],
+    role: &mut [u32],
+) {
+    for_each_boundary_edge(mesh, kinds, |code, t, a, b| {
+        for v in [a, b] {
+            if code > kind(role[v]) {
+                role[v] = (code << 8) | t as u32;
+            }
+        }
+    });
+}
+
+/// Half lengths and unit normals over the edges of each node's own kind.
+fn edge_normals<R: Real>(
+    mesh: &Mesh<'_, R>,
+    kinds: &[BoundaryKind<R>; MAX_TAGS],
+    role: &[u32],
+    half_len: &mut [R],
+    bnx: &mut [R],
+    bny: &mut [R],
+) {
+    let (x, y) = (mesh.x(), mesh.y());
+    for_each_boundary_edge(mesh, kinds, |code, _, a, b| {
+        let nx = y[b] - y[a];
+        let ny = x[a] - x[b];
+        let l = (nx.sq() + ny.sq()).sqrt();
+        for v in [a, b] {
+            if kind(role[v]) == code {
+                half_len[v] += R::from_f64(0.5) * l;
+                bnx[v] += nx;
+                bny[v] += ny;
+            }
+        }
+    });
+    for i in 0..bnx.len() {
+        let n2 = bnx[i].sq() + bny[i].sq();
+        let mut l = n2.sqrt();
+        if l > R::ZERO {
+            // One Newton step: unit length to round-off even with an approximate sqrt.
+            l = R::from_f64(0.5) * (l + n2 / l);
+            bnx[i] /= l;
+            bny[i] /= l;
+        }
+    }
+}
+
+/// Corners: a wall node whose wall edges turn by more than [`CORNER_ANGLE_DEG`] from its
+/// mean wall normal gets [`ROLE_CORNER`] (V = 0 there).
+fn mark_corners<R: Real>(
+    mesh: &Mesh<'_, R>,
+    kinds: &[BoundaryKind<R>; MAX_TAGS],
+    role: &mut [u32],
+    bnx: &[R],
+    bny: &[R],
+) {
+    let (x, y) = (mesh.x(), mesh.y());
+    let cos_corner = R::from_f64(libm::cos(CORNER_ANGLE_DEG.to_radians()));
+    for_each_boundary_edge(mesh, kinds, |code, _, a, b| {
+        if code != ROLE_WALL {
+            return;
+        }
+        let nx = y[b] - y[a];
+        let ny = x[a] - x[b];
+        let l = (nx.sq() + ny.sq()).sqrt();
+        for v in [a, b] {
+            if kind(role[v]) == ROLE_WALL && (nx * bnx[v] + ny * bny[v]) / l < cos_corner {
+                role[v] |= ROLE_CORNER;
+            }
+        }
+    });
+}

@@ -1,0 +1,320 @@
+//! The rules in which the three momentum forms of [`MomentumForm`](super::MomentumForm)
+//! differ, behind one interface, [`MomentumTransfer`], with one zero-sized implementor per
+//! form. The step is monomorphised over the implementor, so its loops carry no branch on
+//! the form.
+//!
+//! | rule | [`Conservative`] | [`ConservativeDonor`] | [`Velocity`] (paper eqs 2-3) |
+//! |---|---|---|---|
+//! | advanced variable | q = Hu | q = Hu | u |
+//! | momentum on a limited transfer T_ij | T_ij (u_i + u_j)/2 of the stage | T_ij uⁿ of its source | none |
+//! | element source | g (A/12)(H_i + ΣH) ∇η* | same | g (A/3) ∇η* + Galerkin group advection |
+//! | lumping | η only | η, each transfer ≤ the wave sweep | η and uⁿ |
+//! | boundary momentum | outflow and inflow carry it | same | inflow node set to the inflow velocity |
+//! | velocity after friction | desingularised q/H, thin-node cap | same | u itself |
+
+// `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use super::desing_factor;
+use super::transfers::StageElement;
+use crate::real::Real;
+use crate::rheology::Rheology;
+
+/// The node-local constants of the velocity update of a stage.
+#[derive(Copy, Clone)]
+pub(super) struct NodeLaw<'r, R> {
+    /// Bed friction law; `None` = frictionless.
+    pub friction: Option<&'r Rheology<R>>,
+    /// Dry threshold h_min, m.
+    pub h_min: R,
+    /// Thin-node depth `THIN_FACTOR · h_min`, m.
+    pub thin: R,
+}
+
+/// One momentum form's rules (see the module doc's table).
+pub(super) trait MomentumTransfer {
+    /// The advanced variable is u (the paper's form), not q = Hu: the mass transfers and
+    /// the boundary exchanges carry no momentum, uⁿ is lumped like η, and an inflow node
+    /// takes the inflow velocity.
+    const VELOCITY: bool;
+    /// Each lumping transfer is limited to the wave sweep ([`sweep`], [`sweep_limited`]);
+    /// the start of the step then computes the nodes' wave speeds.
+    const SWEEP: bool;
+
+    /// Whether a node is arrested by the yield stress at the start of the step, from Hⁿ
+    /// and uⁿ: qⁿ = 0 (q forms) or uⁿ = 0 (velocity form).
+    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool;
+
+    /// The momentum source of element `el` in a stage of length `adt`, s, per local node
+    /// (gravity, and advection in the velocity form), to subtract from the node's
+    /// accumulator.
+    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3];
+
+    /// Weight of the Lapidus velocity flux between local nodes of depths `h_i`, `h_j`.
+    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R;
+
+    /// Momentum carried by the limited transfer `tp`, m³ (from node `ni` to `nj` when
+    /// positive), with the stage velocity `(u, v)` and the start-of-step `(un, vn)`;
+    /// `None` where the transfers carry no momentum.
+    fn carried<R: Real>(
+        tp: R,
+        ni: usize,
+        nj: usize,
+        u: (&[R], &[R]),
+        un: (&[R], &[R]),
+    ) -> Option<(R, R)>;
+
+    /// The start-of-step value of the advanced variable from Hⁿ and a component of uⁿ.
+    fn start_value<R: Real>(h0: R, u0: R) -> R;
+
+    /// The new nodal velocity, m/s, from the predicted variable `(sx, sy)` at the new
+    /// depth `hn`, m, after the implicit friction of a stage of length `adt`, s (through
+    /// [`Rheology::friction_factor`]), with the thin-node speed cap `cap`, m/s.
+    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R);
+}
+
+/// q = Hu on the limited mass transfers with the central face velocity (the default).
+pub(super) struct Conservative;
+
+/// q = Hu, each transfer carrying its source's uⁿ (donor cell), lumping transfers limited
+/// to the wave sweep.
+pub(super) struct ConservativeDonor;
+
+/// The paper's velocity form (eqs 2-3).
+pub(super) struct Velocity;
+
+/// Gravity of the q forms, Galerkin weighted: node i of the element receives
+/// `g (A/12)(H_i + ΣH) ∇η*` (docs/numerics.md §1.1, consistent mass on H).
+#[inline]
+fn gravity_q<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
+    let hh = el.h;
+    let hs = hh[0] + hh[1] + hh[2];
+    let twelfth = R::ONE / R::from_f64(12.0);
+    let w = g * el.area * twelfth;
+    let mut out = [[R::ZERO; 2]; 3];
+    for j in 0..3 {
+        let f = adt * w * (hh[j] + hs);
+        out[j] = [f * el.grad_eta[0], f * el.grad_eta[1]];
+    }
+    out
+}
+
+/// Arrest test of the q forms: qⁿ = Hⁿ uⁿ = 0.
+#[inline]
+fn q_at_rest<R: Real>(h: R, u: R, v: R) -> bool {
+    h * u == R::ZERO && h * v == R::ZERO
+}
+
+/// The velocity of the q forms: `f q`, desingularised by [`desing_factor`], then capped at
+/// `cap` where `hn` is below the thin-node depth.
+#[inline]
+fn q_velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
+    let f = match law.friction {
+        Some(rheo) => rheo.friction_factor(hn, (sx * sx + sy * sy).sqrt(), adt),
+        None => R::ONE,
+    };
+    let fac = f * desing_factor(hn, law.h_min);
+    let mut u = fac * sx;
+    let mut v = fac * sy;
+    if hn < law.thin {
+        let s = (u * u + v * v).sqrt();
+        if s > cap {
+            let r = if s > R::ZERO { cap / s } else { R::ZERO };
+            u *= r;
+            v *= r;
+        }
+    }
+    (u, v)
+}
+
+impl MomentumTransfer for Conservative {
+    const VELOCITY: bool = false;
+    const SWEEP: bool = false;
+
+    #[inline]
+    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool {
+        q_at_rest(h, u, v)
+    }
+
+    #[inline]
+    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
+        gravity_q(el, g, adt)
+    }
+
+    #[inline]
+    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R {
+        h_i.min(h_j)
+    }
+
+    /// Central: `T_ij (u_i + u_j)/2` of the stage.
+    #[inline]
+    fn carried<R: Real>(
+        tp: R,
+        ni: usize,
+        nj: usize,
+        u: (&[R], &[R]),
+        _un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        let half = R::from_f64(0.5);
+        Some((
+            tp * half * (u.0[ni] + u.0[nj]),
+            tp * half * (u.1[ni] + u.1[nj]),
+        ))
+    }
+
+    #[inline]
+    fn start_value<R: Real>(h0: R, u0: R) -> R {
+        h0 * u0
+    }
+
+    #[inline]
+    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
+        q_velocity(law, hn, sx, sy, adt, cap)
+    }
+}
+
+/// The wave sweep of a donor-form element of area `area`, m², and length `ell`, m, in a
+/// step `dt`, s, at its wave speed `s_e = max(|uⁿ| + √(g Hⁿ))`, m/s: `(A/6) min(1, Δt
+/// s_e/ℓ_e)`, m², the donor's share A/3 of the element over its two pairs, scaled by the
+/// fraction a wave sweeps in Δt. Times the donor's Hⁿ it bounds a lumping transfer, so
+/// thin films move per unit time, not per step (docs/stability.md finding 3).
+#[inline]
+pub(super) fn sweep<R: Real>(area: R, dt: R, s_e: R, ell: R) -> R {
+    let sixth = R::ONE / R::from_f64(6.0);
+    area * sixth * (dt * s_e / ell).min(R::ONE)
+}
+
+/// A lumping transfer `tw`, m³ (from i to j when positive), limited to `sweep` × the
+/// donor's Hⁿ.
+#[inline]
+pub(super) fn sweep_limited<R: Real>(tw: R, sweep: R, h_i: R, h_j: R) -> R {
+    if tw > R::ZERO {
+        tw.min(sweep * h_i)
+    } else if tw < R::ZERO {
+        tw.max(-(sweep * h_j))
+    } else {
+        tw
+    }
+}
+
+impl MomentumTransfer for ConservativeDonor {
+    const VELOCITY: bool = false;
+    const SWEEP: bool = true;
+
+    #[inline]
+    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool {
+        q_at_rest(h, u, v)
+    }
+
+    #[inline]
+    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
+        gravity_q(el, g, adt)
+    }
+
+    #[inline]
+    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R {
+        h_i.min(h_j)
+    }
+
+    /// Donor cell: `T_ij uⁿ` of the source node. A node's velocity from advection is then
+    /// a convex combination of the uⁿ of itself and its sources.
+    #[inline]
+    fn carried<R: Real>(
+        tp: R,
+        ni: usize,
+        nj: usize,
+        _u: (&[R], &[R]),
+        un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        let d = if tp > R::ZERO { ni } else { nj };
+        Some((tp * un.0[d], tp * un.1[d]))
+    }
+
+    #[inline]
+    fn start_value<R: Real>(h0: R, u0: R) -> R {
+        h0 * u0
+    }
+
+    #[inline]
+    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
+        q_velocity(law, hn, sx, sy, adt, cap)
+    }
+}
+
+impl MomentumTransfer for Velocity {
+    const VELOCITY: bool = true;
+    const SWEEP: bool = false;
+
+    #[inline]
+    fn at_rest<R: Real>(_h: R, u: R, v: R) -> bool {
+        u == R::ZERO && v == R::ZERO
+    }
+
+    /// `g ∫ N_i ∇η* = g (A/3) ∇η*` and the Galerkin group advection with linear u,
+    /// `∫ N_i (u·∇)u = (1/24) Σ_k (1 + δ_ik) a_k`, `a_k = u_k Σ_j b_j u_j + v_k Σ_j c_j u_j`
+    /// (docs/numerics.md §1.1).
+    #[inline]
+    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
+        let (b, c, uu, vv) = (el.b, el.c, el.u, el.v);
+        let dux = b[0] * uu[0] + b[1] * uu[1] + b[2] * uu[2];
+        let duy = c[0] * uu[0] + c[1] * uu[1] + c[2] * uu[2];
+        let dvx = b[0] * vv[0] + b[1] * vv[1] + b[2] * vv[2];
+        let dvy = c[0] * vv[0] + c[1] * vv[1] + c[2] * vv[2];
+        let ax = [
+            uu[0] * dux + vv[0] * duy,
+            uu[1] * dux + vv[1] * duy,
+            uu[2] * dux + vv[2] * duy,
+        ];
+        let ay = [
+            uu[0] * dvx + vv[0] * dvy,
+            uu[1] * dvx + vv[1] * dvy,
+            uu[2] * dvx + vv[2] * dvy,
+        ];
+        let sx = ax[0] + ax[1] + ax[2];
+        let sy = ay[0] + ay[1] + ay[2];
+        let w24 = R::ONE / R::from_f64(24.0);
+        let third = R::ONE / R::from_f64(3.0);
+        let wg = g * el.area * third;
+        let mut out = [[R::ZERO; 2]; 3];
+        for j in 0..3 {
+            let rx = (sx + ax[j]) * w24 + wg * el.grad_eta[0];
+            let ry = (sy + ay[j]) * w24 + wg * el.grad_eta[1];
+            out[j] = [adt * rx, adt * ry];
+        }
+        out
+    }
+
+    #[inline]
+    fn lapidus_weight<R: Real>(_h_i: R, _h_j: R) -> R {
+        R::ONE
+    }
+
+    #[inline]
+    fn carried<R: Real>(
+        _tp: R,
+        _ni: usize,
+        _nj: usize,
+        _u: (&[R], &[R]),
+        _un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        None
+    }
+
+    #[inline]
+    fn start_value<R: Real>(_h0: R, u0: R) -> R {
+        u0
+    }
+
+    /// `f u` with the friction factor of the discharge `hn |u|`; no cap.
+    #[inline]
+    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, _cap: R) -> (R, R) {
+        let f = match law.friction {
+            Some(rheo) => {
+                let s = hn * (sx * sx + sy * sy).sqrt();
+                rheo.friction_factor(hn, s, adt)
+            }
+            None => R::ONE,
+        };
+        (f * sx, f * sy)
+    }
+}
