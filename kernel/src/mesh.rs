@@ -1,7 +1,7 @@
 //! Unstructured triangle meshes: checked construction, precomputed P1 geometry, topology
 //! and point location.
 //!
-//! # Geometry (methods §1.1)
+//! # Geometry (docs/numerics.md §1.1)
 //! For a triangle with counter-clockwise nodes 0, 1, 2 at (x_i, y_i):
 //!
 //! ```text
@@ -9,7 +9,8 @@
 //! ∂N_i/∂x = b_i / 2A,   ∂N_i/∂y = c_i / 2A,   M_L,ii = Σ_e A_e / 3
 //! ```
 //!
-//! and the element length used by the time-step restriction (methods §1.4, 2D CFL)
+//! and the element length used by the time-step restriction (docs/numerics.md §1.4, 2D
+//! CFL)
 //! `ℓ_e = 2A / (longest edge)`, the smallest height of the triangle.
 //!
 //! # Topology
@@ -21,18 +22,20 @@
 //! - boundary tags: every boundary edge has tag 0 unless the caller tags it; tags are
 //!   below [`MAX_TAGS`] and the fluid maps each tag to a boundary condition;
 //! - boundary-node normals: the length-weighted mean of the outward normals of the node's
-//!   boundary edges (methods §2), with a corner flag where the edges turn by more than
+//!   boundary edges (docs/numerics.md §2), with a corner flag where the edges turn by more than
 //!   [`CORNER_ANGLE_DEG`].
 //!
 //! # Validation ([`Mesh::new_checked`])
-//! Rejected with [`Error::BadMesh`] (or [`Error::NonFinite`]) naming the offending node
+//! Rejected with [`Error::BadMesh`](crate::Error::BadMesh) (or
+//! [`Error::NonFinite`](crate::Error::NonFinite)) naming the offending node
 //! or element: wrong array lengths, non-finite coordinates, node indices out of range,
 //! a node repeated in a triangle, zero (or round-off) area, unused nodes, an edge shared
 //! by more than two triangles, two triangles overlapping across an edge, a tagged edge
 //! that is not a boundary edge or a tag ≥ [`MAX_TAGS`]. **Clockwise triangles are
 //! reoriented** (two nodes swapped in the mesh's own copy of the connectivity) and
 //! counted in [`MeshQuality::reoriented`]. After construction every index stored in the
-//! mesh is proven in range, so the solver's loops cannot go out of bounds.
+//! mesh is proven in range, so the solver's loops cannot go out of bounds. The validation
+//! and construction phases, in the order they run, are in `mesh/build.rs`.
 //!
 //! # Storage
 //! The mesh borrows the caller's node coordinates and carves everything else from two
@@ -43,7 +46,9 @@
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
-use crate::error::{Error, Result};
+mod build;
+
+use crate::error::Result;
 use crate::real::Real;
 use crate::storage::{Carve, Tally};
 
@@ -52,7 +57,8 @@ pub const MAX_TAGS: usize = 8;
 /// Flag bit marking a boundary edge in [`Mesh::neighbour`]; the low bits hold the tag.
 pub const BOUNDARY: u32 = 1 << 31;
 /// A boundary node whose adjacent boundary edges' normals differ from the node normal by
-/// more than this angle, degrees, is a corner (walls then set V = 0 there, methods §2).
+/// more than this angle, degrees, is a corner (walls then set V = 0 there,
+/// docs/numerics.md §2).
 pub const CORNER_ANGLE_DEG: f64 = 30.0;
 /// Node flag: the node lies on the boundary.
 pub const NODE_BOUNDARY: u32 = 1;
@@ -80,8 +86,9 @@ impl StorageLen {
     }
 }
 
-/// Quality figures of a mesh, for the solver log (2D prototype finding 6: the global time
-/// step and the lumping diffusion are set by the worst element).
+/// Quality figures of a mesh, for the solver log: the global time step and the lumping
+/// diffusion are set by the worst element (an 8° minimum angle took 5× the steps and
+/// tripled the Thacker error of a regular mesh).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct MeshQuality {
     /// Smallest interior angle, degrees.
@@ -173,36 +180,7 @@ impl<'a, R: Real> Mesh<'a, R> {
         reals: &'a mut [R],
         indices: &'a mut [u32],
     ) -> Result<Self> {
-        let nn = x.len();
-        if y.len() != nn || zb.len() != nn {
-            return Err(Error::BadMesh {
-                what: "x, y and zb must have the same length",
-                index: nn,
-            });
-        }
-        #[allow(clippy::manual_is_multiple_of)] // MSRV 1.80
-        let bad_len = tri.len() % 3 != 0;
-        if nn < 3 || tri.len() < 3 || bad_len {
-            return Err(Error::BadMesh {
-                what: "need at least 3 nodes and a multiple of 3 triangle indices",
-                index: tri.len(),
-            });
-        }
-        let ne = tri.len() / 3;
-        if ne >= BOUNDARY as usize || nn >= u32::MAX as usize {
-            return Err(Error::BadMesh {
-                what: "too many elements or nodes for 31-bit indices",
-                index: ne,
-            });
-        }
-        for i in 0..nn {
-            if !x[i].is_finite() || !y[i].is_finite() || !zb[i].is_finite() {
-                return Err(Error::NonFinite {
-                    what: "node coordinate (x, y or zb)",
-                    index: i,
-                });
-            }
-        }
+        let (nn, ne) = build::check_inputs(x, y, zb, tri)?;
         let mut cr = Carve::new(reals);
         let mut cu = Carve::new(indices);
         let t = cu.take(3 * ne, "mesh connectivity")?;
@@ -218,283 +196,29 @@ impl<'a, R: Real> Mesh<'a, R> {
         let bnx = cr.take(nn, "mesh boundary normals x")?;
         let bny = cr.take(nn, "mesh boundary normals y")?;
 
-        // Connectivity: range, repeats, orientation, area.
-        let mut reoriented = 0usize;
-        let mut min_angle = 180.0f64;
-        let mut min_edge = f64::MAX;
-        let mut max_edge = 0.0f64;
-        let mut min_ell = f64::MAX;
-        let mut total_area = 0.0f64;
-        for e in 0..ne {
-            let mut v = [tri[3 * e], tri[3 * e + 1], tri[3 * e + 2]];
-            if v.iter().any(|&i| i as usize >= nn) {
-                return Err(Error::BadMesh {
-                    what: "node index out of range in element",
-                    index: e,
-                });
-            }
-            if v[0] == v[1] || v[1] == v[2] || v[0] == v[2] {
-                return Err(Error::BadMesh {
-                    what: "node repeated in element",
-                    index: e,
-                });
-            }
-            let p = |i: u32| (x[i as usize].to_f64(), y[i as usize].to_f64());
-            let (x0, y0) = p(v[0]);
-            let (x1, y1) = p(v[1]);
-            let (x2, y2) = p(v[2]);
-            let det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0);
-            let l2 = [
-                (x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0),
-                (x2 - x1) * (x2 - x1) + (y2 - y1) * (y2 - y1),
-                (x0 - x2) * (x0 - x2) + (y0 - y2) * (y0 - y2),
-            ];
-            let lmax2 = l2[0].max(l2[1]).max(l2[2]);
-            if !(libm::fabs(det) > ZERO_AREA_REL * lmax2) {
-                return Err(Error::BadMesh {
-                    what: "zero-area element",
-                    index: e,
-                });
-            }
-            if det < 0.0 {
-                v.swap(1, 2);
-                reoriented += 1;
-            }
-            t[3 * e] = v[0];
-            t[3 * e + 1] = v[1];
-            t[3 * e + 2] = v[2];
-            // Geometry in R from the (possibly swapped) nodes.
-            let xs = [x[v[0] as usize], x[v[1] as usize], x[v[2] as usize]];
-            let ys = [y[v[0] as usize], y[v[1] as usize], y[v[2] as usize]];
-            let b = [ys[1] - ys[2], ys[2] - ys[0], ys[0] - ys[1]];
-            let c = [xs[2] - xs[1], xs[0] - xs[2], xs[1] - xs[0]];
-            let two_a = c[2] * b[1] - c[1] * b[2];
-            let half = R::from_f64(0.5);
-            let a = half * two_a;
-            if !(a > R::ZERO) {
-                return Err(Error::BadMesh {
-                    what: "zero-area element (in the chosen precision)",
-                    index: e,
-                });
-            }
-            area[e] = a;
-            for k in 0..3 {
-                bb[3 * e + k] = b[k];
-                cc[3 * e + k] = c[k];
-            }
-            // Edge lengths in R, ℓ_e = 2A / longest edge.
-            let mut lmax = R::ZERO;
-            for k in 0..3 {
-                let j = (k + 1) % 3;
-                let l = ((xs[j] - xs[k]).sq() + (ys[j] - ys[k]).sq()).sqrt();
-                lmax = lmax.max(l);
-                let lf = l.to_f64();
-                min_edge = min_edge.min(lf);
-                max_edge = max_edge.max(lf);
-            }
-            ell[e] = two_a / lmax;
-            min_ell = min_ell.min(ell[e].to_f64());
-            total_area += a.to_f64();
-            // Angles from the f64 lengths (law of cosines).
-            let l = [libm::sqrt(l2[0]), libm::sqrt(l2[1]), libm::sqrt(l2[2])];
-            for k in 0..3 {
-                // angle at node k between edges to k+1 and k+2: opposite edge is (k+1,k+2)
-                let opp = l[(k + 1) % 3];
-                let s1 = l[k];
-                let s2 = l[(k + 2) % 3];
-                let cosv = ((s1 * s1 + s2 * s2 - opp * opp) / (2.0 * s1 * s2)).clamp(-1.0, 1.0);
-                let ang = libm::acos(cosv).to_degrees();
-                min_angle = min_angle.min(ang);
-            }
-        }
-
-        // Node → element adjacency (CSR), elements in increasing order.
-        for o in csr_off.iter_mut() {
-            *o = 0;
-        }
-        for &v in t.iter() {
-            csr_off[v as usize + 1] += 1;
-        }
-        for i in 0..nn {
-            if csr_off[i + 1] == 0 {
-                return Err(Error::BadMesh {
-                    what: "unused node",
-                    index: i,
-                });
-            }
-            csr_off[i + 1] += csr_off[i];
-        }
-        // Fill using node_flags as a running cursor, then reset it.
-        for (i, f) in node_flags.iter_mut().enumerate() {
-            *f = csr_off[i];
-        }
-        for e in 0..ne {
-            for k in 0..3 {
-                let v = t[3 * e + k] as usize;
-                let pos = node_flags[v] as usize;
-                csr_elem[pos] = e as u32;
-                node_flags[v] += 1;
-            }
-        }
-        for f in node_flags.iter_mut() {
-            *f = 0;
-        }
-
-        // Neighbours across edges.
-        let mut nboundary = 0usize;
-        for e in 0..ne {
-            for k in 0..3 {
-                let a = t[3 * e + k];
-                let b = t[3 * e + (k + 1) % 3];
-                let lo = csr_off[a as usize] as usize;
-                let hi = csr_off[a as usize + 1] as usize;
-                let mut found = BOUNDARY;
-                let mut count = 0;
-                let mut same_dir = false;
-                for &f in &csr_elem[lo..hi] {
-                    let f = f as usize;
-                    if f == e {
-                        continue;
-                    }
-                    let fv = [t[3 * f], t[3 * f + 1], t[3 * f + 2]];
-                    if let Some(ka) = fv.iter().position(|&w| w == a) {
-                        if fv.contains(&b) {
-                            count += 1;
-                            found = f as u32;
-                            // In a consistently oriented mesh the twin runs b → a.
-                            if fv[(ka + 1) % 3] == b {
-                                same_dir = true;
-                            }
-                        }
-                    }
-                }
-                if count > 1 {
-                    return Err(Error::BadMesh {
-                        what: "edge shared by more than two elements",
-                        index: e,
-                    });
-                }
-                if same_dir {
-                    return Err(Error::BadMesh {
-                        what: "elements overlap across an edge (same edge direction)",
-                        index: e,
-                    });
-                }
-                if found == BOUNDARY {
-                    nboundary += 1;
-                    node_flags[a as usize] |= NODE_BOUNDARY;
-                    node_flags[b as usize] |= NODE_BOUNDARY;
-                }
-                neigh[3 * e + k] = found;
-            }
-        }
-
-        // Tags.
-        for (n, tg) in tags.iter().enumerate() {
-            let [a, b, tag] = *tg;
-            if tag as usize >= MAX_TAGS {
-                return Err(Error::BadMesh {
-                    what: "boundary tag >= MAX_TAGS",
-                    index: n,
-                });
-            }
-            if a as usize >= nn || b as usize >= nn {
-                return Err(Error::BadMesh {
-                    what: "tagged edge node out of range",
-                    index: n,
-                });
-            }
-            let lo = csr_off[a as usize] as usize;
-            let hi = csr_off[a as usize + 1] as usize;
-            let mut ok = false;
-            for &f in &csr_elem[lo..hi] {
-                let f = f as usize;
-                for k in 0..3 {
-                    let p = t[3 * f + k];
-                    let q = t[3 * f + (k + 1) % 3];
-                    if neigh[3 * f + k] & BOUNDARY != 0
-                        && ((p == a && q == b) || (p == b && q == a))
-                    {
-                        neigh[3 * f + k] = BOUNDARY | tag;
-                        ok = true;
-                    }
-                }
-            }
-            if !ok {
-                return Err(Error::BadMesh {
-                    what: "tagged edge is not a boundary edge",
-                    index: n,
-                });
-            }
-        }
-
-        // Lumped areas and boundary normals.
-        let third = R::ONE / R::from_f64(3.0);
-        for v in ml.iter_mut() {
-            *v = R::ZERO;
-        }
-        for v in bnx.iter_mut() {
-            *v = R::ZERO;
-        }
-        for v in bny.iter_mut() {
-            *v = R::ZERO;
-        }
-        for e in 0..ne {
-            for k in 0..3 {
-                ml[t[3 * e + k] as usize] += area[e] * third;
-            }
-        }
-        for e in 0..ne {
-            for k in 0..3 {
-                if neigh[3 * e + k] & BOUNDARY == 0 {
-                    continue;
-                }
-                let a = t[3 * e + k] as usize;
-                let b = t[3 * e + (k + 1) % 3] as usize;
-                // Outward normal × length of a counter-clockwise element's edge a → b.
-                let nx = y[b] - y[a];
-                let ny = x[a] - x[b];
-                bnx[a] += nx;
-                bny[a] += ny;
-                bnx[b] += nx;
-                bny[b] += ny;
-            }
-        }
-        for i in 0..nn {
-            let l = (bnx[i].sq() + bny[i].sq()).sqrt();
-            if l > R::ZERO {
-                bnx[i] /= l;
-                bny[i] /= l;
-            }
-        }
-        let cos_corner = R::from_f64(libm::cos(CORNER_ANGLE_DEG.to_radians()));
-        for e in 0..ne {
-            for k in 0..3 {
-                if neigh[3 * e + k] & BOUNDARY == 0 {
-                    continue;
-                }
-                let a = t[3 * e + k] as usize;
-                let b = t[3 * e + (k + 1) % 3] as usize;
-                let nx = y[b] - y[a];
-                let ny = x[a] - x[b];
-                let l = (nx.sq() + ny.sq()).sqrt();
-                for &i in &[a, b] {
-                    let d = (nx * bnx[i] + ny * bny[i]) / l;
-                    if d < cos_corner {
-                        node_flags[i] |= NODE_CORNER;
-                    }
-                }
-            }
-        }
+        let el = build::ElementArrays {
+            tri: &mut *t,
+            area: &mut *area,
+            b: &mut *bb,
+            c: &mut *cc,
+            ell: &mut *ell,
+        };
+        let stats = build::elements(x, y, tri, el)?;
+        build::node_elements(t, csr_off, csr_elem, node_flags)?;
+        let boundary_edges = build::neighbours(t, csr_off, csr_elem, neigh, node_flags)?;
+        build::apply_tags(tags, t, csr_off, csr_elem, neigh)?;
+        build::lumped_areas(t, area, ml);
+        build::boundary_normals((x, y), t, neigh, bnx, bny);
+        build::mark_corners((x, y), t, neigh, (bnx, bny), node_flags);
 
         let quality = MeshQuality {
-            min_angle_deg: min_angle,
-            min_edge_m: min_edge,
-            max_edge_m: max_edge,
-            min_ell_m: min_ell,
-            area_m2: total_area,
-            boundary_edges: nboundary,
-            reoriented,
+            min_angle_deg: stats.min_angle_deg,
+            min_edge_m: stats.min_edge_m,
+            max_edge_m: stats.max_edge_m,
+            min_ell_m: stats.min_ell_m,
+            area_m2: stats.area_m2,
+            boundary_edges,
+            reoriented: stats.reoriented,
         };
         Ok(Mesh {
             x,
@@ -591,7 +315,7 @@ impl<'a, R: Real> Mesh<'a, R> {
         self.node_flags
     }
     /// Outward unit normal of boundary nodes (length-weighted mean of the adjacent
-    /// boundary edges' normals, methods §2); (0, 0) at interior nodes.
+    /// boundary edges' normals, docs/numerics.md §2); (0, 0) at interior nodes.
     pub fn boundary_normal(&self, i: usize) -> (R, R) {
         (
             self.bnx.get(i).copied().unwrap_or(R::ZERO),
