@@ -1,4 +1,4 @@
-//! The sub-cycled DEM step (methods §5): body forces (eqs 13-15), contacts (eqs 16-21),
+//! The sub-cycled DEM step (docs/numerics.md §5): body forces (eqs 13-15), contacts (eqs 16-21),
 //! semi-implicit Euler with trapezoidal drag, location, and the drag-impulse accumulation.
 
 use super::forces::{self, norm, NormalModel};
@@ -285,7 +285,9 @@ fn normal_model<R: Real>(params: &DemParams<R>, derived: &Derived<R>, m_star: R)
 }
 
 /// Contact forces of every particle, in index order; contacts of `i` are bed, walls, then
-/// particles `j > i` sorted by `j`. Returns the number of contacts and the largest
+/// particles `j > i` sorted by `j` ([`find_contacts`]). Each contact keeps its history
+/// ([`match_history`]) and adds its force ([`contact_force`], eqs 16-21) to `i` and, for a
+/// pair, the opposite force to `j`. Returns the number of contacts and the largest
 /// overlap over the smaller diameter.
 fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     params: &DemParams<R>,
@@ -295,175 +297,28 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     search: &S,
     dt: R,
 ) -> Result<(u32, R)> {
-    let n = s.len;
     let mut count: u32 = 0;
     let mut max_ovl = R::ZERO;
-    for i in 0..n {
+    for i in 0..s.len {
         if !awake(s.state[i]) {
             continue;
         }
-        let xi_pos = v3(s.pos, i);
-        let ri = s.radius[i];
         let mut cands: heapless::Vec<Cand<R>, C> = heapless::Vec::new();
-        let mut full = false;
-        // Bed triangles.
-        let mut bed: BedCands<R, C> = heapless::Vec::new();
-        terrain.for_each_bed_triangle(s.elem[i], xi_pos.x, xi_pos.y, ri, |id, tri| {
-            if let Some(hit) = geometry::bed_contact(id, &xi_pos, ri, &tri) {
-                if bed.push((hit, tri)).is_err() {
-                    full = true;
-                }
-            }
-        });
-        for (a, (hit, _)) in bed.iter().enumerate() {
-            let shadowed = bed
-                .iter()
-                .enumerate()
-                .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, o.id, o.dist, tri));
-            if shadowed {
-                continue;
-            }
-            let c = Cand {
-                key: (KIND_BED << 32) | hit.id as u64,
-                normal: hit.normal,
-                overlap: hit.overlap,
-                other: None,
-            };
-            if cands.push(c).is_err() {
-                full = true;
-            }
-        }
-        // Walls.
-        terrain.for_each_wall(s.elem[i], xi_pos.x, xi_pos.y, ri, |id, a, b| {
-            if let Some((normal, overlap)) = geometry::wall_contact(&xi_pos, ri, a, b) {
-                let c = Cand {
-                    key: (KIND_WALL << 32) | id as u64,
-                    normal,
-                    overlap,
-                    other: None,
-                };
-                if cands.push(c).is_err() {
-                    full = true;
-                }
-            }
-        });
-        // Particles j > i, in index order.
-        let first_pair = cands.len();
-        {
-            let pos = &*s.pos;
-            let radius = &*s.radius;
-            let state = &*s.state;
-            // A resting `j` cannot overlap: `wake_by_contact` woke it.
-            search.candidates(i, |j| {
-                if j >= n || j <= i || !awake(state[j]) {
-                    return;
-                }
-                let d = xi_pos - v3(pos, j);
-                let rs = ri + radius[j];
-                let d2 = d.dot(&d);
-                if d2 >= rs * rs {
-                    return;
-                }
-                let dist = d2.sqrt();
-                let normal = if dist > R::ZERO {
-                    d / dist
-                } else {
-                    Vector3::new(R::ZERO, R::ZERO, R::ONE)
-                };
-                let c = Cand {
-                    key: (KIND_PARTICLE << 32) | j as u64,
-                    normal,
-                    overlap: rs - dist,
-                    other: Some(j),
-                };
-                if cands.push(c).is_err() {
-                    full = true;
-                }
-            });
-        }
-        if full {
-            return Err(Error::TooManyContacts {
-                particle: i,
-                capacity: C,
-            });
-        }
-        // Insertion sort of the pair contacts by partner index.
-        for a in first_pair + 1..cands.len() {
-            let mut b = a;
-            while b > first_pair && cands[b - 1].key > cands[b].key {
-                cands.swap(b - 1, b);
-                b -= 1;
-            }
-        }
+        find_contacts(s, terrain, search, i, &mut cands)?;
         if cands.is_empty() && s.contacts[i].is_empty() {
             continue;
         }
-        // History: match by key, let a new bed contact inherit an ended bed contact's ξ
-        // (a particle sliding across a triangle edge keeps its spring), else start at 0.
-        let old = &s.contacts[i];
-        let mut used = [false; C];
         let mut hist: heapless::Vec<Contact<R>, C> = heapless::Vec::new();
-        for c in cands.iter() {
-            let mut xi = [R::ZERO; 3];
-            if let Some(k) = old.iter().position(|o| o.key == c.key) {
-                used[k] = true;
-                xi = old[k].xi;
-            }
-            // Capacity equals `cands`' capacity: this push cannot fail.
-            let _ = hist.push(Contact { key: c.key, xi });
-        }
+        match_history(&s.contacts[i], &cands, &mut hist);
         for (h, c) in hist.iter_mut().zip(cands.iter()) {
-            if c.key >> 32 != KIND_BED || old.iter().any(|o| o.key == c.key) {
-                continue;
-            }
-            if let Some(k) = (0..old.len()).find(|&k| !used[k] && old[k].key >> 32 == KIND_BED) {
-                used[k] = true;
-                h.xi = old[k].xi;
-            }
-        }
-        // Forces.
-        let vi = v3(s.vel, i);
-        let mi = s.mass[i];
-        for (h, c) in hist.iter_mut().zip(cands.iter()) {
-            let (v_rel, m_star, mu, dmin) = match c.other {
-                Some(j) => {
-                    let mj = s.mass[j];
-                    (
-                        vi - v3(s.vel, j),
-                        mi * mj / (mi + mj),
-                        params.mu_particle,
-                        (ri.min(s.radius[j])) * R::from_f64(2.0),
-                    )
-                }
-                None if c.key >> 32 == KIND_BED => (vi, mi, params.mu_bed, ri + ri),
-                None => (vi, mi, params.mu_wall, ri + ri),
-            };
-            let model = normal_model(params, derived, m_star);
-            // Overlap rate for the dashpot, limited to `δ/Δt`: a contact that began during
-            // the last sub-step (or ends during this one) was active for only part of it,
-            // and a full-step dashpot impulse there is an erratic error in e (e = 0.2 at
-            // Δt = t_c/20: 3.6 % without the limit, 1.7 % with it; tests/dem_impact.rs).
-            let lim = c.overlap / dt;
-            let rate = (-v_rel.dot(&c.normal)).clamp_to(-lim, lim);
-            let (f_nc, f_n) = forces::normal_force(&model, c.overlap, rate);
-            let mut xi = Vector3::new(h.xi[0], h.xi[1], h.xi[2]);
-            let f_t = forces::tangential_force(
-                &mut xi,
-                &v_rel,
-                &c.normal,
-                dt,
-                params.kt_ratio * model.k_n,
-                params.ct_ratio * model.c_n,
-                mu * f_nc,
-            );
-            h.xi = [xi.x, xi.y, xi.z];
-            let f = c.normal * f_n + f_t;
+            let partner = contact_partner(params, s, i, c);
+            let f = contact_force(params, derived, c, &partner, &mut h.xi, dt);
             add3(s.force, i, &f);
             if let Some(j) = c.other {
                 add3(s.force, j, &(-f));
                 s.rest[j] |= FLAG_TOUCHED;
             }
-            max_ovl = max_ovl.max(c.overlap / dmin);
+            max_ovl = max_ovl.max(c.overlap / partner.d_min);
         }
         count += cands.len() as u32;
         if !cands.is_empty() {
@@ -476,6 +331,234 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
         let _ = list.extend_from_slice(&hist);
     }
     Ok((count, max_ovl))
+}
+
+/// The contacts of awake particle `i` into `cands` (empty on entry): the bed triangles it
+/// touches that no other touched triangle shadows, the walls, then the awake particles
+/// `j > i` it overlaps, sorted by `j`. Errors: [`Error::TooManyContacts`] if they do not
+/// fit the capacity `C`.
+fn find_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
+    s: &Store<'_, R, C>,
+    terrain: &T,
+    search: &S,
+    i: usize,
+    cands: &mut heapless::Vec<Cand<R>, C>,
+) -> Result<()> {
+    let x = v3(s.pos, i);
+    let r = s.radius[i];
+    let mut full = false;
+    let mut push = |c: Cand<R>| {
+        if cands.push(c).is_err() {
+            full = true;
+        }
+    };
+    // Bed triangles.
+    let mut bed: BedCands<R, C> = heapless::Vec::new();
+    let mut bed_full = false;
+    terrain.for_each_bed_triangle(s.elem[i], x.x, x.y, r, |id, tri| {
+        if let Some(hit) = geometry::bed_contact(id, &x, r, &tri) {
+            if bed.push((hit, tri)).is_err() {
+                bed_full = true;
+            }
+        }
+    });
+    for (a, (hit, _)) in bed.iter().enumerate() {
+        let shadowed = bed
+            .iter()
+            .enumerate()
+            .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, o.id, o.dist, tri));
+        if !shadowed {
+            push(Cand {
+                key: (KIND_BED << 32) | hit.id as u64,
+                normal: hit.normal,
+                overlap: hit.overlap,
+                other: None,
+            });
+        }
+    }
+    // Walls.
+    terrain.for_each_wall(s.elem[i], x.x, x.y, r, |id, a, b| {
+        if let Some((normal, overlap)) = geometry::wall_contact(&x, r, a, b) {
+            push(Cand {
+                key: (KIND_WALL << 32) | id as u64,
+                normal,
+                overlap,
+                other: None,
+            });
+        }
+    });
+    // Particles j > i, in index order. A resting `j` cannot overlap: `wake_by_contact`
+    // woke it.
+    search.candidates(i, |j| {
+        if j >= s.len || j <= i || !awake(s.state[j]) {
+            return;
+        }
+        if let Some(c) = pair_contact(&x, r, v3(s.pos, j), s.radius[j], j) {
+            push(c);
+        }
+    });
+    if full || bed_full {
+        return Err(Error::TooManyContacts {
+            particle: i,
+            capacity: C,
+        });
+    }
+    let first_pair = cands
+        .iter()
+        .position(|c| c.other.is_some())
+        .unwrap_or(cands.len());
+    sort_by_key_from(cands, first_pair);
+    Ok(())
+}
+
+/// The contact of a sphere at `xi` of radius `ri` with particle `j` at `xj` of radius
+/// `rj`, if they overlap: normal from `j` to the sphere (+z when the centres coincide),
+/// overlap `ri + rj − |xi − xj|`, m.
+#[inline]
+fn pair_contact<R: Real>(
+    xi: &Vector3<R>,
+    ri: R,
+    xj: Vector3<R>,
+    rj: R,
+    j: usize,
+) -> Option<Cand<R>> {
+    let d = xi - xj;
+    let rs = ri + rj;
+    let d2 = d.dot(&d);
+    if d2 >= rs * rs {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let normal = if dist > R::ZERO {
+        d / dist
+    } else {
+        Vector3::new(R::ZERO, R::ZERO, R::ONE)
+    };
+    Some(Cand {
+        key: (KIND_PARTICLE << 32) | j as u64,
+        normal,
+        overlap: rs - dist,
+        other: Some(j),
+    })
+}
+
+/// Insertion sort of `cands[first..]` by key (stable; the entries before `first` stay).
+fn sort_by_key_from<R: Real, const C: usize>(cands: &mut heapless::Vec<Cand<R>, C>, first: usize) {
+    for a in first + 1..cands.len() {
+        let mut b = a;
+        while b > first && cands[b - 1].key > cands[b].key {
+            cands.swap(b - 1, b);
+            b -= 1;
+        }
+    }
+}
+
+/// The history of this sub-step's contacts `cands` from last sub-step's list `old`, into
+/// `hist` (empty on entry), one entry per candidate: the spring ξ of the old contact with
+/// the same key; else, for a new bed contact, the ξ of an ended bed contact (a particle
+/// sliding across a triangle edge keeps its spring); else 0.
+fn match_history<R: Real, const C: usize>(
+    old: &[Contact<R>],
+    cands: &[Cand<R>],
+    hist: &mut heapless::Vec<Contact<R>, C>,
+) {
+    let mut used = [false; C];
+    for c in cands.iter() {
+        let mut xi = [R::ZERO; 3];
+        if let Some(k) = old.iter().position(|o| o.key == c.key) {
+            used[k] = true;
+            xi = old[k].xi;
+        }
+        // Capacity equals `cands`' capacity: this push cannot fail.
+        let _ = hist.push(Contact { key: c.key, xi });
+    }
+    for (h, c) in hist.iter_mut().zip(cands.iter()) {
+        if c.key >> 32 != KIND_BED || old.iter().any(|o| o.key == c.key) {
+            continue;
+        }
+        if let Some(k) = (0..old.len()).find(|&k| !used[k] && old[k].key >> 32 == KIND_BED) {
+            used[k] = true;
+            h.xi = old[k].xi;
+        }
+    }
+}
+
+/// What particle `i` meets in contact `c`.
+struct Partner<R: Real> {
+    /// Velocity of `i` relative to the partner, m/s.
+    v_rel: Vector3<R>,
+    /// Reduced mass m* = m_i m_j/(m_i + m_j), or m_i against the bed or a wall, kg.
+    m_star: R,
+    /// Friction coefficient μ of the pair.
+    mu: R,
+    /// The smaller diameter of the two, m (the overlap's scale).
+    d_min: R,
+}
+
+/// The partner of particle `i` in contact `c`: another particle, the bed or a wall.
+#[inline]
+fn contact_partner<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &Store<'_, R, C>,
+    i: usize,
+    c: &Cand<R>,
+) -> Partner<R> {
+    let vi = v3(s.vel, i);
+    let mi = s.mass[i];
+    let ri = s.radius[i];
+    let (v_rel, m_star, mu, d_min) = match c.other {
+        Some(j) => {
+            let mj = s.mass[j];
+            (
+                vi - v3(s.vel, j),
+                mi * mj / (mi + mj),
+                params.mu_particle,
+                (ri.min(s.radius[j])) * R::from_f64(2.0),
+            )
+        }
+        None if c.key >> 32 == KIND_BED => (vi, mi, params.mu_bed, ri + ri),
+        None => (vi, mi, params.mu_wall, ri + ri),
+    };
+    Partner {
+        v_rel,
+        m_star,
+        mu,
+        d_min,
+    }
+}
+
+/// The force of one contact on its particle, N, in a sub-step `dt`, s: the normal
+/// spring-dashpot ([`forces::normal_force`]) plus the tangential spring ξ (updated),
+/// capped by Coulomb friction on the elastic normal part ([`forces::tangential_force`]).
+#[inline]
+fn contact_force<R: Real>(
+    params: &DemParams<R>,
+    derived: &Derived<R>,
+    c: &Cand<R>,
+    p: &Partner<R>,
+    xi: &mut [R; 3],
+    dt: R,
+) -> Vector3<R> {
+    let model = normal_model(params, derived, p.m_star);
+    // Overlap rate for the dashpot, limited to `δ/Δt`: a contact that began during
+    // the last sub-step (or ends during this one) was active for only part of it,
+    // and a full-step dashpot impulse there is an erratic error in e (e = 0.2 at
+    // Δt = t_c/20: 3.6 % without the limit, 1.7 % with it; tests/dem_impact.rs).
+    let lim = c.overlap / dt;
+    let rate = (-p.v_rel.dot(&c.normal)).clamp_to(-lim, lim);
+    let (f_nc, f_n) = forces::normal_force(&model, c.overlap, rate);
+    let mut x = Vector3::new(xi[0], xi[1], xi[2]);
+    let f_t = forces::tangential_force(
+        &mut x,
+        &p.v_rel,
+        &c.normal,
+        dt,
+        params.kt_ratio * model.k_n,
+        params.ct_ratio * model.c_n,
+        p.mu * f_nc,
+    );
+    *xi = [x.x, x.y, x.z];
+    c.normal * f_n + f_t
 }
 
 /// Semi-implicit Euler with trapezoidal drag; locates every particle; returns how many
