@@ -27,8 +27,9 @@
 //!   available volume `M_L,i Hⁿ_i`. Mass is exact to round-off and H ≥ 0.
 //! - **Momentum** rides on the same limited transfers with the central face velocity
 //!   `(u_i + u_j)/2` ([`MomentumForm::ConservativeDonor`]: the source's uⁿ, and each
-//!   lumping transfer at most `(A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e)`); gravity is Galerkin weighted, `g (A/12)(H_i + ΣH) ∇η*`, with
-//!   `η*_dry = min(η_dry, mean wet η)` in partly dry elements.
+//!   lumping transfer at most `(A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e)`); gravity is Galerkin
+//!   weighted, `g (A/12)(H_i + ΣH) ∇η*`, with `η*_dry = min(η_dry, mean wet η)` in partly
+//!   dry elements.
 //! - **Friction** per node and stage through [`Rheology::friction_factor`] with the stage
 //!   length `α_k Δt` (implicit: stops a flow, never reverses it).
 //! - **Thin and dry nodes.** Where H < 10 h_min, |u| ≤ the largest |uⁿ| of the node and its
