@@ -1,7 +1,7 @@
-//! Post-processing of the paper's cases (issue #6): front positions, spreading
-//! diagrams, particle statistics and the pictures of `docs/validation.md`, all computed
-//! from the CSV files a run writes (`nodes.csv`, `max.csv`, `ledger.csv`,
-//! `particles.csv`), so that any run directory can be measured after the fact.
+//! Post-processing of the paper's cases: front positions, spreading diagrams, particle
+//! statistics and the pictures of `docs/validation.md`, all computed from the CSV files a
+//! run writes (`nodes.csv`, `max.csv`, `ledger.csv`, `particles.csv`), so that any run
+//! directory can be measured after the fact.
 //!
 //! Definitions used throughout:
 //! - **front** at time t: the largest x of a node whose arrival time (`max.csv`, first
@@ -26,21 +26,13 @@ pub struct Table {
 }
 
 impl Table {
-    /// Reads a comma-separated file written by the harness (no quoted commas).
+    /// Reads a CSV file written by the harness ([`crate::golden::read_csv`]).
     pub fn read(path: &Path) -> Result<Table, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut lines = text.lines();
-        let header = lines
-            .next()
-            .ok_or_else(|| format!("{}: empty", path.display()))?
-            .split(',')
-            .map(String::from)
-            .collect();
-        let rows = lines
-            .filter(|l| !l.is_empty())
-            .map(|l| l.split(',').map(String::from).collect())
-            .collect();
-        Ok(Table { header, rows })
+        let (header, rows) = crate::golden::read_csv(path).map_err(|e| e.to_string())?;
+        Ok(Table {
+            header,
+            rows: rows.into_iter().map(|(_, r)| r).collect(),
+        })
     }
 
     /// Index of column `name`.

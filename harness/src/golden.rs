@@ -87,9 +87,12 @@ impl fmt::Display for Mismatch {
 }
 
 /// A header and rows tagged with their line numbers.
-type Table = (Vec<String>, Vec<(usize, Vec<String>)>);
+pub type CsvRows = (Vec<String>, Vec<(usize, Vec<String>)>);
 
-fn read(path: &Path) -> Result<Table> {
+/// Reads a CSV file the harness wrote: the header and every row as text cells with its
+/// line number (rows may differ in width). The one reader of output CSV files: golden
+/// comparison, [`crate::cases::Table`] and the studies built on it use it.
+pub fn read_csv(path: &Path) -> Result<CsvRows> {
     let mut rd = csv::ReaderBuilder::new()
         .flexible(true)
         .from_path(path)
@@ -116,8 +119,8 @@ pub fn compare_csv(
     tol: Tolerance,
     limit: usize,
 ) -> Result<Vec<Mismatch>> {
-    let (gh, grows) = read(golden)?;
-    let (ah, arows) = read(actual)?;
+    let (gh, grows) = read_csv(golden)?;
+    let (ah, arows) = read_csv(actual)?;
     let whole = |expected: String, actual_s: String| Mismatch {
         file: actual.to_path_buf(),
         row: None,

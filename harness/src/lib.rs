@@ -29,6 +29,7 @@
 
 pub mod cases;
 pub mod error;
+pub mod exact;
 pub mod export;
 pub mod golden;
 pub mod info;

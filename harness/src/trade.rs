@@ -1,4 +1,4 @@
-//! `debrisflow trade [--quick] [--out DIR]`: the accuracy–cost trade study (issue 7).
+//! `debrisflow trade [--quick] [--out DIR]`: the accuracy–cost trade study.
 //!
 //! Sweeps (not the full Cartesian product, see `docs/trade.md`):
 //! - **precision × mesh** (f64, f32, fast32 × three or more resolutions) on every case;
@@ -19,39 +19,34 @@
 //!   (`error`), the front position (largest x with H > 1 mm) error in m, and the mean
 //!   particle-centre distance in m.
 //!
-//! Cost: wall time of the time loop (mesh and buffers excluded for the small cases; the
-//! whole `run::run` for Exp 2), steps (fluid steps, or DEM sub-steps for the DEM cases),
-//! and, in the full study where `valgrind` is installed, the callgrind instruction count
-//! of a few points (the process runs itself with `DEBRISFLOW_TRADE_POINT=<index>`).
+//! Every point is a [`Scene`] run by [`run::run`] (the code behind `debrisflow run`) into
+//! a scratch directory, and its error is computed from the `nodes.csv` and
+//! `particles.csv` that run writes (read by [`crate::cases`]), against [`crate::exact`]
+//! or, for Exp 2, against the reference run's depth sampled with [`PointLocator`]. The
+//! small cases are scenes built here: a `[mesh.strip]` (re-cut along '/' diagonals for
+//! the dam breaks, Thacker and the incline), with the bed, the initial state and, for the
+//! frictionless cases, Manning n = 0 (which a scene file cannot ask for) set on the
+//! resolved scene.
 //!
-//! The exact solutions, meshes and DEM terrains are the test suite's own
-//! (`tests/support/{exact,grid,dem_scenes}.rs`, included by path, not moved).
+//! Cost: wall time of the kernel work in the time loop (the fluid, DEM and coupling parts
+//! of [`RunSummary::split_s`]) for the small cases, of the whole run for Exp 2; steps
+//! (fluid steps; for the DEM cases the DEM sub-steps the factor sets, ⌈Δt/(f t_c)⌉ per
+//! host step); and, in the full study where `valgrind` is installed, the callgrind
+//! instruction count of a few points (the process runs itself with
+//! `DEBRISFLOW_TRADE_POINT=<index>`).
 
-// Node arrays of the mesh and the fluid are indexed by the same node number.
+// Nodal arrays of a mesh and of the runs on it are indexed by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-#[allow(dead_code)]
-#[path = "../../tests/support/dem_scenes.rs"]
-mod dem_scenes;
-#[allow(dead_code)]
-#[path = "../../tests/support/exact.rs"]
-mod exact;
-#[allow(dead_code)]
-#[path = "../../tests/support/grid.rs"]
-mod grid;
-
+use crate::cases::{self, Nodes, Table};
+use crate::exact;
+use crate::mesh_io::{HostMesh, PointLocator};
 use crate::output::csvfmt::{Cell, CsvTable};
 use crate::output::png::{line_plot, Series};
-use crate::run::{self, RunOptions};
+use crate::run::{self, RunOptions, RunSummary};
 use crate::scene::{Precision, Scene};
-use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, NewParticle, Stiffness};
-use debrisflow_kernel::fluid::{Fluid, FluidParams, Forcing};
-use debrisflow_kernel::mesh::Mesh;
-use debrisflow_kernel::real::Fast32;
+use debrisflow_kernel::dem::forces::contact_duration;
 use debrisflow_kernel::rheology::Rheology;
-use debrisflow_kernel::Real;
-use dem_scenes::{DemBuffers, FlatPlane, InclinedPlane, UniformFlow};
-use grid::{rect, Diagonal, Grid};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -66,14 +61,14 @@ pub struct Point {
     /// Case name (`ritter`, `stoker`, `thacker`, `bingham`, `dem-impact`, `dem-incline`,
     /// `exp2`).
     pub case: &'static str,
-    /// Which sweep it belongs to (`precision-mesh`, `courant`, `lumping`, `substep`).
+    /// Which sweep it belongs to (`precision-mesh`, `courant`, `lumping`, `substep`,
+    /// `combination`).
     pub sweep: &'static str,
     /// Scalar backend.
     pub precision: Precision,
-    /// Resolution label (`nx=200`, `N=50`, `h=0.02`) and its number (cells along x, or
-    /// 1/h for Exp 2).
+    /// Resolution label (`nx=200`, `N=50`, `h=0.02`).
     pub mesh: String,
-    /// Resolution as a number (larger = finer).
+    /// Resolution as a number (cells along x, or 1/h for Exp 2; larger = finer).
     pub resolution: f64,
     /// Courant number.
     pub courant: f64,
@@ -104,7 +99,7 @@ pub struct Point {
 impl Point {
     /// Whether the run completed.
     pub fn ok(&self) -> bool {
-        self.status.starts_with("ok") && self.error.is_finite()
+        self.status == "ok" && self.error.is_finite()
     }
 }
 
@@ -117,282 +112,377 @@ struct Outcome {
 }
 
 impl Outcome {
-    fn failed(msg: String, steps: u64, wall_s: f64) -> Self {
+    fn failed(msg: String) -> Self {
         Outcome {
             error: f64::NAN,
-            steps,
-            wall_s,
+            steps: 0,
+            wall_s: 0.0,
             status: msg,
         }
     }
 }
 
-macro_rules! by_prec {
-    ($p:expr, $f:ident ( $($a:expr),* )) => {
-        match $p {
-            Precision::F64 => $f::<f64>($($a),*),
-            Precision::F32 => $f::<f32>($($a),*),
-            Precision::Fast32 => $f::<Fast32>($($a),*),
-        }
+// ---------------------------------------------------------------- scenes and runs
+
+/// Runs `sc` in precision `prec` into `dir`: the summary, or the run's error as text.
+fn run_in(sc: &Scene, prec: Precision, dir: &Path) -> Result<RunSummary, String> {
+    let opt = RunOptions {
+        out: dir.to_path_buf(),
+        precision: Some(prec),
+        until: None,
+        quiet: true,
     };
+    run::run(sc, &opt, &AtomicBool::new(false)).map_err(|e| e.to_string())
 }
 
-// ---------------------------------------------------------------- fluid cases
-
-fn with_fluid<R: Real, T>(
-    grid: &Grid,
-    zb: &[f64],
-    params: FluidParams<R>,
-    f: impl FnOnce(&mut Fluid<'_, R>) -> T,
+/// Runs `sc` into `dir`, hands the summary and the directory to `read`, and removes the
+/// directory.
+fn run_and_read<T>(
+    sc: &Scene,
+    prec: Precision,
+    dir: &Path,
+    read: impl FnOnce(&RunSummary, &Path) -> Result<T, String>,
 ) -> Result<T, String> {
-    let (x, y) = grid.coords::<R>();
-    let z: Vec<R> = zb.iter().map(|&v| R::from_f64(v)).collect();
-    let ml = Mesh::<R>::storage_len(grid.nodes(), grid.elems());
-    let mut mr = vec![R::ZERO; ml.reals];
-    let mut mu = vec![0u32; ml.indices];
-    let mesh = Mesh::new_checked(&x, &y, &z, &grid.tri, &grid.tags, &mut mr, &mut mu)
-        .map_err(|e| e.to_string())?;
-    let fl = Fluid::<R>::storage_len(grid.nodes(), grid.elems());
-    let mut fr = vec![R::ZERO; fl.reals];
-    let mut fu = vec![0u32; fl.indices];
-    let mut fluid = Fluid::new(&mesh, params, &mut fr, &mut fu).map_err(|e| e.to_string())?;
-    Ok(f(&mut fluid))
+    let r = run_in(sc, prec, dir).and_then(|s| read(&s, dir));
+    let _ = std::fs::remove_dir_all(dir);
+    r
 }
 
-/// Adaptive steps from `t` to `t_end`; (t reached, steps) or the kernel's error. A depth
-/// that is negative or non-finite after a step is reported as a failure too.
-fn run_to<R: Real>(fl: &mut Fluid<'_, R>, mut t: f64, t_end: f64) -> Result<(f64, u64), String> {
-    let forcing = Forcing::<R>::default();
-    let tol = (64.0 * R::EPSILON.to_f64()).max(1e-12) * t_end.abs().max(1.0);
-    let mut n = 0u64;
-    while t < t_end - tol {
-        let l = fl
-            .advance(R::from_f64(t), R::from_f64(t_end), &forcing)
-            .map_err(|e| e.to_string())?;
-        t += l.dt_s;
-        n += 1;
-        if !(l.min_depth_m >= 0.0) || !l.volume_m3.is_finite() {
-            return Err(format!(
-                "bad state after step {n} (min depth {})",
-                l.min_depth_m
-            ));
-        }
-        if n > 5_000_000 {
-            return Err("more than 5e6 steps".into());
+/// Wall time of the kernel work in a run's time loop (fluid, DEM, coupling), s.
+fn loop_s(s: &RunSummary) -> f64 {
+    s.split_s[0] + s.split_s[1] + s.split_s[3]
+}
+
+/// Scene text of the rectangle `[x0, x1] × [y0, y1]` of `nx × ny` cells, its four sides
+/// one wall tag, with the `[fluid]` table `fluid` and further tables `extra`, run to
+/// `end` s with outputs every `dt_out` s and no pictures.
+#[allow(clippy::too_many_arguments)]
+fn strip_toml(
+    name: &str,
+    [x0, x1, y0, y1]: [f64; 4],
+    nx: usize,
+    ny: usize,
+    fluid: &str,
+    extra: &str,
+    end: f64,
+    dt_out: f64,
+) -> String {
+    let (lx, ly) = (x1 - x0, y1 - y0);
+    format!(
+        "name = \"trade-{name}\"\n\n\
+         [mesh.strip]\nx0 = {x0:?}\ny0 = {y0:?}\nlx = {lx:?}\nly = {ly:?}\nnx = {nx}\nny = {ny}\n\
+         left = \"wall\"\nright = \"wall\"\nbottom = \"wall\"\ntop = \"wall\"\n\n\
+         [fluid]\n{fluid}\n{extra}\n\
+         [run]\nend_time = {end:?}\noutput_interval = {dt_out:?}\n\n\
+         [output]\nvtk = false\npng = false\nasc = false\n"
+    )
+}
+
+/// Resolves scene text written here.
+fn scene_from(name: &str, text: &str) -> Result<Scene, String> {
+    Scene::from_toml(Path::new(&format!("<trade>/{name}.toml")), text).map_err(|e| e.to_string())
+}
+
+/// The `[fluid]` table of the frictionless cases: the law is replaced by Manning n = 0
+/// ([`frictionless`]) once the scene is resolved; walls slip fully.
+fn frictionless_fluid(h_min: f64) -> String {
+    format!(
+        "rheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.01\nh_min = {h_min:?}\nwall_slip = 1.0\n"
+    )
+}
+
+/// Sets the scene's law to Manning n = 0: the kernel's friction factor is then exactly 1,
+/// pure shallow water.
+fn frictionless(sc: &mut Scene) {
+    sc.fluid.rheology = Rheology::manning(1000.0, 0.0);
+}
+
+/// Re-cuts every cell of a [`crate::mesh_io::generate::strip`] mesh (nodes row by row,
+/// two triangles per cell in cell order) along its '/' diagonal, lower left to upper
+/// right, as the fluid tests' dam-break meshes are cut. The boundary edges are unchanged.
+fn slash_diagonals(mesh: &mut HostMesh, nx: usize, ny: usize) {
+    let id = |i: usize, j: usize| (j * (nx + 1) + i) as u32;
+    mesh.triangles.clear();
+    for j in 0..ny {
+        for i in 0..nx {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            mesh.triangles.push([a, b, c]);
+            mesh.triangles.push([a, c, d]);
         }
     }
-    Ok((t, n))
 }
 
-fn rel_l1<R: Real>(fl: &Fluid<'_, R>, exact: impl Fn(f64, f64) -> f64) -> f64 {
-    let m = fl.mesh();
-    let (x, y, ml, h) = (m.x(), m.y(), m.lumped_area(), fl.depth());
+/// Lumped areas M_L of the nodes (a third of each triangle's area), m².
+fn lumped_areas(m: &HostMesh) -> Vec<f64> {
+    let mut a = vec![0.0; m.node_count()];
+    for (t, tri) in m.triangles.iter().enumerate() {
+        let third = m.signed_area(t).abs() / 3.0;
+        for &k in tri {
+            a[k as usize] += third;
+        }
+    }
+    a
+}
+
+/// Σ M_L |H − H_ex| / Σ M_L H_ex over the nodes of a run's `nodes.csv`.
+fn rel_l1(nodes: &Nodes, ml: &[f64], exact: impl Fn(f64, f64) -> f64) -> f64 {
     let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..h.len() {
-        let he = exact(x[i].to_f64(), y[i].to_f64());
-        num += ml[i].to_f64() * (h[i].to_f64() - he).abs();
-        den += ml[i].to_f64() * he;
+    for i in 0..nodes.h.len() {
+        let he = exact(nodes.x[i], nodes.y[i]);
+        num += ml[i] * (nodes.h[i] - he).abs();
+        den += ml[i] * he;
     }
     num / den
 }
 
-fn params<R: Real>(h_min: f64, cr: f64, e: f64) -> FluidParams<R> {
-    FluidParams {
-        h_min: R::from_f64(h_min),
-        courant: R::from_f64(cr),
-        lumping: R::from_f64(e),
-        ..FluidParams::default()
+// ---------------------------------------------------------------- fluid cases
+
+/// A small fluid case: its scene (Cr 0.5, e 0.8 until the sweep sets them) with the bed
+/// and the initial state in place, and the exact depth H(x, y, t), m.
+struct FluidCase {
+    scene: Scene,
+    exact: Box<dyn Fn(f64, f64, f64) -> f64>,
+}
+
+/// The dam-break strip `[0, lx] × [0, 4 lx/nx]` (`nx × 4` cells), with its initial depth
+/// `h0(x)`, m.
+fn strip_case(
+    name: &str,
+    lx: f64,
+    nx: usize,
+    slash: bool,
+    fluid: &str,
+    end: f64,
+    h0: impl Fn(f64) -> f64,
+) -> Result<Scene, String> {
+    let b = [0.0, lx, 0.0, lx * 4.0 / nx as f64];
+    let mut sc = scene_from(name, &strip_toml(name, b, nx, 4, fluid, "", end, end))?;
+    if slash {
+        slash_diagonals(&mut sc.mesh, nx, 4);
     }
+    for i in 0..sc.mesh.node_count() {
+        sc.initial.h[i] = h0(sc.mesh.x[i]);
+    }
+    Ok(sc)
 }
 
-/// Drives a fluid case: initial state, run to `t_end`, error from the final state.
-fn fluid_case<R: Real>(
-    g: &Grid,
-    zb: &[f64],
-    p: FluidParams<R>,
-    init: impl Fn(usize) -> (f64, f64, f64),
-    t_end: f64,
-    err: impl Fn(&Fluid<'_, R>, f64) -> f64,
-) -> Outcome {
-    let r = with_fluid(g, zb, p, |fl| {
-        let (h, qx, qy) = fl.state_mut();
-        for i in 0..h.len() {
-            let (a, b, c) = init(i);
-            h[i] = R::from_f64(a);
-            qx[i] = R::from_f64(b);
-            qy[i] = R::from_f64(c);
-        }
-        let w = Instant::now();
-        let r = run_to(fl, 0.0, t_end);
-        let wall = w.elapsed().as_secs_f64();
-        match r {
-            Ok((t, n)) => Outcome {
-                error: err(fl, t),
-                steps: n,
-                wall_s: wall,
-                status: "ok".into(),
-            },
-            Err(m) => Outcome::failed(m, 0, wall),
-        }
-    });
-    r.unwrap_or_else(|m| Outcome::failed(m, 0, 0.0))
-}
-
-fn strip(nx: usize, lx: f64, diag: Diagonal) -> Grid {
-    rect([0.0, lx, 0.0, lx * 4.0 / nx as f64], nx, 4, diag, [0; 4])
-}
-
-fn ritter<R: Real>(nx: usize, cr: f64, e: f64) -> Outcome {
-    let g = strip(nx, 1.0, Diagonal::Slash);
-    let zb = vec![0.0; g.nodes()];
-    let xs = g.x.clone();
-    fluid_case::<R>(
-        &g,
-        &zb,
-        params(1e-3, cr, e),
-        |i| (if xs[i] <= 0.5 { 1.0 } else { 0.0 }, 0.0, 0.0),
+/// Ritter's dry-bed dam break: 1 m of water left of x = 0.5 m, 0.05 s.
+fn ritter(nx: usize) -> Result<FluidCase, String> {
+    let mut scene = strip_case(
+        "ritter",
+        1.0,
+        nx,
+        true,
+        &frictionless_fluid(1e-3),
         0.05,
-        |fl, t| rel_l1(fl, |x, _| exact::ritter(x, t, 1.0, 0.5, G).0),
-    )
-}
-
-fn stoker<R: Real>(nx: usize, cr: f64, e: f64) -> Outcome {
-    let g = strip(nx, 1.0, Diagonal::Slash);
-    let zb = vec![0.0; g.nodes()];
-    let xs = g.x.clone();
-    fluid_case::<R>(
-        &g,
-        &zb,
-        params(1e-3, cr, e),
-        |i| (if xs[i] <= 0.5 { 1.0 } else { 0.1 }, 0.0, 0.0),
-        0.1,
-        |fl, t| {
-            rel_l1(fl, |x, _| {
-                exact::stoker(x, t, 1.0, 0.1, 0.5, G, exact::StokerSystem::ShallowWater).0
-            })
+        |x| {
+            if x <= 0.5 {
+                1.0
+            } else {
+                0.0
+            }
         },
-    )
+    )?;
+    frictionless(&mut scene);
+    Ok(FluidCase {
+        scene,
+        exact: Box::new(|x, _, t| exact::ritter(x, t, 1.0, 0.5, G).0),
+    })
 }
 
-fn thacker<R: Real>(n: usize, cr: f64, e: f64) -> Outcome {
+/// Stoker's wet-bed dam break: 1 m against 0.1 m at x = 0.5 m, 0.1 s.
+fn stoker(nx: usize) -> Result<FluidCase, String> {
+    let mut scene = strip_case(
+        "stoker",
+        1.0,
+        nx,
+        true,
+        &frictionless_fluid(1e-3),
+        0.1,
+        |x| {
+            if x <= 0.5 {
+                1.0
+            } else {
+                0.1
+            }
+        },
+    )?;
+    frictionless(&mut scene);
+    Ok(FluidCase {
+        scene,
+        exact: Box::new(|x, _, t| {
+            exact::stoker(x, t, 1.0, 0.1, 0.5, G, exact::StokerSystem::ShallowWater).0
+        }),
+    })
+}
+
+/// Thacker's planar oscillation in the paraboloid of a = 1 m, h0 = 0.1 m, σ = 0.5 m on
+/// `[-2, 2]²` (`n × n` cells), one period.
+fn thacker(n: usize) -> Result<FluidCase, String> {
     let (a, h0, sigma) = (1.0, 0.1, 0.5);
     let period = 2.0 * PI / exact::thacker_omega(a, h0, G);
-    let g = rect([-2.0, 2.0, -2.0, 2.0], n, n, Diagonal::Slash, [0; 4]);
-    let zb: Vec<f64> = (0..g.nodes())
-        .map(|i| exact::thacker_bed(g.x[i], g.y[i], a, h0))
-        .collect();
-    let (xs, ys) = (g.x.clone(), g.y.clone());
-    fluid_case::<R>(
-        &g,
-        &zb,
-        params(1e-4, cr, e),
-        |i| {
-            let (h, u, v) = exact::thacker(xs[i], ys[i], 0.0, a, h0, sigma, G);
-            (h, h * u, h * v)
-        },
+    let b = [-2.0, 2.0, -2.0, 2.0];
+    let text = strip_toml(
+        "thacker",
+        b,
+        n,
+        n,
+        &frictionless_fluid(1e-4),
+        "",
         period,
-        |fl, t| rel_l1(fl, |x, y| exact::thacker(x, y, t, a, h0, sigma, G).0),
-    )
-}
-
-/// The 1D prototype's slump: a 0.1 m × 0.2 m lock of Bingham mud (k = τy/(ρg) = 5 mm)
-/// against the left wall of a flat strip, 8 s, against √(2k(x_f − x)).
-fn bingham<R: Real>(nx: usize, cr: f64, e: f64) -> Outcome {
-    let (rho, k, nu) = (1410.0, 0.005, 0.01);
-    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0 * k).sqrt())).powf(2.0 / 3.0);
-    let g = strip(nx, 0.6, Diagonal::Alternating);
-    let zb = vec![0.0; g.nodes()];
-    let mut p = params::<R>(1e-4, cr, e);
-    p.rheology = Some(Rheology::bingham(
-        R::from_f64(rho),
-        R::from_f64(nu * rho),
-        R::from_f64(k * rho * G),
-        R::ZERO,
-    ));
-    let xs = g.x.clone();
-    fluid_case::<R>(
-        &g,
-        &zb,
-        p,
-        |i| (if xs[i] <= 0.2 { 0.1 } else { 0.0 }, 0.0, 0.0),
-        8.0,
-        |fl, _| rel_l1(fl, |x, _| exact::bingham_flat(x, xf, k)),
-    )
-}
-
-// ---------------------------------------------------------------- DEM cases
-
-/// Chung & Ooi test 1 (glass, R = 10 mm, ±10 m/s) with the linear spring of the same
-/// maximum overlap, K_N = 3.12e7 N/m, e = 0.5, no gravity.
-fn dem_impact<R: Real>(factor: f64) -> Outcome {
-    let (r, rho, v, e, k) = (0.01, 2800.0, 10.0, 0.5, 3.12e7);
-    let m = rho * 4.0 / 3.0 * PI * r * r * r;
-    let m_star = m / 2.0;
-    let ln_e: f64 = f64::ln(e);
-    let zeta = -ln_e / (PI * PI + ln_e * ln_e).sqrt();
-    let tc = PI / ((k / m_star).sqrt() * (1.0 - zeta * zeta).sqrt());
-    let f = R::from_f64;
-    let mut p = DemParams::new(Stiffness::Constant { k_n: f(k) }, f(e));
-    p.gravity = R::ZERO;
-    p.substep_factor = f(factor);
-    let mut buf = DemBuffers::<R, 16>::new(DemLayout::new(2, 64));
-    let mut dem: Dem<'_, R, 16> = match buf.dem(p) {
-        Ok(d) => d,
-        Err(e) => return Outcome::failed(e.to_string(), 0, 0.0),
-    };
-    let plane = FlatPlane::<R>::new(-100.0, 1e3);
-    let dry = UniformFlow::<R>::dry();
-    let gap0 = 0.2 * v * tc;
-    for (x, vx) in [(-(r + gap0 / 2.0), v), (r + gap0 / 2.0, -v)] {
-        if let Err(e) = dem.insert(
-            &plane,
-            NewParticle {
-                position: [f(x), R::ZERO, R::ZERO],
-                velocity: [f(vx), R::ZERO, R::ZERO],
-                radius: f(r),
-                density: f(rho),
-                element_hint: 0,
-            },
-        ) {
-            return Outcome::failed(e.to_string(), 0, 0.0);
-        }
+        period,
+    );
+    let mut scene = scene_from("thacker", &text)?;
+    slash_diagonals(&mut scene.mesh, n, n);
+    frictionless(&mut scene);
+    for i in 0..scene.mesh.node_count() {
+        let (x, y) = (scene.mesh.x[i], scene.mesh.y[i]);
+        scene.mesh.z[i] = exact::thacker_bed(x, y, a, h0);
+        let (h, u, v) = exact::thacker(x, y, 0.0, a, h0, sigma, G);
+        scene.initial.h[i] = h;
+        scene.initial.u[i] = u;
+        scene.initial.v[i] = v;
     }
-    // One host step of 3 t_c holds the whole contact (it starts after 0.1 t_c), so the
-    // sub-step is the factor's own.
-    let w = Instant::now();
-    let sub = match dem.advance(&plane, &dry, f(3.0 * tc), R::ZERO) {
-        Ok(rep) => rep.substeps as u64,
-        Err(e) => return Outcome::failed(e.to_string(), 0, w.elapsed().as_secs_f64()),
+    Ok(FluidCase {
+        scene,
+        exact: Box::new(move |x, y, t| exact::thacker(x, y, t, a, h0, sigma, G).0),
+    })
+}
+
+/// A 0.1 m × 0.2 m lock of Bingham mud (k = τy/(ρg) = 5 mm) against the left wall of a
+/// flat 0.6 m strip (checkerboard cells), 8 s, against the arrested deposit
+/// √(2k(x_f − x)).
+fn bingham(nx: usize) -> Result<FluidCase, String> {
+    let (rho, k, nu): (f64, f64, f64) = (1410.0, 0.005, 0.01);
+    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0 * k).sqrt())).powf(2.0 / 3.0);
+    let fluid = format!(
+        "rheology = \"bingham\"\ndensity = {rho:?}\nviscosity = {:?}\nyield_stress = {:?}\nh_min = 1e-4\nwall_slip = 1.0\n",
+        nu * rho,
+        k * rho * G
+    );
+    let scene = strip_case("bingham", 0.6, nx, false, &fluid, 8.0, |x| {
+        if x <= 0.2 {
+            0.1
+        } else {
+            0.0
+        }
+    })?;
+    Ok(FluidCase {
+        scene,
+        exact: Box::new(move |x, _, _| exact::bingham_flat(x, xf, k)),
+    })
+}
+
+/// Runs a fluid case at Courant number `cr` and lumping `e`; the error is the relative
+/// L1 of the final depth against the exact one at the time reached.
+fn fluid_point(case: &FluidCase, prec: Precision, cr: f64, e: f64, dir: &Path) -> Outcome {
+    let mut sc = case.scene.clone();
+    sc.fluid.courant = cr;
+    sc.fluid.lumping = e;
+    let ml = lumped_areas(&sc.mesh);
+    let r = run_and_read(&sc, prec, dir, |s, d| Ok((s.clone(), Nodes::read(d)?)));
+    let (s, nodes) = match r {
+        Ok(v) => v,
+        Err(m) => return Outcome::failed(m),
     };
-    let wall = w.elapsed().as_secs_f64();
-    let vrel = dem.velocity(1).unwrap_or([R::ZERO; 3])[0].to_f64()
-        - dem.velocity(0).unwrap_or([R::ZERO; 3])[0].to_f64();
-    let ratio = vrel / (2.0 * v);
+    if let Some(i) = nodes.h.iter().position(|h| !(*h >= 0.0 && h.is_finite())) {
+        return Outcome::failed(format!("bad final state: H = {} at node {i}", nodes.h[i]));
+    }
     Outcome {
-        error: (ratio / e - 1.0).abs(),
-        steps: sub,
-        wall_s: wall,
+        error: rel_l1(&nodes, &ml, |x, y| (case.exact)(x, y, s.t)),
+        steps: s.steps as u64,
+        wall_s: loop_s(&s),
         status: "ok".into(),
     }
 }
 
+// ---------------------------------------------------------------- DEM cases
+
+/// The `[fluid]` table of the dry DEM cases (no fluid anywhere; the law is never used).
+const DRY_FLUID: &str =
+    "rheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.01\nh_min = 1e-3\n";
+
+/// `[particles]` and `[dem]` tables: spheres of diameter `d` m and density `rho` kg/m³
+/// at the given centres (m) and velocities (m/s), linear spring `k` N/m, restitution
+/// `e`, friction `mu` (particles and bed), `1/factor` DEM steps per contact duration.
+fn dem_tables(
+    spheres: &[([f64; 3], [f64; 3])],
+    d: f64,
+    rho: f64,
+    k: f64,
+    e: f64,
+    mu: f64,
+    factor: f64,
+) -> String {
+    let mut s = format!("[particles]\ndensity = {rho:?}\nlist = [\n");
+    for (p, v) in spheres {
+        let _ = writeln!(
+            s,
+            "  {{ x = {:?}, y = {:?}, z = {:?}, d = {d:?}, velocity = [{:?}, {:?}, {:?}] }},",
+            p[0], p[1], p[2], v[0], v[1], v[2]
+        );
+    }
+    let _ = write!(
+        s,
+        "]\n\n[dem]\nstiffness = {k:?}\nrestitution = {e:?}\nfriction = {mu:?}\nsubstep_factor = {:?}\n\n",
+        1.0 / factor
+    );
+    s
+}
+
+/// DEM sub-steps of `host_steps` host steps of `dt` s each when the contact duration
+/// `tc` alone limits the sub-step `factor × tc` (no fluid): ⌈dt/(factor tc)⌉ each.
+fn dem_substeps(host_steps: u64, dt: f64, factor: f64, tc: f64) -> u64 {
+    host_steps * (dt / (factor * tc)).ceil() as u64
+}
+
+/// Chung & Ooi test 1 (glass, R = 10 mm, ±10 m/s) with the linear spring of the same
+/// maximum overlap, K_N = 3.12e7 N/m, e = 0.5. The spheres fly level 0.5 m above a flat
+/// bed, so gravity moves both alike and leaves the head-on contact alone; they start
+/// 0.3 v t_c apart (clear of the release clearance of 1 % of R). One host step of
+/// 3.0005 t_c holds the whole contact; the 0.0005 t_c (half the smallest factor of the
+/// sweep) keeps it from being a whole number of sub-steps, whose count would then depend
+/// on the last bit of the precision.
+fn dem_impact(prec: Precision, factor: f64, dir: &Path) -> Outcome {
+    let (r, rho, v, e, k) = (0.01, 2800.0, 10.0, 0.5, 3.12e7);
+    let m = rho * 4.0 / 3.0 * PI * r * r * r;
+    let tc = contact_duration(k, m / 2.0, f64::ln(e));
+    let end = 3.0005 * tc;
+    let x0 = r + 0.3 * v * tc / 2.0;
+    let spheres = [
+        ([-x0, 0.0, 0.5], [v, 0.0, 0.0]),
+        ([x0, 0.0, 0.5], [-v, 0.0, 0.0]),
+    ];
+    let extra = dem_tables(&spheres, 2.0 * r, rho, k, e, 0.5, factor);
+    let b = [-0.5, 0.5, -0.5, 0.5];
+    let text = strip_toml("dem-impact", b, 2, 2, DRY_FLUID, &extra, end, end);
+    let sc = match scene_from("dem-impact", &text) {
+        Ok(s) => s,
+        Err(m) => return Outcome::failed(m),
+    };
+    let r = run_and_read(&sc, prec, dir, |s, d| {
+        let vx = Table::read(&d.join("particles.csv"))?.col("vx")?;
+        Ok((loop_s(s), vx))
+    });
+    match r {
+        Ok((wall_s, vx)) if vx.len() == 2 => Outcome {
+            error: ((vx[1] - vx[0]) / (2.0 * v) / e - 1.0).abs(),
+            steps: dem_substeps(1, end, factor, tc),
+            wall_s,
+            status: "ok".into(),
+        },
+        Ok((_, vx)) => Outcome::failed(format!("{} particles at the end, not 2", vx.len())),
+        Err(m) => Outcome::failed(m),
+    }
+}
+
 /// A marble (R = 12.5 mm, K_N = 1e6 N/m, μ = 0.4) sliding down tan θ = 2μ on
-/// 2 × 20 × 20 triangles; mean acceleration over t = 0.2 … 0.9 s against g(sin θ − μ cos θ).
-fn dem_incline<R: Real>(factor: f64) -> Outcome {
+/// 2 × 20 × 20 triangles of `[-1, 1]²`, in host steps of 10 ms; mean acceleration
+/// between t = 0.2 s and 0.9 s (two runs) against g(sin θ − μ cos θ).
+fn dem_incline(prec: Precision, factor: f64, dir: &Path) -> Outcome {
     let (r, rho, k, mu) = (0.0125, 2500.0, 1e6, 0.4);
     let theta = (2.0f64 * mu).atan();
     let a_exact = G * (theta.sin() - mu * theta.cos());
-    let f = R::from_f64;
-    let mut p = DemParams::new(Stiffness::Constant { k_n: f(k) }, f(0.5));
-    p.mu_bed = f(mu);
-    p.substep_factor = f(factor);
-    let mut buf = DemBuffers::<R, 16>::new(DemLayout::new(1, 16));
-    let mut dem: Dem<'_, R, 16> = match buf.dem(p) {
-        Ok(d) => d,
-        Err(e) => return Outcome::failed(e.to_string(), 0, 0.0),
-    };
-    let plane = InclinedPlane::<R>::new(theta, 1.0, 20);
-    let dry = UniformFlow::<R>::dry();
     let m = rho * 4.0 / 3.0 * PI * r * r * r;
     let delta = m * G * theta.cos() / k;
     let n = [theta.sin(), 0.0, theta.cos()];
@@ -400,43 +490,32 @@ fn dem_incline<R: Real>(factor: f64) -> Outcome {
     let x0 = -0.9;
     let base = [x0, 0.03, -x0 * theta.tan()];
     let p0 = [0, 1, 2].map(|i| base[i] + n[i] * (r - delta));
-    if let Err(e) = dem.insert(
-        &plane,
-        NewParticle {
-            position: p0.map(f),
-            velocity: [R::ZERO; 3],
-            radius: f(r),
-            density: f(rho),
-            element_hint: 0,
+    let extra = dem_tables(&[(p0, [0.0; 3])], 2.0 * r, rho, k, 0.5, mu, factor);
+    let speed_at = |end: f64| -> Result<(f64, f64), String> {
+        let b = [-1.0, 1.0, -1.0, 1.0];
+        let text = strip_toml("dem-incline", b, 20, 20, DRY_FLUID, &extra, end, 0.01);
+        let mut sc = scene_from("dem-incline", &text)?;
+        slash_diagonals(&mut sc.mesh, 20, 20);
+        let slope = -theta.tan();
+        for i in 0..sc.mesh.node_count() {
+            sc.mesh.z[i] = slope * sc.mesh.x[i];
+        }
+        run_and_read(&sc, prec, &dir.join(format!("t{end}")), |sum, d| {
+            let t = Table::read(&d.join("particles.csv"))?;
+            let v = [t.col("vx")?, t.col("vy")?, t.col("vz")?];
+            let vs = (0..3).map(|i| v[i].first().copied().unwrap_or(f64::NAN) * s[i]);
+            Ok((vs.sum(), loop_s(sum)))
+        })
+    };
+    let tc = contact_duration(k, m / 2.0, f64::ln(0.5));
+    match (speed_at(0.2), speed_at(0.9)) {
+        (Ok((v02, _)), Ok((v09, wall_s))) => Outcome {
+            error: ((v09 - v02) / 0.7 / a_exact - 1.0).abs(),
+            steps: dem_substeps(90, 0.01, factor, tc),
+            wall_s,
+            status: "ok".into(),
         },
-    ) {
-        return Outcome::failed(e.to_string(), 0, 0.0);
-    }
-    let dt = 0.01;
-    let (mut t, mut sub) = (0.0, 0u64);
-    let (mut v02, mut v09) = (f64::NAN, f64::NAN);
-    let w = Instant::now();
-    for step in 1..=90 {
-        match dem.advance(&plane, &dry, f(dt), f(t)) {
-            Ok(rep) => sub += rep.substeps as u64,
-            Err(e) => return Outcome::failed(e.to_string(), sub, w.elapsed().as_secs_f64()),
-        }
-        t += dt;
-        let v = dem.velocity(0).unwrap_or([R::ZERO; 3]);
-        let vs: f64 = (0..3).map(|i| v[i].to_f64() * s[i]).sum();
-        if step == 20 {
-            v02 = vs;
-        }
-        if step == 90 {
-            v09 = vs;
-        }
-    }
-    let a = (v09 - v02) / 0.7;
-    Outcome {
-        error: (a / a_exact - 1.0).abs(),
-        steps: sub,
-        wall_s: w.elapsed().as_secs_f64(),
-        status: "ok".into(),
+        (Err(m), _) | (_, Err(m)) => Outcome::failed(m),
     }
 }
 
@@ -462,182 +541,47 @@ fn exp2_scene(h: f64, end: f64) -> Result<Scene, String> {
 /// Final state of an Exp 2 run.
 #[derive(Clone, Debug)]
 struct Exp2State {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    h: Vec<f64>,
+    nodes: Nodes,
     particles: Vec<[f64; 3]>,
     steps: u64,
     wall_s: f64,
     split: [f64; 4],
-    retries: u32,
 }
 
-fn read_csv(path: &Path) -> Result<Vec<Vec<String>>, String> {
-    let s = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(s.lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|c| c.to_string()).collect())
-        .collect())
-}
-
-fn num(s: &str) -> f64 {
-    s.trim().parse().unwrap_or(f64::NAN)
-}
-
-/// Runs Exp 2. Work-around for a harness bug (`run.rs`: its end-of-run tolerance
-/// `1e-9 t_end` is below f32 resolution, so an f32 run whose accumulated time lands
-/// within an f32 ulp of the end asks the kernel for a step with `t_end == t` and fails
-/// with "expected t_end > t"): on that error the run is repeated with the end time
-/// moved by 1e-6 relative (at most 3 times); `retries` counts them.
+/// Runs Exp 2 into `dir` and reads its final state.
 fn exp2_run(sc: &Scene, prec: Precision, dir: &Path) -> Result<Exp2State, String> {
-    let mut last = String::new();
-    for k in 0..4 {
-        let mut sc = sc.clone();
-        sc.run.end_time *= 1.0 + 1e-6 * k as f64;
-        sc.run.output_interval = sc.run.end_time;
-        let opt = RunOptions {
-            out: dir.to_path_buf(),
-            precision: Some(prec),
-            until: None,
-            quiet: true,
-        };
-        match run::run(&sc, &opt, &AtomicBool::new(false)) {
-            Ok(s) => return exp2_read(dir, s, k),
-            Err(e) => {
-                last = e.to_string();
-                if !last.contains("t_end > t") {
-                    break;
-                }
-            }
-        }
-    }
-    let _ = std::fs::remove_dir_all(dir);
-    Err(last)
-}
-
-fn exp2_read(dir: &Path, s: run::RunSummary, retries: u32) -> Result<Exp2State, String> {
-    let nodes = read_csv(&dir.join("nodes.csv"))?;
-    let parts = read_csv(&dir.join("particles.csv"))?;
-    let _ = std::fs::remove_dir_all(dir);
-    Ok(Exp2State {
-        x: nodes.iter().map(|r| num(&r[1])).collect(),
-        y: nodes.iter().map(|r| num(&r[2])).collect(),
-        h: nodes.iter().map(|r| num(&r[4])).collect(),
-        particles: parts
-            .iter()
-            .map(|r| [num(&r[1]), num(&r[2]), num(&r[3])])
-            .collect(),
-        steps: s.steps as u64,
-        wall_s: s.wall_s,
-        split: s.split_s,
-        retries,
+    run_and_read(sc, prec, dir, |s, d| {
+        Ok(Exp2State {
+            nodes: Nodes::read(d)?,
+            particles: cases::particles(d)?
+                .iter()
+                .map(|p| [p.x, p.y, p.z])
+                .collect(),
+            steps: s.steps as u64,
+            wall_s: s.wall_s,
+            split: s.split_s,
+        })
     })
 }
 
-/// Point location in a triangle mesh through a uniform bucket grid.
-struct Locator<'a> {
-    x: &'a [f64],
-    y: &'a [f64],
-    tri: &'a [[u32; 3]],
-    x0: f64,
-    y0: f64,
-    cell: f64,
-    nx: usize,
-    ny: usize,
-    buckets: Vec<Vec<u32>>,
-}
-
-impl<'a> Locator<'a> {
-    fn new(x: &'a [f64], y: &'a [f64], tri: &'a [[u32; 3]]) -> Self {
-        let fold = |v: &[f64], f: fn(f64, f64) -> f64, i: f64| v.iter().copied().fold(i, f);
-        let (x0, x1) = (
-            fold(x, f64::min, f64::INFINITY),
-            fold(x, f64::max, -f64::INFINITY),
-        );
-        let (y0, y1) = (
-            fold(y, f64::min, f64::INFINITY),
-            fold(y, f64::max, -f64::INFINITY),
-        );
-        let cell = ((x1 - x0) * (y1 - y0) / tri.len().max(1) as f64).sqrt() * 2.0;
-        let nx = ((x1 - x0) / cell).ceil() as usize + 1;
-        let ny = ((y1 - y0) / cell).ceil() as usize + 1;
-        let mut buckets = vec![Vec::new(); nx * ny];
-        for (t, n) in tri.iter().enumerate() {
-            let xs = n.map(|k| x[k as usize]);
-            let ys = n.map(|k| y[k as usize]);
-            let i0 = ((xs.iter().copied().fold(f64::INFINITY, f64::min) - x0) / cell) as usize;
-            let i1 = ((xs.iter().copied().fold(-f64::INFINITY, f64::max) - x0) / cell) as usize;
-            let j0 = ((ys.iter().copied().fold(f64::INFINITY, f64::min) - y0) / cell) as usize;
-            let j1 = ((ys.iter().copied().fold(-f64::INFINITY, f64::max) - y0) / cell) as usize;
-            for i in i0..=i1.min(nx - 1) {
-                for j in j0..=j1.min(ny - 1) {
-                    buckets[i * ny + j].push(t as u32);
-                }
-            }
-        }
-        Locator {
-            x,
-            y,
-            tri,
-            x0,
-            y0,
-            cell,
-            nx,
-            ny,
-            buckets,
-        }
-    }
-
-    /// Linear interpolation of `field` at (px, py); None outside the mesh.
-    fn interpolate(&self, field: &[f64], px: f64, py: f64) -> Option<f64> {
-        let i = ((px - self.x0) / self.cell).floor();
-        let j = ((py - self.y0) / self.cell).floor();
-        if i < 0.0 || j < 0.0 || i as usize >= self.nx || j as usize >= self.ny {
-            return None;
-        }
-        for &t in &self.buckets[i as usize * self.ny + j as usize] {
-            let [a, b, c] = self.tri[t as usize].map(|k| k as usize);
-            let (xa, ya, xb, yb, xc, yc) = (
-                self.x[a], self.y[a], self.x[b], self.y[b], self.x[c], self.y[c],
-            );
-            let det = (yb - yc) * (xa - xc) + (xc - xb) * (ya - yc);
-            let wa = ((yb - yc) * (px - xc) + (xc - xb) * (py - yc)) / det;
-            let wb = ((yc - ya) * (px - xc) + (xa - xc) * (py - yc)) / det;
-            let wc = 1.0 - wa - wb;
-            let tol = -1e-9;
-            if wa >= tol && wb >= tol && wc >= tol {
-                return Some(wa * field[a] + wb * field[b] + wc * field[c]);
-            }
-        }
-        None
-    }
-}
-
-fn front_x(s: &Exp2State) -> f64 {
-    (0..s.h.len())
-        .filter(|&i| s.h[i] > 1e-3)
-        .map(|i| s.x[i])
-        .fold(f64::NEG_INFINITY, f64::max)
-}
-
-/// (depth L1 at the reference nodes, front error m, mean particle distance m).
+/// (depth L1 at the reference nodes, front error m, mean particle distance m) of `run`
+/// on the mesh of `sc` against `reference` with its lumped areas.
 fn exp2_errors(
     run: &Exp2State,
     sc: &Scene,
     reference: &Exp2State,
     ref_areas: &[f64],
 ) -> (f64, f64, f64) {
-    let loc = Locator::new(&sc.mesh.x, &sc.mesh.y, &sc.mesh.triangles);
-    let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..reference.h.len() {
-        let hr = reference.h[i];
+    let loc = PointLocator::new(&sc.mesh);
+    let (r, (mut num, mut den)) = (&reference.nodes, (0.0, 0.0));
+    for i in 0..r.h.len() {
         let hc = loc
-            .interpolate(&run.h, reference.x[i], reference.y[i])
-            .unwrap_or(0.0);
-        num += ref_areas[i] * (hc - hr).abs();
-        den += ref_areas[i] * hr;
+            .locate(r.x[i], r.y[i])
+            .map_or(0.0, |l| sc.mesh.interpolate(&l, &run.nodes.h));
+        num += ref_areas[i] * (hc - r.h[i]).abs();
+        den += ref_areas[i] * r.h[i];
     }
-    let front = (front_x(run) - front_x(reference)).abs();
+    let front = (run.nodes.front(1e-3) - r.front(1e-3)).abs();
     let np = run.particles.len().min(reference.particles.len()).max(1);
     let pd: f64 = run
         .particles
@@ -651,18 +595,160 @@ fn exp2_errors(
     (num / den, front, pd)
 }
 
-fn lumped_areas(sc: &Scene) -> Vec<f64> {
-    let m = &sc.mesh;
-    let mut a = vec![0.0; m.x.len()];
-    for t in &m.triangles {
-        let [p, q, r] = t.map(|k| k as usize);
-        let ar = 0.5
-            * ((m.x[q] - m.x[p]) * (m.y[r] - m.y[p]) - (m.x[r] - m.x[p]) * (m.y[q] - m.y[p])).abs();
-        for k in [p, q, r] {
-            a[k] += ar / 3.0;
-        }
+/// One Exp 2 run of the plan: its sweep, precision, cell size (m) and the settings it
+/// changes from the scene's.
+#[derive(Clone, Copy)]
+struct Exp2Job {
+    sweep: &'static str,
+    precision: Precision,
+    h: f64,
+    courant: Option<f64>,
+    lumping: Option<f64>,
+    steps_per_tc: Option<f64>,
+}
+
+/// Exp 2 settings of the plan: (levels h m, reference h, end time s).
+fn exp2_plan(quick: bool) -> (Vec<f64>, f64, f64) {
+    if quick {
+        (vec![0.04, 0.03], 0.02, 0.3)
+    } else {
+        (vec![0.03, 0.02, 0.015, 0.01], 0.0075, 0.5)
     }
-    a
+}
+
+/// The Exp 2 runs of the plan, in the order of the study's table.
+fn exp2_jobs(quick: bool) -> Vec<Exp2Job> {
+    let job = |sweep, precision, h| Exp2Job {
+        sweep,
+        precision,
+        h,
+        courant: None,
+        lumping: None,
+        steps_per_tc: None,
+    };
+    let mut v = Vec::new();
+    for h in exp2_plan(quick).0 {
+        v.extend(PRECISIONS.map(|p| job("precision-mesh", p, h)));
+    }
+    let hb = if quick { 0.03 } else { 0.02 };
+    let crs: &[f64] = if quick {
+        &[0.3, 1.0]
+    } else {
+        &[0.3, 0.75, 1.0, 1.5, 2.0]
+    };
+    for &cr in crs {
+        v.push(Exp2Job {
+            courant: Some(cr),
+            ..job("courant", Precision::F64, hb)
+        });
+    }
+    for e in [0.9, 1.0] {
+        v.push(Exp2Job {
+            lumping: Some(e),
+            ..job("lumping", Precision::F64, hb)
+        });
+    }
+    let spt: &[f64] = if quick {
+        &[5.0]
+    } else {
+        &[3.0, 5.0, 10.0, 50.0, 100.0]
+    };
+    for &s in spt {
+        v.push(Exp2Job {
+            steps_per_tc: Some(s),
+            ..job("substep", Precision::F64, hb)
+        });
+    }
+    // Combinations of the cheap settings found above (not a sweep: candidates for the
+    // recommendations).
+    let combos: &[(Precision, f64, f64, f64)] = if quick {
+        &[(Precision::F32, 0.03, 0.5, 5.0)]
+    } else {
+        &[
+            (Precision::F32, 0.01, 0.5, 5.0),
+            (Precision::F32, 0.015, 0.5, 5.0),
+            (Precision::F32, 0.02, 0.5, 5.0),
+            (Precision::F32, 0.03, 0.5, 3.0),
+            (Precision::F32, 0.03, 1.0, 3.0),
+            (Precision::Fast32, 0.03, 1.0, 3.0),
+        ]
+    };
+    for &(p, h, cr, s) in combos {
+        v.push(Exp2Job {
+            courant: Some(cr),
+            steps_per_tc: Some(s),
+            ..job("combination", p, h)
+        });
+    }
+    v
+}
+
+/// The Exp 2 reference run: (cell size m, steps, wall s, [fluid, DEM, output, coupling] s).
+pub type RefRun = (f64, u64, f64, [f64; 4]);
+
+/// Runs one Exp 2 job into `dir` and measures it against the reference.
+fn exp2_point(
+    j: &Exp2Job,
+    end: f64,
+    dir: &Path,
+    reference: &Exp2State,
+    areas: &[f64],
+) -> Result<Point, String> {
+    let mut sc = exp2_scene(j.h, end)?;
+    if let Some(cr) = j.courant {
+        sc.fluid.courant = cr;
+    }
+    if let Some(e) = j.lumping {
+        sc.fluid.lumping = e;
+    }
+    if let (Some(s), Some(d)) = (j.steps_per_tc, sc.dem.as_mut()) {
+        d.substep_factor = s;
+    }
+    let mut p = Point {
+        case: "exp2",
+        sweep: j.sweep,
+        precision: j.precision,
+        mesh: format!("h={}", j.h),
+        resolution: 1.0 / j.h,
+        courant: sc.fluid.courant,
+        lumping: sc.fluid.lumping,
+        substep: sc.dem.as_ref().map_or(f64::NAN, |d| 1.0 / d.substep_factor),
+        norm: "rel L1 of H vs f64 fine run",
+        error: f64::NAN,
+        front_err_m: f64::NAN,
+        particle_err_m: f64::NAN,
+        status: "ok".into(),
+        wall_s: 0.0,
+        steps: 0,
+        instructions: None,
+        pareto: false,
+    };
+    match exp2_run(&sc, j.precision, dir) {
+        Ok(s) => {
+            (p.error, p.front_err_m, p.particle_err_m) = exp2_errors(&s, &sc, reference, areas);
+            p.wall_s = s.wall_s;
+            p.steps = s.steps;
+        }
+        Err(m) => p.status = m,
+    }
+    Ok(p)
+}
+
+/// Runs the Exp 2 reference and every Exp 2 job of the plan.
+fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, RefRun), String> {
+    let (_, h_ref, end) = exp2_plan(plan.quick);
+    let ref_sc = exp2_scene(h_ref, end)?;
+    let reference = exp2_run(&ref_sc, Precision::F64, &plan.scratch.join("exp2-ref"))?;
+    let areas = lumped_areas(&ref_sc.mesh);
+    let mut pts = Vec::new();
+    for (k, j) in exp2_jobs(plan.quick).iter().enumerate() {
+        let dir = plan.scratch.join(format!("exp2-{}", k + 1));
+        let p = exp2_point(j, end, &dir, &reference, &areas)?;
+        log(&p);
+        pts.push(p);
+    }
+    let r = &reference;
+    Ok((pts, (h_ref, r.steps, r.wall_s, r.split)))
 }
 
 // ---------------------------------------------------------------- the study
@@ -672,7 +758,7 @@ fn lumped_areas(sc: &Scene) -> Vec<f64> {
 pub struct Plan {
     /// Quick variant (test suite).
     pub quick: bool,
-    /// Scratch directory for the Exp 2 runs.
+    /// Scratch directory for the runs.
     pub scratch: PathBuf,
 }
 
@@ -681,33 +767,16 @@ pub struct Plan {
 pub struct Study {
     /// Every point.
     pub points: Vec<Point>,
-    /// Exp 2 reference run: (cell size m, steps, wall s, [fluid, particles, output] s).
+    /// Exp 2 reference run: (cell size m, steps, wall s, [fluid, DEM, output, coupling] s).
     pub exp2_reference: RefRun,
 }
 
+/// A small case: a fluid case built at a resolution, or a DEM case run at a sub-step
+/// factor.
 #[derive(Clone, Copy)]
 enum Case {
-    Fluid(&'static str, fn(Precision, usize, f64, f64) -> Outcome),
-    Dem(&'static str, fn(Precision, f64) -> Outcome),
-}
-
-fn ritter_p(p: Precision, n: usize, cr: f64, e: f64) -> Outcome {
-    by_prec!(p, ritter(n, cr, e))
-}
-fn stoker_p(p: Precision, n: usize, cr: f64, e: f64) -> Outcome {
-    by_prec!(p, stoker(n, cr, e))
-}
-fn thacker_p(p: Precision, n: usize, cr: f64, e: f64) -> Outcome {
-    by_prec!(p, thacker(n, cr, e))
-}
-fn bingham_p(p: Precision, n: usize, cr: f64, e: f64) -> Outcome {
-    by_prec!(p, bingham(n, cr, e))
-}
-fn impact_p(p: Precision, f: f64) -> Outcome {
-    by_prec!(p, dem_impact(f))
-}
-fn incline_p(p: Precision, f: f64) -> Outcome {
-    by_prec!(p, dem_incline(f))
+    Fluid(&'static str, fn(usize) -> Result<FluidCase, String>),
+    Dem(&'static str, fn(Precision, f64, &Path) -> Outcome),
 }
 
 const PRECISIONS: [Precision; 3] = [Precision::F64, Precision::F32, Precision::Fast32];
@@ -724,21 +793,45 @@ struct Job {
     substep: f64,
 }
 
-fn jobs(quick: bool) -> Vec<Job> {
+/// The fluid jobs of one case: precision × mesh, then (f64, mesh `base`) the Courant
+/// and lumping sweeps.
+fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> Vec<Job> {
+    let job = |sweep, precision, n, courant, lumping| Job {
+        case,
+        sweep,
+        precision,
+        n,
+        courant,
+        lumping,
+        substep: f64::NAN,
+    };
     let mut v = Vec::new();
+    for p in PRECISIONS {
+        v.extend(levels.map(|n| job("precision-mesh", p, n, 0.5, 0.8)));
+    }
+    v.extend(
+        courants
+            .iter()
+            .map(|&cr| job("courant", Precision::F64, base, cr, 0.8)),
+    );
+    v.extend([0.8, 0.9, 1.0].map(|e| job("lumping", Precision::F64, base, 0.5, e)));
+    v
+}
+
+fn jobs(quick: bool) -> Vec<Job> {
     let fluid: [(Case, [usize; 3], usize); 4] = if quick {
         [
-            (Case::Fluid("ritter", ritter_p), [50, 100, 200], 100),
-            (Case::Fluid("stoker", stoker_p), [50, 100, 200], 100),
-            (Case::Fluid("thacker", thacker_p), [16, 24, 32], 24),
-            (Case::Fluid("bingham", bingham_p), [16, 32, 64], 32),
+            (Case::Fluid("ritter", ritter), [50, 100, 200], 100),
+            (Case::Fluid("stoker", stoker), [50, 100, 200], 100),
+            (Case::Fluid("thacker", thacker), [16, 24, 32], 24),
+            (Case::Fluid("bingham", bingham), [16, 32, 64], 32),
         ]
     } else {
         [
-            (Case::Fluid("ritter", ritter_p), [100, 200, 400], 200),
-            (Case::Fluid("stoker", stoker_p), [200, 400, 800], 400),
-            (Case::Fluid("thacker", thacker_p), [25, 50, 100], 50),
-            (Case::Fluid("bingham", bingham_p), [50, 100, 200], 100),
+            (Case::Fluid("ritter", ritter), [100, 200, 400], 200),
+            (Case::Fluid("stoker", stoker), [200, 400, 800], 400),
+            (Case::Fluid("thacker", thacker), [25, 50, 100], 50),
+            (Case::Fluid("bingham", bingham), [50, 100, 200], 100),
         ]
     };
     let courants: &[f64] = if quick {
@@ -750,47 +843,13 @@ fn jobs(quick: bool) -> Vec<Job> {
             0.3, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 2.85, 3.0, 4.0, 6.0, 10.0,
         ]
     };
+    let mut v = Vec::new();
     for (case, levels, base) in fluid {
-        for p in PRECISIONS {
-            for n in levels {
-                v.push(Job {
-                    case,
-                    sweep: "precision-mesh",
-                    precision: p,
-                    n,
-                    courant: 0.5,
-                    lumping: 0.8,
-                    substep: f64::NAN,
-                });
-            }
+        let mut j = fluid_jobs(case, levels, base, courants);
+        if quick && matches!(case, Case::Fluid("bingham", _)) {
+            j.retain(|j| j.sweep == "precision-mesh");
         }
-        if let Case::Fluid("bingham", _) = case {
-            if quick {
-                continue;
-            }
-        }
-        for &cr in courants {
-            v.push(Job {
-                case,
-                sweep: "courant",
-                precision: Precision::F64,
-                n: base,
-                courant: cr,
-                lumping: 0.8,
-                substep: f64::NAN,
-            });
-        }
-        for e in [0.8, 0.9, 1.0] {
-            v.push(Job {
-                case,
-                sweep: "lumping",
-                precision: Precision::F64,
-                n: base,
-                courant: 0.5,
-                lumping: e,
-                substep: f64::NAN,
-            });
-        }
+        v.extend(j);
     }
     let factors: &[f64] = if quick {
         &[0.05, 0.2]
@@ -798,39 +857,38 @@ fn jobs(quick: bool) -> Vec<Job> {
         &[0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5]
     };
     for case in [
-        Case::Dem("dem-impact", impact_p),
-        Case::Dem("dem-incline", incline_p),
+        Case::Dem("dem-impact", dem_impact),
+        Case::Dem("dem-incline", dem_incline),
     ] {
         for p in PRECISIONS {
-            for &f in factors {
-                v.push(Job {
-                    case,
-                    sweep: "substep",
-                    precision: p,
-                    n: 0,
-                    courant: f64::NAN,
-                    lumping: f64::NAN,
-                    substep: f,
-                });
-            }
+            v.extend(factors.iter().map(|&f| Job {
+                case,
+                sweep: "substep",
+                precision: p,
+                n: 0,
+                courant: f64::NAN,
+                lumping: f64::NAN,
+                substep: f,
+            }));
         }
     }
     v
 }
 
-fn run_job(j: &Job) -> Point {
+/// Runs a small-case job in `dir`.
+fn run_job(j: &Job, dir: &Path) -> Point {
     let (name, out, mesh, res) = match j.case {
-        Case::Fluid(name, f) => {
+        Case::Fluid(name, build) => {
             let lbl = if name == "thacker" { "N" } else { "nx" };
-            (
-                name,
-                f(j.precision, j.n, j.courant, j.lumping),
-                format!("{lbl}={}", j.n),
-                j.n as f64,
-            )
+            let out = match build(j.n) {
+                Ok(c) => fluid_point(&c, j.precision, j.courant, j.lumping, dir),
+                Err(m) => Outcome::failed(m),
+            };
+            (name, out, format!("{lbl}={}", j.n), j.n as f64)
         }
-        Case::Dem(name, f) => (name, f(j.precision, j.substep), "-".to_string(), f64::NAN),
+        Case::Dem(name, f) => (name, f(j.precision, j.substep, dir), "-".into(), f64::NAN),
     };
+    let _ = std::fs::remove_dir_all(dir);
     let norm = match name {
         "dem-impact" => "|e'/e-1|",
         "dem-incline" => "|a/a_exact-1|",
@@ -856,144 +914,6 @@ fn run_job(j: &Job) -> Point {
         instructions: None,
         pareto: false,
     }
-}
-
-/// Exp 2 settings of the plan: (levels h m, reference h, end time s).
-fn exp2_plan(quick: bool) -> (Vec<f64>, f64, f64) {
-    if quick {
-        (vec![0.04, 0.03], 0.02, 0.3)
-    } else {
-        (vec![0.03, 0.02, 0.015, 0.01], 0.0075, 0.5)
-    }
-}
-
-/// The Exp 2 reference run: (cell size m, steps, wall s, [fluid, particles, output] s).
-pub type RefRun = (f64, u64, f64, [f64; 4]);
-
-fn exp2_points(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<(Vec<Point>, RefRun), String> {
-    let (levels, h_ref, end) = exp2_plan(plan.quick);
-    let ref_sc = exp2_scene(h_ref, end)?;
-    let reference = exp2_run(&ref_sc, Precision::F64, &plan.scratch.join("exp2-ref"))?;
-    let areas = lumped_areas(&ref_sc);
-    let mut pts = Vec::new();
-    let mut k = 0;
-    let mut one = |sc: &Scene, prec: Precision, sweep: &'static str, h: f64| -> Point {
-        k += 1;
-        let dir = plan.scratch.join(format!("exp2-{k}"));
-        let d = sc
-            .dem
-            .as_ref()
-            .map(|d| 1.0 / d.substep_factor)
-            .unwrap_or(f64::NAN);
-        let mut p = Point {
-            case: "exp2",
-            sweep,
-            precision: prec,
-            mesh: format!("h={h}"),
-            resolution: 1.0 / h,
-            courant: sc.fluid.courant,
-            lumping: sc.fluid.lumping,
-            substep: d,
-            norm: "rel L1 of H vs f64 fine run",
-            error: f64::NAN,
-            front_err_m: f64::NAN,
-            particle_err_m: f64::NAN,
-            status: "ok".into(),
-            wall_s: 0.0,
-            steps: 0,
-            instructions: None,
-            pareto: false,
-        };
-        match exp2_run(sc, prec, &dir) {
-            Ok(s) => {
-                let (e, fr, pd) = exp2_errors(&s, sc, &reference, &areas);
-                p.error = e;
-                p.front_err_m = fr;
-                p.particle_err_m = pd;
-                p.wall_s = s.wall_s;
-                p.steps = s.steps;
-                if s.retries > 0 {
-                    p.status = format!(
-                        "ok (end time moved by {}e-6, run.rs f32 end-time bug)",
-                        s.retries
-                    );
-                }
-            }
-            Err(m) => p.status = m,
-        }
-        p
-    };
-    for &h in &levels {
-        let sc = exp2_scene(h, end)?;
-        for prec in PRECISIONS {
-            let p = one(&sc, prec, "precision-mesh", h);
-            log(&p);
-            pts.push(p);
-        }
-    }
-    let hb = if plan.quick { 0.03 } else { 0.02 };
-    let base = exp2_scene(hb, end)?;
-    let crs: &[f64] = if plan.quick {
-        &[0.3, 1.0]
-    } else {
-        &[0.3, 0.75, 1.0, 1.5, 2.0]
-    };
-    for &cr in crs {
-        let mut sc = base.clone();
-        sc.fluid.courant = cr;
-        let p = one(&sc, Precision::F64, "courant", hb);
-        log(&p);
-        pts.push(p);
-    }
-    for e in [0.9, 1.0] {
-        let mut sc = base.clone();
-        sc.fluid.lumping = e;
-        let p = one(&sc, Precision::F64, "lumping", hb);
-        log(&p);
-        pts.push(p);
-    }
-    let steps_per_tc: &[f64] = if plan.quick {
-        &[5.0]
-    } else {
-        &[3.0, 5.0, 10.0, 50.0, 100.0]
-    };
-    for &s in steps_per_tc {
-        let mut sc = base.clone();
-        if let Some(d) = sc.dem.as_mut() {
-            d.substep_factor = s;
-        }
-        let p = one(&sc, Precision::F64, "substep", hb);
-        log(&p);
-        pts.push(p);
-    }
-    // Combinations of the cheap settings found above (not a sweep: candidates for the
-    // recommendations).
-    let combos: &[(Precision, f64, f64, f64)] = if plan.quick {
-        &[(Precision::F32, 0.03, 0.5, 5.0)]
-    } else {
-        &[
-            (Precision::F32, 0.01, 0.5, 5.0),
-            (Precision::F32, 0.015, 0.5, 5.0),
-            (Precision::F32, 0.02, 0.5, 5.0),
-            (Precision::F32, 0.03, 0.5, 3.0),
-            (Precision::F32, 0.03, 1.0, 3.0),
-            (Precision::Fast32, 0.03, 1.0, 3.0),
-        ]
-    };
-    for &(prec, h, cr, spt) in combos {
-        let mut sc = exp2_scene(h, end)?;
-        sc.fluid.courant = cr;
-        if let Some(d) = sc.dem.as_mut() {
-            d.substep_factor = spt;
-        }
-        let p = one(&sc, prec, "combination", h);
-        log(&p);
-        pts.push(p);
-    }
-    Ok((
-        pts,
-        (h_ref, reference.steps, reference.wall_s, reference.split),
-    ))
 }
 
 /// Marks each case's Pareto front: the completed points that no other point of the case
@@ -1024,22 +944,26 @@ pub fn mark_pareto(points: &mut [Point]) {
     }
 }
 
-/// Runs the study (no output files). `log` sees each point as it completes.
+/// Runs the study (no output files; the runs go to `plan.scratch` and are removed).
+/// `log` sees each point as it completes.
 pub fn run_study(plan: &Plan, log: &mut dyn FnMut(&Point)) -> Result<Study, String> {
     let mut points = Vec::new();
-    for j in jobs(plan.quick) {
-        let p = run_job(&j);
+    for (i, j) in jobs(plan.quick).iter().enumerate() {
+        let p = run_job(j, &plan.scratch.join(format!("job-{i}")));
         log(&p);
         points.push(p);
     }
     let (e2, reference) = exp2_points(plan, log)?;
     points.extend(e2);
     mark_pareto(&mut points);
+    let _ = std::fs::remove_dir_all(&plan.scratch);
     Ok(Study {
         points,
         exp2_reference: reference,
     })
 }
+
+// ---------------------------------------------------------------- outputs
 
 fn fmt_g(v: f64) -> String {
     if v.is_nan() {
@@ -1133,6 +1057,27 @@ pub fn plot(points: &[Point]) -> crate::output::png::Canvas {
     line_plot(&series, "log10 wall time (s)", "log10 error", 1000, 700)
 }
 
+/// The cheapest Exp 2 point that passes `keep`, with `why`; otherwise the most accurate
+/// one, saying that none passed (`none`).
+fn cheapest(
+    e2: &[&Point],
+    keep: impl Fn(&Point) -> bool,
+    why: &str,
+    none: &str,
+) -> Option<(Point, String)> {
+    let pick = e2
+        .iter()
+        .filter(|p| keep(p))
+        .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+    match pick {
+        Some(p) => Some(((*p).clone(), why.to_string())),
+        None => e2
+            .iter()
+            .min_by(|a, b| a.error.total_cmp(&b.error))
+            .map(|p| ((*p).clone(), none.to_string())),
+    }
+}
+
 /// Recommended settings: (use, point, why).
 pub fn recommend(points: &[Point]) -> Vec<(&'static str, Point, String)> {
     let mut out = Vec::new();
@@ -1153,46 +1098,27 @@ pub fn recommend(points: &[Point]) -> Vec<(&'static str, Point, String)> {
         ));
     }
     // Hazard map: cheapest point with depth error ≤ 6 % and front error ≤ 1.5 cm.
-    let hazard = e2
-        .iter()
-        .filter(|p| p.error <= 0.06 && p.front_err_m <= 0.015)
-        .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
-    let least = || e2.iter().min_by(|a, b| a.error.total_cmp(&b.error));
-    if let Some(p) = hazard {
-        out.push((
-            "hazard map",
-            (*p).clone(),
-            "cheapest Exp 2 point with depth L1 <= 6 % and front error <= 1.5 cm against the fine f64 run".to_string(),
-        ));
-    } else if let Some(p) = least() {
-        out.push((
-            "hazard map",
-            (*p).clone(),
-            "no point met depth L1 <= 6 % and front <= 1.5 cm: the most accurate one".to_string(),
-        ));
+    if let Some((p, why)) = cheapest(
+        &e2,
+        |p| p.error <= 0.06 && p.front_err_m <= 0.015,
+        "cheapest Exp 2 point with depth L1 <= 6 % and front error <= 1.5 cm against the fine f64 run",
+        "no point met depth L1 <= 6 % and front <= 1.5 cm: the most accurate one",
+    ) {
+        out.push(("hazard map", p, why));
     }
-    let warn = e2
-        .iter()
-        .filter(|p| p.error <= 0.10)
-        .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
-    if let Some(p) = warn {
-        out.push((
-            "early-warning forecast",
-            (*p).clone(),
-            "cheapest Exp 2 point with depth L1 <= 10 % of the fine f64 run".to_string(),
-        ));
-    } else if let Some(p) = least() {
-        out.push((
-            "early-warning forecast",
-            (*p).clone(),
-            "no point met depth L1 <= 10 %: the most accurate one".to_string(),
-        ));
+    if let Some((p, why)) = cheapest(
+        &e2,
+        |p| p.error <= 0.10,
+        "cheapest Exp 2 point with depth L1 <= 10 % of the fine f64 run",
+        "no point met depth L1 <= 10 %: the most accurate one",
+    ) {
+        out.push(("early-warning forecast", p, why));
     }
     out
 }
 
-/// Markdown report of the study (written as `trade.md` next to the CSV).
-pub fn report(study: &Study, quick: bool) -> String {
+/// Markdown of the study (written as `trade.md` next to the CSV).
+pub fn markdown(study: &Study, quick: bool) -> String {
     let pts = &study.points;
     let mut s = String::new();
     let _ = writeln!(
@@ -1237,9 +1163,10 @@ pub fn report(study: &Study, quick: bool) -> String {
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for p in pts {
+        let status: String = p.status.chars().take(60).collect();
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {} | {} | {} | {status} |",
             p.case,
             p.sweep,
             p.precision.name(),
@@ -1256,15 +1183,12 @@ pub fn report(study: &Study, quick: bool) -> String {
                 .map(|v| format!("{v:.3e}", v = v as f64))
                 .unwrap_or_else(|| "-".into()),
             if p.pareto { "yes" } else { "" },
-            if p.status.len() > 60 {
-                &p.status[..60]
-            } else {
-                &p.status
-            },
         );
     }
     s
 }
+
+// ---------------------------------------------------------------- the command
 
 /// Instruction counts of a few cheap points under callgrind (full study only).
 fn callgrind(points: &mut [Point], quick: bool) {
@@ -1281,17 +1205,13 @@ fn callgrind(points: &mut [Point], quick: bool) {
         return;
     }
     let all = jobs(quick);
-    // Ritter precision × mesh on the coarsest level and the DEM impact at 0.05.
-    let pick: Vec<usize> = (0..all.len())
-        .filter(|&i| {
-            let j = &all[i];
-            match j.case {
-                Case::Fluid("ritter", _) => j.sweep == "precision-mesh",
-                Case::Dem("dem-impact", _) => (j.substep - 0.05).abs() < 1e-12,
-                _ => false,
-            }
-        })
-        .collect();
+    // Ritter precision × mesh on every level and the DEM impact at 0.05. The jobs come
+    // first among the points, in the same order.
+    let pick = (0..all.len()).filter(|&i| match all[i].case {
+        Case::Fluid("ritter", _) => all[i].sweep == "precision-mesh",
+        Case::Dem("dem-impact", _) => (all[i].substep - 0.05).abs() < 1e-12,
+        _ => false,
+    });
     for i in pick {
         let out = std::process::Command::new("valgrind")
             .args(["--tool=callgrind", "--callgrind-out-file=/dev/null"])
@@ -1318,29 +1238,71 @@ fn callgrind(points: &mut [Point], quick: bool) {
     }
 }
 
+/// Runs job `index` of the plan alone (`DEBRISFLOW_TRADE_POINT`, for callgrind).
+fn single_point(index: &str, quick: bool) -> std::process::ExitCode {
+    let q = std::env::var("DEBRISFLOW_TRADE_QUICK")
+        .map(|v| v == "1")
+        .unwrap_or(quick);
+    let all = jobs(q);
+    let Some(j) = index.parse::<usize>().ok().and_then(|i| all.get(i)) else {
+        return std::process::ExitCode::from(2);
+    };
+    let dir = std::env::temp_dir().join(format!("debrisflow-trade-point-{}", std::process::id()));
+    let p = run_job(j, &dir);
+    println!(
+        "{} {} {} error {:e}",
+        p.case,
+        p.precision.name(),
+        p.mesh,
+        p.error
+    );
+    std::process::ExitCode::SUCCESS
+}
+
+/// One line of progress per point, on stderr.
+fn log_point(p: &Point) {
+    eprintln!(
+        "{:>12} {:>14} {:>6} {:>8} Cr {:<4} e {:<3} f {:<6} err {} ({}) {:.3} s {} steps{}",
+        p.case,
+        p.sweep,
+        p.precision.name(),
+        p.mesh,
+        fmt_g(p.courant),
+        fmt_g(p.lumping),
+        fmt_g(p.substep),
+        fmt_g(p.error),
+        p.norm,
+        p.wall_s,
+        p.steps,
+        if p.status == "ok" {
+            String::new()
+        } else {
+            format!(" [{}]", p.status)
+        }
+    )
+}
+
+/// Writes `trade.csv`, `trade.png` and `trade.md` into `out`; their paths.
+fn write_outputs(study: &Study, out: &Path, quick: bool) -> Result<[PathBuf; 3], String> {
+    let (csv, png, md) = (
+        out.join("trade.csv"),
+        out.join("trade.png"),
+        out.join("trade.md"),
+    );
+    table(&study.points)
+        .write(&csv)
+        .map_err(|e| e.to_string())?;
+    plot(&study.points).write(&png).map_err(|e| e.to_string())?;
+    crate::output::write_atomic(&md, markdown(study, quick).as_bytes())
+        .map_err(|e| e.to_string())?;
+    Ok([csv, png, md])
+}
+
 /// Entry point of `debrisflow trade`; returns the process exit code.
 pub fn main(quick: bool, out: Option<PathBuf>) -> std::process::ExitCode {
     use std::process::ExitCode;
-    // A single point, for callgrind (see `callgrind`).
     if let Ok(i) = std::env::var("DEBRISFLOW_TRADE_POINT") {
-        let q = std::env::var("DEBRISFLOW_TRADE_QUICK")
-            .map(|v| v == "1")
-            .unwrap_or(quick);
-        let all = jobs(q);
-        return match i.parse::<usize>().ok().and_then(|i| all.get(i).copied()) {
-            Some(j) => {
-                let p = run_job(&j);
-                println!(
-                    "{} {} {} error {:e}",
-                    p.case,
-                    p.precision.name(),
-                    p.mesh,
-                    p.error
-                );
-                ExitCode::SUCCESS
-            }
-            None => ExitCode::from(2),
-        };
+        return single_point(&i, quick);
     }
     let out = out.unwrap_or_else(|| {
         PathBuf::from(if quick {
@@ -1358,60 +1320,30 @@ pub fn main(quick: bool, out: Option<PathBuf>) -> std::process::ExitCode {
         scratch: out.join("runs"),
     };
     let w = Instant::now();
-    let mut log = |p: &Point| {
-        eprintln!(
-            "{:>12} {:>14} {:>6} {:>8} Cr {:<4} e {:<3} f {:<6} err {} ({}) {:.3} s {} steps{}",
-            p.case,
-            p.sweep,
-            p.precision.name(),
-            p.mesh,
-            fmt_g(p.courant),
-            fmt_g(p.lumping),
-            fmt_g(p.substep),
-            fmt_g(p.error),
-            p.norm,
-            p.wall_s,
-            p.steps,
-            if p.status == "ok" {
-                String::new()
-            } else {
-                format!(" [{}]", p.status)
-            }
-        )
-    };
-    let mut study = match run_study(&plan, &mut log) {
+    let mut study = match run_study(&plan, &mut log_point) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
-    let _ = std::fs::remove_dir_all(&plan.scratch);
     if !quick {
         callgrind(&mut study.points, quick);
     }
-    let csv = out.join("trade.csv");
-    let png = out.join("trade.png");
-    let md = out.join("trade.md");
-    let r = table(&study.points)
-        .write(&csv)
-        .map_err(|e| e.to_string())
-        .and_then(|_| plot(&study.points).write(&png).map_err(|e| e.to_string()))
-        .and_then(|_| {
-            crate::output::write_atomic(&md, report(&study, quick).as_bytes())
-                .map_err(|e| e.to_string())
-        });
-    if let Err(e) = r {
-        eprintln!("error: {e}");
-        return ExitCode::from(2);
-    }
+    let files = match write_outputs(&study, &out, quick) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     println!(
         "trade: {} points in {:.1} s; wrote {}, {}, {}",
         study.points.len(),
         w.elapsed().as_secs_f64(),
-        csv.display(),
-        png.display(),
-        md.display()
+        files[0].display(),
+        files[1].display(),
+        files[2].display()
     );
     for (u, p, _) in recommend(&study.points) {
         println!(
@@ -1461,14 +1393,39 @@ mod tests {
         assert_eq!(f, [true, false, true, true]);
     }
 
+    /// The re-cut strip is a valid mesh of the same rectangle: every triangle
+    /// counter-clockwise, the lumped areas sum to lx × ly, and each cell's diagonal runs
+    /// from its lower-left to its upper-right corner.
     #[test]
-    fn locator_interpolates_linear_field() {
-        let g = rect([0.0, 1.0, 0.0, 0.5], 10, 5, Diagonal::Alternating, [0; 4]);
-        let tri: Vec<[u32; 3]> = g.tri.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
-        let f: Vec<f64> = (0..g.nodes()).map(|i| 2.0 * g.x[i] - g.y[i]).collect();
-        let loc = Locator::new(&g.x, &g.y, &tri);
-        let v = loc.interpolate(&f, 0.33, 0.21).unwrap();
-        assert!((v - (0.66 - 0.21)).abs() < 1e-12);
-        assert!(loc.interpolate(&f, 1.5, 0.2).is_none());
+    fn slash_diagonals_cut_every_cell_lower_left_to_upper_right() {
+        let text = strip_toml(
+            "t",
+            [0.0, 2.0, 0.0, 1.0],
+            4,
+            2,
+            &frictionless_fluid(1e-3),
+            "",
+            1.0,
+            1.0,
+        );
+        let mut sc = scene_from("t", &text).unwrap();
+        slash_diagonals(&mut sc.mesh, 4, 2);
+        let m = &mut sc.mesh;
+        assert_eq!(m.triangles.len(), 16);
+        for t in 0..m.triangles.len() {
+            assert!(m.signed_area(t) > 0.0, "triangle {t} clockwise");
+        }
+        assert!((lumped_areas(m).iter().sum::<f64>() - 2.0).abs() < 1e-12);
+        for (k, tri) in m.triangles.iter().enumerate() {
+            // [a, b, c] then [a, c, d]: the shared edge a-c is the diagonal.
+            let (a, c) = (tri[0] as usize, tri[2 - k % 2] as usize);
+            assert_eq!(
+                (m.x[c] - m.x[a], m.y[c] - m.y[a]),
+                (0.5, 0.5),
+                "cell {}",
+                k / 2
+            );
+        }
+        m.validate(Path::new("<test>")).unwrap();
     }
 }

@@ -4,8 +4,8 @@
 //! Criteria (stated in `docs/trade.md`):
 //! - f64, default settings (Cr 0.5, e 0.8): every fluid case's error falls strictly as the
 //!   mesh is refined (Ritter, Stoker, Thacker, Bingham; Exp 2 against its fine run);
-//! - f32 and fast32 error ≤ [`PRECISION_FACTOR`] × the f64 error on the same mesh, for the
-//!   fluid cases and Exp 2 (the DEM incline is exempt: f32 cannot resolve the 1.6e-7 m
+//! - every f32 and fast32 run of the fluid cases and Exp 2 completes, with an error ≤
+//!   [`PRECISION_FACTOR`] × the f64 error on the same mesh (the DEM incline is exempt: f32 cannot resolve the 1.6e-7 m
 //!   static overlap of a 1e6 N/m marble 1 m from the origin, see `docs/trade.md`);
 //! - Ritter and Stoker: error at Cr 0.5 below the error at Cr 2.85 (the limit), and Cr 3
 //!   refused by the kernel's parameter check.
@@ -62,23 +62,13 @@ fn quick_trade_study() {
             p.case == case && p.sweep == "precision-mesh" && p.precision != Precision::F64
         }) {
             let base = lv.iter().find(|b| b.mesh == p.mesh).expect("f64 twin");
-            if !p.ok() {
-                // Reported, not hidden: a failed low-precision run is in the CSV.
-                println!(
-                    "{case} {} {}: FAILED {}",
-                    p.precision.name(),
-                    p.mesh,
-                    p.status
-                );
-                assert!(
-                    case == "exp2",
-                    "{case} {} {} failed: {}",
-                    p.precision.name(),
-                    p.mesh,
-                    p.status
-                );
-                continue;
-            }
+            assert!(
+                p.ok(),
+                "{case} {} {} failed: {}",
+                p.precision.name(),
+                p.mesh,
+                p.status
+            );
             let r = p.error / base.error;
             println!(
                 "{case} {} {}: error ratio to f64 {r:.4}",
@@ -117,7 +107,7 @@ fn quick_trade_study() {
     std::fs::create_dir_all(&dir).unwrap();
     trade::table(pts).write(&dir.join("trade.csv")).unwrap();
     trade::plot(pts).write(&dir.join("trade.png")).unwrap();
-    let md = trade::report(&study, true);
+    let md = trade::markdown(&study, true);
     assert!(
         md.contains("bit-exact validation")
             && md.contains("hazard map")

@@ -2,11 +2,12 @@
 //!
 //! - [`grid`]: structured triangle meshes of rectangles (strips and squares) with their
 //!   boundary tags;
-//! - [`exact`]: exact solutions (Ritter, Stoker, Thacker planar, Bingham deposits);
+//! - [`exact`]: exact solutions (Ritter, Stoker, Thacker planar, Bingham deposits), the
+//!   harness's own (`debrisflow::exact`, shared with the accuracy–cost study);
 //! - [`run`]: small drivers and norms shared by the fluid tests;
 //! - [`dem_scenes`]: analytic terrains and flows for the DEM tests.
 
 pub mod dem_scenes;
-pub mod exact;
+pub use debrisflow::exact;
 pub mod grid;
 pub mod run;

@@ -1,4 +1,6 @@
-//! Exact solutions (methods §3.3, §3.5).
+//! Exact solutions of the shallow-water and Bingham test problems (docs/numerics.md
+//! §3.3, §3.5): the references of the verification tests in `tests/` and of the
+//! accuracy–cost study (`debrisflow trade`). Plain f64, independent of the kernel.
 
 /// Ritter dry-bed dam break: depth and velocity at x, t for a reservoir of depth `hl`
 /// left of `x0`.
@@ -86,7 +88,7 @@ pub fn stoker(x: f64, t: f64, hl: f64, hr: f64, x0: f64, g: f64, sys: StokerSyst
     }
 }
 
-/// Thacker's planar oscillation in a paraboloid (methods §3.5): bed `B(x, y)` and the
+/// Thacker's planar oscillation in a paraboloid (docs/numerics.md §3.5): bed `B(x, y)` and the
 /// exact `(h, u, v)`; `omega` from [`thacker_omega`].
 pub fn thacker_bed(x: f64, y: f64, a: f64, h0: f64) -> f64 {
     h0 * ((x * x + y * y) / (a * a) - 1.0)
@@ -113,7 +115,7 @@ pub fn thacker(x: f64, y: f64, t: f64, a: f64, h0: f64, sigma: f64, g: f64) -> (
 }
 
 /// Arrested Bingham deposit on a horizontal bed, h = √(2k(x_f − x)), k = τy/(ρg)
-/// (methods §3.3).
+/// (docs/numerics.md §3.3).
 pub fn bingham_flat(x: f64, xf: f64, k: f64) -> f64 {
     (2.0 * k * (xf - x)).max(0.0).sqrt()
 }
