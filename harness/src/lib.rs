@@ -20,6 +20,14 @@
 //! - [`error`]: [`error::InputError`], the one error of all of the above: file, line or
 //!   key, and what was expected.
 //!
+//! # Running and measuring
+//! - [`run`]: `debrisflow run`, a scene through the kernel into an output directory.
+//! - [`cases`]: measurements on a run directory (fronts, spreading, particle statistics).
+//! - [`report`]: `debrisflow report DIR`, the figures of `docs/validation.md` from the
+//!   full runs.
+//! - [`trade`]: `debrisflow trade`, the accuracy–cost study, with the exact solutions of
+//!   [`exact`] as references.
+//!
 //! Host geometry uses `libm` for its transcendentals (tan, cos, sin, acos), so generated
 //! meshes and derived inputs have the same bits on every platform.
 
@@ -36,6 +44,7 @@ pub mod info;
 pub mod inputs;
 pub mod mesh_io;
 pub mod output;
+pub mod report;
 pub mod run;
 pub mod scene;
 pub mod topo;

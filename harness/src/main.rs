@@ -91,6 +91,14 @@ enum Command {
         /// Scene file.
         scene: Option<PathBuf>,
     },
+    /// The figures and pictures of docs/validation.md from the full runs of the cases.
+    Report {
+        /// Directory of the runs, one per scene, each named by its scene file's stem.
+        dir: PathBuf,
+        /// Directory of the scene files.
+        #[arg(long, default_value = "fixtures/cases")]
+        scenes: PathBuf,
+    },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
         /// The small variant that runs in the test suite.
@@ -318,6 +326,7 @@ fn main() -> ExitCode {
             out,
             precision,
         }) => debrisflow::export::cli(&scene, &out, precision),
+        Some(Command::Report { dir, scenes }) => debrisflow::report::main(&dir, &scenes),
         Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
         Some(Command::Info { scene }) => {
             print!("{}", debrisflow::info::kernel_info());

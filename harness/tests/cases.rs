@@ -1,19 +1,19 @@
-//! The paper's cases (issue #6), kind **validation / regression**: short versions of
-//! Experiment 1, Experiment 2 and the synthetic Caraballeda fan, each checked bit for bit
-//! against golden files (`debrisflow check`, like `regression.rs`), plus cheap physical
-//! assertions on the same short runs. The full runs are documented commands in
-//! `docs/validation.md`, not tests.
+//! The paper's cases, kind **validation / regression**: short versions of Experiment 1,
+//! Experiment 2 and the synthetic Caraballeda fan, each checked bit for bit against golden
+//! files (`debrisflow check`, like `regression.rs`), plus cheap physical assertions on the
+//! same short runs. The full runs are documented commands in `docs/validation.md`, not
+//! tests; `debrisflow report DIR` prints their figures.
 //!
 //! | test | scene | criterion |
 //! |---|---|---|
 //! | `case_goldens_match_bit_exactly` | `exp1_short`, `exp2_short`, `caraballeda_short` | every golden CSV cell equal bit for bit |
 //! | `exp1_short_physics` | `exp1_short` (1.5 s) | volume error < 1e-12; max speed non-increasing from 0.4 s on (after the dam-break surge); front advances monotonically and stays on the channel |
 //! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream; the central spheres of each row are ahead of that row's wall spheres |
-//! | `caraballeda_short_physics` | `caraballeda_short` (4 min, 2 × 20 boulders, the second batch drawn onto the first) | volume error < 1e-9 of the volume; mud has entered through the apex; no boulder thrown (none exited, all slower than 1 m/s), all inside the fan and 1-6 m |
-//! | `validation_report` (ignored) | the full runs under `$DF_CASES` | prints the figures of `docs/validation.md` and writes its pictures |
+//! | `caraballeda_short_physics` | `caraballeda_short` (4 min, 2 × 20 boulders, the second batch drawn onto the first) | volume balance (V − V_in + V_out)/V_in < 1e-9 (`summary.csv`); the mud in the domain equals ∫Q dt of the scene's hydrograph over the run (exact for its piecewise-linear Q, nothing left through the shoreline) to 1e-9; no boulder thrown (none exited, all slower than 1 m/s), all inside the fan and 1-6 m |
+//! | `report_reads_a_run` | `exp1_short` to 0.5 s, stored as the run `exp1_bingham_h03` | `debrisflow report` exits 0, prints that run's figures and "missing" for the others, writes its pictures; on an empty directory it exits 2 |
 
 use debrisflow::cases::{self, Nodes, Table};
-use debrisflow::scene::Scene;
+use debrisflow::scene::{BoundaryCondition, Scene};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -135,18 +135,46 @@ fn exp2_short_physics() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// ∫Q dt over [0, `t_end`] s of the piecewise-linear hydrograph of the scene's inflow
+/// boundary, m³: the trapezoid rule between the samples and the ends, exact for it.
+fn inflow_volume(scene: &Scene, t_end: f64) -> f64 {
+    let hg = scene
+        .boundaries
+        .iter()
+        .find_map(|b| match &b.condition {
+            BoundaryCondition::Inflow { hydrograph, .. } => Some(hydrograph),
+            _ => None,
+        })
+        .expect("an inflow boundary");
+    let mut t: Vec<f64> = vec![0.0, t_end];
+    t.extend(hg.t.iter().copied().filter(|&x| x > 0.0 && x < t_end));
+    t.sort_by(f64::total_cmp);
+    t.windows(2)
+        .map(|w| 0.5 * (hg.discharge(w[0]) + hg.discharge(w[1])) * (w[1] - w[0]))
+        .sum()
+}
+
 #[test]
 fn caraballeda_short_physics() {
     let dir = run("caraballeda_short");
     let ledger = Table::read(&dir.join("ledger.csv")).unwrap();
     let vol = ledger.col("volume_m3").unwrap();
-    // The scene starts dry, so `summary.csv` divides the volume error by
-    // max(|V0|, f64::MIN_POSITIVE) with V0 = 0: multiply back to get it in m³.
     assert_eq!(vol[0], 0.0);
-    let abs_err = volume_error(&dir) * f64::MIN_POSITIVE;
+    // The scene starts dry: `summary.csv` gives (V − V_in + V_out) / V_in.
+    let balance = volume_error(&dir);
+    let t_end = ledger.col("t_s").unwrap().last().copied().unwrap();
+    let sc = Scene::load(&scene("caraballeda_short")).unwrap();
+    let expected = inflow_volume(&sc, t_end);
+    let v_end = *vol.last().unwrap();
+    println!(
+        "caraballeda_short: V = {v_end} m3 at {t_end} s, integral of Q {expected} m3 (rel {:+.2e}), balance {balance:+.2e}",
+        v_end / expected - 1.0
+    );
+    assert!(balance.abs() < 1e-9, "volume balance {balance:e}");
+    // Measured 3e-16: the kernel takes Q at each step's midpoint, exact for a linear Q.
     assert!(
-        abs_err.abs() < 1e-9 * vol.last().unwrap(),
-        "volume error {abs_err} m3 of {vol:?}"
+        (v_end / expected - 1.0).abs() < 1e-9,
+        "volume {v_end} m3, hydrograph delivered {expected} m3"
     );
     assert!(*vol.last().unwrap() > 0.0, "no mud entered: {vol:?}");
     let nodes = Nodes::read(&dir).unwrap();
@@ -173,412 +201,59 @@ fn caraballeda_short_physics() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Figures and pictures of `docs/validation.md` from the full runs, which must already
-/// be in `$DF_CASES/<scene name>/` (see that file for the commands). Writes the PNGs into
-/// `$DF_CASES/img/`. Run with
-/// `DF_CASES=/tmp/cases cargo test --release -p debrisflow --test cases -- --ignored --nocapture`.
+/// `debrisflow report`: a 0.5 s Experiment 1 run stored under the name of the full run
+/// `exp1_bingham_h03` (the same scene and mesh) is found and measured, the other runs are
+/// reported missing, and its pictures are written; a directory with none of the runs is
+/// an error (exit 2).
 #[test]
-#[ignore]
-fn validation_report() {
-    let Ok(base) = std::env::var("DF_CASES") else {
-        eprintln!("set DF_CASES to the directory of the full runs");
-        return;
-    };
-    let base = PathBuf::from(base);
-    let img = base.join("img");
-    std::fs::create_dir_all(&img).unwrap();
-    let have = |s: &str| base.join(s).join("nodes.csv").is_file();
-    let times = |end: f64| -> Vec<f64> {
-        (0..=(end * 10.0).round() as usize)
-            .map(|k| 0.1 * k as f64)
-            .collect()
-    };
-
-    // Experiment 1.
-    let mut spread = Vec::new();
-    let mut speeds = Vec::new();
-    for s in [
-        "exp1_bingham_h03",
-        "exp1_cross_h03",
-        "exp1_bingham_h01",
-        "exp1_cross_h01",
-    ] {
-        if !have(s) {
-            println!("{s}: missing");
-            continue;
-        }
-        let dir = base.join(s);
-        let n = Nodes::read(&dir).unwrap();
-        let sp = cases::max_speed(&dir).unwrap();
-        let stop = cases::stop_time(&sp, 1e-3);
-        let speed_at = |t: f64| {
-            sp.iter()
-                .find(|p| (p.0 - t).abs() < 1e-6)
-                .map_or(f64::NAN, |p| p.1)
-        };
-        let f1 = n.front(1e-3);
-        let f5 = n.front(5e-3);
-        let on_ch: Vec<f64> = (0..n.x.len())
-            .filter(|&i| n.x[i] > 0.9 && n.x[i] < 1.7 && n.h[i] > 1e-4)
-            .map(|i| n.h[i])
-            .collect();
-        let hmean = on_ch.iter().sum::<f64>() / on_ch.len().max(1) as f64;
-        println!(
-            "{s}: stop (max speed < 1 mm/s) at {stop:?} s; max speed at 1/2/3/4/6 s = {:.4} {:.4} {:.4} {:.4} {:.4} m/s; final front (h > 1 mm) {f1:.3} m, (h > 5 mm) {f5:.3} m, width {:.3} m; mean depth on 0.9-1.7 m {hmean:.4} m; volume error {:.2e}",
-            speed_at(1.0),
-            speed_at(2.0),
-            speed_at(3.0),
-            speed_at(4.0),
-            speed_at(6.0),
-            f1 - f5,
-            volume_error(&dir)
-        );
-        spread.push((s.to_string(), cases::spreading(&dir, &times(6.0)).unwrap()));
-        speeds.push((s.to_string(), sp));
-    }
-    if !spread.is_empty() {
-        cases::plot(
-            spread,
-            "t (s)",
-            "front x (m)",
-            &img.join("exp1_spreading.png"),
-        )
-        .unwrap();
-        cases::plot(
-            speeds,
-            "t (s)",
-            "max speed (m/s)",
-            &img.join("exp1_max_speed.png"),
-        )
-        .unwrap();
-    }
-    for s in ["exp1_bingham_h03", "exp1_bingham_h01"] {
-        if have(s) {
-            let m = Scene::load(&scene(s)).unwrap().mesh;
-            cases::depth_picture(
-                &m,
-                &base.join(s),
-                &format!("{s} final depth"),
-                Some(0.03),
-                700,
-                &img.join(format!("{s}_final.png")),
-            )
-            .unwrap();
-        }
-    }
-
-    // Experiments 2 and 3: particles.
-    for s in [
-        "exp2_bingham_h03",
-        "exp2_bingham_h03_t0.5",
-        "exp2_bingham_h03_t1.6",
-        "exp2_bingham_h01",
-        "exp3_bingham_h03",
-        "exp3_cross_h03",
-        "exp3_bingham_h01",
-        "exp3_cross_h01",
-    ] {
-        if !have(s) {
-            println!("{s}: missing");
-            continue;
-        }
-        let dir = base.join(s);
-        let p = cases::particles(&dir).unwrap();
-        let n = Nodes::read(&dir).unwrap();
-        let mut rows = String::new();
-        for q in &p {
-            rows += &format!(" {}:({:.3},{:.3},{})", q.id, q.x, q.y, &q.state[..1]);
-        }
-        let on_fan = p.iter().filter(|q| q.x > 1.9).count();
-        let ymax = p
-            .iter()
-            .filter(|q| q.x > 1.9)
-            .map(|q| q.y.abs())
-            .fold(0.0, f64::max);
-        let centre: Vec<f64> = p.iter().filter(|q| q.id % 7 == 3).map(|q| q.x).collect();
-        let walls: Vec<f64> = p
-            .iter()
-            .filter(|q| q.id % 7 == 0 || q.id % 7 == 6)
-            .map(|q| q.x)
-            .collect();
-        let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        println!(
-            "{s}: front (h > 1 mm) {:.3} m; {on_fan}/14 spheres on the fan, max |y| there {ymax:.3} m; centre spheres mean x {:.3} m, wall spheres mean x {:.3} m; volume error {:.2e}\n   positions (id:(x,y,state)):{rows}",
-            n.front(1e-3),
-            avg(&centre),
-            avg(&walls),
-            volume_error(&dir)
-        );
-        let base_name = s.split("_t").next().unwrap();
-        let m = Scene::load(&scene(base_name)).unwrap().mesh;
-        cases::depth_picture(
-            &m,
-            &dir,
-            &format!("{s} depth and spheres"),
-            Some(0.05),
-            700,
-            &img.join(format!("{s}.png")),
-        )
-        .unwrap();
-    }
-    let mut spread = Vec::new();
-    for s in [
-        "exp3_bingham_h03",
-        "exp3_cross_h03",
-        "exp3_bingham_h01",
-        "exp3_cross_h01",
-    ] {
-        if have(s) {
-            let sp = cases::spreading(&base.join(s), &times(5.0)).unwrap();
-            let sp_speed = cases::max_speed(&base.join(s)).unwrap();
-            println!(
-                "{s}: front at 0.5/1/2/3/5 s = {:?}; stop {:?} s; max speed at end {:.4} m/s",
-                [5usize, 10, 20, 30, 50].map(|k| (sp[k].1 * 1000.0).round() / 1000.0),
-                cases::stop_time(&sp_speed, 1e-3),
-                sp_speed.last().unwrap().1
-            );
-            spread.push((s.to_string(), sp));
-        }
-    }
-    if !spread.is_empty() {
-        cases::plot(
-            spread,
-            "t (s)",
-            "front x (m)",
-            &img.join("exp3_spreading.png"),
-        )
-        .unwrap();
-    }
-
-    // The field case: boulders (the full scene, however far it got) and the mud alone.
-    field_report(&base, &img);
-}
-
-fn field_report(base: &Path, img: &Path) {
-    let mesh = Scene::load(&scene("caraballeda")).unwrap().mesh;
-    for (s, file) in [
-        ("caraballeda-synthetic", "caraballeda"),
-        ("caraballeda_soft", "caraballeda_soft"),
-        ("caraballeda_stiff", "caraballeda_stiff"),
-        ("caraballeda_fluid_2.2h", "caraballeda_fluid"),
-    ] {
-        let dir = base.join(s);
-        let release: std::collections::BTreeMap<i64, (f64, f64)> = Scene::load(&scene(file))
+fn report_reads_a_run() {
+    let base = std::env::temp_dir().join(format!("df-report-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let empty = base.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let report = |dir: &Path| {
+        bin()
+            .arg("report")
+            .arg(dir)
+            .arg("--scenes")
+            .arg(root().join("fixtures/cases"))
+            .output()
             .unwrap()
-            .particles
-            .iter()
-            .map(|q| (q.id as i64, (q.x, q.y)))
-            .collect();
-        if !dir.join("nodes.csv").is_file() {
-            println!("{s}: missing");
-            continue;
-        }
-        let sum = Table::read(&dir.join("summary.csv")).unwrap();
-        let timing = Table::read(&dir.join("timing.txt")).unwrap();
-        let t = sum.col("t_s").unwrap()[0];
-        let steps = sum.col("steps").unwrap()[0];
-        let wall = timing.col("wall_time_s").unwrap()[0];
-        let dem = timing.col("particles_s").unwrap()[0];
-        let fl = timing.col("fluid_s").unwrap()[0];
-        let n = match Nodes::read(&dir) {
-            Ok(n) => n,
-            Err(e) => {
-                println!("{s}: skipped, outputs of an older format ({e})");
-                continue;
-            }
-        };
-        // Where each boulder really started: the first particle snapshot that holds it
-        // (after the clear placement, which may move a release by up to 12 radii from
-        // the drawn spot); the drawn spot when no snapshots were written.
-        let mut release = release;
-        let mut seen = std::collections::BTreeSet::new();
-        for k in 0.. {
-            let snap = dir.join(format!("particles_{k:05}.vtu"));
-            if !snap.is_file() {
-                break;
-            }
-            if let (Ok(ids), Ok(pts)) = (
-                cases::vtu_array(&snap, "id"),
-                cases::vtu_array(&snap, "Points"),
-            ) {
-                for (j, id) in ids.iter().enumerate() {
-                    if seen.insert(*id as i64) {
-                        release.insert(*id as i64, (pts[3 * j], pts[3 * j + 1]));
-                    }
-                }
-            }
-        }
-        let wet: Vec<f64> = (0..n.h.len())
-            .filter(|&i| n.h[i] > 0.1)
-            .map(|i| n.speed[i])
-            .collect();
-        println!(
-            "{s}: reached t = {t} s ({:.2} h) complete={} in {wall:.0} s wall (fluid {fl:.0} s, particles {dem:.0} s), {steps} fluid steps, simulated/wall = {:.2}; volume error {:.2e}",
-            t / 3600.0,
-            dir.join("COMPLETE").is_file(),
-            t / wall,
-            volume_error(&dir)
-        );
-        for thr in [0.1, 0.5] {
-            println!(
-                "   flooded area (all 3 nodes of a triangle h > {thr} m) {:.3} km2",
-                cases::flooded_area(&mesh, &n.h, thr) * 1e-6
-            );
-        }
-        println!(
-            "   speed over nodes with h > 0.1 m: median {:.2}, 90 % {:.2}, max {:.2} m/s ({} nodes); max depth {:.2} m; front x (h > 0.1 m) {:.0} m",
-            cases::quantile(&wet, 0.5),
-            cases::quantile(&wet, 0.9),
-            cases::quantile(&wet, 1.0),
-            wet.len(),
-            n.h.iter().cloned().fold(0.0, f64::max),
-            n.front(0.1)
-        );
-        // The state at 2.2 h (the hydrograph's peak) from the VTK snapshot, when the run
-        // wrote one every 6 min (snapshot k is at k × 360 s).
-        let snap = dir.join("fluid_00022.vtu");
-        if let (Ok(h), Ok(u), Ok(v)) = (
-            cases::vtu_array(&snap, "h"),
-            cases::vtu_array(&snap, "u"),
-            cases::vtu_array(&snap, "v"),
-        ) {
-            let sp: Vec<f64> = (0..h.len())
-                .filter(|&i| h[i] > 0.1)
-                .map(|i| u[i].hypot(v[i]))
-                .collect();
-            println!(
-                "   at 2.2 h (fluid_00022.vtu): flooded area {:.3} km2 (h > 0.1 m), {:.3} km2 (h > 0.5 m); speed over h > 0.1 m: median {:.2}, 90 % {:.2}, max {:.2} m/s; max depth {:.2} m",
-                cases::flooded_area(&mesh, &h, 0.1) * 1e-6,
-                cases::flooded_area(&mesh, &h, 0.5) * 1e-6,
-                cases::quantile(&sp, 0.5),
-                cases::quantile(&sp, 0.9),
-                cases::quantile(&sp, 1.0),
-                h.iter().cloned().fold(0.0, f64::max)
-            );
-        }
-        let maxs = Table::read(&dir.join("max.csv")).unwrap();
-        let vmax: Vec<f64> = maxs
-            .col("max_speed")
-            .unwrap()
-            .into_iter()
-            .filter(|v| *v > 0.0)
-            .collect();
-        println!(
-            "   largest speed over the run at nodes reached: median {:.2}, 90 % {:.2}, max {:.2} m/s",
-            cases::quantile(&vmax, 0.5),
-            cases::quantile(&vmax, 0.9),
-            cases::quantile(&vmax, 1.0)
-        );
-        let p = cases::particles(&dir).unwrap_or_default();
-        if !p.is_empty() {
-            let d: Vec<f64> = p.iter().map(|q| q.d).collect();
-            // Travel: from the placed release point; boulders that left the mesh rank
-            // farthest.
-            let dist: Vec<f64> = p
-                .iter()
-                .map(|q| {
-                    let (x0, y0) = release[&q.id];
-                    if q.state == "exited" {
-                        1e9
-                    } else {
-                        (q.x - x0).hypot(q.y - y0)
-                    }
-                })
-                .collect();
-            let kept: Vec<usize> = (0..p.len()).filter(|&i| p[i].state != "exited").collect();
-            let speeds_max = Table::read(&dir.join("particles.csv"))
-                .map(|t| {
-                    let (a, b, c) = (
-                        t.col("vx").unwrap(),
-                        t.col("vy").unwrap(),
-                        t.col("vz").unwrap(),
-                    );
-                    (0..a.len())
-                        .map(|i| (a[i] * a[i] + b[i] * b[i] + c[i] * c[i]).sqrt())
-                        .fold(0.0, f64::max)
-                })
-                .unwrap_or(f64::NAN);
-            println!(
-                "   Spearman(diameter, travel) without the exited ones: {:.3} ({} boulders); largest boulder speed at the end {speeds_max:.2} m/s",
-                cases::spearman(
-                    &kept.iter().map(|&i| d[i]).collect::<Vec<_>>(),
-                    &kept.iter().map(|&i| dist[i]).collect::<Vec<_>>()
-                ),
-                kept.len()
-            );
-            let shore: Vec<&cases::Particle> = p
-                .iter()
-                .filter(|q| q.state == "exited" || q.x > 1150.0)
-                .collect();
-            let big_shore = shore.iter().map(|q| q.d).fold(0.0, f64::max);
-            let moving = p.iter().filter(|q| q.state == "moving").count();
-            println!(
-                "   boulders: {} released, {moving} moving, {} deposited, {} exited; Spearman(diameter, travel from release, exited = farthest) = {:.3}; at the shoreline (x > 1150 m or exited): {} boulders, largest {big_shore:.2} m; median travel {:.0} m; largest overlap at the end {:.4} of the smaller diameter",
-                p.len(),
-                p.iter().filter(|q| q.state == "deposited").count(),
-                p.iter().filter(|q| q.state == "exited").count(),
-                cases::spearman(&d, &dist),
-                shore.len(),
-                cases::quantile(&dist, 0.5),
-                cases::max_overlap(&p)
-            );
-            // Distance along the flow from the apex (0, 0) of where each boulder ended
-            // (exited ones farthest): independent of where in the source box it started.
-            let apex: Vec<f64> = p
-                .iter()
-                .map(|q| {
-                    if q.state == "exited" {
-                        1e9
-                    } else {
-                        q.x.hypot(q.y)
-                    }
-                })
-                .collect();
-            let big_out = p
-                .iter()
-                .filter(|q| q.d > 5.0 && (q.state == "exited" || q.x > 1150.0))
-                .count();
-            println!(
-                "   Spearman(diameter, final distance from the apex, exited = farthest) = {:.3}; boulders > 5 m at the shoreline or beyond: {big_out}",
-                cases::spearman(&d, &apex)
-            );
-            for (lo, hi) in [(1.0, 2.0), (2.0, 3.0), (3.0, 4.0), (4.0, 5.0), (5.0, 6.01)] {
-                let v: Vec<f64> = p
-                    .iter()
-                    .zip(&dist)
-                    .filter(|(q, _)| q.d >= lo && q.d < hi)
-                    .map(|(_, &r)| r)
-                    .collect();
-                let inside: Vec<f64> = v.iter().copied().filter(|&r| r < 1e9).collect();
-                println!(
-                    "     d in [{lo}, {hi}) m: {} boulders, median travel {:.1} m, 90 % {:.1} m, largest inside {:.0} m; {} travelled more than 50 m, {} exited",
-                    v.len(),
-                    cases::quantile(&v, 0.5),
-                    cases::quantile(&v, 0.9),
-                    cases::quantile(&inside, 1.0),
-                    v.iter().filter(|&&r| r > 50.0).count(),
-                    v.len() - inside.len()
-                );
-            }
-        }
-        cases::depth_picture(
-            &mesh,
-            &dir,
-            &format!("{s} depth at t = {:.2} h", t / 3600.0),
-            Some(8.0),
-            500,
-            &img.join(format!("{s}.png")),
-        )
-        .unwrap();
-    }
-    let opt = debrisflow::output::png::DepthMapOptions {
-        width: 500,
-        dry_depth: -1.0,
-        title: "SYNTHETIC FAN BED ELEVATION".into(),
-        bar_label: "Z (M)".into(),
-        ..Default::default()
     };
-    debrisflow::output::png::depth_map(&mesh, &mesh.z, &[], &opt)
-        .write(&img.join("fan_bed.png"))
+    let out = report(&empty);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let runs = base.join("runs");
+    let st = bin()
+        .arg("run")
+        .arg(scene("exp1_short"))
+        .args(["--until", "0.5", "--quiet", "--out"])
+        .arg(runs.join("exp1_bingham_h03"))
+        .status()
         .unwrap();
+    assert!(st.success());
+    let out = report(&runs);
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("exp1_bingham_h03: stop"), "{text}");
+    assert!(text.contains("exp1_cross_h03: missing"), "{text}");
+    assert!(text.contains("caraballeda-synthetic: missing"), "{text}");
+    for png in [
+        "exp1_spreading.png",
+        "exp1_bingham_h03_final.png",
+        "fan_bed.png",
+    ] {
+        assert!(runs.join("img").join(png).is_file(), "{png} not written");
+    }
+    let _ = std::fs::remove_dir_all(&base);
 }
