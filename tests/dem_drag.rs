@@ -1,4 +1,4 @@
-//! Drag and buoyancy (paper eqs 14-15, methods §6). Kind of evidence: **analytical**
+//! Drag and buoyancy (paper eqs 14-15, docs/numerics.md §6). Kind of evidence: **analytical**
 //! (terminal velocities from the force balance, exponential and hyperbolic relaxation)
 //! and **conservation** (the drag impulse handed to the coupling is exactly the one
 //! applied).

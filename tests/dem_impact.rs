@@ -1,9 +1,9 @@
 //! DEM contact verification, kind of evidence: **analytical** (closed forms of the linear
-//! spring-dashpot, methods §5), after Chung & Ooi (2011) tests 1-4 adapted to a linear
+//! spring-dashpot, docs/numerics.md §5), after Chung & Ooi (2011) tests 1-4 adapted to a linear
 //! spring (no rotation).
 //!
 //! `K_N` is mapped from the Hertz parameters of each test as LIGGGHTS `hooke` does,
-//! `K_N = 16/15 √R* E* (15 m* V²/(16 √R* E*))^{1/5}` (methods §5), so the maximum overlap
+//! `K_N = 16/15 √R* E* (15 m* V²/(16 √R* E*))^{1/5}` (docs/numerics.md §5), so the maximum overlap
 //! equals Hertz's; the pass criteria are the linear model's own closed forms.
 
 use debrisflow_kernel::dem::{DemLayout, DemParams, NewParticle, Stiffness};
@@ -38,11 +38,12 @@ fn expected_tc(k: f64, m_star: f64, e: f64) -> f64 {
 }
 
 /// Result of one impact: normal rebound ratio −v_n'/v_n, contact duration (s),
-/// tangential velocity after (m/s), largest overlap (m).
+/// tangential velocity after (m/s), largest overlap (m, sampled once per fluid step).
 struct Impact {
     ratio: f64,
     duration: f64,
     vt_after: f64,
+    max_overlap: f64,
 }
 
 /// Two equal spheres approaching head-on along x at ±v (no gravity, no fluid).
@@ -107,10 +108,12 @@ fn run<T: debrisflow_kernel::dem::Terrain<f64>>(
     let mut g_prev = gap(dem);
     let mut t_in = None;
     let mut t_out = None;
+    let mut max_overlap = 0.0f64;
     for _ in 0..(10.0 * SAMPLES_PER_TC) as usize {
         dem.advance(terrain, flow, dt, t).unwrap();
         t += dt;
         let g = gap(dem);
+        max_overlap = max_overlap.max(-g);
         if g_prev > 0.0 && g <= 0.0 && t_in.is_none() {
             t_in = Some(t - dt + dt * g_prev / (g_prev - g));
         }
@@ -125,6 +128,7 @@ fn run<T: debrisflow_kernel::dem::Terrain<f64>>(
         ratio: vn(dem) / vn0,
         duration,
         vt_after: vt(dem),
+        max_overlap,
     }
 }
 
@@ -213,9 +217,9 @@ const CAST_IRON: Material = Material {
 
 /// Restitutions swept.
 const E_SWEEP: [f64; 9] = [0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
-/// Rebound-ratio tolerance (relative): the 0.5 %.
+/// Rebound-ratio tolerance (relative): Chung & Ooi's 0.5 %.
 const TOL_E: f64 = 5e-3;
-/// Contact-duration tolerance (relative): the 1 %.
+/// Contact-duration tolerance (relative): 1 %.
 const TOL_TC: f64 = 1e-2;
 /// Largest admitted rebound ratio above 1 for e = 1 (4.0e-9 measured at Δt = t_c/500: the
 /// discrete entry and exit of the contact, not a drift; it scales with Δt²).
@@ -286,21 +290,42 @@ fn test3_restitution_sweep() {
     }
 }
 
-/// The T1 glass stiffness of methods §5 (K_N = 3.12e7 N/m; Hertz t_c = 40.4 µs, which the
-/// linear model lengthens by ×1.07), as a check of the mapping itself. Norm: relative, 1 %
-/// (the methods figures are given to three digits).
+/// The Hertz mapping of test 1 (glass, R = 10 mm, ±10 m/s, e = 1) through the kernel:
+/// the two spheres' largest overlap equals Hertz's δ_max = (15 m* v²/(16 E* √R*))^{2/5}
+/// and the contact lasts π δ_max / v, 1.07 times Hertz's 2.94 δ_max / v (Johnson 1985,
+/// §11.4), which for these spheres are the docs/numerics.md §5 figures K_N = 3.12e7 N/m
+/// and t_c = 40.4 µs. Norm: relative, 1 % (the overlap is sampled 100 times per contact,
+/// which reads its peak low by at most 5e-4; the figures are given to three digits).
 #[test]
-fn test1_glass_stiffness_matches_methods() {
-    let r: f64 = 0.01;
+fn test1_glass_hertz_overlap_and_duration() {
+    let (r, v): (f64, f64) = (0.01, 10.0);
     let m = GLASS.rho * 4.0 / 3.0 * PI * r.powi(3);
+    let (r_star, m_star) = (r / 2.0, m / 2.0);
     let e_star = GLASS.e_young / (2.0 * (1.0 - GLASS.nu * GLASS.nu));
-    let k = hertz_kn(r / 2.0, e_star, m / 2.0, 20.0);
+    let vrel = 2.0 * v;
+    let delta = (15.0 * m_star * vrel * vrel / (16.0 * e_star * r_star.sqrt())).powf(0.4);
+    let t_hertz = 2.94 * delta / vrel;
+    let (imp, _) = two_spheres(&GLASS, r, v, 1.0);
+    let k = hertz_kn(r_star, e_star, m_star, vrel);
     println!(
-        "T1 glass K_N = {k:.4e} N/m, t_c(e=1) = {:.4e} s",
-        expected_tc(k, m / 2.0, 1.0)
+        "T1 glass: K_N = {k:.4e} N/m; overlap {:.5e} m (Hertz {delta:.5e}), contact {:.4e} s (pi/2.94 x Hertz {:.4e}, Hertz {t_hertz:.4e})",
+        imp.max_overlap,
+        imp.duration,
+        PI / 2.94 * t_hertz
     );
-    assert!((k / 3.12e7 - 1.0).abs() < 1e-2);
-    assert!((expected_tc(k, m / 2.0, 1.0) / (1.07 * 40.4e-6) - 1.0).abs() < 1e-2);
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    assert!(
+        rel(imp.max_overlap, delta) < 1e-2,
+        "overlap {}",
+        imp.max_overlap
+    );
+    assert!(
+        rel(imp.duration, PI / 2.94 * t_hertz) < 1e-2,
+        "duration {}",
+        imp.duration
+    );
+    assert!(rel(k, 3.12e7) < 1e-2, "K_N {k}");
+    assert!(rel(t_hertz, 40.4e-6) < 1e-2, "Hertz t_c {t_hertz}");
 }
 
 /// Chung & Ooi test 4 without rotation: oblique impact of an Al₂O₃ sphere (R = 2.5 mm,
@@ -310,7 +335,7 @@ fn test1_glass_stiffness_matches_methods() {
 ///   energy, `v_t' = −v_t`;
 /// - **sliding** for `v_t/v_n ≥ μ (2 + e)/(1 − ζ²)`: the spring stays at the Coulomb cap
 ///   `μ K_N δ` for the whole contact, `v_t' = v_t − μ (1 + e) v_n` (the rigid-body
-///   result; the rigid threshold μ(1+e) of methods §5 lies inside the mixed band between).
+///   result; the rigid threshold μ(1+e) of docs/numerics.md §5 lies inside the mixed band between).
 ///
 /// Norm: `|v_t' − v_t',exact| / |v_t| < 0.5 %`, and the normal rebound within 0.5 %.
 #[test]

@@ -1,5 +1,5 @@
 //! A sphere on an inclined, triangulated bed. Kind of evidence: **analytical**
-//! (Coulomb friction of a rigid block; the tangential spring of methods §5).
+//! (Coulomb friction of a rigid block; the tangential spring of docs/numerics.md §5).
 //!
 //! The bed is `z = −x tan θ` split into 2 × 20 × 20 triangles of 0.1 m, so a sliding
 //! sphere crosses triangle edges and diagonals (shared features counted once, tangential

@@ -29,7 +29,7 @@ fn params<T: Real>() -> DemParams<T> {
     p.mu_wall = T::from_f64(0.5);
     // A tangential dashpot C_T = C_N (not in the paper): without it the sticking
     // contacts' tangential springs ring undamped and the kinetic energy stalls at ~2e-7
-    // of its peak (measured: see the issue note).
+    // of its peak (measured).
     p.ct_ratio = T::from_f64(1.0);
     p
 }

@@ -1,9 +1,10 @@
 //! Fluid verification, kind **analytical**: dam breaks and Thacker's planar oscillation
 //! against exact solutions, on ≥ 3 resolutions with the observed order.
 //!
-//! Norm everywhere: relative L1 of the depth, Σ M_L |H − H_ex| / Σ M_L H_ex (the
-//! prototypes' norm). Thresholds are the 2D/1D prototypes' measured values (match or
-//! beat, see each test), settings e = 0.8, Cr = 0.5, conservative momentum.
+//! Norm everywhere: relative L1 of the depth, Σ M_L |H − H_ex| / Σ M_L H_ex. Thresholds
+//! are the errors that independent 2D (triangles) and 1D implementations of the same
+//! scheme measured, summarised in docs/numerics.md (match or beat, see each test);
+//! settings e = 0.8, Cr = 0.5, conservative momentum unless a test says otherwise.
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
@@ -18,43 +19,51 @@ use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
 const G: f64 = 9.81;
 
 /// Ritter dry-bed dam break on a strip [0, 1] × [0, 4/nx] (4 cells across), h_l = 1 m,
-/// x0 = 0.5, t = 0.05 s, h_min = 1e-3: L1 at nx = 100/200/400 must match or beat the 2D
-/// prototype (1.50e-2 / 7.83e-3 / 4.31e-3, ×1.01 for its 3-digit rounding) and the order must be > 0.8; volume exact to 1e-12.
+/// x0 = 0.5, t = 0.05 s, h_min = 1e-3, momentum form `form`: (L1, error of the 1 cm front
+/// m, relative volume change, steps).
+fn ritter_run(nx: usize, form: MomentumForm) -> (f64, f64, f64, usize) {
+    let g = rect(
+        [0.0, 1.0, 0.0, 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Slash,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        momentum: form,
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            h[i] = if g.x[i] <= 0.5 { 1.0 } else { 0.0 };
+        }
+        let v0 = fl.volume();
+        let (t, steps) = run_to(fl, 0.0, 0.05, &Forcing::default(), |_, _| {}).unwrap();
+        let l1 = rel_l1(fl, |x, _| ritter(x, t, 1.0, 0.5, G).0);
+        let mut xf: f64 = 0.0;
+        for i in 0..g.nodes() {
+            if fl.depth()[i] > 0.01 {
+                xf = xf.max(g.x[i]);
+            }
+        }
+        let xf_ex = 0.5 + (2.0 * G.sqrt() - 3.0 * (G * 0.01).sqrt()) * t;
+        (l1, xf - xf_ex, (fl.volume() - v0) / v0, steps)
+    })
+}
+
+/// Ritter dry-bed dam break ([`ritter_run`], conservative form): L1 at nx = 100/200/400
+/// must match or beat the independent 2D implementation (1.50e-2 / 7.83e-3 / 4.31e-3,
+/// ×1.01 for its 3-digit rounding) and the order must be > 0.8; volume exact to 1e-12.
 #[test]
 fn ritter_dry_dam_break() {
-    // The prototype printed 3 digits: ×1.01 covers its rounding.
+    // The reference values have 3 digits: ×1.01 covers their rounding.
     let limits = [1.50e-2 * 1.01, 7.83e-3 * 1.01, 4.31e-3 * 1.01];
     let mut errs = Vec::new();
     for (k, nx) in [100usize, 200, 400].into_iter().enumerate() {
-        let g = rect(
-            [0.0, 1.0, 0.0, 4.0 / nx as f64],
-            nx,
-            4,
-            Diagonal::Slash,
-            [0; 4],
-        );
-        let zb = vec![0.0; g.nodes()];
-        let params = FluidParams::<f64> {
-            h_min: 1e-3,
-            ..FluidParams::default()
-        };
-        let (l1, front, mass, steps) = with_fluid(&g, &zb, params, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = if g.x[i] <= 0.5 { 1.0 } else { 0.0 };
-            }
-            let v0 = fl.volume();
-            let (t, steps) = run_to(fl, 0.0, 0.05, &Forcing::default(), |_, _| {}).unwrap();
-            let l1 = rel_l1(fl, |x, _| ritter(x, t, 1.0, 0.5, G).0);
-            let mut xf: f64 = 0.0;
-            for i in 0..g.nodes() {
-                if fl.depth()[i] > 0.01 {
-                    xf = xf.max(g.x[i]);
-                }
-            }
-            let xf_ex = 0.5 + (2.0 * G.sqrt() - 3.0 * (G * 0.01).sqrt()) * t;
-            (l1, xf - xf_ex, (fl.volume() - v0) / v0, steps)
-        });
+        let (l1, front, mass, steps) = ritter_run(nx, MomentumForm::Conservative);
         println!("ritter nx={nx}: steps {steps}, L1 {l1:.4e} (limit {:.3e}), 1 cm front error {front:+.4} m, mass {mass:+.1e}", limits[k]);
         assert!(
             l1 <= limits[k],
@@ -67,6 +76,19 @@ fn ritter_dry_dam_break() {
     let o = orders(&errs);
     println!("ritter orders {o:?}");
     assert!(o.iter().all(|&v| v > 0.8), "orders {o:?}");
+}
+
+/// The price of the donor-cell momentum form on the dam break (the "+57 %" of README.md
+/// and docs/stability.md): at nx = 200 its Ritter L1 over the conservative form's lies in
+/// [1.52, 1.62] (measured 1.572: 1.231e-2 against 7.831e-3); volume exact to 1e-12.
+#[test]
+fn ritter_donor_form_costs_57_percent() {
+    let (l1_c, _, _, _) = ritter_run(200, MomentumForm::Conservative);
+    let (l1_d, front, mass, steps) = ritter_run(200, MomentumForm::ConservativeDonor);
+    let r = l1_d / l1_c;
+    println!("ritter nx=200: donor L1 {l1_d:.4e} ({steps} steps, 1 cm front error {front:+.4} m), conservative {l1_c:.4e}, ratio {r:.4}");
+    assert!(mass.abs() <= 1e-12);
+    assert!((1.52..=1.62).contains(&r), "donor / conservative L1 = {r}");
 }
 
 fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
@@ -123,9 +145,9 @@ fn stoker_run_with(nx: usize, form: MomentumForm, e: f64, lapidus: f64) -> (f64,
 }
 
 /// Stoker wet-bed dam break (h_r/h_l = 0.1, t = 0.1 s) on the Ritter strip, conservative
-/// form: L1 at nx = 200/400/800 must beat the 1D prototype at the same nodes per metre
-/// (e = 0.8: 1.09e-2 / 5.91e-3 / 3.20e-3, ×1.05: a 2D strip was not measured by the
-/// prototypes); order > 0.75; plateau within 1 % of 0.3962.
+/// form: L1 at nx = 200/400/800 must beat the independent 1D implementation at the same
+/// nodes per metre (e = 0.8: 1.09e-2 / 5.91e-3 / 3.20e-3, ×1.05: it has no 2D strip
+/// figure); order > 0.75; plateau within 1 % of 0.3962.
 #[test]
 fn stoker_wet_dam_break_conservative() {
     let limits = [1.09e-2 * 1.05, 5.91e-3 * 1.05, 3.20e-3 * 1.05];
@@ -161,8 +183,8 @@ fn stoker_velocity_form_wrong_plateau() {
 }
 
 /// Thacker's planar oscillation (a = 1, h0 = 0.1, σ = 0.5) on [−2, 2]², h_min = 1e-4,
-/// N = 50/100/200 cells per side: L1 after one period must match or beat the 2D
-/// prototype (0.110 / 0.055 / 0.0274 ×1.02), order > 0.85, volume exact to 1e-12.
+/// N = 50/100/200 cells per side: L1 after one period must match or beat the independent
+/// 2D implementation (0.110 / 0.055 / 0.0274 ×1.02), order > 0.85, volume exact to 1e-12.
 #[test]
 fn thacker_planar() {
     let (a, h0, sigma) = (1.0, 0.1, 0.5);
@@ -206,7 +228,8 @@ fn thacker_planar() {
 
 /// Lapidus viscosity (c = 1, off in thin elements) with e = 0.9 cuts the overshoot behind
 /// the Stoker bore compared with e = 0.9 alone, at no loss of L1 against e = 0.8
-/// (≤ 1.1 × the e = 0.8 L1), nx = 400 (1D prototype: overshoot 0.25 → 0.093).
+/// (≤ 1.1 × the e = 0.8 L1), nx = 400 (the independent 1D implementation: overshoot
+/// 0.25 → 0.093).
 #[test]
 fn stoker_lapidus_reduces_overshoot() {
     let (l1_08, _, _, over_08) = stoker_run_with(400, MomentumForm::Conservative, 0.8, 0.0);

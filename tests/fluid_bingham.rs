@@ -21,7 +21,7 @@ use debrisflow_suite::run::{rel_l1, run_to, with_fluid};
 
 const G: f64 = 9.81;
 const RHO: f64 = 1410.0;
-/// k = τy/(ρg) of the 1D prototype's slump, m.
+/// k = τy/(ρg) of the slump, m.
 const K: f64 = 0.005;
 /// Kinematic viscosity of the slump, m²/s.
 const NU: f64 = 0.01;
@@ -99,8 +99,8 @@ fn flat_run(
     })
 }
 
-/// Yield stress of the solver over the profile's k ρ g in the arrest tests. The 1D
-/// prototype held the profile with 2 %; on the 2D strip (alternating diagonals) 1.02 creeps
+/// Yield stress of the solver over the profile's k ρ g in the arrest tests. An
+/// independent 1D implementation held the profile with 2 %; on the 2D strip (alternating diagonals) 1.02 creeps
 /// at 4.4e-5 m/s (nx = 100) because the discrete balance of the √ profile is worst at the
 /// two nodes behind the front (up to ~6-20 % in 1D, depending on where the front falls
 /// between nodes); 1.05 holds exactly at nx = 100 and 200.
@@ -129,7 +129,7 @@ fn thicker_profile_moves() {
 }
 
 /// Dam-break slump of a 0.1 m × 0.2 m lock against the left wall arrests close to the
-/// exact deposit √(2k(x_f − x)), x_f = 0.448 m (1D prototype: 0.50 % / 0.27 % at
+/// exact deposit √(2k(x_f − x)), x_f = 0.448 m (independent 1D implementation: 0.50 % / 0.27 % at
 /// N = 100 / 200 after 8 s; measured here 0.60 % / 0.35 %, thresholds 0.7 % / 0.4 %); residual max |u| ≤ 1e-3 m/s.
 #[test]
 fn slump_arrests_on_flat_bed() {

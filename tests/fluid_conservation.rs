@@ -18,7 +18,7 @@ fn lake_bed(x: f64, y: f64) -> f64 {
         + 0.8 * (-((x - 0.65).powi(2) + (y - 0.6).powi(2)) / 0.02).exp()
 }
 
-/// Lake at rest over a submerged bump and an emerged island (2D prototype test 1):
+/// Lake at rest over a submerged bump and an emerged island (docs/numerics.md §2):
 /// 1000 steps, |u| ≤ 1e-12 m/s, η − η0 ≤ 1e-12 m at wet nodes, dry nodes stay dry.
 #[test]
 fn lake_at_rest_bumps_and_island() {

@@ -1,7 +1,7 @@
 //! Fluid verification, kind **analytical**: the choice of the minimum depth h_min.
 //!
-//! The paper used h_min = 0.01 × the mean initial depth; the 1D prototype found that
-//! convergence stalls there and recommended 1e-3 … 1e-4. Measured here on the Ritter dry
+//! The paper used h_min = 0.01 × the mean initial depth; an independent 1D implementation
+//! of the scheme found that convergence stalls there and that 1e-3 … 1e-4 converge. Measured here on the Ritter dry
 //! dam break (h_l = 1 m, strip of 200 × 4 cells, t = 0.05 s), norm: relative L1 of H
 //! (lumped weights) against the exact solution; also the mass error.
 //!

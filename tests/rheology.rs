@@ -2,7 +2,7 @@
 //! implicit friction update at the extremes and over seeded random inputs.
 //!
 //! Evidence kinds: reference values (Table 1, hand computations done independently of the
-//! kernel with the formulas of paper eqs 5-11 and `methods.md` §0), behaviour (the update
+//! kernel with the formulas of paper eqs 5-11 and docs/numerics.md §0), behaviour (the update
 //! never reverses or accelerates the flow, stops it exactly under the yield stress), and
 //! exactness (the update reproduces the friction law in a steady state).
 
@@ -251,7 +251,7 @@ fn update_is_exact_in_steady_uniform_flow() {
     assert!(b.uniform_speed(1.01 * h0, slope) > 0.0);
 }
 
-/// The exact laminar-sheet Bingham stress (`bingham-sheet`, methods §3.1). Norms: the
+/// The exact laminar-sheet Bingham stress (`bingham-sheet`, docs/numerics.md §3.1). Norms: the
 /// Buckingham-Reiner cubic 2τ³ − (3τy + 6μV/H)τ² + τy³ has a relative residual ≤ 1e-12
 /// (of its largest term) over a sweep of speeds 1e-12…30 m/s and depths 1 mm…10 m;
 /// τ_b → τy at rest and τ_b/(1.5 τy + 3μV/H) → 1 in fast flow (≤ 1e-3 at Bi = τy H/(μV)

@@ -1,6 +1,6 @@
-//! Stability at the extremes (issue 7, item 2). Kind of evidence: **behaviour** at the
-//! edges of the admissible inputs. One test per row of the issue; every test asserts
-//! finite values, non-negative depths, conserved volume (closed domains: the change of
+//! Stability at the extremes. Kind of evidence: **behaviour** at the edges of the
+//! admissible inputs. One test per row of the table in `docs/stability.md`; every test
+//! asserts finite values, non-negative depths, conserved volume (closed domains: the change of
 //! Σ M_L H over the initial volume; open ones: the ledger balance) and a stated physical
 //! outcome. Measured values are printed and collected in `docs/stability.md`.
 
@@ -87,10 +87,16 @@ fn speed_above<R: Real>(fl: &Fluid<'_, R>, h: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Like [`drive`], also tracking the largest speed over nodes deeper than `h`.
-fn drive_wet<R: Real>(fl: &mut Fluid<'_, R>, t_end: f64, h: f64, what: &str) -> (usize, f64, f64) {
+/// Like [`drive`] from `t0` s, also tracking the largest speed over nodes deeper than `h`.
+fn drive_wet<R: Real>(
+    fl: &mut Fluid<'_, R>,
+    t0: f64,
+    t_end: f64,
+    h: f64,
+    what: &str,
+) -> (usize, f64, f64) {
     let f = Forcing::<R>::default();
-    let (mut t, mut n, mut umax, mut uwet) = (0.0f64, 0usize, 0.0f64, 0.0f64);
+    let (mut t, mut n, mut umax, mut uwet) = (t0, 0usize, 0.0f64, 0.0f64);
     while t < t_end - 1e-9 {
         let l = fl
             .advance(R::from_f64(t), R::from_f64(t_end), &f)
@@ -297,7 +303,7 @@ fn slopes(strict: bool, momentum: MomentumForm) {
                 h[i] = if g.x[i] <= 0.5 { 0.2 } else { 0.0 };
             }
             let (v0, c0, e0) = (fl.volume(), centroid_x(fl), energy(fl));
-            let (n, umax, uwet) = drive_wet(fl, 1.5, 1e-2, "slope");
+            let (n, umax, uwet) = drive_wet(fl, 0.0, 1.5, 1e-2, "slope");
             let (dv, dx, e1) = ((fl.volume() - v0) / v0, centroid_x(fl) - c0, energy(fl));
             println!("slope {deg} deg: {n} steps, max|u| {umax:.2} m/s, over H > 1 cm {uwet:.2} m/s (free fall {:.2}), dV/V {dv:+.1e}, centroid +{dx:.3} m, E1/E0 {:.4}", (2.0 * G * 4.0 * tan).sqrt(), e1 / e0);
             assert!(dv.abs() <= 1e-12);
@@ -346,12 +352,19 @@ fn slopes(strict: bool, momentum: MomentumForm) {
 /// Row "Manning n up to 0.3". A 0.1 m × 1 m block released on a 10 % slope (6 m ×
 /// 0.2 m, walls), n = 0.01, 0.05, 0.1, 0.3, 3 s. Criteria: finite, H ≥ 0, volume ≤ 1e-12;
 /// the largest speed stays below the frictionless characteristic bound
-/// 2√(g h0) + g sin θ t = 4.9 m/s and falls strictly as n grows; the front travels no
-/// farther as n grows. (The uniform speed h^{2/3} S^{1/2}/n at h = 0.1 m is printed: it
+/// 2√(g h0) + g sin θ t = 4.9 m/s and falls strictly as n grows. The front of the body
+/// (largest x with H > 5 mm, 5 % of the block's depth) at 1 s, before any n has reached
+/// the end of the slope, lies behind the frictionless dry-bed front
+/// x0 + 2√(g h0 cos θ) t + ½ g sin θ t² = 3.46 m and strictly behind that of the smaller
+/// n. (The 1 mm film is no front here: in the default form it runs ahead by lumping, one
+/// cell per step, and is at the end of the slope after 1 s at n = 0.01 — finding 3 of
+/// `docs/stability.md`. The uniform speed h^{2/3} S^{1/2}/n at h = 0.1 m is printed: it
 /// is not a bound, the release adds the surface slope of the collapsing block.)
 #[test]
 fn manning_up_to_0_3() {
     let s = 0.1;
+    let (sin, cos) = (s / (1.0 + s * s).sqrt(), 1.0 / (1.0 + s * s).sqrt());
+    let front_bound = 1.0 + 2.0 * (G * 0.1 * cos).sqrt() + 0.5 * G * sin;
     let (mut prev, mut prev_u) = (f64::INFINITY, f64::INFINITY);
     for n_man in [0.01, 0.05, 0.1, 0.3] {
         let g = rect([0.0, 6.0, 0.0, 0.2], 120, 4, Diagonal::Alternating, [0; 4]);
@@ -369,22 +382,27 @@ fn manning_up_to_0_3() {
                 h[i] = if g.x[i] <= 1.0 { 0.1 } else { 0.0 };
             }
             let v0 = fl.volume();
-            let (n, umax, uwet) = drive_wet(fl, 3.0, 1e-2, "manning");
-            let _ = vt;
+            let (n1, umax1, uwet1) = drive_wet(fl, 0.0, 1.0, 1e-2, "manning");
             let front = (0..g.nodes())
-                .filter(|&i| fl.depth()[i] > 1e-3)
+                .filter(|&i| fl.depth()[i] > 5e-3)
                 .map(|i| g.x[i])
                 .fold(0.0, f64::max);
+            let (n2, umax2, uwet2) = drive_wet(fl, 1.0, 3.0, 1e-2, "manning");
+            let (n, umax, uwet) = (n1 + n2, umax1.max(umax2), uwet1.max(uwet2));
             let dv = (fl.volume() - v0) / v0;
-            println!("manning n {n_man}: {n} steps, max|u| {umax:.3} m/s, over H > 1 cm {uwet:.3} (uniform speed at 0.1 m {vt:.3}), front {front:.2} m, dV/V {dv:+.1e}");
+            println!("manning n {n_man}: {n} steps, max|u| {umax:.3} m/s, over H > 1 cm {uwet:.3} (uniform speed at 0.1 m {vt:.3}), front at 1 s {front:.2} m (frictionless bound {front_bound:.2} m), dV/V {dv:+.1e}");
             assert!(dv.abs() <= 1e-12);
+            assert!(front <= front_bound, "n {n_man}: front {front} m");
+            assert!(
+                front < prev,
+                "n {n_man}: front {front} m not behind {prev} m"
+            );
+            prev = front;
             // Characteristic bound of the frictionless incline: u ≤ 2 c0 + g sin θ t.
-            let sw = 2.0 * (G * 0.1f64).sqrt() + G * s / (1.0 + s * s).sqrt() * 3.0;
+            let sw = 2.0 * (G * 0.1f64).sqrt() + G * sin * 3.0;
             assert!(umax <= sw, "n {n_man}: {umax} > {sw}");
             assert!(umax < prev_u, "n {n_man}: not slower than the smaller n");
             prev_u = umax;
-            assert!(front <= prev);
-            prev = front;
         });
     }
 }
@@ -470,7 +488,7 @@ fn speeds_up_to_30_m_s_speed_bound_donor() {
 /// and the limit. At or below it, every step either returns a finite, non-negative
 /// state, or the run stops with `Error::Unstable` and the state rolled back to the last
 /// good one (finite, H ≥ 0, volume to 1e-12); and a run that goes on keeps max H < 1.5
-/// (the 2D prototype's criterion) — no finite nonsense. The steps `advance` halved
+/// (a 1 m column spreading radially never gets deeper) — no finite nonsense. The steps `advance` halved
 /// (end-of-step Courant number above the limit) are counted and printed.
 #[test]
 fn courant_at_and_past_the_limit() {
@@ -813,11 +831,18 @@ fn particles_in_corners_and_on_the_shoreline() {
 }
 
 /// Row "1,000 particles dropped into one element". 1,000 spheres of R = 4 mm in a
-/// 10 × 10 × 10 lattice (spacing 2.2 R, lowest layer 1 mm above the bed, slightly
-/// jittered) above one 0.1 m cell of a dry 0.4 m × 0.4 m box (4 × 4 cells), K_N = 1e4 N/m,
-/// e = 0.5, μ = 0.5, 0.6 s in 10 ms host steps. Criteria: finite; every particle inside
-/// the box and none sunk into the bed by more than 20 % of R; the pile has spread and
-/// come nearly to rest: kinetic energy at the end < 1 % of the potential energy released.
+/// 10 × 10 × 10 lattice (spacing 2.2 R, lowest layer 1 mm above the bed, jittered by up
+/// to ±0.05 R in x and y) above one 0.1 m cell of a dry 0.4 m × 0.4 m box (4 × 4 cells),
+/// K_N = 1e4 N/m, e = 0.5, μ = 0.5, 0.6 s in 10 ms host steps. The contact model has no
+/// rotation, so a sphere resting on another cannot slide off while the line of centres
+/// is tilted by less than atan μ = 26.6°; the jitter tilts it by at most 4.1°: each
+/// column of the lattice falls onto itself and stands. Criteria: finite; every particle
+/// inside the box and none sunk into the bed by more than 20 % of R; no centre moves
+/// more than 0.05 R sideways; every column's top centre lies within 0.005 R of the
+/// height of its ten spheres stacked with their initial horizontal offsets d_k and the
+/// static overlaps of the linear spring, r − 10 w + Σ_k √((2r − (10 − k) w)² − d_k²)
+/// with w = m g/K_N (the k-th contact from the top carries k weights); and the pile comes
+/// to rest: kinetic energy at the end < 1 % of the potential energy released.
 #[test]
 fn thousand_particles_into_one_element() {
     let g = rect([0.0, 0.4, 0.0, 0.4], 4, 4, Diagonal::Alternating, [0; 4]);
@@ -838,7 +863,21 @@ fn thousand_particles_into_one_element() {
         ));
     }
     let m = 2500.0 * 4.0 / 3.0 * PI * r * r * r;
+    let w = m * G / 1e4;
     let pe0: f64 = parts.iter().map(|q| m * G * (q.position[2] - r)).sum();
+    // Height of the top centre of column c (particles c, c + 100, …, c + 900) stacked.
+    let stacked = |c: usize| {
+        let mut z = r - 10.0 * w;
+        for l in 1..10 {
+            let (a, b) = (
+                parts[c + 100 * (l - 1)].position,
+                parts[c + 100 * l].position,
+            );
+            let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+            z += ((2.0 * r - (10 - l) as f64 * w).powi(2) - d * d).sqrt();
+        }
+        z
+    };
     let t0 = std::time::Instant::now();
     coupled_box(
         &g,
@@ -852,7 +891,7 @@ fn thousand_particles_into_one_element() {
         Some(0.01),
         |sim, _, _, _| {
             let d = sim.dem.as_ref().unwrap();
-            let (mut zmin, mut pe, mut spread) = (f64::INFINITY, 0.0, 0.0f64);
+            let (mut zmin, mut pe, mut side) = (f64::INFINITY, 0.0, 0.0f64);
             for i in 0..d.len() {
                 let q = d.position(i).unwrap();
                 assert!(
@@ -861,11 +900,20 @@ fn thousand_particles_into_one_element() {
                 );
                 zmin = zmin.min(q[2]);
                 pe += m * G * (q[2] - r);
-                spread = spread.max((q[0] - 0.2).hypot(q[1] - 0.2));
+                let q0 = parts[i].position;
+                side = side.max((q[0] - q0[0]).hypot(q[1] - q0[1]));
             }
+            let top = (0..100)
+                .map(|c| (d.position(c + 900).unwrap()[2] - stacked(c)).abs())
+                .fold(0.0, f64::max);
             let ke = d.kinetic_energy();
-            println!("1000 particles: {:.1} s wall, lowest centre {:.2} R, farthest from the cell centre {spread:.3} m, PE released {:.3e} J, KE at end {ke:.2e} J ({:.2} %)", t0.elapsed().as_secs_f64(), zmin / r, pe0 - pe, 100.0 * ke / (pe0 - pe));
+            println!("1000 particles: {:.1} s wall, lowest centre {:.2} R, largest sideways move {:.4} R, column tops within {:.2e} R of the stacked height, PE released {:.3e} J, KE at end {ke:.2e} J ({:.2} %)", t0.elapsed().as_secs_f64(), zmin / r, side / r, top / r, pe0 - pe, 100.0 * ke / (pe0 - pe));
             assert!(zmin >= 0.8 * r);
+            assert!(side <= 0.05 * r, "a sphere moved {side} m sideways");
+            assert!(
+                top <= 0.005 * r,
+                "a column top is {top} m off its stacked height"
+            );
             assert!(ke < 0.01 * (pe0 - pe));
         },
     );
@@ -917,15 +965,19 @@ fn million_steps_closed_basin() {
 }
 
 /// Row "dry start with a hydrograph that rises from zero". A dry 10 % slope (4 m ×
-/// 0.4 m, inflow on the left edge, free outflow on the right, walls on the sides, the
-/// paper's mud), Q(t) rising linearly from 0 at t = 0 to 2 L/s at 1 s, then constant, 3 s,
-/// default `dt_max` (1e3 s). The hydrograph is handed to `Fluid::advance` as a
-/// `ForcingSource`: the kernel limits the step by the inflow's characteristic speed at
-/// the start and end of the step (a dry domain takes a CFL-sized first step, not dt_max)
-/// and evaluates Q at the step's midpoint. Criteria: finite, H ≥ 0; the first step is
-/// shorter than 0.1 s; the ledger balance V − V_in + V_out = 0 to 1e-12 of V_in; V_in
-/// within 1 % of ∫Q dt = 5 L; the front advances monotonically and reaches the outlet
-/// half of the slope.
+/// 0.4 m, inflow on the left edge, free outflow on the right, walls on the sides, mud of
+/// τy = 5 Pa, μ = 0.0362 Pa s), Q(t) rising linearly from 0 at t = 0 to 2 L/s at 1 s, then
+/// constant, 3 s, default `dt_max` (1e3 s). The hydrograph is handed to `Fluid::advance`
+/// as a `ForcingSource`: the kernel limits the step by the inflow's characteristic speed
+/// at the start and end of the step (a dry domain takes a CFL-sized first step, not
+/// dt_max) and evaluates Q at the step's midpoint. Criteria: finite, H ≥ 0; the first
+/// step is shorter than 0.1 s; the ledger balance V − V_in + V_out = 0 to 1e-12 of V_in;
+/// V_in within 1 % of ∫Q dt = 5 L; the front (largest x with H > 1 mm) advances
+/// monotonically, and at 3 s it lies where the kinematic wave of eq 5 puts it: a
+/// front into a dry bed moves at the mean speed V_n of the uniform flow behind it, here
+/// that of the inflow's discharge per width q = 5e-3 m²/s, q = (ρ g S H³ − τy H²)/(3μ)
+/// (V_n = 0.57 m/s at H_n = 8.7 mm); started between t = 0 (full Q at once) and 1 s
+/// (the end of the ramp), it is between 2 V_n and 3 V_n from the inlet at 3 s.
 #[test]
 fn dry_start_rising_hydrograph() {
     let g = rect(
@@ -943,6 +995,20 @@ fn dry_start_rising_hydrograph() {
     };
     p.boundary[1] = BoundaryKind::Inflow;
     p.boundary[2] = BoundaryKind::Outflow;
+    // Uniform flow of eq 5 carrying q = Q/W: H_n by bisection, V_n = q / H_n.
+    let (rho, mu, tau, slope, q) = (1410.0, 0.0362, 5.0, 0.1, 0.002 / 0.4);
+    let q_of = |h: f64| (rho * G * slope * h.powi(3) - tau * h * h) / (3.0 * mu);
+    let (mut a, mut b) = (tau / (rho * G * slope), 1.0);
+    for _ in 0..200 {
+        let c = 0.5 * (a + b);
+        if q_of(c) < q {
+            a = c;
+        } else {
+            b = c;
+        }
+    }
+    let hn = 0.5 * (a + b);
+    let vn = q / hn;
     let pts = [[0.0, 0.0, 0.0], [1.0, 0.002, 0.0], [10.0, 0.002, 0.0]];
     let hg = Hydrograph::new(&pts).unwrap();
     with_fluid(&g, &zb, p, |fl| {
@@ -978,6 +1044,8 @@ fn dry_start_rising_hydrograph() {
         assert!(first_dt < 0.1, "first step {first_dt} s");
         assert!(bal.abs() <= 1e-12);
         assert!((vin / exact - 1.0).abs() <= 0.01);
-        assert!(front >= 1.0);
+        let (lo, hi) = (2.0 * vn, 3.0 * vn);
+        println!("front at 3 s {front:.2} m, kinematic estimate {lo:.2}-{hi:.2} m (V_n {vn:.3} m/s at H_n {hn:.4} m)");
+        assert!(front >= lo && front <= hi, "front {front} m");
     });
 }

@@ -3,7 +3,7 @@
 /// Diagonal pattern of the cells.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Diagonal {
-    /// Every cell cut by the same '/' diagonal (the prototypes' "struct-2").
+    /// Every cell cut by the same '/' diagonal, lower left to upper right.
     Slash,
     /// Alternating diagonals.
     Alternating,

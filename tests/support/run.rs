@@ -51,7 +51,7 @@ pub fn run_to<R: Real>(
     Ok((t, n))
 }
 
-/// Relative L1 error Σ M_L |H − H_ex| / Σ M_L H_ex (the prototypes' norm).
+/// Relative L1 error Σ M_L |H − H_ex| / Σ M_L H_ex, lumped weights M_L.
 pub fn rel_l1<R: Real>(fluid: &Fluid<'_, R>, exact: impl Fn(f64, f64) -> f64) -> f64 {
     let m = fluid.mesh();
     let (x, y, ml, h) = (m.x(), m.y(), m.lumped_area(), fluid.depth());
