@@ -13,7 +13,8 @@
 //! `u = 2 H q / (H² + max(H, h_min)²)` (exact q/H for H ≥ h_min). The paper's own velocity
 //! form (`∂u/∂t + u·∇u + g∇η = …`) is kept as [`MomentumForm::Velocity`]: it is documented
 //! (1D prototype, methods "Read first" 1) to converge to the wrong weak solution at shocks
-//! (Stoker plateau 0.447 instead of 0.396); `tests/fluid_stoker.rs` pins that.
+//! (Stoker plateau 0.447 instead of 0.396); `stoker_velocity_form_wrong_plateau` in
+//! `tests/fluid_analytical.rs` pins that.
 //!
 //! # Discretisation (methods §1.2-1.3, 2D prototype "Recommendations")
 //! Four restarted stages α_k = 1/4, 1/3, 1/2, 1:
