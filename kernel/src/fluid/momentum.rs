@@ -31,7 +31,8 @@ pub(super) struct NodeLaw<'r, R> {
     pub thin: R,
 }
 
-/// One momentum form's rules (see the module doc's table).
+/// One momentum form's rules (see the module doc's table). The provided methods are the
+/// q = Hu forms' rules; the velocity form overrides them.
 pub(super) trait MomentumTransfer {
     /// The advanced variable is u (the paper's form), not q = Hu: the mass transfers and
     /// the boundary exchanges carry no momentum, uⁿ is lumped like η, and an inflow node
@@ -43,15 +44,24 @@ pub(super) trait MomentumTransfer {
 
     /// Whether a node is arrested by the yield stress at the start of the step, from Hⁿ
     /// and uⁿ: qⁿ = 0 (q forms) or uⁿ = 0 (velocity form).
-    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool;
+    #[inline]
+    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool {
+        q_at_rest(h, u, v)
+    }
 
     /// The momentum source of element `el` in a stage of length `adt`, s, per local node
     /// (gravity, and advection in the velocity form), to subtract from the node's
     /// accumulator.
-    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3];
+    #[inline]
+    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
+        gravity_q(el, g, adt)
+    }
 
     /// Weight of the Lapidus velocity flux between local nodes of depths `h_i`, `h_j`.
-    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R;
+    #[inline]
+    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R {
+        h_i.min(h_j)
+    }
 
     /// Momentum carried by the limited transfer `tp`, m³ (from node `ni` to `nj` when
     /// positive), with the stage velocity `(u, v)` and the start-of-step `(un, vn)`;
@@ -65,12 +75,18 @@ pub(super) trait MomentumTransfer {
     ) -> Option<(R, R)>;
 
     /// The start-of-step value of the advanced variable from Hⁿ and a component of uⁿ.
-    fn start_value<R: Real>(h0: R, u0: R) -> R;
+    #[inline]
+    fn start_value<R: Real>(h0: R, u0: R) -> R {
+        h0 * u0
+    }
 
     /// The new nodal velocity, m/s, from the predicted variable `(sx, sy)` at the new
     /// depth `hn`, m, after the implicit friction of a stage of length `adt`, s (through
     /// [`Rheology::friction_factor`]), with the thin-node speed cap `cap`, m/s.
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R);
+    #[inline]
+    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
+        q_velocity(law, hn, sx, sy, adt, cap)
+    }
 }
 
 /// q = Hu on the limited mass transfers with the central face velocity (the default).
@@ -131,21 +147,6 @@ impl MomentumTransfer for Conservative {
     const VELOCITY: bool = false;
     const SWEEP: bool = false;
 
-    #[inline]
-    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool {
-        q_at_rest(h, u, v)
-    }
-
-    #[inline]
-    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
-        gravity_q(el, g, adt)
-    }
-
-    #[inline]
-    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R {
-        h_i.min(h_j)
-    }
-
     /// Central: `T_ij (u_i + u_j)/2` of the stage.
     #[inline]
     fn carried<R: Real>(
@@ -160,16 +161,6 @@ impl MomentumTransfer for Conservative {
             tp * half * (u.0[ni] + u.0[nj]),
             tp * half * (u.1[ni] + u.1[nj]),
         ))
-    }
-
-    #[inline]
-    fn start_value<R: Real>(h0: R, u0: R) -> R {
-        h0 * u0
-    }
-
-    #[inline]
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
-        q_velocity(law, hn, sx, sy, adt, cap)
     }
 }
 
@@ -201,21 +192,6 @@ impl MomentumTransfer for ConservativeDonor {
     const VELOCITY: bool = false;
     const SWEEP: bool = true;
 
-    #[inline]
-    fn at_rest<R: Real>(h: R, u: R, v: R) -> bool {
-        q_at_rest(h, u, v)
-    }
-
-    #[inline]
-    fn element_source<R: Real>(el: &StageElement<R>, g: R, adt: R) -> [[R; 2]; 3] {
-        gravity_q(el, g, adt)
-    }
-
-    #[inline]
-    fn lapidus_weight<R: Real>(h_i: R, h_j: R) -> R {
-        h_i.min(h_j)
-    }
-
     /// Donor cell: `T_ij uⁿ` of the source node. A node's velocity from advection is then
     /// a convex combination of the uⁿ of itself and its sources.
     #[inline]
@@ -228,16 +204,6 @@ impl MomentumTransfer for ConservativeDonor {
     ) -> Option<(R, R)> {
         let d = if tp > R::ZERO { ni } else { nj };
         Some((tp * un.0[d], tp * un.1[d]))
-    }
-
-    #[inline]
-    fn start_value<R: Real>(h0: R, u0: R) -> R {
-        h0 * u0
-    }
-
-    #[inline]
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
-        q_velocity(law, hn, sx, sy, adt, cap)
     }
 }
 
