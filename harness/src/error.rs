@@ -108,7 +108,8 @@ impl InputError {
 /// Result of every host reader.
 pub type Result<T> = std::result::Result<T, InputError>;
 
-/// Reads a whole text file, mapping I/O failures to an [`InputError`].
+/// Reads a whole text file, mapping I/O failures to an [`InputError`]: a regular file of
+/// at most [`crate::input_file::MAX_INPUT_BYTES`] (see [`crate::input_file::read_bounded`]).
 pub fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))
+    crate::input_file::read_bounded(path, crate::input_file::MAX_INPUT_BYTES)
 }

@@ -7,10 +7,19 @@
 //!   increasing), discharge m³/s (≥ 0), volume concentration (fraction in [0, 1)).
 //! - Particles: columns `x,y,d` required, `z,density,vx,vy,vz,id` optional, any order —
 //!   position m, diameter m (> 0), density kg/m³ (> 0), velocity m/s. An `id` column
-//!   must hold distinct non-negative integers.
+//!   must hold distinct integers in `0..=`[`MAX_PARTICLE_ID`].
+//!
+//! Files are read whole through [`read_bounded_bytes`] (regular files of at most
+//! [`MAX_INPUT_BYTES`]); rows are stored with fallible allocation.
 
 use crate::error::{InputError, Location, Result};
+use crate::input_file::{quote, read_bounded_bytes, try_push, MAX_INPUT_BYTES};
 use std::path::Path;
+
+/// Largest particle id a file may give, 2^53 − 1: every id is exact as a double (in any
+/// CSV or JSON reader of the outputs), and the ids a scene numbers after the largest
+/// one cannot overflow.
+pub const MAX_PARTICLE_ID: u64 = (1 << 53) - 1;
 
 /// An inflow hydrograph, linear between samples and constant beyond the ends.
 #[derive(Clone, Debug, PartialEq)]
@@ -96,13 +105,13 @@ pub struct ParticleRecord {
     pub v: [f64; 3],
 }
 
-fn reader(path: &Path) -> Result<csv::Reader<std::fs::File>> {
-    csv::ReaderBuilder::new()
+fn reader(path: &Path) -> Result<csv::Reader<std::io::Cursor<Vec<u8>>>> {
+    let bytes = read_bounded_bytes(path, MAX_INPUT_BYTES)?;
+    Ok(csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
         .flexible(false)
-        .from_path(path)
-        .map_err(|e| csv_err(path, &e))
+        .from_reader(std::io::Cursor::new(bytes)))
 }
 
 /// Maps a csv crate error to an [`InputError`] with the line when known.
@@ -133,7 +142,7 @@ fn cell(path: &Path, line: usize, col: &str, raw: &str) -> Result<f64> {
         InputError::line(
             path,
             line,
-            format!("column `{col}`: expected a number, found `{raw}`"),
+            format!("column `{col}`: expected a number, found `{}`", quote(raw)),
         )
     })?;
     if v.is_finite() {
@@ -142,7 +151,10 @@ fn cell(path: &Path, line: usize, col: &str, raw: &str) -> Result<f64> {
         Err(InputError::line(
             path,
             line,
-            format!("column `{col}`: expected a finite number, found `{raw}`"),
+            format!(
+                "column `{col}`: expected a finite number, found `{}`",
+                quote(raw)
+            ),
         ))
     }
 }
@@ -165,14 +177,21 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
         ["t", "q"] => false,
         ["t", "q", "cv"] => true,
         _ => {
+            let odd = head
+                .iter()
+                .zip(["t", "q", "cv"])
+                .position(|(h, w)| h != w)
+                .map_or(String::new(), |k| {
+                    format!(", column {} is `{}`", k + 1, quote(&head[k]))
+                });
             return Err(InputError::line(
                 path,
                 1,
                 format!(
-                    "expected the header `t,Q` or `t,Q,Cv` (s, m^3/s, fraction), found `{}`",
-                    head.join(",")
+                    "expected the header `t,Q` or `t,Q,Cv` (s, m^3/s, fraction), found {} columns{odd}",
+                    head.len()
                 ),
-            ))
+            ));
         }
     };
     let mut h = Hydrograph {
@@ -210,10 +229,10 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
                     format!("column `Cv`: expected a volume fraction in [0, 1), found {cv}"),
                 ));
             }
-            c.push(cv);
+            try_push(c, cv, path)?;
         }
-        h.t.push(t);
-        h.q.push(q);
+        try_push(&mut h.t, t, path)?;
+        try_push(&mut h.q, q, path)?;
     }
     if h.t.is_empty() {
         return Err(InputError::file(
@@ -237,13 +256,13 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
     let mut col = [None; 9];
     for (i, h) in head.iter().enumerate() {
         let k = KNOWN.iter().position(|k| k == h).ok_or_else(|| {
-            InputError::line(path, 1, format!("unknown column `{h}`: expected x, y, d and optionally z, density, vx, vy, vz, id"))
+            InputError::line(path, 1, format!("unknown column `{}`: expected x, y, d and optionally z, density, vx, vy, vz, id", quote(h)))
         })?;
         if col[k].is_some() {
             return Err(InputError::line(
                 path,
                 1,
-                format!("column `{h}` appears twice"),
+                format!("column `{}` appears twice", quote(h)),
             ));
         }
         col[k] = Some(i);
@@ -258,7 +277,7 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
         }
     }
     let mut out: Vec<ParticleRecord> = Vec::new();
-    let mut ids = std::collections::BTreeSet::new();
+    let mut ids: Vec<(u64, usize)> = Vec::new();
     for (row, rec) in rd.records().enumerate() {
         let rec = rec.map_err(|e| csv_err(path, &e))?;
         let line = rec.position().map_or(0, |p| p.line() as usize);
@@ -269,25 +288,10 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
             }
         };
         let id = match col[0] {
-            Some(i) => rec[i].parse::<u64>().map_err(|_| {
-                InputError::line(
-                    path,
-                    line,
-                    format!(
-                        "column `id`: expected a non-negative integer, found `{}`",
-                        &rec[i]
-                    ),
-                )
-            })?,
+            Some(i) => particle_id(path, line, &rec[i])?,
             None => row as u64,
         };
-        if !ids.insert(id) {
-            return Err(InputError::line(
-                path,
-                line,
-                format!("column `id`: {id} appears twice"),
-            ));
-        }
+        try_push(&mut ids, (id, line), path)?;
         let d = get(4)?.unwrap_or(0.0);
         if d <= 0.0 {
             return Err(InputError::line(
@@ -306,7 +310,7 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
                 ));
             }
         }
-        out.push(ParticleRecord {
+        let rec = ParticleRecord {
             id,
             x: get(1)?.unwrap_or(0.0),
             y: get(2)?.unwrap_or(0.0),
@@ -318,7 +322,49 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
                 get(7)?.unwrap_or(0.0),
                 get(8)?.unwrap_or(0.0),
             ],
-        });
+        };
+        try_push(&mut out, rec, path)?;
     }
+    check_distinct(path, ids)?;
     Ok(out)
+}
+
+/// An `id` cell: an integer in `0..=MAX_PARTICLE_ID`.
+fn particle_id(path: &Path, line: usize, raw: &str) -> Result<u64> {
+    let id = raw.parse::<u64>().map_err(|_| {
+        InputError::line(
+            path,
+            line,
+            format!(
+                "column `id`: expected a non-negative integer, found `{}`",
+                quote(raw)
+            ),
+        )
+    })?;
+    if id > MAX_PARTICLE_ID {
+        return Err(InputError::line(
+            path,
+            line,
+            format!("column `id`: {id} is more than the largest id {MAX_PARTICLE_ID} (2^53 - 1)"),
+        ));
+    }
+    Ok(id)
+}
+
+/// Rejects an id given twice, naming the line of its second row (the first such line).
+fn check_distinct(path: &Path, mut ids: Vec<(u64, usize)>) -> Result<()> {
+    ids.sort_unstable();
+    let twice = ids
+        .windows(2)
+        .filter(|w| w[0].0 == w[1].0)
+        .map(|w| w[1])
+        .min_by_key(|&(_, line)| line);
+    match twice {
+        Some((id, line)) => Err(InputError::line(
+            path,
+            line,
+            format!("column `id`: {id} appears twice"),
+        )),
+        None => Ok(()),
+    }
 }

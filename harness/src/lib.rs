@@ -19,6 +19,8 @@
 //! - [`golden`]: bit-exact or tolerant CSV comparison, and `bless`.
 //! - [`error`]: [`error::InputError`], the one error of all of the above: file, line or
 //!   key, and what was expected.
+//! - [`input_file`]: bounded reads of input files (regular files only, size limits),
+//!   fallible allocation, and short quotes of bad tokens in errors.
 //!
 //! Host geometry uses `libm` for its transcendentals (tan, cos, sin, acos), so generated
 //! meshes and derived inputs have the same bits on every platform.
@@ -32,6 +34,7 @@ pub mod error;
 pub mod export;
 pub mod golden;
 pub mod info;
+pub mod input_file;
 pub mod inputs;
 pub mod mesh_io;
 pub mod output;

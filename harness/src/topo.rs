@@ -5,7 +5,8 @@
 //! (`tan θ`, positive when the bed goes down as x grows), so a flume at θ is
 //! `PiecewiseX { x: [0, Lc, Lc+Lp], fall: [tan θ, 0], z_end: 0 }`.
 
-use crate::error::{read_text, InputError, Location, Result};
+use crate::error::{InputError, Location, Result};
+use crate::input_file::{quote, read_bounded, try_reserve, MAX_INPUT_BYTES};
 use crate::mesh_io::HostMesh;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -268,14 +269,50 @@ impl AscGrid {
     }
 }
 
+/// Most cells of an ESRI grid read (10^8, 800 MB of values).
+pub const MAX_GRID_CELLS: usize = 100_000_000;
+
 /// Reads an ESRI ASCII grid.
 pub fn read_asc(path: &Path) -> Result<AscGrid> {
-    parse_asc(path, &read_text(path)?)
+    parse_asc(path, &read_bounded(path, MAX_INPUT_BYTES)?)
+}
+
+/// A finite header value.
+fn header_number(path: &Path, line: usize, what: &str, raw: &str) -> Result<f64> {
+    raw.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| {
+            InputError::line(
+                path,
+                line,
+                format!(
+                    "expected a finite number for {what}, found `{}`",
+                    quote(raw)
+                ),
+            )
+        })
+}
+
+/// A positive integer header value.
+fn header_count(path: &Path, line: usize, what: &str, raw: &str) -> Result<usize> {
+    raw.parse::<usize>().ok().filter(|&v| v > 0).ok_or_else(|| {
+        InputError::line(
+            path,
+            line,
+            format!(
+                "expected a positive integer for {what}, found `{}`",
+                quote(raw)
+            ),
+        )
+    })
 }
 
 /// Parses an ESRI ASCII grid; `path` names it in errors. Header keys are
 /// case-insensitive: `ncols`, `nrows`, `xllcorner|xllcenter`, `yllcorner|yllcenter`,
-/// `cellsize`, optional `nodata_value` (default −9999).
+/// `cellsize`, optional `nodata_value` (default −9999). `ncols × nrows` is at most
+/// [`MAX_GRID_CELLS`]; storage is reserved for no more values than the data after the
+/// header can hold.
 pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
     let err = |l: usize, m: String| InputError {
         file: path.to_path_buf(),
@@ -296,7 +333,7 @@ pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
             lines.next();
             continue;
         }
-        let key = t[0].to_ascii_lowercase();
+        let key = quote(t[0]).to_ascii_lowercase();
         if key
             .chars()
             .next()
@@ -309,28 +346,8 @@ pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
         if t.len() != 2 {
             return Err(err(i + 1, format!("expected a header line `{key} VALUE`")));
         }
-        let num = |what: &str| -> Result<f64> {
-            t[1].parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    err(
-                        i + 1,
-                        format!("expected a finite number for {what}, found `{}`", t[1]),
-                    )
-                })
-        };
-        let int = |what: &str| -> Result<usize> {
-            t[1].parse::<usize>()
-                .ok()
-                .filter(|&v| v > 0)
-                .ok_or_else(|| {
-                    err(
-                        i + 1,
-                        format!("expected a positive integer for {what}, found `{}`", t[1]),
-                    )
-                })
-        };
+        let num = |what: &str| header_number(path, i + 1, what, t[1]);
+        let int = |what: &str| header_count(path, i + 1, what, t[1]);
         match key.as_str() {
             "ncols" => ncols = Some(int("ncols")?),
             "nrows" => nrows = Some(int("nrows")?),
@@ -349,7 +366,7 @@ pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
             _ => {
                 return Err(err(
                     i + 1,
-                    format!("unknown header key `{}`: expected ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize, nodata_value", t[0]),
+                    format!("unknown header key `{}`: expected ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize, nodata_value", quote(t[0])),
                 ))
             }
         }
@@ -362,19 +379,34 @@ pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
     let (y, ycen) = yc.ok_or_else(|| missing("yllcorner or yllcenter"))?;
     let want = ncols
         .checked_mul(nrows)
-        .filter(|&n| n <= 500_000_000)
-        .ok_or_else(|| err(last, "ncols × nrows is too large".into()))?;
-    let mut data = Vec::with_capacity(want);
+        .filter(|&n| n <= MAX_GRID_CELLS)
+        .ok_or_else(|| {
+            err(
+                last,
+                format!("ncols × nrows is more than the limit of {MAX_GRID_CELLS} cells"),
+            )
+        })?;
+    // Room for no more values than the data after the header can hold (a value and a
+    // separator are at least 2 bytes), so a header alone reserves nothing large; a
+    // short file is then reported where its values end.
+    let data_bytes = lines.peek().map_or(0, |(_, l)| {
+        text.len() - (l.as_ptr() as usize - text.as_ptr() as usize)
+    });
+    let mut data = Vec::new();
+    try_reserve(&mut data, want.min(data_bytes.div_ceil(2)), path)?;
     for (i, l) in lines {
         last = i + 1;
         for tok in l.split_whitespace() {
             let v: f64 = tok
                 .parse()
-                .map_err(|_| err(i + 1, format!("expected a number, found `{tok}`")))?;
+                .map_err(|_| err(i + 1, format!("expected a number, found `{}`", quote(tok))))?;
             if !v.is_finite() {
                 return Err(err(
                     i + 1,
-                    format!("expected a finite value (use NODATA_value for gaps), found `{tok}`"),
+                    format!(
+                        "expected a finite value (use NODATA_value for gaps), found `{}`",
+                        quote(tok)
+                    ),
                 ));
             }
             if data.len() == want {
@@ -383,7 +415,7 @@ pub fn parse_asc(path: &Path, text: &str) -> Result<AscGrid> {
                     format!("more values than ncols × nrows = {want}"),
                 ));
             }
-            data.push(v);
+            crate::input_file::try_push(&mut data, v, path)?;
         }
     }
     if data.len() != want {

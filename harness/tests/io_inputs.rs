@@ -303,3 +303,34 @@ fn golden_exact_and_tolerant() {
     assert_eq!(m.len(), 1);
     assert!(m[0].to_string().contains("nodes.csv"));
 }
+
+#[test]
+fn particle_ids_beyond_the_limit_are_rejected() {
+    let p = tmp("id_max.csv");
+    std::fs::write(&p, "id,x,y,d\n18446744073709551615,0,0,1\n").unwrap();
+    let e = read_particles(&p).expect_err("u64::MAX id");
+    assert_eq!(e.location, Location::Line(2), "{e}");
+    assert!(e.to_string().contains("9007199254740991"), "{e}");
+    // The largest id allowed leaves room for the ids the scene numbers after it.
+    std::fs::write(&p, "id,x,y,d\n9007199254740991,0,0,1\n").unwrap();
+    assert_eq!(read_particles(&p).unwrap()[0].id, 9007199254740991);
+}
+
+#[test]
+fn scene_with_the_largest_particle_id_does_not_wrap() {
+    let dir = tmp("idscene");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(fixtures().join("strip.msh"), dir.join("strip.msh")).unwrap();
+    std::fs::write(
+        dir.join("p.csv"),
+        "id,x,y,d\n18446744073709551615,1,0,0.01\n",
+    )
+    .unwrap();
+    let scene = std::fs::read_to_string(fixtures().join("strip_file.toml")).unwrap()
+        + "\n[particles]\ndensity = 2500.0\nfile = \"p.csv\"\nlist = [{ x = 1.5, y = 0.0, d = 0.01 }]\n\n[dem]\nstiffness = 1.0e6\nrestitution = 0.5\nfriction = 0.4\n";
+    let sp = dir.join("scene.toml");
+    std::fs::write(&sp, scene).unwrap();
+    let r = std::panic::catch_unwind(|| debrisflow::scene::Scene::load(&sp));
+    let e = r.expect("no panic").expect_err("id beyond the limit");
+    assert_eq!(e.file, dir.join("p.csv"), "{e}");
+}

@@ -369,3 +369,166 @@ fn element_errors_point_at_their_line() {
         "{e}"
     );
 }
+
+/// A Gmsh 2.2 text of `nodes` (ids from 1, node `i` on line `5 + i`) and triangles
+/// `tris` (1-based node ids).
+fn msh22(nodes: &[(f64, f64)], tris: &[[usize; 3]]) -> String {
+    let mut s = format!(
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n{}\n",
+        nodes.len()
+    );
+    for (i, (x, y)) in nodes.iter().enumerate() {
+        s.push_str(&format!("{} {x:?} {y:?} 0\n", i + 1));
+    }
+    s.push_str(&format!("$EndNodes\n$Elements\n{}\n", tris.len()));
+    for (k, t) in tris.iter().enumerate() {
+        s.push_str(&format!("{} 2 0 {} {} {}\n", k + 1, t[0], t[1], t[2]));
+    }
+    s.push_str("$EndElements\n");
+    s
+}
+
+/// Line of triangle `k` (from 0) in [`msh22`] text with `n` nodes.
+fn tri_line(n: usize, k: usize) -> usize {
+    9 + n + k
+}
+
+/// Nodes and triangles of a structured `nx × ny` grid of unit squares (two triangles
+/// each), 1-based ids.
+fn grid(nx: usize, ny: usize, x0: f64, y0: f64, h: f64) -> (Vec<(f64, f64)>, Vec<[usize; 3]>) {
+    let mut nodes = Vec::new();
+    for j in 0..=ny {
+        for i in 0..=nx {
+            nodes.push((x0 + h * i as f64, y0 + h * j as f64));
+        }
+    }
+    let id = |i: usize, j: usize| j * (nx + 1) + i + 1;
+    let mut tris = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            tris.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            tris.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    (nodes, tris)
+}
+
+fn manifold_err(nodes: &[(f64, f64)], tris: &[[usize; 3]]) -> String {
+    let e = gmsh::parse_msh(Path::new("nm.msh"), &msh22(nodes, tris))
+        .expect_err("a non-manifold mesh must be rejected");
+    let s = e.to_string();
+    assert!(s.starts_with("nm.msh:"), "{s}");
+    s
+}
+
+#[test]
+fn non_manifold_edges_are_rejected() {
+    let (nodes, tris) = grid(1, 1, 0.0, 0.0, 1.0);
+    assert!(gmsh::parse_msh(Path::new("ok.msh"), &msh22(&nodes, &tris)).is_ok());
+    // A fin: a third triangle on the diagonal 1-4.
+    let mut fin_nodes = nodes.clone();
+    fin_nodes.push((0.8, 0.3));
+    let mut fin = tris.clone();
+    fin.push([1, 4, 5]);
+    let s = manifold_err(&fin_nodes, &fin);
+    assert!(
+        s.contains(&format!(":{}:", tri_line(5, 2))) && s.contains("shared by 3 triangles"),
+        "{s}"
+    );
+    // Two stacked copies of a mesh on the same nodes.
+    let (nodes, tris) = grid(3, 2, 0.0, 0.0, 1.0);
+    let stacked: Vec<_> = tris.iter().chain(tris.iter()).copied().collect();
+    let s = manifold_err(&nodes, &stacked);
+    assert!(s.contains("shared by") || s.contains("overlap"), "{s}");
+    // One triangle listed twice, the second clockwise: the two lie on the same side of
+    // every edge.
+    let tri = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)];
+    let s = manifold_err(&tri, &[[1, 2, 3], [1, 3, 2]]);
+    assert!(
+        s.contains("overlap") && s.contains(&format!(":{}:", tri_line(3, 1))),
+        "{s}"
+    );
+    // A fold: two triangles on the same side of their shared edge 1-2.
+    let fold = [(0.0, 0.0), (1.0, 0.0), (0.5, 1.0), (0.7, 0.5)];
+    let s = manifold_err(&fold, &[[1, 2, 3], [1, 2, 4]]);
+    assert!(s.contains("overlap"), "{s}");
+}
+
+#[test]
+fn duplicate_nodes_are_rejected() {
+    // Two stacked copies of a mesh, each on its own nodes.
+    let (nodes, tris) = grid(3, 2, 0.0, 0.0, 1.0);
+    let n = nodes.len();
+    let all: Vec<_> = nodes.iter().chain(nodes.iter()).copied().collect();
+    let second: Vec<_> = tris.iter().map(|t| t.map(|i| i + n)).collect();
+    let both: Vec<_> = tris.iter().chain(second.iter()).copied().collect();
+    let s = manifold_err(&all, &both);
+    assert!(s.contains("same coordinates") && s.contains(":18:"), "{s}");
+    // A slit: the bottom middle node of a 2 × 2 grid duplicated for the right-hand cell,
+    // which cuts the mesh from the bottom edge to the centre.
+    let (mut nodes, mut tris) = grid(2, 2, 0.0, 0.0, 1.0);
+    nodes.push(nodes[1]);
+    let twin = nodes.len();
+    for t in tris.iter_mut().skip(2).take(2) {
+        for v in t.iter_mut() {
+            if *v == 2 {
+                *v = twin;
+            }
+        }
+    }
+    let s = manifold_err(&nodes, &tris);
+    assert!(s.contains("same coordinates"), "{s}");
+}
+
+#[test]
+fn overlapping_pieces_are_rejected() {
+    // Two squares on their own nodes, overlapping by a quarter.
+    let (a_nodes, a_tris) = grid(1, 1, 0.0, 0.0, 1.0);
+    let (b_nodes, b_tris) = grid(1, 1, 0.5, 0.5, 1.0);
+    let n = a_nodes.len();
+    let nodes: Vec<_> = a_nodes.iter().chain(b_nodes.iter()).copied().collect();
+    let tris: Vec<_> = a_tris
+        .iter()
+        .copied()
+        .chain(b_tris.iter().map(|t| t.map(|i| i + n)))
+        .collect();
+    let s = manifold_err(&nodes, &tris);
+    assert!(s.contains("overlap"), "{s}");
+    // A small square wholly inside a large one.
+    let (b_nodes, b_tris) = grid(1, 1, 0.4, 0.2, 0.1);
+    let nodes: Vec<_> = a_nodes.iter().chain(b_nodes.iter()).copied().collect();
+    let tris: Vec<_> = a_tris
+        .iter()
+        .copied()
+        .chain(b_tris.iter().map(|t| t.map(|i| i + n)))
+        .collect();
+    let s = manifold_err(&nodes, &tris);
+    assert!(s.contains("overlap"), "{s}");
+    // A fan that winds twice around its centre (spokes shared correctly, no edge
+    // repeated): the ring nodes alternate between radius 1 and 1.5 on the two turns.
+    let k = 6;
+    let mut nodes = vec![(0.0, 0.0)];
+    for i in 0..2 * k {
+        let a = std::f64::consts::TAU * i as f64 / k as f64;
+        let r = if i < k { 1.0 } else { 1.5 };
+        nodes.push((r * a.cos(), r * a.sin()));
+    }
+    let tris: Vec<_> = (0..2 * k)
+        .map(|i| [1, 2 + i, 2 + (i + 1) % (2 * k)])
+        .collect();
+    let s = manifold_err(&nodes, &tris);
+    assert!(s.contains("overlap"), "{s}");
+}
+
+#[test]
+fn node_errors_name_the_node_file() {
+    let node = "4 2 0 0\n1 0 0\n2 1 0\n3 0 1\n4 5 5\n";
+    let e = triangle::parse_triangle(
+        (Path::new("u.node"), node),
+        (Path::new("u.ele"), "1 3 0\n1 1 2 3\n"),
+        None,
+    )
+    .expect_err("unused node");
+    let s = e.to_string();
+    assert!(s.starts_with("u.node:5:") && s.contains("not used"), "{s}");
+}

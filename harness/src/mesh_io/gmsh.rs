@@ -7,17 +7,32 @@
 //! are ignored. In 4.1 a curve with several physical tags gives its edges the first.
 //! Nodes that no triangle uses (geometry points) are dropped; the rest keep the order of
 //! their Gmsh tags. Unknown sections (`$Comments`, `$NodeData`, …) are skipped.
+//!
+//! Every count in the file is checked before it is looped over or allocated for: at
+//! most [`MAX_MESH_RECORDS`], and no more records than the rest of the file can hold.
 
-use super::{field, float_field, HostMesh, Lines};
-use crate::error::{read_text, InputError, Result};
+use super::{field, float_field, HostMesh, Lines, MeshSource, MAX_MESH_RECORDS};
+use crate::error::{InputError, Result};
+use crate::input_file::{quote, read_bounded, try_push, try_reserve, MAX_INPUT_BYTES};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// A node as read: Gmsh tag, x, y, z (m) and its line.
+#[derive(Clone, Copy)]
+struct RawNode {
+    id: u64,
+    x: f64,
+    y: f64,
+    z: f64,
+    line: usize,
+}
+
 /// What the two format versions have in common once parsed.
 #[derive(Default)]
 struct Raw {
-    nodes: BTreeMap<u64, (f64, f64, f64, usize)>,
+    /// Sorted by tag once a `$Nodes` section is read.
+    nodes: Vec<RawNode>,
     triangles: Vec<([u64; 3], usize)>,
     lines: Vec<([u64; 2], u32, usize)>,
     names: BTreeMap<u32, String>,
@@ -25,7 +40,7 @@ struct Raw {
 
 /// Reads a Gmsh ASCII mesh, version 2.2 or 4.1.
 pub fn read_msh(path: &Path) -> Result<HostMesh> {
-    let text = read_text(path)?;
+    let text = read_bounded(path, MAX_INPUT_BYTES)?;
     parse_msh(path, &text)
 }
 
@@ -37,59 +52,31 @@ pub fn parse_msh(path: &Path, text: &str) -> Result<HostMesh> {
     let mut seen_nodes = false;
     let mut seen_elements = false;
     let mut entities: BTreeMap<(u32, i64), Vec<i64>> = BTreeMap::new();
+    let mut sections = 0usize;
     while !lines.at_end() {
         let (ln, head) = lines.next("a section header")?;
         if !head.starts_with('$') {
+            if sections == 0 {
+                return Err(lines.err(ln, "not a Gmsh mesh: expected `$MeshFormat` first"));
+            }
+            let first = head.split_whitespace().next().unwrap_or("");
             return Err(lines.err(
                 ln,
-                format!("expected a section header like `$Nodes`, found `{head}`"),
+                format!(
+                    "expected a section header like `$Nodes`, found `{}`",
+                    quote(first)
+                ),
             ));
         }
+        sections += 1;
         let name = &head[1..];
         match name {
             "MeshFormat" => {
-                let (l2, t) = lines.tokens("the format line `4.1 0 8`")?;
-                let v: f64 = field(&lines, l2, &t, 0, "a format version")?;
-                let ftype: u32 = field(&lines, l2, &t, 1, "a file type (0 = ASCII)")?;
-                if ftype != 0 {
-                    return Err(
-                        lines.err(l2, "binary .msh is not supported: save the mesh as ASCII")
-                    );
-                }
-                version = Some(if (v - 2.2).abs() < 1e-9 {
-                    2
-                } else if (v - 4.1).abs() < 1e-9 {
-                    4
-                } else {
-                    return Err(lines.err(
-                        l2,
-                        format!("unsupported .msh version {v}: expected 2.2 or 4.1"),
-                    ));
-                });
+                version = Some(read_format(&mut lines)?);
                 end(&mut lines, name)?;
             }
             "PhysicalNames" => {
-                let (l2, t) = lines.tokens("the number of physical names")?;
-                let n: usize = field(&lines, l2, &t, 0, "the number of physical names")?;
-                for _ in 0..n {
-                    let (l3, rec) = lines.next("a physical name `dim tag \"name\"`")?;
-                    if rec.starts_with('$') {
-                        return Err(lines.err(
-                            l3,
-                            format!("expected {n} physical names, the section ends early"),
-                        ));
-                    }
-                    let t: Vec<&str> = rec.splitn(3, char::is_whitespace).collect();
-                    let dim: u32 = field(&lines, l3, &t, 0, "a dimension")?;
-                    let tag: u32 = field(&lines, l3, &t, 1, "a physical tag")?;
-                    let nm = t.get(2).map(|s| s.trim().trim_matches('"')).unwrap_or("");
-                    if nm.is_empty() {
-                        return Err(lines.err(l3, "expected a quoted physical name"));
-                    }
-                    if dim == 1 {
-                        raw.names.insert(tag, nm.to_string());
-                    }
-                }
+                read_names(&mut lines, &mut raw)?;
                 end(&mut lines, name)?;
             }
             "Entities" => {
@@ -102,6 +89,7 @@ pub fn parse_msh(path: &Path, text: &str) -> Result<HostMesh> {
                     Some(_) => read_nodes_41(&mut lines, &mut raw)?,
                     None => return Err(lines.err(ln, "`$Nodes` before `$MeshFormat`")),
                 }
+                sort_nodes(&lines, &mut raw, version == Some(2))?;
                 end(&mut lines, name)?;
                 seen_nodes = true;
             }
@@ -115,13 +103,13 @@ pub fn parse_msh(path: &Path, text: &str) -> Result<HostMesh> {
                 seen_elements = true;
             }
             _ if name.starts_with("End") => {
-                return Err(lines.err(ln, format!("unexpected `{head}`")));
+                return Err(lines.err(ln, format!("unexpected `{}`", quote(head))));
             }
             _ => {
                 // Unknown section: skip to its end marker.
                 let want = format!("$End{name}");
                 loop {
-                    let (_, l) = lines.next(&format!("`{want}`"))?;
+                    let (_, l) = lines.next(&format!("`{}`", quote(&want)))?;
                     if l == want {
                         break;
                     }
@@ -144,6 +132,52 @@ pub fn parse_msh(path: &Path, text: &str) -> Result<HostMesh> {
     assemble(path, raw)
 }
 
+/// The format line: 2 for version 2.2, 4 for 4.1.
+fn read_format(lines: &mut Lines<'_>) -> Result<u32> {
+    let (l2, t) = lines.tokens("the format line `4.1 0 8`")?;
+    let v: f64 = field(lines, l2, &t, 0, "a format version")?;
+    let ftype: u32 = field(lines, l2, &t, 1, "a file type (0 = ASCII)")?;
+    if ftype != 0 {
+        return Err(lines.err(l2, "binary .msh is not supported: save the mesh as ASCII"));
+    }
+    if (v - 2.2).abs() < 1e-9 {
+        Ok(2)
+    } else if (v - 4.1).abs() < 1e-9 {
+        Ok(4)
+    } else {
+        Err(lines.err(
+            l2,
+            format!("unsupported .msh version {v}: expected 2.2 or 4.1"),
+        ))
+    }
+}
+
+fn read_names(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
+    let (l2, t) = lines.tokens("the number of physical names")?;
+    let n: usize = field(lines, l2, &t, 0, "the number of physical names")?;
+    lines.check_count(l2, n, 3, MAX_MESH_RECORDS, "physical names")?;
+    for _ in 0..n {
+        let (l3, rec) = lines.next("a physical name `dim tag \"name\"`")?;
+        if rec.starts_with('$') {
+            return Err(lines.err(
+                l3,
+                format!("expected {n} physical names, the section ends early"),
+            ));
+        }
+        let t: Vec<&str> = rec.splitn(3, char::is_whitespace).collect();
+        let dim: u32 = field(lines, l3, &t, 0, "a dimension")?;
+        let tag: u32 = field(lines, l3, &t, 1, "a physical tag")?;
+        let nm = t.get(2).map(|s| s.trim().trim_matches('"')).unwrap_or("");
+        if nm.is_empty() {
+            return Err(lines.err(l3, "expected a quoted physical name"));
+        }
+        if dim == 1 {
+            raw.names.insert(tag, nm.to_string());
+        }
+    }
+    Ok(())
+}
+
 fn end(lines: &mut Lines<'_>, name: &str) -> Result<()> {
     let want = format!("$End{name}");
     let (ln, l) = lines.next(&format!("`{want}`"))?;
@@ -152,7 +186,10 @@ fn end(lines: &mut Lines<'_>, name: &str) -> Result<()> {
     } else {
         Err(lines.err(
             ln,
-            format!("expected `{want}` (is a count wrong?), found `{l}`"),
+            format!(
+                "expected `{want}` (is a count wrong?), found `{}`",
+                quote(l)
+            ),
         ))
     }
 }
@@ -167,9 +204,34 @@ fn check_not_header(lines: &Lines<'_>, ln: usize, toks: &[&str], what: &str) -> 
     }
 }
 
+/// Sorts the nodes by tag and rejects a tag defined twice, naming the line of its
+/// second definition (the first such line in the file).
+fn sort_nodes(lines: &Lines<'_>, raw: &mut Raw, v22: bool) -> Result<()> {
+    raw.nodes.sort_unstable_by_key(|n| (n.id, n.line));
+    let twice = raw
+        .nodes
+        .windows(2)
+        .filter(|w| w[0].id == w[1].id)
+        .map(|w| w[1])
+        .min_by_key(|n| n.line);
+    match twice {
+        Some(n) => Err(lines.err(
+            n.line,
+            format!(
+                "node {} {} defined twice",
+                if v22 { "id" } else { "tag" },
+                n.id
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
 fn read_nodes_22(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
     let (l, t) = lines.tokens("the number of nodes")?;
     let n: usize = field(lines, l, &t, 0, "the number of nodes")?;
+    let room = lines.check_count(l, n, 4, MAX_MESH_RECORDS, "nodes")?;
+    try_reserve(&mut raw.nodes, room, lines.file())?;
     for _ in 0..n {
         let (l, t) = lines.tokens("a node `id x y z`")?;
         check_not_header(lines, l, &t, "a node `id x y z`")?;
@@ -186,9 +248,17 @@ fn read_nodes_22(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
         let x = float_field(lines, l, &t, 1, "x coordinate")?;
         let y = float_field(lines, l, &t, 2, "y coordinate")?;
         let z = float_field(lines, l, &t, 3, "z coordinate")?;
-        if raw.nodes.insert(id, (x, y, z, l)).is_some() {
-            return Err(lines.err(l, format!("node id {id} defined twice")));
-        }
+        try_push(
+            &mut raw.nodes,
+            RawNode {
+                id,
+                x,
+                y,
+                z,
+                line: l,
+            },
+            lines.file(),
+        )?;
     }
     Ok(())
 }
@@ -197,16 +267,28 @@ fn read_nodes_41(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
     let (l, t) = lines.tokens("`numEntityBlocks numNodes minNodeTag maxNodeTag`")?;
     let blocks: usize = field(lines, l, &t, 0, "the number of entity blocks")?;
     let total: usize = field(lines, l, &t, 1, "the number of nodes")?;
+    let room = lines.check_count(l, total, 4, MAX_MESH_RECORDS, "nodes")?;
+    lines.check_count(l, blocks, 4, MAX_MESH_RECORDS, "node blocks")?;
+    try_reserve(&mut raw.nodes, room, lines.file())?;
     let mut count = 0usize;
     for _ in 0..blocks {
         let (l, t) = lines.tokens("a node block header `dim tag parametric count`")?;
         check_not_header(lines, l, &t, "a node block header")?;
-        let parametric: u32 = field(lines, l, &t, 2, "the parametric flag (0 or 1)")?;
+        // Parametric nodes carry u (v) after x y z; only x y z are read.
+        let _parametric: u32 = field(lines, l, &t, 2, "the parametric flag (0 or 1)")?;
         let n: usize = field(lines, l, &t, 3, "the number of nodes in the block")?;
         if t.len() != 4 {
             return Err(lines.err(l, "expected a node block header `dim tag parametric count`"));
         }
-        let mut ids = Vec::with_capacity(n);
+        if n > total - count {
+            return Err(lines.err(
+                l,
+                format!("the blocks hold more nodes than the {total} of the section header"),
+            ));
+        }
+        let room = lines.check_count(l, n, 4, MAX_MESH_RECORDS, "nodes in the block")?;
+        let mut ids: Vec<(u64, usize)> = Vec::new();
+        try_reserve(&mut ids, room, lines.file())?;
         for _ in 0..n {
             let (l, t) = lines.tokens("a node tag")?;
             check_not_header(lines, l, &t, "a node tag")?;
@@ -216,15 +298,13 @@ fn read_nodes_41(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
                     format!("expected one node tag, found {} fields", t.len()),
                 ));
             }
-            ids.push(field::<u64>(lines, l, &t, 0, "a node tag")?);
+            let id = field::<u64>(lines, l, &t, 0, "a node tag")?;
+            try_push(&mut ids, (id, l), lines.file())?;
         }
-        // Parametric nodes carry u (v) after x y z; only x y z are read.
-        let _ = parametric;
-        let want = 3;
-        for id in ids {
+        for (id, _) in ids {
             let (l, t) = lines.tokens("node coordinates `x y z`")?;
             check_not_header(lines, l, &t, "node coordinates `x y z`")?;
-            if t.len() < want {
+            if t.len() < 3 {
                 return Err(lines.err(
                     l,
                     format!(
@@ -236,11 +316,19 @@ fn read_nodes_41(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
             let x = float_field(lines, l, &t, 0, "x coordinate")?;
             let y = float_field(lines, l, &t, 1, "y coordinate")?;
             let z = float_field(lines, l, &t, 2, "z coordinate")?;
-            if raw.nodes.insert(id, (x, y, z, l)).is_some() {
-                return Err(lines.err(l, format!("node tag {id} defined twice")));
-            }
-            count += 1;
+            try_push(
+                &mut raw.nodes,
+                RawNode {
+                    id,
+                    x,
+                    y,
+                    z,
+                    line: l,
+                },
+                lines.file(),
+            )?;
         }
+        count += n;
     }
     if count != total {
         return Err(lines.err(
@@ -268,21 +356,42 @@ fn unsupported(lines: &Lines<'_>, l: usize, ty: u32) -> InputError {
     )
 }
 
+/// Keeps an element: a triangle, or a line with a physical tag.
+fn keep(
+    lines: &Lines<'_>,
+    raw: &mut Raw,
+    ty: u32,
+    nodes: [u64; 3],
+    phys: u32,
+    l: usize,
+) -> Result<()> {
+    match ty {
+        1 if phys > 0 => try_push(
+            &mut raw.lines,
+            ([nodes[0], nodes[1]], phys, l),
+            lines.file(),
+        ),
+        2 => try_push(&mut raw.triangles, (nodes, l), lines.file()),
+        _ => Ok(()),
+    }
+}
+
 fn read_elements_22(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
     let (l, t) = lines.tokens("the number of elements")?;
     let n: usize = field(lines, l, &t, 0, "the number of elements")?;
+    lines.check_count(l, n, 4, MAX_MESH_RECORDS, "elements")?;
     for _ in 0..n {
         let (l, t) = lines.tokens("an element `id type ntags tags… nodes…`")?;
         check_not_header(lines, l, &t, "an element")?;
         let ty: u32 = field(lines, l, &t, 1, "an element type")?;
         let ntags: usize = field(lines, l, &t, 2, "the number of tags")?;
         let nn = element_nodes(ty).ok_or_else(|| unsupported(lines, l, ty))?;
-        if t.len() != 3 + ntags + nn {
+        let want = ntags.saturating_add(3 + nn);
+        if t.len() != want {
             return Err(lines.err(
                 l,
                 format!(
-                    "expected {} fields for an element of type {ty} with {ntags} tags, found {}",
-                    3 + ntags + nn,
+                    "expected {want} fields for an element of type {ty} with {ntags} tags, found {}",
                     t.len()
                 ),
             ));
@@ -296,13 +405,19 @@ fn read_elements_22(lines: &mut Lines<'_>, raw: &mut Raw) -> Result<()> {
         for (k, v) in nodes.iter_mut().enumerate().take(nn) {
             *v = field(lines, l, &t, 3 + ntags + k, "a node id")?;
         }
-        match ty {
-            1 if phys > 0 => raw.lines.push(([nodes[0], nodes[1]], phys, l)),
-            2 => raw.triangles.push((nodes, l)),
-            _ => {}
-        }
+        keep(lines, raw, ty, nodes, phys, l)?;
     }
     Ok(())
+}
+
+/// Fields of an entity record before its number of physical tags: the tag and its
+/// bounding point (3) or box (6).
+fn entity_head(dim: usize) -> usize {
+    if dim == 0 {
+        4
+    } else {
+        7
+    }
 }
 
 fn read_entities(lines: &mut Lines<'_>) -> Result<BTreeMap<(u32, i64), Vec<i64>>> {
@@ -311,22 +426,61 @@ fn read_entities(lines: &mut Lines<'_>) -> Result<BTreeMap<(u32, i64), Vec<i64>>
     let mut counts = [0usize; 4];
     for (d, c) in counts.iter_mut().enumerate() {
         *c = field(lines, l, &t, d, "an entity count")?;
+        lines.check_count(l, *c, 5, MAX_MESH_RECORDS, "entities")?;
     }
     for (dim, &n) in counts.iter().enumerate() {
         for _ in 0..n {
             let (l, t) = lines.tokens("an entity record")?;
             check_not_header(lines, l, &t, "an entity record")?;
             let tag: i64 = field(lines, l, &t, 0, "an entity tag")?;
-            let k = if dim == 0 { 4 } else { 7 };
+            let k = entity_head(dim);
             let np: usize = field(lines, l, &t, k, "the number of physical tags")?;
-            let mut phys = Vec::with_capacity(np);
-            for j in 0..np {
-                phys.push(field::<i64>(lines, l, &t, k + 1 + j, "a physical tag")?);
+            if np > t.len() - (k + 1) {
+                return Err(lines.err(
+                    l,
+                    format!(
+                        "expected {np} physical tags after field {}, the line has {} fields",
+                        k + 1,
+                        t.len()
+                    ),
+                ));
             }
+            let phys = (0..np)
+                .map(|j| field::<i64>(lines, l, &t, k + 1 + j, "a physical tag"))
+                .collect::<Result<Vec<i64>>>()?;
             map.insert((dim as u32, tag), phys);
         }
     }
     Ok(map)
+}
+
+/// The physical tag of the lines of element block `(dim, etag)` of type `ty`.
+fn block_tag(
+    lines: &Lines<'_>,
+    l: usize,
+    entities: &BTreeMap<(u32, i64), Vec<i64>>,
+    (dim, etag, ty): (u32, i64, u32),
+) -> Result<u32> {
+    let phys = if ty == 1 {
+        match entities.get(&(dim, etag)) {
+            Some(p) => p.first().copied().unwrap_or(0),
+            None if entities.is_empty() => 0,
+            None => {
+                return Err(lines.err(
+                    l,
+                    format!("element block on curve {etag}, which `$Entities` does not define"),
+                ))
+            }
+        }
+    } else {
+        0
+    };
+    u32::try_from(phys).map_err(|_| {
+        lines.err(
+            l,
+            format!("physical tag {phys} of curve {etag} is out of range"),
+        )
+    })
 }
 
 fn read_elements_41(
@@ -337,6 +491,8 @@ fn read_elements_41(
     let (l0, t) = lines.tokens("`numEntityBlocks numElements minTag maxTag`")?;
     let blocks: usize = field(lines, l0, &t, 0, "the number of entity blocks")?;
     let total: usize = field(lines, l0, &t, 1, "the number of elements")?;
+    lines.check_count(l0, total, 2, MAX_MESH_RECORDS, "elements")?;
+    lines.check_count(l0, blocks, 4, MAX_MESH_RECORDS, "element blocks")?;
     let mut count = 0usize;
     for _ in 0..blocks {
         let (l, t) = lines.tokens("an element block header `dim tag type count`")?;
@@ -349,26 +505,14 @@ fn read_elements_41(
         let ty: u32 = field(lines, l, &t, 2, "an element type")?;
         let n: usize = field(lines, l, &t, 3, "the number of elements in the block")?;
         let nn = element_nodes(ty).ok_or_else(|| unsupported(lines, l, ty))?;
-        let phys = if ty == 1 {
-            match entities.get(&(dim, etag)) {
-                Some(p) => p.first().copied().unwrap_or(0),
-                None if entities.is_empty() => 0,
-                None => {
-                    return Err(lines.err(
-                        l,
-                        format!("element block on curve {etag}, which `$Entities` does not define"),
-                    ))
-                }
-            }
-        } else {
-            0
-        };
-        if phys < 0 || phys > u32::MAX as i64 {
+        if n > total - count {
             return Err(lines.err(
                 l,
-                format!("physical tag {phys} of curve {etag} is out of range"),
+                format!("the blocks hold more elements than the {total} of the section header"),
             ));
         }
+        lines.check_count(l, n, 1 + nn, MAX_MESH_RECORDS, "elements in the block")?;
+        let phys = block_tag(lines, l, entities, (dim, etag, ty))?;
         for _ in 0..n {
             let (l, t) = lines.tokens("an element `id nodes…`")?;
             check_not_header(lines, l, &t, "an element")?;
@@ -386,13 +530,9 @@ fn read_elements_41(
             for (k, v) in nodes.iter_mut().enumerate().take(nn) {
                 *v = field(lines, l, &t, 1 + k, "a node tag")?;
             }
-            match ty {
-                1 if phys > 0 => raw.lines.push(([nodes[0], nodes[1]], phys as u32, l)),
-                2 => raw.triangles.push((nodes, l)),
-                _ => {}
-            }
-            count += 1;
+            keep(lines, raw, ty, nodes, phys, l)?;
         }
+        count += n;
     }
     if count != total {
         return Err(lines.err(
@@ -411,35 +551,46 @@ fn assemble(path: &Path, raw: Raw) -> Result<HostMesh> {
             "no 3-node triangles (element type 2) in `$Elements`",
         ));
     }
-    let mut index: BTreeMap<u64, u32> = BTreeMap::new();
+    let find = |id: u64| raw.nodes.binary_search_by_key(&id, |n| n.id).ok();
+    // The mesh index of each read node, u32::MAX while no triangle uses it.
+    let mut slot: Vec<u32> = Vec::new();
+    try_reserve(&mut slot, raw.nodes.len(), path)?;
+    slot.resize(raw.nodes.len(), u32::MAX);
     for (tri, l) in &raw.triangles {
-        for id in tri {
-            if !raw.nodes.contains_key(id) {
-                return Err(InputError::line(
+        for &id in tri {
+            let k = find(id).ok_or_else(|| {
+                InputError::line(
                     path,
                     *l,
                     format!("triangle uses node {id}, which `$Nodes` does not define"),
-                ));
-            }
-            index.insert(*id, 0);
+                )
+            })?;
+            slot[k] = 0;
         }
     }
     let mut mesh = HostMesh::default();
-    for (k, (id, slot)) in index.iter_mut().enumerate() {
-        *slot = k as u32;
-        let (x, y, z, _) = raw.nodes[id];
-        mesh.x.push(x);
-        mesh.y.push(y);
-        mesh.z.push(z);
+    let mut node_lines = Vec::new();
+    let mut next = 0u32;
+    for (k, n) in raw.nodes.iter().enumerate() {
+        if slot[k] == u32::MAX {
+            continue;
+        }
+        slot[k] = next;
+        next += 1;
+        mesh.x.push(n.x);
+        mesh.y.push(n.y);
+        mesh.z.push(n.z);
+        node_lines.push(n.line);
     }
+    let index = |id: u64| find(id).map(|k| slot[k]).filter(|&s| s != u32::MAX);
+    try_reserve(&mut mesh.triangles, raw.triangles.len(), path)?;
     for (tri, _) in &raw.triangles {
-        mesh.triangles.push(tri.map(|id| index[&id]));
+        mesh.triangles
+            .push(tri.map(|id| index(id).unwrap_or(u32::MAX)));
     }
     for (nodes, tag, l) in &raw.lines {
-        let a = index.get(&nodes[0]);
-        let b = index.get(&nodes[1]);
-        match (a, b) {
-            (Some(&a), Some(&b)) => mesh.boundary.push((a, b, *tag)),
+        match (index(nodes[0]), index(nodes[1])) {
+            (Some(a), Some(b)) => mesh.boundary.push((a, b, *tag)),
             _ => {
                 return Err(InputError::line(
                     path,
@@ -455,7 +606,14 @@ fn assemble(path: &Path, raw: Raw) -> Result<HostMesh> {
     mesh.tag_names = raw.names;
     let tri_lines: Vec<usize> = raw.triangles.iter().map(|t| t.1).collect();
     let edge_lines: Vec<usize> = raw.lines.iter().map(|e| e.2).collect();
-    mesh.validate_at(path, &tri_lines, &edge_lines)?;
+    mesh.validate_from(&MeshSource {
+        node_file: path,
+        node_lines: &node_lines,
+        tri_file: path,
+        tri_lines: &tri_lines,
+        edge_file: path,
+        edge_lines: &edge_lines,
+    })?;
     Ok(mesh)
 }
 

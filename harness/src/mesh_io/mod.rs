@@ -9,8 +9,12 @@
 pub mod generate;
 pub mod gmsh;
 pub mod triangle;
+pub mod validity;
+
+pub use validity::MeshSource;
 
 use crate::error::{InputError, Result};
+use crate::input_file::quote;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -95,27 +99,19 @@ impl HostMesh {
     /// Every boundary edge (edge of exactly one triangle), oriented as in its triangle
     /// (counter-clockwise, so the domain is on the left), sorted by node pair.
     pub fn boundary_edges(&self) -> Vec<(u32, u32)> {
-        let mut count: BTreeMap<(u32, u32), (u32, u32, usize)> = BTreeMap::new();
-        for tri in &self.triangles {
-            for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                let key = (a.min(b), a.max(b));
-                count.entry(key).or_insert((a, b, 0)).2 += 1;
-            }
-        }
-        count
-            .values()
-            .filter(|v| v.2 == 1)
-            .map(|v| (v.0, v.1))
+        validity::boundary_of(self)
+            .into_iter()
+            .map(|(a, b, _)| (a, b))
             .collect()
     }
 
-    /// Checks the mesh: finite coordinates, at least one triangle, valid and distinct
-    /// indices, no zero-area triangle, every node used, every tagged boundary edge an
-    /// edge of exactly one triangle. Reorients clockwise triangles. `file` names the
-    /// source in errors.
+    /// Checks the mesh (see [`validity`]): its records (finite coordinates, at least one
+    /// triangle, valid and distinct indices, no zero-area triangle, every node used,
+    /// every tagged boundary edge an edge of exactly one triangle) and that it is one
+    /// sheet (no duplicate nodes, no edge of three triangles, no overlap). Reorients
+    /// clockwise triangles. `file` names the source in errors.
     pub fn validate(&mut self, file: &Path) -> Result<()> {
-        self.validate_at(file, &[], &[])
+        validity::validate(self, &MeshSource::file(file))
     }
 
     /// [`Self::validate`] for a mesh read from a file: `tri_lines[t]` and
@@ -127,109 +123,17 @@ impl HostMesh {
         tri_lines: &[usize],
         edge_lines: &[usize],
     ) -> Result<()> {
-        let at = |lines: &[usize], k: usize, item: String, msg: String| match lines.get(k) {
-            Some(&l) => InputError::line(file, l, format!("{item}: {msg}")),
-            None => InputError::item(file, item, msg),
+        let src = MeshSource {
+            tri_lines,
+            edge_lines,
+            ..MeshSource::file(file)
         };
-        let n = self.x.len();
-        if self.y.len() != n || self.z.len() != n {
-            return Err(InputError::file(
-                file,
-                "node arrays x, y, z have different lengths",
-            ));
-        }
-        // A valid triangle needs three distinct nodes, checked below.
-        if self.triangles.is_empty() {
-            return Err(InputError::file(
-                file,
-                format!(
-                    "expected a mesh with at least 3 nodes and 1 triangle, found {} nodes and {} triangles",
-                    n,
-                    self.triangles.len()
-                ),
-            ));
-        }
-        for i in 0..n {
-            if !(self.x[i].is_finite() && self.y[i].is_finite() && self.z[i].is_finite()) {
-                return Err(InputError::item(
-                    file,
-                    format!("node {i}"),
-                    format!(
-                        "coordinates must be finite, found ({}, {}, {})",
-                        self.x[i], self.y[i], self.z[i]
-                    ),
-                ));
-            }
-        }
-        let mut used = vec![false; n];
-        for t in 0..self.triangles.len() {
-            let tri = self.triangles[t];
-            for &v in &tri {
-                if v as usize >= n {
-                    return Err(at(
-                        tri_lines,
-                        t,
-                        format!("triangle {t}"),
-                        format!("node index {v} out of range (mesh has {n} nodes)"),
-                    ));
-                }
-                used[v as usize] = true;
-            }
-            if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
-                return Err(at(
-                    tri_lines,
-                    t,
-                    format!("triangle {t}"),
-                    format!("repeated node in {tri:?}"),
-                ));
-            }
-            let a = self.signed_area(t);
-            let scale = self
-                .edge_len(tri[0], tri[1])
-                .max(self.edge_len(tri[1], tri[2]));
-            if !(a.abs() > 1e-12 * scale * scale) {
-                return Err(at(
-                    tri_lines,
-                    t,
-                    format!("triangle {t}"),
-                    format!("degenerate (area {a} m^2)"),
-                ));
-            }
-            if a < 0.0 {
-                self.triangles[t].swap(1, 2);
-            }
-        }
-        if let Some(i) = used.iter().position(|u| !u) {
-            return Err(InputError::item(
-                file,
-                format!("node {i}"),
-                "not used by any triangle",
-            ));
-        }
-        let edges: std::collections::BTreeSet<(u32, u32)> = self
-            .boundary_edges()
-            .into_iter()
-            .map(|(a, b)| (a.min(b), a.max(b)))
-            .collect();
-        for (k, &(a, b, tag)) in self.boundary.iter().enumerate() {
-            if a as usize >= n || b as usize >= n {
-                return Err(at(
-                    edge_lines,
-                    k,
-                    format!("boundary edge {k}"),
-                    format!("node index out of range in ({a}, {b}), mesh has {n} nodes"),
-                ));
-            }
-            if !edges.contains(&(a.min(b), a.max(b))) {
-                return Err(at(
-                    edge_lines,
-                    k,
-                    format!("boundary edge {k} (tag {tag})"),
-                    format!("nodes ({a}, {b}) are not an edge on the mesh boundary"),
-                ));
-            }
-        }
-        Ok(())
+        validity::validate(self, &src)
+    }
+
+    /// [`Self::validate`] with the file and line of every record.
+    pub fn validate_from(&mut self, src: &MeshSource<'_>) -> Result<()> {
+        validity::validate(self, src)
     }
 
     fn edge_len(&self, a: u32, b: u32) -> f64 {
@@ -391,18 +295,23 @@ impl<'a> PointLocator<'a> {
         }
     }
 
-    /// The triangle holding `(px, py)` and its weights, or `None` outside the mesh.
-    pub fn locate(&self, px: f64, py: f64) -> Option<Located> {
+    /// The triangles whose bounding box may hold `(px, py)`, in index order.
+    fn candidates(&self, px: f64, py: f64) -> &[u32] {
         let (x0, y0) = (self.x0, self.y0);
         let x1 = x0 + self.cell * self.nx as f64;
         let y1 = y0 + self.cell * self.ny as f64;
         let slack = self.cell * 1e-9;
         if !(px >= x0 - slack && px <= x1 + slack && py >= y0 - slack && py <= y1 + slack) {
-            return None;
+            return &[];
         }
         let i = Self::clampi((px - self.x0) / self.cell, self.nx);
         let j = Self::clampi((py - self.y0) / self.cell, self.ny);
-        self.buckets[j * self.nx + i].iter().find_map(|&t| {
+        &self.buckets[j * self.nx + i]
+    }
+
+    /// The triangle holding `(px, py)` and its weights, or `None` outside the mesh.
+    pub fn locate(&self, px: f64, py: f64) -> Option<Located> {
+        self.candidates(px, py).iter().find_map(|&t| {
             let w = self.mesh.barycentric(t as usize, px, py);
             w.iter().all(|&wi| wi >= -LOCATE_TOL).then_some(Located {
                 triangle: t,
@@ -412,58 +321,75 @@ impl<'a> PointLocator<'a> {
     }
 }
 
+/// Largest node or triangle count of a mesh: the kernel indexes them with 31 bits.
+pub const MAX_MESH_RECORDS: usize = (1 << 31) - 1;
+
 /// A cursor over the lines of a text file that keeps line numbers for errors and skips
-/// blank lines (and, when `comment` is set, everything after that character).
+/// blank lines (and, when `comment` is set, everything after that character). It reads
+/// the text lazily, so it allocates nothing however many lines the file has.
 pub(crate) struct Lines<'a> {
     file: &'a Path,
-    lines: Vec<(usize, &'a str)>,
-    pos: usize,
+    text: &'a str,
+    rest: std::iter::Enumerate<std::str::Lines<'a>>,
+    comment: Option<char>,
+    /// The next non-blank line, read ahead.
+    ahead: Option<(usize, &'a str)>,
+    /// The line number of the last line returned (0 before the first).
+    last: usize,
 }
 
 impl<'a> Lines<'a> {
     pub(crate) fn new(file: &'a Path, text: &'a str, comment: Option<char>) -> Self {
-        let lines = text
-            .lines()
-            .enumerate()
-            .filter_map(|(i, l)| {
-                let l = match comment {
-                    Some(c) => l.split(c).next().unwrap_or(""),
-                    None => l,
-                };
-                let l = l.trim();
-                (!l.is_empty()).then_some((i + 1, l))
-            })
-            .collect();
-        Lines {
+        let mut lines = Lines {
             file,
-            lines,
-            pos: 0,
-        }
+            text,
+            rest: text.lines().enumerate(),
+            comment,
+            ahead: None,
+            last: 0,
+        };
+        lines.ahead = lines.read_ahead();
+        lines
     }
 
-    /// Line number of the last line returned (or of the end of the file).
+    fn read_ahead(&mut self) -> Option<(usize, &'a str)> {
+        for (i, l) in self.rest.by_ref() {
+            let l = match self.comment {
+                Some(c) => l.split(c).next().unwrap_or(""),
+                None => l,
+            };
+            let l = l.trim();
+            if !l.is_empty() {
+                return Some((i + 1, l));
+            }
+        }
+        None
+    }
+
+    /// Line number of the last line returned (or of the first line, before any).
     pub(crate) fn last_line(&self) -> usize {
-        if self.pos == 0 {
-            self.lines.first().map_or(1, |l| l.0)
+        if self.last == 0 {
+            self.ahead.map_or(1, |l| l.0)
         } else {
-            self.lines[self.pos - 1].0
+            self.last
         }
     }
 
     pub(crate) fn at_end(&self) -> bool {
-        self.pos >= self.lines.len()
+        self.ahead.is_none()
     }
 
     /// The next non-blank line, or an error "truncated: expected WHAT".
     pub(crate) fn next(&mut self, what: &str) -> Result<(usize, &'a str)> {
-        match self.lines.get(self.pos) {
-            Some(&l) => {
-                self.pos += 1;
+        match self.ahead {
+            Some(l) => {
+                self.last = l.0;
+                self.ahead = self.read_ahead();
                 Ok(l)
             }
             None => Err(InputError::line(
                 self.file,
-                self.lines.last().map_or(1, |l| l.0),
+                self.last.max(1),
                 format!("file ends early: expected {what}"),
             )),
         }
@@ -477,6 +403,50 @@ impl<'a> Lines<'a> {
 
     pub(crate) fn err(&self, line: usize, msg: impl Into<String>) -> InputError {
         InputError::line(self.file, line, msg)
+    }
+
+    /// The file being read.
+    pub(crate) fn file(&self) -> &'a Path {
+        self.file
+    }
+
+    /// Bytes of the text from the next unread line on.
+    fn remaining_bytes(&self) -> usize {
+        match self.ahead {
+            Some((_, l)) => self.text.len() - (l.as_ptr() as usize - self.text.as_ptr() as usize),
+            None => 0,
+        }
+    }
+
+    /// Checks a record count read at `line` before anything is looped or allocated for
+    /// it: at most `limit`, and no more than the rest of the file can hold (a record is
+    /// at least one character and a newline). Returns how many records to reserve room
+    /// for: `count`, but no more than fit in the rest of the file at `tokens`
+    /// one-character fields and a separator each, so that a wrong count reserves
+    /// nothing large and is reported where the records run out.
+    pub(crate) fn check_count(
+        &self,
+        line: usize,
+        count: usize,
+        tokens: usize,
+        limit: usize,
+        what: &str,
+    ) -> Result<usize> {
+        if count > limit {
+            return Err(self.err(
+                line,
+                format!("{count} {what} is more than the limit of {limit}"),
+            ));
+        }
+        let bytes = self.remaining_bytes() + 1;
+        let room = bytes / 2;
+        if count > room {
+            return Err(self.err(
+                line,
+                format!("the count says {count} {what}, but the rest of the file can hold at most {room} records (is the count wrong or the file truncated?)"),
+            ));
+        }
+        Ok(count.min(bytes / tokens.max(1).saturating_mul(2)))
     }
 }
 
@@ -499,7 +469,7 @@ pub(crate) fn field<T: std::str::FromStr>(
         )
     })?;
     tok.parse::<T>()
-        .map_err(|_| lines.err(line, format!("expected {what}, found `{tok}`")))
+        .map_err(|_| lines.err(line, format!("expected {what}, found `{}`", quote(tok))))
 }
 
 /// Parses a finite float field.
@@ -516,7 +486,7 @@ pub(crate) fn float_field(
     } else {
         Err(lines.err(
             line,
-            format!("expected a finite {what}, found `{}`", toks[k]),
+            format!("expected a finite {what}, found `{}`", quote(toks[k])),
         ))
     }
 }

@@ -12,19 +12,21 @@
 //!   (give a `.poly` to control corners).
 //!
 //! Numbering may start at 0 or 1 (the first record decides, as in Triangle). `#` starts
-//! a comment.
+//! a comment. Every count is checked before it is looped over or allocated for: at most
+//! [`MAX_MESH_RECORDS`], and no more records than the rest of the file can hold.
 
-use super::{field, float_field, HostMesh, Lines};
-use crate::error::{read_text, Result};
+use super::{field, float_field, HostMesh, Lines, MeshSource, MAX_MESH_RECORDS};
+use crate::error::Result;
+use crate::input_file::{read_bounded, try_push, try_reserve, MAX_INPUT_BYTES};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// Reads a Triangle mesh from its `.node`, `.ele` and optional `.poly` files.
 pub fn read_triangle(node: &Path, ele: &Path, poly: Option<&Path>) -> Result<HostMesh> {
-    let nt = read_text(node)?;
-    let et = read_text(ele)?;
+    let nt = read_bounded(node, MAX_INPUT_BYTES)?;
+    let et = read_bounded(ele, MAX_INPUT_BYTES)?;
     let pt = match poly {
-        Some(p) => Some((p, read_text(p)?)),
+        Some(p) => Some((p, read_bounded(p, MAX_INPUT_BYTES)?)),
         None => None,
     };
     parse_triangle(
@@ -32,6 +34,16 @@ pub fn read_triangle(node: &Path, ele: &Path, poly: Option<&Path>) -> Result<Hos
         (ele, &et),
         pt.as_ref().map(|(p, t)| (*p, t.as_str())),
     )
+}
+
+/// The vertex list of a `.node` (or `.poly`) file.
+struct Vertices {
+    /// Number of the first vertex (0 or 1).
+    base: i64,
+    /// Boundary marker of each vertex, when the file has them.
+    markers: Option<Vec<u32>>,
+    /// Line of each vertex.
+    lines: Vec<usize>,
 }
 
 /// Parses the texts of `.node`, `.ele` and optional `.poly` files (each with its path,
@@ -43,7 +55,7 @@ pub fn parse_triangle(
 ) -> Result<HostMesh> {
     let mut mesh = HostMesh::default();
     let mut lines = Lines::new(node.0, node.1, Some('#'));
-    let (base, markers) = read_vertices(&mut lines, &mut mesh, true)?;
+    let vertices = read_vertices(&mut lines, &mut mesh, true)?;
     if !lines.at_end() {
         let l = lines.next("")?.0;
         return Err(lines.err(
@@ -51,8 +63,37 @@ pub fn parse_triangle(
             format!("more vertex records than the count {}", mesh.x.len()),
         ));
     }
-    let n = mesh.x.len();
+    let tri_lines = read_triangles(ele, &mut mesh, vertices.base)?;
+    let mut edge_lines = Vec::new();
+    match poly {
+        Some(p) => edge_lines = read_segments(p, &mut mesh, vertices.base)?,
+        None => {
+            if let Some(mk) = &vertices.markers {
+                mesh.boundary = marker_tags(&mesh, mk);
+            }
+        }
+    }
+    mesh.validate_from(&MeshSource {
+        node_file: node.0,
+        node_lines: &vertices.lines,
+        tri_file: ele.0,
+        tri_lines: &tri_lines,
+        edge_file: poly.map_or(ele.0, |p| p.0),
+        edge_lines: &edge_lines,
+    })?;
+    Ok(mesh)
+}
 
+/// The mesh index of vertex number `raw` of a file numbered from `base`, if in range.
+fn vertex_index(raw: i64, base: i64, n: usize) -> Option<u32> {
+    raw.checked_sub(base)
+        .filter(|&i| i >= 0 && (i as u64) < n as u64)
+        .map(|i| i as u32)
+}
+
+/// Reads the `.ele` triangles into `mesh`; returns the line of each.
+fn read_triangles(ele: (&Path, &str), mesh: &mut HostMesh, base: i64) -> Result<Vec<usize>> {
+    let n = mesh.x.len();
     let mut el = Lines::new(ele.0, ele.1, Some('#'));
     let (l, t) = el.tokens("the header `count nodes_per_triangle n_attributes`")?;
     let count: usize = field(&el, l, &t, 0, "the number of triangles")?;
@@ -68,160 +109,172 @@ pub fn parse_triangle(
             format!("expected 3 or 6 nodes per triangle, found {npt}"),
         ));
     }
+    let want = nattr.saturating_add(1 + npt);
+    let room = el.check_count(l, count, want, MAX_MESH_RECORDS, "triangles")?;
+    try_reserve(&mut mesh.triangles, room, ele.0)?;
+    let mut tri_lines = Vec::new();
+    try_reserve(&mut tri_lines, room, ele.0)?;
     let mut ebase = None;
-    let mut tri_lines = Vec::with_capacity(count);
     for k in 0..count {
         let (l, t) = el.tokens(&format!("triangle {} of {count}", k + 1))?;
-        if t.len() != 1 + npt + nattr {
+        if t.len() != want {
             return Err(el.err(
                 l,
                 format!(
-                    "expected {} fields (id, {npt} nodes, {nattr} attributes), found {}",
-                    1 + npt + nattr,
+                    "expected {want} fields (id, {npt} nodes, {nattr} attributes), found {}",
                     t.len()
                 ),
             ));
         }
         let id: i64 = field(&el, l, &t, 0, "a triangle number")?;
         let b = *ebase.get_or_insert(id);
-        if id != b + k as i64 {
+        if b.checked_add(k as i64) != Some(id) {
             return Err(el.err(
                 l,
-                format!("expected triangle number {}, found {id}", b + k as i64),
+                format!(
+                    "expected triangle number {}, found {id}",
+                    b as i128 + k as i128
+                ),
             ));
         }
         let mut tri = [0u32; 3];
         for (j, v) in tri.iter_mut().enumerate() {
             let raw: i64 = field(&el, l, &t, 1 + j, "a node number")?;
-            let i = raw - base;
-            if i < 0 || i as usize >= n {
-                return Err(el.err(
+            *v = vertex_index(raw, base, n).ok_or_else(|| {
+                el.err(
                     l,
                     format!(
                         "node number {raw} out of range {base}..{}",
                         base + n as i64 - 1
                     ),
-                ));
-            }
-            *v = i as u32;
+                )
+            })?;
         }
-        mesh.triangles.push(tri);
-        tri_lines.push(l);
+        try_push(&mut mesh.triangles, tri, ele.0)?;
+        try_push(&mut tri_lines, l, ele.0)?;
     }
     if !el.at_end() {
         let l = el.next("")?.0;
         return Err(el.err(l, format!("more triangle records than the count {count}")));
     }
-
-    let outer: std::collections::BTreeSet<(u32, u32)> = mesh
-        .boundary_edges()
-        .into_iter()
-        .map(|(a, b)| (a.min(b), a.max(b)))
-        .collect();
-    match poly {
-        Some((pp, ptext)) => {
-            let mut pl = Lines::new(pp, ptext, Some('#'));
-            let mut pm = HostMesh::default();
-            let (l0, _) = (pl.last_line(), ());
-            let (pbase, _) = read_vertices(&mut pl, &mut pm, false)?;
-            let pbase = if pm.x.is_empty() { base } else { pbase };
-            if !pm.x.is_empty() && pm.x.len() != n {
-                return Err(pl.err(l0, format!("the .poly lists {} vertices but the .node has {n}; use 0 to refer to the .node", pm.x.len())));
-            }
-            let (l, t) = pl.tokens("the segment header `count n_markers`")?;
-            let ns: usize = field(&pl, l, &t, 0, "the number of segments")?;
-            let nm: usize = if t.len() > 1 {
-                field(&pl, l, &t, 1, "the number of markers (0 or 1)")?
-            } else {
-                0
-            };
-            for k in 0..ns {
-                let (l, t) = pl.tokens(&format!("segment {} of {ns}", k + 1))?;
-                if t.len() != 3 + nm {
-                    return Err(pl.err(
-                        l,
-                        format!(
-                            "expected {} fields (id, a, b{}), found {}",
-                            3 + nm,
-                            if nm > 0 { ", marker" } else { "" },
-                            t.len()
-                        ),
-                    ));
-                }
-                let mut ab = [0u32; 2];
-                for (j, v) in ab.iter_mut().enumerate() {
-                    let raw: i64 = field(&pl, l, &t, 1 + j, "a vertex number")?;
-                    let i = raw - pbase;
-                    if i < 0 || i as usize >= n {
-                        return Err(pl.err(
-                            l,
-                            format!(
-                                "vertex number {raw} out of range {pbase}..{}",
-                                pbase + n as i64 - 1
-                            ),
-                        ));
-                    }
-                    *v = i as u32;
-                }
-                let marker: i64 = if nm > 0 {
-                    field(&pl, l, &t, 3, "a boundary marker")?
-                } else {
-                    0
-                };
-                if marker < 0 || marker > u32::MAX as i64 {
-                    return Err(pl.err(
-                        l,
-                        format!("boundary marker {marker} must be a non-negative integer"),
-                    ));
-                }
-                if marker > 0 {
-                    let key = (ab[0].min(ab[1]), ab[0].max(ab[1]));
-                    if !outer.contains(&key) {
-                        return Err(pl.err(
-                            l,
-                            format!(
-                                "segment {}-{} is not an edge on the mesh boundary",
-                                ab[0] as i64 + pbase,
-                                ab[1] as i64 + pbase
-                            ),
-                        ));
-                    }
-                    mesh.boundary.push((ab[0], ab[1], marker as u32));
-                }
-            }
-            // Holes and regional attributes follow; they do not concern the mesh read here.
-        }
-        None => {
-            if let Some(mk) = markers {
-                let mut edges = Vec::new();
-                for (a, b) in mesh.boundary_edges() {
-                    let (ma, mb) = (mk[a as usize], mk[b as usize]);
-                    let tag = if ma == mb {
-                        ma
-                    } else if ma > 0 && mb > 0 {
-                        ma.max(mb)
-                    } else {
-                        0
-                    };
-                    if tag > 0 {
-                        edges.push((a, b, tag));
-                    }
-                }
-                mesh.boundary = edges;
-            }
-        }
-    }
-    mesh.validate_at(ele.0, &tri_lines, &[])?;
-    Ok(mesh)
+    Ok(tri_lines)
 }
 
-/// Reads a vertex list (`.node`, or the first part of a `.poly`). Returns the numbering
-/// base and the markers (when the file has them).
-fn read_vertices(
-    lines: &mut Lines<'_>,
-    mesh: &mut HostMesh,
-    required: bool,
-) -> Result<(i64, Option<Vec<u32>>)> {
+/// Reads the segments of a `.poly` into `mesh.boundary` (those with a non-zero marker);
+/// returns the line of each boundary edge kept.
+fn read_segments(poly: (&Path, &str), mesh: &mut HostMesh, base: i64) -> Result<Vec<usize>> {
+    let n = mesh.x.len();
+    let outer: Vec<(u32, u32)> = {
+        let mut e: Vec<(u32, u32)> = mesh
+            .boundary_edges()
+            .into_iter()
+            .map(|(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        e.sort_unstable();
+        e
+    };
+    let mut pl = Lines::new(poly.0, poly.1, Some('#'));
+    let mut pm = HostMesh::default();
+    let l0 = pl.last_line();
+    let pv = read_vertices(&mut pl, &mut pm, false)?;
+    let pbase = if pm.x.is_empty() { base } else { pv.base };
+    if !pm.x.is_empty() && pm.x.len() != n {
+        return Err(pl.err(
+            l0,
+            format!(
+                "the .poly lists {} vertices but the .node has {n}; use 0 to refer to the .node",
+                pm.x.len()
+            ),
+        ));
+    }
+    let (l, t) = pl.tokens("the segment header `count n_markers`")?;
+    let ns: usize = field(&pl, l, &t, 0, "the number of segments")?;
+    let nm: usize = if t.len() > 1 {
+        field(&pl, l, &t, 1, "the number of markers (0 or 1)")?
+    } else {
+        0
+    };
+    let want = nm.saturating_add(3);
+    pl.check_count(l, ns, want, MAX_MESH_RECORDS, "segments")?;
+    let mut edge_lines = Vec::new();
+    for k in 0..ns {
+        let (l, t) = pl.tokens(&format!("segment {} of {ns}", k + 1))?;
+        if t.len() != want {
+            return Err(pl.err(
+                l,
+                format!(
+                    "expected {want} fields (id, a, b{}), found {}",
+                    if nm > 0 { ", marker" } else { "" },
+                    t.len()
+                ),
+            ));
+        }
+        let mut ab = [0u32; 2];
+        for (j, v) in ab.iter_mut().enumerate() {
+            let raw: i64 = field(&pl, l, &t, 1 + j, "a vertex number")?;
+            *v = vertex_index(raw, pbase, n).ok_or_else(|| {
+                pl.err(
+                    l,
+                    format!(
+                        "vertex number {raw} out of range {pbase}..{}",
+                        pbase + n as i64 - 1
+                    ),
+                )
+            })?;
+        }
+        let marker: i64 = if nm > 0 {
+            field(&pl, l, &t, 3, "a boundary marker")?
+        } else {
+            0
+        };
+        let Ok(marker) = u32::try_from(marker) else {
+            return Err(pl.err(
+                l,
+                format!("boundary marker {marker} must be a non-negative integer"),
+            ));
+        };
+        if marker > 0 {
+            let key = (ab[0].min(ab[1]), ab[0].max(ab[1]));
+            if outer.binary_search(&key).is_err() {
+                return Err(pl.err(
+                    l,
+                    format!(
+                        "segment {}-{} is not an edge on the mesh boundary",
+                        ab[0] as i64 + pbase,
+                        ab[1] as i64 + pbase
+                    ),
+                ));
+            }
+            mesh.boundary.push((ab[0], ab[1], marker));
+            edge_lines.push(l);
+        }
+    }
+    // Holes and regional attributes follow; they do not concern the mesh read here.
+    Ok(edge_lines)
+}
+
+/// Tags from vertex markers: a boundary edge whose two nodes carry the same non-zero
+/// marker gets it; at a corner between two markers, the larger.
+fn marker_tags(mesh: &HostMesh, mk: &[u32]) -> Vec<(u32, u32, u32)> {
+    let mut edges = Vec::new();
+    for (a, b) in mesh.boundary_edges() {
+        let (ma, mb) = (mk[a as usize], mk[b as usize]);
+        let tag = if ma == mb {
+            ma
+        } else if ma > 0 && mb > 0 {
+            ma.max(mb)
+        } else {
+            0
+        };
+        if tag > 0 {
+            edges.push((a, b, tag));
+        }
+    }
+    edges
+}
+
+/// Reads a vertex list (`.node`, or the first part of a `.poly`) into `mesh`.
+fn read_vertices(lines: &mut Lines<'_>, mesh: &mut HostMesh, required: bool) -> Result<Vertices> {
     let (l, t) = lines.tokens("the header `count 2 n_attributes n_markers`")?;
     let count: usize = field(lines, l, &t, 0, "the number of vertices")?;
     let dim: usize = if t.len() > 1 {
@@ -251,11 +304,22 @@ fn read_vertices(
     if required && count < 3 {
         return Err(lines.err(l, format!("expected at least 3 vertices, found {count}")));
     }
-    let mut base = 0i64;
-    let mut markers = (nmark == 1).then(Vec::new);
+    let want = nattr.saturating_add(3 + nmark);
+    let room = lines.check_count(l, count, want, MAX_MESH_RECORDS, "vertices")?;
+    for v in [&mut mesh.x, &mut mesh.y, &mut mesh.z] {
+        try_reserve(v, room, lines.file())?;
+    }
+    let mut out = Vertices {
+        base: 0,
+        markers: (nmark == 1).then(Vec::new),
+        lines: Vec::new(),
+    };
+    try_reserve(&mut out.lines, room, lines.file())?;
+    if let Some(m) = out.markers.as_mut() {
+        try_reserve(m, room, lines.file())?;
+    }
     for k in 0..count {
         let (l, t) = lines.tokens(&format!("vertex {} of {count}", k + 1))?;
-        let want = 3 + nattr + nmark;
         if t.len() != want {
             return Err(lines.err(l, format!("expected {want} fields (id, x, y, {nattr} attributes, {nmark} markers), found {}", t.len())));
         }
@@ -264,32 +328,43 @@ fn read_vertices(
             if id != 0 && id != 1 {
                 return Err(lines.err(l, format!("numbering must start at 0 or 1, found {id}")));
             }
-            base = id;
-        } else if id != base + k as i64 {
+            out.base = id;
+        } else if id != out.base + k as i64 {
             return Err(lines.err(
                 l,
-                format!("expected vertex number {}, found {id}", base + k as i64),
+                format!("expected vertex number {}, found {id}", out.base + k as i64),
             ));
         }
-        mesh.x.push(float_field(lines, l, &t, 1, "x coordinate")?);
-        mesh.y.push(float_field(lines, l, &t, 2, "y coordinate")?);
-        mesh.z.push(if nattr > 0 {
+        let file = lines.file();
+        try_push(
+            &mut mesh.x,
+            float_field(lines, l, &t, 1, "x coordinate")?,
+            file,
+        )?;
+        try_push(
+            &mut mesh.y,
+            float_field(lines, l, &t, 2, "y coordinate")?,
+            file,
+        )?;
+        let z = if nattr > 0 {
             float_field(lines, l, &t, 3, "attribute (bed elevation z)")?
         } else {
             0.0
-        });
-        if let Some(m) = markers.as_mut() {
+        };
+        try_push(&mut mesh.z, z, file)?;
+        if let Some(m) = out.markers.as_mut() {
             let v: i64 = field(lines, l, &t, 3 + nattr, "a boundary marker")?;
-            if v < 0 || v > u32::MAX as i64 {
+            let Ok(v) = u32::try_from(v) else {
                 return Err(lines.err(
                     l,
                     format!("boundary marker {v} must be a non-negative integer"),
                 ));
-            }
-            m.push(v as u32);
+            };
+            try_push(m, v, lines.file())?;
         }
+        try_push(&mut out.lines, l, lines.file())?;
     }
-    Ok((base, markers))
+    Ok(out)
 }
 
 /// Writes `mesh` as Triangle `(.node, .ele, .poly)` texts, numbering from 1, with z as
