@@ -105,13 +105,12 @@ pub struct ParticleRecord {
     pub v: [f64; 3],
 }
 
-fn reader(path: &Path) -> Result<csv::Reader<std::io::Cursor<Vec<u8>>>> {
-    let bytes = read_bounded_bytes(path, MAX_INPUT_BYTES)?;
-    Ok(csv::ReaderBuilder::new()
+fn reader(bytes: &[u8]) -> csv::Reader<&[u8]> {
+    csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
         .flexible(false)
-        .from_reader(std::io::Cursor::new(bytes)))
+        .from_reader(bytes)
 }
 
 /// Maps a csv crate error to an [`InputError`] with the line when known.
@@ -161,7 +160,12 @@ fn cell(path: &Path, line: usize, col: &str, raw: &str) -> Result<f64> {
 
 /// Reads a hydrograph CSV (`t,Q[,Cv]`).
 pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
-    let mut rd = reader(path)?;
+    parse_hydrograph(path, &read_bounded_bytes(path, MAX_INPUT_BYTES)?)
+}
+
+/// Parses the bytes of a hydrograph CSV; `path` names it in errors.
+pub fn parse_hydrograph(path: &Path, bytes: &[u8]) -> Result<Hydrograph> {
+    let mut rd = reader(bytes);
     let head: Vec<String> = rd
         .headers()
         .map_err(|e| csv_err(path, &e))?
@@ -209,7 +213,7 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
                 return Err(InputError::line(
                     path,
                     line,
-                    format!("column `t`: times must increase strictly, {t} follows {prev}"),
+                    format!("column `t`: times must increase strictly, {t:?} follows {prev:?}"),
                 ));
             }
         }
@@ -217,7 +221,7 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
             return Err(InputError::line(
                 path,
                 line,
-                format!("column `Q`: expected a discharge >= 0 m^3/s, found {q}"),
+                format!("column `Q`: expected a discharge >= 0 m^3/s, found {q:?}"),
             ));
         }
         if let Some(c) = h.cv.as_mut() {
@@ -226,7 +230,7 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
                 return Err(InputError::line(
                     path,
                     line,
-                    format!("column `Cv`: expected a volume fraction in [0, 1), found {cv}"),
+                    format!("column `Cv`: expected a volume fraction in [0, 1), found {cv:?}"),
                 ));
             }
             try_push(c, cv, path)?;
@@ -245,8 +249,13 @@ pub fn read_hydrograph(path: &Path) -> Result<Hydrograph> {
 
 /// Reads a particle CSV (see the module doc for the columns).
 pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
+    parse_particles(path, &read_bounded_bytes(path, MAX_INPUT_BYTES)?)
+}
+
+/// Parses the bytes of a particle CSV; `path` names it in errors.
+pub fn parse_particles(path: &Path, bytes: &[u8]) -> Result<Vec<ParticleRecord>> {
     const KNOWN: [&str; 9] = ["id", "x", "y", "z", "d", "density", "vx", "vy", "vz"];
-    let mut rd = reader(path)?;
+    let mut rd = reader(bytes);
     let head: Vec<String> = rd
         .headers()
         .map_err(|e| csv_err(path, &e))?
@@ -297,7 +306,7 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
             return Err(InputError::line(
                 path,
                 line,
-                format!("column `d`: expected a diameter > 0 m, found {d}"),
+                format!("column `d`: expected a diameter > 0 m, found {d:?}"),
             ));
         }
         let density = get(5)?;
@@ -306,7 +315,7 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
                 return Err(InputError::line(
                     path,
                     line,
-                    format!("column `density`: expected > 0 kg/m^3, found {r}"),
+                    format!("column `density`: expected > 0 kg/m^3, found {r:?}"),
                 ));
             }
         }

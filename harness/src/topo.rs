@@ -123,7 +123,7 @@ impl Topography {
                     mesh.z[i] = g.sample(mesh.x[i], mesh.y[i]).map_err(|m| {
                         InputError::item(
                             &g.file,
-                            format!("mesh node {i} at ({}, {})", mesh.x[i], mesh.y[i]),
+                            format!("mesh node {i} at ({:?}, {:?})", mesh.x[i], mesh.y[i]),
                             m,
                         )
                     })?;
@@ -211,7 +211,7 @@ impl AscGrid {
         let lim = |f: f64, n: usize| f >= -0.5 - EDGE_SLACK && f <= n as f64 - 0.5 + EDGE_SLACK;
         if !(lim(fx, self.ncols) && lim(fy, self.nrows)) {
             return Err(format!(
-                "outside the raster (x {} .. {}, y {} .. {})",
+                "outside the raster (x {:?} .. {:?}, y {:?} .. {:?})",
                 self.x_center - 0.5 * self.cellsize,
                 self.x_center + (self.ncols as f64 - 0.5) * self.cellsize,
                 self.y_center - 0.5 * self.cellsize,

@@ -532,3 +532,29 @@ fn node_errors_name_the_node_file() {
     let s = e.to_string();
     assert!(s.starts_with("u.node:5:") && s.contains("not used"), "{s}");
 }
+
+#[test]
+fn fan_winding_twice_round_its_node_is_rejected() {
+    // Eight triangles round node 1 at the origin, two turns: the first turn on a ring
+    // of radius 1, the second further out, the two joined where the second turn's last
+    // boundary edge ends on the first turn's last one (at (1, 0)), so that no two
+    // boundary edges cross and only the angle sum at the centre (720°) shows the
+    // overlap.
+    let nodes = [
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (0.0, 1.0),
+        (-1.0, 0.0),
+        (0.0, -1.0),
+        (2.0, 1.0),
+        (0.0, 2.0),
+        (-2.0, 0.0),
+        (0.0, -2.0),
+    ];
+    let tris: Vec<_> = (0..8).map(|i| [1, 2 + i, 2 + (i + 1) % 8]).collect();
+    let s = manifold_err(&nodes, &tris);
+    assert!(
+        s.contains(":6:") && s.contains("overlap") && s.contains("720"),
+        "{s}"
+    );
+}

@@ -147,7 +147,7 @@ fn read_format(lines: &mut Lines<'_>) -> Result<u32> {
     } else {
         Err(lines.err(
             l2,
-            format!("unsupported .msh version {v}: expected 2.2 or 4.1"),
+            format!("unsupported .msh version {v:?}: expected 2.2 or 4.1"),
         ))
     }
 }

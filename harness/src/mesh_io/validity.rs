@@ -17,8 +17,8 @@
 //! Together these reject every overlap: the first three make the mesh a sheet around
 //! each node and edge, and two sheets that overlap either cross at their boundaries or
 //! one holds the other. Each check sorts or buckets, O(n log n) for a mesh of n
-//! triangles (the last two are linear in the boundary edges and parts near each one for
-//! meshes of even size).
+//! triangles (the last two bucket boundary edges or triangles on a grid, and compare
+//! only those that share a cell).
 //!
 //! Errors name the source file and the line of the node or triangle at fault when the
 //! reader gave them ([`MeshSource`]), else the record's index.
@@ -139,7 +139,7 @@ fn check_records(mesh: &mut HostMesh, src: &MeshSource<'_>) -> Result<()> {
         if !(x.is_finite() && y.is_finite() && z.is_finite()) {
             return Err(src.node(
                 i,
-                format!("coordinates must be finite, found ({x}, {y}, {z})"),
+                format!("coordinates must be finite, found ({x:?}, {y:?}, {z:?})"),
             ));
         }
     }
@@ -163,7 +163,7 @@ fn check_records(mesh: &mut HostMesh, src: &MeshSource<'_>) -> Result<()> {
             .edge_len(tri[0], tri[1])
             .max(mesh.edge_len(tri[1], tri[2]));
         if !(a.abs() > 1e-12 * scale * scale) {
-            return Err(src.tri(t, format!("degenerate (area {a} m^2)")));
+            return Err(src.tri(t, format!("degenerate (area {a:?} m^2)")));
         }
         if a < 0.0 {
             mesh.triangles[t].swap(1, 2);
@@ -199,7 +199,7 @@ fn check_duplicate_nodes(mesh: &HostMesh, src: &MeshSource<'_>) -> Result<()> {
         Some((i, j)) => Err(src.node(
             j as usize,
             format!(
-                "has the same coordinates ({}, {}) as node {i}: duplicate nodes stack copies of the mesh or cut a slit in it",
+                "has the same coordinates ({:?}, {:?}) as node {i}: duplicate nodes stack copies of the mesh or cut a slit in it",
                 mesh.x[j as usize], mesh.y[j as usize]
             ),
         )),
@@ -373,48 +373,81 @@ fn orient(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> f64 {
     (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0)
 }
 
+/// Most grid cells along the longer side of the mesh in the crossing check.
+const CROSSING_GRID_MAX: f64 = 4096.0;
+
 fn check_boundary_crossings(
     mesh: &HostMesh,
     src: &MeshSource<'_>,
     boundary: &[(u32, u32, u32)],
 ) -> Result<()> {
-    // Sweep along the longer side of the bounding box, so that the edges open at once
-    // are those near the sweep line.
-    let (x0, y0, x1, y1) = mesh.bbox();
-    let along_x = x1 - x0 >= y1 - y0;
+    if boundary.len() < 4 {
+        return Ok(());
+    }
+    // Bucket the edges on a grid of about the mean edge length (not finer than
+    // 1/4096 of the mesh), then test the pairs that share a cell.
     let p = |i: u32| (mesh.x[i as usize], mesh.y[i as usize]);
-    let range = |e: &(u32, u32, u32)| {
+    let (x0, y0, x1, y1) = mesh.bbox();
+    let mean = boundary
+        .iter()
+        .map(|e| {
+            let (a, b) = (p(e.0), p(e.1));
+            (b.0 - a.0).hypot(b.1 - a.1)
+        })
+        .sum::<f64>()
+        / boundary.len() as f64;
+    let cell = mean.max((x1 - x0).max(y1 - y0) / CROSSING_GRID_MAX);
+    let ix = |v: f64, o: f64| ((v - o) / cell) as u64;
+    let mut keys: Vec<(u64, u32)> = Vec::new();
+    for (k, e) in boundary.iter().enumerate() {
         let (a, b) = (p(e.0), p(e.1));
-        let (sa, sb) = if along_x { (a.0, b.0) } else { (a.1, b.1) };
-        (sa.min(sb), sa.max(sb))
-    };
-    let mut order: Vec<&(u32, u32, u32)> = boundary.iter().collect();
-    order.sort_unstable_by(|a, b| range(a).0.total_cmp(&range(b).0).then(a.2.cmp(&b.2)));
-    let mut active: Vec<&(u32, u32, u32)> = Vec::new();
-    for e in order {
-        let start = range(e).0;
-        active.retain(|f| range(f).1 >= start);
-        for f in &active {
-            if e.0 == f.0 || e.0 == f.1 || e.1 == f.0 || e.1 == f.1 {
-                continue;
-            }
-            let (a, b, c, d) = (p(e.0), p(e.1), p(f.0), p(f.1));
-            let crosses =
-                orient(a, b, c) * orient(a, b, d) < 0.0 && orient(c, d, a) * orient(c, d, b) < 0.0;
-            if crosses {
-                let (late, early) = if e.2 > f.2 { (e, *f) } else { (*f, e) };
-                return Err(src.tri(
-                    late.2 as usize,
-                    format!(
-                        "the mesh overlaps itself: its boundary edge (nodes {}, {}) crosses boundary edge (nodes {}, {}) of triangle {}",
-                        late.0, late.1, early.0, early.1, early.2
-                    ),
-                ));
+        let (i0, i1) = (ix(a.0.min(b.0), x0), ix(a.0.max(b.0), x0));
+        let (j0, j1) = (ix(a.1.min(b.1), y0), ix(a.1.max(b.1), y0));
+        try_reserve(
+            &mut keys,
+            ((i1 - i0 + 1) * (j1 - j0 + 1)) as usize,
+            src.tri_file,
+        )?;
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                keys.push(((j << 32) | i, k as u32));
             }
         }
-        active.push(e);
     }
-    Ok(())
+    keys.sort_unstable();
+    // Of all crossings, the one whose later triangle comes first in the file.
+    let mut worst: Option<(u32, u32, u32)> = None;
+    for run in keys.chunk_by(|a, b| a.0 == b.0) {
+        for (m, &(_, ke)) in run.iter().enumerate() {
+            for &(_, kf) in &run[m + 1..] {
+                let (e, f) = (boundary[ke as usize], boundary[kf as usize]);
+                if e.0 == f.0 || e.0 == f.1 || e.1 == f.0 || e.1 == f.1 {
+                    continue;
+                }
+                let (a, b, c, d) = (p(e.0), p(e.1), p(f.0), p(f.1));
+                let crosses = orient(a, b, c) * orient(a, b, d) < 0.0
+                    && orient(c, d, a) * orient(c, d, b) < 0.0;
+                let (late, early) = if e.2 > f.2 { (ke, kf) } else { (kf, ke) };
+                let t = boundary[late as usize].2;
+                if crosses && worst.is_none_or(|w| t < w.0) {
+                    worst = Some((t, late, early));
+                }
+            }
+        }
+    }
+    match worst {
+        Some((t, late, early)) => {
+            let (l, e) = (boundary[late as usize], boundary[early as usize]);
+            Err(src.tri(
+                t as usize,
+                format!(
+                    "the mesh overlaps itself: its boundary edge (nodes {}, {}) crosses boundary edge (nodes {}, {}) of triangle {}",
+                    l.0, l.1, e.0, e.1, e.2
+                ),
+            ))
+        }
+        None => Ok(()),
+    }
 }
 
 /// Union-find root with path halving.
