@@ -207,10 +207,9 @@ fn check_duplicate_nodes(mesh: &HostMesh, src: &MeshSource<'_>) -> Result<()> {
     }
 }
 
-/// The edges of every triangle, sorted by node pair then triangle.
-fn half_edges(mesh: &HostMesh, file: &Path) -> Result<Vec<HalfEdge>> {
-    let mut h: Vec<HalfEdge> = Vec::new();
-    try_reserve(&mut h, 3 * mesh.triangles.len(), file)?;
+/// The edges of every triangle, sorted by node pair then triangle, in `h` (which has
+/// room for them).
+fn fill_half_edges(mesh: &HostMesh, h: &mut Vec<HalfEdge>) {
     for (t, tri) in mesh.triangles.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (tri[k], tri[(k + 1) % 3]);
@@ -223,13 +222,21 @@ fn half_edges(mesh: &HostMesh, file: &Path) -> Result<Vec<HalfEdge>> {
         }
     }
     h.sort_unstable_by_key(|e| (e.lo, e.hi, e.tri));
+}
+
+/// [`fill_half_edges`] into a new vector, reserved fallibly.
+fn half_edges(mesh: &HostMesh, file: &Path) -> Result<Vec<HalfEdge>> {
+    let mut h = Vec::new();
+    try_reserve(&mut h, 3 * mesh.triangles.len(), file)?;
+    fill_half_edges(mesh, &mut h);
     Ok(h)
 }
 
 /// Boundary edges `(a, b, triangle)` of a triangle list, oriented as their triangle
 /// runs them, sorted by node pair.
 pub(super) fn boundary_of(mesh: &HostMesh) -> Vec<(u32, u32, u32)> {
-    let h = half_edges(mesh, Path::new("")).unwrap_or_default();
+    let mut h = Vec::with_capacity(3 * mesh.triangles.len());
+    fill_half_edges(mesh, &mut h);
     runs(&h)
         .filter(|r| r.len() == 1)
         .map(|r| oriented(&r[0]))
