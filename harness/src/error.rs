@@ -5,6 +5,7 @@
 //! `FILE:LINE: message` or `FILE: key `K`: message`, so a user can go straight to the
 //! fault. Readers never panic on bad input.
 
+use crate::input_file::{quote, quote_tokens};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -82,13 +83,15 @@ impl InputError {
 impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let file = self.file.display();
+        // Tokens a message quotes from the file are cut to a readable length.
+        let msg = quote_tokens(&self.message);
         match &self.location {
-            InputLocation::File => write!(f, "{file}: {}", self.message),
-            InputLocation::Line(l) => write!(f, "{file}:{l}: {}", self.message),
-            InputLocation::LineCol(l, c) => write!(f, "{file}:{l}:{c}: {}", self.message),
-            InputLocation::Key(k) => write!(f, "{file}: key `{k}`: {}", self.message),
-            InputLocation::KeyLine(k, l) => write!(f, "{file}:{l}: key `{k}`: {}", self.message),
-            InputLocation::Item(i) => write!(f, "{file}: {i}: {}", self.message),
+            InputLocation::File => write!(f, "{file}: {msg}"),
+            InputLocation::Line(l) => write!(f, "{file}:{l}: {msg}"),
+            InputLocation::LineCol(l, c) => write!(f, "{file}:{l}:{c}: {msg}"),
+            InputLocation::Key(k) => write!(f, "{file}: key `{}`: {msg}", quote(k)),
+            InputLocation::KeyLine(k, l) => write!(f, "{file}:{l}: key `{}`: {msg}", quote(k)),
+            InputLocation::Item(i) => write!(f, "{file}: {i}: {msg}"),
         }
     }
 }
@@ -108,7 +111,8 @@ impl InputError {
 /// Result of every host reader.
 pub type Result<T> = std::result::Result<T, InputError>;
 
-/// Reads a whole text file, mapping I/O failures to an [`InputError`].
+/// Reads a whole text file, mapping I/O failures to an [`InputError`]: a regular file of
+/// at most [`crate::input_file::MAX_INPUT_BYTES`] (see [`crate::input_file::read_bounded`]).
 pub fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| InputError::io(path, &e))
+    crate::input_file::read_bounded(path, crate::input_file::MAX_INPUT_BYTES)
 }

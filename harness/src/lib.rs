@@ -22,6 +22,8 @@
 //! - [`golden`]: bit-exact or tolerant CSV comparison, and `bless`.
 //! - [`error`]: [`error::InputError`], the one error of all of the above: file, line or
 //!   key, and what was expected.
+//! - [`input_file`]: bounded reads of input files (regular files only, size limits),
+//!   fallible allocation, and short quotes of bad tokens in errors.
 //!
 //! # Running and measuring
 //! - [`run`]: `debrisflow run`, a scene through the kernel into an output directory.
@@ -44,6 +46,7 @@ pub mod exact;
 pub mod export;
 pub mod golden;
 pub mod info;
+pub mod input_file;
 pub mod inputs;
 pub mod mesh_io;
 pub mod output;

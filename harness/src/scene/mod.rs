@@ -30,7 +30,7 @@ mod schema;
 pub use diagnostics::key_line;
 pub use resolve::point_in_polygon;
 
-use crate::error::{read_text, Result};
+use crate::error::Result;
 use crate::inputs::HydrographTable;
 use crate::mesh_io::generate::{FanParams, FlumeParams, ReleaseLevel, StripParams};
 use crate::mesh_io::{HostMesh, Located};
@@ -340,7 +340,7 @@ impl Scene {
 
     /// Reads and resolves a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = read_text(path)?;
+        let text = crate::input_file::read_bounded(path, crate::input_file::MAX_SCENE_BYTES)?;
         Scene::from_toml(path, &text)
     }
 

@@ -32,7 +32,14 @@ pub(super) fn resolve_particles(
         None => Vec::new(),
     };
     let ids: BTreeSet<u64> = out.iter().map(|q| q.id).collect();
+    // Ids from a file are at most `MAX_PARTICLE_ID` (2^53 - 1), far from u64::MAX, but
+    // every increment is still checked.
     let mut next_id = ids.iter().next_back().map_or(0, |m| m + 1);
+    let bump = |id: u64| {
+        id.checked_add(1)
+            .filter(|&n| n <= crate::inputs::MAX_PARTICLE_ID + 1)
+            .ok_or_else(|| cx.err("particles", "particle ids would pass 2^53 - 1"))
+    };
     for (k, r) in p.list.iter().enumerate() {
         out.push(list_particle(
             cx,
@@ -42,7 +49,7 @@ pub(super) fn resolve_particles(
             &dens,
             loc,
         )?);
-        next_id += 1;
+        next_id = bump(next_id)?;
     }
     let mut timed = Vec::new();
     for (k, s) in p.source.iter().enumerate() {
@@ -59,7 +66,7 @@ pub(super) fn resolve_particles(
     timed.sort_by(|a, b| a.time.total_cmp(&b.time));
     for mut t in timed {
         t.id = next_id;
-        next_id += 1;
+        next_id = bump(next_id)?;
         out.push(t);
     }
     Ok(out)
