@@ -8,6 +8,12 @@
 //! converted with `R::from_f64` on reading, as `run` does), the nodal state converted to
 //! the export precision, and each particle resolved as `run` inserts it (its element,
 //! and its z on the bed when the scene gives none).
+//!
+//! An f32 image holds only values an f32 can: a value that is finite in f64 but beyond
+//! the f32 range (|v| > 3.4028235e38), which a device would turn into an infinity, makes
+//! the export fail with the value and what it is ([`image_bytes`]). The image file is
+//! written through a temporary file and a rename ([`crate::output::Staged`]), so a failed
+//! or interrupted export leaves an earlier image whole.
 
 use crate::error::InputError;
 use crate::run::{dem_params, fluid_params, TagMap};
@@ -17,40 +23,71 @@ use debrisflow_kernel::dem::{ContactList, DEFAULT_CONTACTS};
 use debrisflow_kernel::image::{self, code, forcing_kind, section, Image, RunResult};
 use debrisflow_kernel::Real;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Little-endian byte sink.
-struct W(Vec<u8>);
+/// Little-endian byte sink for an image of precision `pb` (4 or 8 bytes a state real),
+/// which notes the first value that the image's precision cannot hold.
+struct W {
+    bytes: Vec<u8>,
+    pb: u8,
+    /// What the first value beyond the f32 range is, and the value.
+    overflow: Option<(String, f64)>,
+}
 
 impl W {
+    fn new(pb: u8) -> Self {
+        W {
+            bytes: Vec::new(),
+            pb,
+            overflow: None,
+        }
+    }
     fn u8(&mut self, v: u8) {
-        self.0.push(v);
+        self.bytes.push(v);
     }
     fn u16(&mut self, v: u16) {
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.bytes.extend_from_slice(&v.to_le_bytes());
     }
     fn u32(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.bytes.extend_from_slice(&v.to_le_bytes());
     }
+    /// A value the kernel reads as f64 (times, the header's schedule).
     fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.bytes.extend_from_slice(&v.to_le_bytes());
     }
-    /// A state real in the export precision (`bytes` = 4 or 8).
-    fn real(&mut self, v: f64, bytes: u8) {
-        if bytes == 4 {
-            self.0.extend_from_slice(&(v as f32).to_le_bytes());
+    /// A parameter written as its f64 and converted with `R::from_f64` on reading.
+    fn param(&mut self, v: f64, what: impl FnOnce() -> String) {
+        self.check(v, what);
+        self.f64(v);
+    }
+    /// A state real in the export precision.
+    fn real(&mut self, v: f64, what: impl FnOnce() -> String) {
+        self.check(v, what);
+        if self.pb == 4 {
+            self.bytes.extend_from_slice(&(v as f32).to_le_bytes());
         } else {
             self.f64(v);
+        }
+    }
+    /// Notes `v` when an f32 image would turn it into an infinity.
+    fn check(&mut self, v: f64, what: impl FnOnce() -> String) {
+        if self.pb == 4 && self.overflow.is_none() && v.is_finite() && (v as f32).is_infinite() {
+            self.overflow = Some((what(), v));
         }
     }
 }
 
 fn section(out: &mut W, id: u32, body: W) {
     out.u32(id);
-    out.u32(body.0.len() as u32);
-    out.0.extend_from_slice(&body.0);
+    out.u32(body.bytes.len() as u32);
+    out.bytes.extend_from_slice(&body.bytes);
+    if out.overflow.is_none() {
+        out.overflow = body.overflow;
+    }
 }
 
-/// The image of `scene` for `precision` (fast32 images are f32 images).
+/// The image of `scene` for `precision` (fast32 images are f32 images). An f32 image of a
+/// scene with a value beyond the f32 range is an input error naming the value.
 pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, InputError> {
     let pb: u8 = match precision {
         Precision::F64 => 8,
@@ -59,17 +96,32 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     let tags = TagMap::new(scene)?;
     let sz = scene.sizes();
     let dem = scene.dem.as_ref().filter(|_| sz.particle_capacity > 0);
-    let forcing = forcing_section(scene, &tags);
-    let mut payload = W(Vec::new());
+    let forcing = forcing_section(scene, &tags, pb);
+    let mut payload = W::new(pb);
     section(&mut payload, section::MESH, mesh_section(scene, &tags, pb));
-    section(&mut payload, section::FLUID, fluid_section(scene, &tags));
+    section(
+        &mut payload,
+        section::FLUID,
+        fluid_section(scene, &tags, pb),
+    );
     section(&mut payload, section::FORCING, forcing.bytes);
     section(&mut payload, section::INITIAL, initial_section(scene, pb));
     if let Some(d) = dem {
-        section(&mut payload, section::DEM, dem_section(scene, d)?);
+        section(&mut payload, section::DEM, dem_section(scene, d, pb)?);
     }
-    let mut out = W(Vec::with_capacity(image::HEADER_LEN + payload.0.len()));
-    out.0.extend_from_slice(&image::MAGIC);
+    if let Some((what, v)) = payload.overflow {
+        return Err(InputError::file(
+            &scene.file,
+            format!(
+                "{what} = {v:?} is beyond the range of an f32 image (largest finite f32 {:e}); \
+                 export this scene with --precision f64",
+                f32::MAX
+            ),
+        ));
+    }
+    let mut out = W::new(pb);
+    out.bytes = Vec::with_capacity(image::HEADER_LEN + payload.bytes.len());
+    out.bytes.extend_from_slice(&image::MAGIC);
     out.u32(image::VERSION);
     out.u8(pb);
     let mut flags = 0u8;
@@ -98,23 +150,23 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     }
     out.f64(scene.run.end_time);
     out.f64(scene.run.output_interval);
-    out.u32(payload.0.len() as u32);
-    out.0.extend_from_slice(&[0; 8]);
-    debug_assert_eq!(out.0.len(), image::HEADER_LEN);
-    out.0.extend_from_slice(&payload.0);
-    let sum = image::checksum(&out.0);
-    out.0[image::HEADER_LEN - 8..image::HEADER_LEN].copy_from_slice(&sum.to_le_bytes());
-    Ok(out.0)
+    out.u32(payload.bytes.len() as u32);
+    out.bytes.extend_from_slice(&[0; 8]);
+    debug_assert_eq!(out.bytes.len(), image::HEADER_LEN);
+    out.bytes.extend_from_slice(&payload.bytes);
+    let sum = image::checksum(&out.bytes);
+    out.bytes[image::HEADER_LEN - 8..image::HEADER_LEN].copy_from_slice(&sum.to_le_bytes());
+    Ok(out.bytes)
 }
 
 /// Node coordinates and bed in the export precision, triangles, tagged boundary edges
 /// (tag slots of [`TagMap`]).
 fn mesh_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
     let hm = &scene.mesh;
-    let mut m = W(Vec::new());
-    for a in [&hm.x, &hm.y, &hm.z] {
-        for &v in a.iter() {
-            m.real(v, pb);
+    let mut m = W::new(pb);
+    for (name, a) in [("x", &hm.x), ("y", &hm.y), ("bed z", &hm.z)] {
+        for (i, &v) in a.iter().enumerate() {
+            m.real(v, || format!("node {i}: {name}"));
         }
     }
     for t in &hm.triangles {
@@ -131,30 +183,36 @@ fn mesh_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
 }
 
 /// Fluid parameters, exactly as `run` builds them (in f64).
-fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
+fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
     let fp = fluid_params::<f64>(scene, tags);
-    let mut f = W(Vec::new());
-    for v in [
-        fp.gravity, fp.lumping, fp.courant, fp.h_min, fp.lapidus, fp.dt_min, fp.dt_max,
+    let mut f = W::new(pb);
+    for (name, v) in [
+        ("gravity", fp.gravity),
+        ("lumping", fp.lumping),
+        ("courant", fp.courant),
+        ("h_min", fp.h_min),
+        ("lapidus", fp.lapidus),
+        ("dt_min", fp.dt_min),
+        ("dt_max", fp.dt_max),
     ] {
-        f.f64(v);
+        f.param(v, || format!("fluid parameter {name}"));
     }
     f.u8(code::momentum_code(fp.momentum));
     match fp.rheology {
         Some(r) => {
             f.u8(1);
             f.u8(code::rheology_code(r.kind));
-            for v in [
-                r.density,
-                r.viscosity,
-                r.yield_stress,
-                r.manning_n,
-                r.cross_mu0,
-                r.cross_mu_inf,
-                r.cross_kb,
-                r.gravity,
+            for (name, v) in [
+                ("density", r.density),
+                ("viscosity", r.viscosity),
+                ("yield_stress", r.yield_stress),
+                ("manning_n", r.manning_n),
+                ("cross_mu0", r.cross_mu0),
+                ("cross_mu_inf", r.cross_mu_inf),
+                ("cross_kb", r.cross_kb),
+                ("gravity", r.gravity),
             ] {
-                f.f64(v);
+                f.param(v, || format!("rheology parameter {name}"));
             }
         }
         None => {
@@ -165,10 +223,10 @@ fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
             }
         }
     }
-    for b in fp.boundary {
+    for (slot, b) in fp.boundary.into_iter().enumerate() {
         let (kind, slip) = code::boundary_code(b);
         f.u8(kind);
-        f.f64(slip);
+        f.param(slip, || format!("wall slip of boundary slot {slot}"));
     }
     f
 }
@@ -181,9 +239,9 @@ struct ForcingSection {
 }
 
 /// The scene's inflows and stages in scene order (later ones win, as in `run`).
-fn forcing_section(scene: &Scene, tags: &TagMap) -> ForcingSection {
+fn forcing_section(scene: &Scene, tags: &TagMap, pb: u8) -> ForcingSection {
     let mut fo = ForcingSection {
-        bytes: W(Vec::new()),
+        bytes: W::new(pb),
         entries: 0,
         points: 0,
     };
@@ -203,9 +261,12 @@ fn forcing_section(scene: &Scene, tags: &TagMap) -> ForcingSection {
                 // constant column gives that constant exactly, as `run`'s fallback does.
                 let c0 = cv.unwrap_or(0.0);
                 for i in 0..h.t.len() {
+                    let at = || format!("inflow of boundary tag {}, point {i}", b.tag);
                     w.f64(h.t[i]);
-                    w.f64(h.q[i]);
-                    w.f64(h.cv.as_ref().map_or(c0, |c| c[i]));
+                    w.param(h.q[i], || format!("{}: discharge", at()));
+                    w.param(h.cv.as_ref().map_or(c0, |c| c[i]), || {
+                        format!("{}: concentration", at())
+                    });
                 }
                 fo.entries += 1;
                 fo.points += h.t.len();
@@ -214,7 +275,7 @@ fn forcing_section(scene: &Scene, tags: &TagMap) -> ForcingSection {
                 w.u8(s as u8);
                 w.u8(forcing_kind::STAGE);
                 w.u16(0);
-                w.f64(*eta);
+                w.param(*eta, || format!("stage of boundary tag {}", b.tag));
                 w.u32(0);
                 fo.entries += 1;
             }
@@ -226,72 +287,78 @@ fn forcing_section(scene: &Scene, tags: &TagMap) -> ForcingSection {
 
 /// Initial state: q = H u computed in f64, then rounded, as `run` does.
 fn initial_section(scene: &Scene, pb: u8) -> W {
-    let mut ini = W(Vec::new());
+    let mut ini = W::new(pb);
     let st = &scene.initial;
     let n = scene.sizes().nodes;
     for i in 0..n {
-        ini.real(st.h[i], pb);
+        ini.real(st.h[i], || format!("node {i}: initial depth"));
     }
     for i in 0..n {
-        ini.real(st.h[i] * st.u[i], pb);
+        ini.real(st.h[i] * st.u[i], || {
+            format!("node {i}: initial discharge qx")
+        });
     }
     for i in 0..n {
-        ini.real(st.h[i] * st.v[i], pb);
+        ini.real(st.h[i] * st.v[i], || {
+            format!("node {i}: initial discharge qy")
+        });
     }
     ini
 }
 
 /// DEM parameters, exactly as `run` builds them (in f64), and the particles, resolved as
 /// `run` inserts them.
-fn dem_section(scene: &Scene, sd: &crate::scene::DemParams) -> Result<W, InputError> {
-    let mut d = W(Vec::new());
+fn dem_section(scene: &Scene, sd: &crate::scene::DemParams, pb: u8) -> Result<W, InputError> {
+    let mut d = W::new(pb);
     let p = dem_params::<f64>(scene, sd);
-    d.f64(p.gravity);
-    d.f64(p.fluid_density);
-    d.f64(p.dry_depth);
+    let what = |name: &'static str| move || format!("DEM parameter {name}");
+    d.param(p.gravity, what("gravity"));
+    d.param(p.fluid_density, what("fluid_density"));
+    d.param(p.dry_depth, what("dry_depth"));
     let (dk, d0, d1) = code::drag_code(p.drag);
     d.u8(dk);
-    d.f64(d0);
-    d.f64(d1);
+    d.param(d0, what("drag law's first value"));
+    d.param(d1, what("drag law's second value"));
     let (sk, s0) = code::stiffness_code(p.stiffness);
     d.u8(sk);
-    d.f64(s0);
-    for v in [
-        p.restitution,
-        p.kt_ratio,
-        p.ct_ratio,
-        p.mu_particle,
-        p.mu_bed,
-        p.mu_wall,
-        p.steps_per_contact,
-        p.deposit_speed,
+    d.param(s0, what("stiffness"));
+    for (name, v) in [
+        ("restitution", p.restitution),
+        ("kt_ratio", p.kt_ratio),
+        ("ct_ratio", p.ct_ratio),
+        ("mu_particle", p.mu_particle),
+        ("mu_bed", p.mu_bed),
+        ("mu_wall", p.mu_wall),
+        ("steps_per_contact", p.steps_per_contact),
+        ("deposit_speed", p.deposit_speed),
     ] {
-        d.f64(v);
+        d.param(v, what(name));
     }
     d.u32(p.max_substeps);
-    d.f64(p.skin_ratio);
+    d.param(p.skin_ratio, what("skin_ratio"));
     // Version 2: the resting criterion.
-    d.f64(p.rest_speed);
-    d.f64(p.rest_time);
-    d.f64(p.rest_force_ratio);
+    d.param(p.rest_speed, what("rest_speed"));
+    d.param(p.rest_time, what("rest_time"));
+    d.param(p.rest_force_ratio, what("rest_force_ratio"));
     d.u32(0);
     for p in &scene.particles {
         let (loc, z) = crate::run::release_spot(scene, p)?;
         let r = 0.5 * p.d;
-        for v in [
-            p.time,
-            p.x,
-            p.y,
-            z,
-            p.v[0],
-            p.v[1],
-            p.v[2],
-            r,
-            p.density,
-            image::release_mode(p.with_flow),
+        // The release time stays f64 on the device; the rest become reals.
+        d.f64(p.time);
+        for (name, v) in [
+            ("x", p.x),
+            ("y", p.y),
+            ("z", z),
+            ("velocity x", p.v[0]),
+            ("velocity y", p.v[1]),
+            ("velocity z", p.v[2]),
+            ("radius", r),
+            ("density", p.density),
         ] {
-            d.f64(v);
+            d.param(v, || format!("particle {}: {name}", p.id));
         }
+        d.f64(image::release_mode(p.with_flow));
         d.u32(loc.triangle);
     }
     Ok(d)
@@ -323,12 +390,24 @@ pub fn run_image_any(bytes: &[u8]) -> Result<RunResult, k::Error> {
     }
 }
 
-/// `debrisflow export SCENE --out FILE [--precision P]`: writes the image and prints its
-/// size, the RAM a device needs for its state and the host's digest of a run of it.
-pub fn cmd_export(scene: &Scene, out: &Path, precision: Precision) -> Result<String, String> {
-    let bytes = image_bytes(scene, precision).map_err(|e| e.to_string())?;
-    std::fs::write(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
-    let h = image::Header::read(&bytes).map_err(|e| e.to_string())?;
+/// `debrisflow export SCENE --out FILE [--precision P]`: writes the image and returns
+/// the report (its size, the RAM a device needs for its state); `None` when `stop` was
+/// set before the image was renamed into place (nothing written, an earlier file kept).
+pub fn cmd_export(
+    scene: &Scene,
+    out: &Path,
+    precision: Precision,
+    stop: &AtomicBool,
+) -> Result<Option<String>, InputError> {
+    let bytes = image_bytes(scene, precision)?;
+    let h = image::Header::read(&bytes)
+        .map_err(|e| InputError::file(&scene.file, format!("exported image unreadable: {e}")))?;
+    let staged = crate::output::Staged::new(out, &bytes)?;
+    staged.sync()?;
+    if stop.load(Ordering::SeqCst) {
+        return Ok(None);
+    }
+    staged.commit()?;
     let mut s = format!(
         "wrote {} ({} bytes, {} precision): {} nodes, {} triangles, {} particles\n",
         out.display(),
@@ -339,7 +418,7 @@ pub fn cmd_export(scene: &Scene, out: &Path, precision: Precision) -> Result<Str
         h.particles,
     );
     s.push_str(&footprint(&h));
-    Ok(s)
+    Ok(Some(s))
 }
 
 /// Stack high-water marks measured by the firmware (painted stack) on the parity scene
@@ -387,25 +466,4 @@ pub fn state_ram_for<R: Real>(
     particles: usize,
 ) -> usize {
     image::storage(nodes, triangles, edges, particles).bytes::<R, DEFAULT_CONTACTS>()
-}
-
-/// The `export` subcommand: exit 0 on success, 2 on bad input.
-pub fn cli(scene: &Path, out: &Path, precision: Option<Precision>) -> std::process::ExitCode {
-    let sc = match Scene::load(scene) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return std::process::ExitCode::from(2);
-        }
-    };
-    match cmd_export(&sc, out, precision.unwrap_or(Precision::F32)) {
-        Ok(msg) => {
-            print!("{msg}");
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::ExitCode::from(2)
-        }
-    }
 }

@@ -50,11 +50,12 @@ impl Tolerance {
 /// One difference between a golden CSV and a produced one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mismatch {
-    /// The produced file.
+    /// The file it is reported against: the produced file ([`compare_csv`]) or the
+    /// golden one ([`compare_with_golden`]).
     pub file: PathBuf,
     /// 1-based data row (`None` for a whole-file difference).
     pub row: Option<usize>,
-    /// Line in the produced file.
+    /// Line of the row in `file`.
     pub line: Option<usize>,
     /// Column name.
     pub column: Option<String>,
@@ -109,17 +110,51 @@ fn read(path: &Path) -> Result<Table> {
     Ok((head, rows))
 }
 
-/// Compares `actual` against `golden`; returns at most `limit` mismatches (all if 0).
+/// Which file a mismatch names.
+#[derive(Copy, Clone, PartialEq)]
+enum ReportAgainst {
+    Actual,
+    Golden,
+}
+
+/// Compares `actual` against `golden`; returns at most `limit` mismatches (all if 0),
+/// each naming the produced file and its line.
 pub fn compare_csv(
     golden: &Path,
     actual: &Path,
     tol: Tolerance,
     limit: usize,
 ) -> Result<Vec<Mismatch>> {
+    compare(golden, actual, tol, limit, ReportAgainst::Actual)
+}
+
+/// As [`compare_csv`], each mismatch naming the golden file and its line: for `check`,
+/// whose produced files are in a temporary directory that is gone when the report is
+/// read.
+pub fn compare_with_golden(
+    golden: &Path,
+    actual: &Path,
+    tol: Tolerance,
+    limit: usize,
+) -> Result<Vec<Mismatch>> {
+    compare(golden, actual, tol, limit, ReportAgainst::Golden)
+}
+
+fn compare(
+    golden: &Path,
+    actual: &Path,
+    tol: Tolerance,
+    limit: usize,
+    against: ReportAgainst,
+) -> Result<Vec<Mismatch>> {
     let (gh, grows) = read(golden)?;
     let (ah, arows) = read(actual)?;
+    let file = match against {
+        ReportAgainst::Actual => actual,
+        ReportAgainst::Golden => golden,
+    };
     let whole = |expected: String, actual_s: String| Mismatch {
-        file: actual.to_path_buf(),
+        file: file.to_path_buf(),
         row: None,
         line: None,
         column: None,
@@ -140,7 +175,11 @@ pub fn compare_csv(
             format!("{} rows", arows.len()),
         ));
     }
-    'rows: for (k, ((_, g), (line, a))) in grows.iter().zip(arows.iter()).enumerate() {
+    'rows: for (k, ((gline, g), (aline, a))) in grows.iter().zip(arows.iter()).enumerate() {
+        let line = match against {
+            ReportAgainst::Actual => *aline,
+            ReportAgainst::Golden => *gline,
+        };
         let n = g.len().max(a.len());
         for c in 0..n {
             let column = gh.get(c).cloned().unwrap_or_else(|| format!("#{}", c + 1));
@@ -155,9 +194,9 @@ pub fn compare_csv(
             };
             if !ok {
                 out.push(Mismatch {
-                    file: actual.to_path_buf(),
+                    file: file.to_path_buf(),
                     row: Some(k + 1),
-                    line: Some(*line),
+                    line: Some(line),
                     column: Some(column),
                     expected: gv.to_string(),
                     actual: av.to_string(),
@@ -214,22 +253,49 @@ pub fn compare_dirs(
     Ok(out)
 }
 
-/// Copies every `*.csv` of `actual_dir` into `golden_dir` (creating it): `bless`.
+/// A new golden set written next to the old one, not yet in place: [`GoldenSet::commit`]
+/// renames every file into place; dropping it leaves the golden directory as it was.
+#[derive(Debug)]
+pub struct GoldenSet {
+    files: Vec<crate::output::Staged>,
+}
+
+impl GoldenSet {
+    /// Writes `names` of `actual_dir` into temporary files of `golden_dir` (creating it),
+    /// each forced onto the disk: a full disk fails here, before any golden file changes.
+    pub fn stage(actual_dir: &Path, golden_dir: &Path, names: &[&str]) -> Result<GoldenSet> {
+        std::fs::create_dir_all(golden_dir).map_err(|e| InputError::io(golden_dir, &e))?;
+        let mut files = Vec::with_capacity(names.len());
+        for name in names {
+            let src = actual_dir.join(name);
+            let bytes = std::fs::read(&src).map_err(|e| InputError::io(&src, &e))?;
+            let staged = crate::output::Staged::new(&golden_dir.join(name), &bytes)?;
+            staged.sync()?;
+            files.push(staged);
+        }
+        Ok(GoldenSet { files })
+    }
+
+    /// Renames every staged file into place (renames within a directory, which need no
+    /// new space); returns the golden files.
+    pub fn commit(self) -> Result<Vec<PathBuf>> {
+        self.files
+            .into_iter()
+            .map(crate::output::Staged::commit)
+            .collect()
+    }
+}
+
+/// Copies every `*.csv` of `actual_dir` into `golden_dir` (creating it): `bless`. The
+/// whole set is written before any file is replaced ([`GoldenSet`]).
 pub fn bless(actual_dir: &Path, golden_dir: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(golden_dir).map_err(|e| InputError::io(golden_dir, &e))?;
     let rd = std::fs::read_dir(actual_dir).map_err(|e| InputError::io(actual_dir, &e))?;
-    let mut names: Vec<PathBuf> = rd
+    let mut names: Vec<String> = rd
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
     names.sort();
-    let mut written = Vec::new();
-    for p in names {
-        let Some(name) = p.file_name() else { continue };
-        let dst = golden_dir.join(name);
-        let bytes = std::fs::read(&p).map_err(|e| InputError::io(&p, &e))?;
-        crate::output::write_atomic(&dst, &bytes)?;
-        written.push(dst);
-    }
-    Ok(written)
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    GoldenSet::stage(actual_dir, golden_dir, &names)?.commit()
 }

@@ -1,14 +1,25 @@
 //! `debrisflow`: the command-line harness.
 //!
-//! Exit codes: 0 success, 1 golden mismatch, 2 bad input or kernel error, 130 interrupted.
+//! Exit codes: 0 success, 1 golden mismatch, 2 bad input or kernel error, 130 stopped by
+//! SIGINT, 143 stopped by SIGTERM.
+//!
+//! # Signals
+//! `run`, `check`, `bless` and `export` share one policy ([`Interrupt`]): SIGINT and
+//! SIGTERM set a flag that the time loop checks before each step and the output writing
+//! before each file; the command then writes what is consistent (a run: its outputs so
+//! far, marked `INCOMPLETE`; `bless`: no golden file; `export`: no image), removes its
+//! temporary files and exits 130 or 143. `info` and `trade` keep the default action (the
+//! signal ends them at once). Text for stdout goes through [`say`]: a reader that went
+//! away (`| head -1`) is not an error of the command.
 
 use clap::{Parser, Subcommand};
 use debrisflow::golden::{self, Tolerance};
 use debrisflow::run::{self, RunOptions};
 use debrisflow::scene::{Precision, Scene};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 /// The default scene: the paper's Experiment 2 (mud and 14 marbles down the 9.54° flume
@@ -34,14 +45,15 @@ enum Command {
     Run {
         /// Scene file (TOML, see docs/scenes.md).
         scene: Option<PathBuf>,
-        /// Output directory (default: out/<scene name>).
+        /// Output directory (default: out/<scene name>; a name that is not a plain file
+        /// name is refused).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Scalar backend, overriding the scene's.
         #[arg(long, value_parser = parse_precision)]
         precision: Option<Precision>,
-        /// End time in s, overriding the scene's.
-        #[arg(long)]
+        /// End time in s (finite, > 0), overriding the scene's.
+        #[arg(long, allow_negative_numbers = true)]
         until: Option<f64>,
         /// No progress bar.
         #[arg(long)]
@@ -54,11 +66,11 @@ enum Command {
         /// Directory of golden CSV files.
         #[arg(long)]
         golden: PathBuf,
-        /// Relative tolerance (default: bit-exact).
-        #[arg(long, default_value_t = 0.0)]
+        /// Relative tolerance, finite and >= 0 (default: bit-exact).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         rtol: f64,
-        /// Absolute tolerance (default: bit-exact).
-        #[arg(long, default_value_t = 0.0)]
+        /// Absolute tolerance, finite and >= 0 (default: bit-exact).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         atol: f64,
         /// Scalar backend, overriding the scene's.
         #[arg(long, value_parser = parse_precision)]
@@ -117,35 +129,110 @@ pub const GOLDEN_FILES: [&str; 6] = [
     "max.csv",
 ];
 
+/// Exit code of a golden mismatch.
+const EXIT_MISMATCH: u8 = 1;
+/// Exit code of bad input or a kernel error.
+const EXIT_INPUT: u8 = 2;
+
+/// Writes `text` to stdout. A failed write (a reader that went away, `| head -1`) is
+/// ignored: what the command wrote to its files and its exit code stand.
+fn say(text: std::fmt::Arguments<'_>) {
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_fmt(text).and_then(|()| out.flush());
+}
+
+/// Writes one error line to stderr (a failure to do so is ignored) and gives exit 2.
+fn fail(text: std::fmt::Arguments<'_>) -> ExitCode {
+    let _ = writeln!(std::io::stderr(), "error: {text}");
+    ExitCode::from(EXIT_INPUT)
+}
+
+/// The shared signal policy (see the crate doc): SIGINT and SIGTERM each record their
+/// exit code, 130 or 143, and set the stop flag.
+struct Interrupt {
+    stop: Arc<AtomicBool>,
+    code: Arc<AtomicUsize>,
+}
+
+impl Interrupt {
+    /// Installs the handlers. Without them (registration failed) a signal ends the
+    /// process at once.
+    fn install() -> Interrupt {
+        let it = Interrupt {
+            stop: Arc::new(AtomicBool::new(false)),
+            code: Arc::new(AtomicUsize::new(0)),
+        };
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        for (sig, code) in [(SIGINT, 130), (SIGTERM, 143)] {
+            // The code first, then the flag: whoever sees the flag finds its code.
+            let r = signal_hook::flag::register_usize(sig, it.code.clone(), code)
+                .and_then(|_| signal_hook::flag::register(sig, it.stop.clone()));
+            if let Err(e) = r {
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "warning: no handler for signal {sig}: {e}"
+                );
+            }
+        }
+        it
+    }
+
+    /// Whether a signal arrived (and was not yet obeyed by a time loop).
+    fn requested(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+
+    /// The exit code of the signal that arrived last: 143 for SIGTERM, else 130.
+    fn exit(&self) -> ExitCode {
+        ExitCode::from(if self.code.load(Ordering::SeqCst) == 143 {
+            143
+        } else {
+            130
+        })
+    }
+}
+
+/// `v` if it is finite and at least `min` (strictly above it when `strict`), else an
+/// exit-2 message naming `option`.
+fn check_number(option: &str, v: f64, min: f64, strict: bool) -> Result<f64, ExitCode> {
+    let ok = v.is_finite() && if strict { v > min } else { v >= min };
+    if ok {
+        Ok(v)
+    } else {
+        let want = if strict { ">" } else { ">=" };
+        Err(fail(format_args!(
+            "{option}: expected a finite number {want} {min}, found {v}"
+        )))
+    }
+}
+
 fn load(scene: Option<&Path>) -> Result<Scene, ExitCode> {
     let r = match scene {
         Some(p) => Scene::load(p),
         None => Scene::from_toml(Path::new("<embedded>/exp2.toml"), DEFAULT_SCENE),
     };
-    r.map_err(|e| {
-        eprintln!("error: {e}");
-        ExitCode::from(2)
-    })
+    r.map_err(|e| fail(format_args!("{e}")))
 }
 
-fn interrupt_flag() -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    // Without a handler (e.g. installed twice) Ctrl-C simply kills the run.
-    let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
-    stop
-}
-
-fn run_scene(scene: &Scene, opt: &RunOptions) -> Result<run::RunSummary, ExitCode> {
-    let stop = interrupt_flag();
-    match run::run(scene, opt, &stop) {
-        Ok(s) => Ok(s),
-        Err(e) => {
-            eprintln!("error: {e}");
-            eprintln!("(outputs in {} are incomplete)", opt.out.display());
-            Err(ExitCode::from(2))
+/// Runs `scene` into `opt.out` under the signal policy; a failure is exit 2 (and, when
+/// `kept`, a note that the directory's outputs are incomplete).
+fn run_scene(
+    scene: &Scene,
+    opt: &RunOptions,
+    it: &Interrupt,
+    kept: bool,
+) -> Result<run::RunSummary, ExitCode> {
+    run::run(scene, opt, &it.stop).map_err(|e| {
+        let code = fail(format_args!("{e}"));
+        if kept {
+            let _ = writeln!(
+                std::io::stderr(),
+                "(outputs in {} are incomplete)",
+                opt.out.display()
+            );
         }
-    }
+        code
+    })
 }
 
 fn cmd_run(
@@ -154,24 +241,45 @@ fn cmd_run(
     precision: Option<Precision>,
     until: Option<f64>,
     quiet: bool,
+    it: &Interrupt,
 ) -> ExitCode {
+    // The markers of the target directory go before anything can fail; without --out the
+    // directory is known once the scene's name is.
+    if let Some(dir) = &out {
+        if let Err(e) = debrisflow::output::clear_markers(dir) {
+            return fail(format_args!("{e}"));
+        }
+    }
+    if let Some(u) = until {
+        if let Err(c) = check_number("--until", u, 0.0, true) {
+            return c;
+        }
+    }
     let sc = match load(scene.as_deref()) {
         Ok(s) => s,
         Err(c) => return c,
     };
     if scene.is_none() {
-        eprintln!("running the default scene: {}", sc.description);
+        let _ = writeln!(
+            std::io::stderr(),
+            "running the default scene: {}",
+            sc.description
+        );
     }
+    let out = match out.map_or_else(|| run::default_out(&sc), Ok) {
+        Ok(o) => o,
+        Err(e) => return fail(format_args!("{e}")),
+    };
     let opt = RunOptions {
-        out: out.unwrap_or_else(|| run::default_out(&sc)),
+        out,
         precision,
         until,
         quiet,
     };
-    match run_scene(&sc, &opt) {
+    match run_scene(&sc, &opt, it, true) {
         Ok(s) => {
-            println!(
-                "{}: {} steps to t = {} s in {:.2} s wall (fluid {:.2} s, particles {:.2} s = DEM {:.2} s + coupling {:.2} s, output {:.2} s); digest {:016x}",
+            say(format_args!(
+                "{}: {} steps to t = {} s in {:.2} s wall (fluid {:.2} s, particles {:.2} s = DEM {:.2} s + coupling {:.2} s, output {:.2} s); digest {:016x}\n",
                 sc.name,
                 s.steps,
                 s.t,
@@ -182,34 +290,61 @@ fn cmd_run(
                 s.split_s[3],
                 s.split_s[2],
                 s.digest
-            );
+            ));
             if s.complete {
-                println!("results in {}", s.out.display());
+                say(format_args!("results in {}\n", s.out.display()));
                 ExitCode::SUCCESS
             } else {
-                println!(
-                    "interrupted: partial results in {} (marked INCOMPLETE)",
+                say(format_args!(
+                    "interrupted: partial results in {} (marked INCOMPLETE)\n",
                     s.out.display()
-                );
-                ExitCode::from(130)
+                ));
+                it.exit()
             }
         }
         Err(c) => c,
     }
 }
 
-/// Loads `scene` and runs it quietly into a temporary directory (for check and bless).
-fn run_to_temp(scene: &Path, precision: Option<Precision>) -> Result<(Scene, PathBuf), ExitCode> {
+/// A scene run quietly into a temporary directory (for check and bless), removed when
+/// this is dropped, on every exit path.
+struct TempRun {
+    scene: Scene,
+    dir: tempfile::TempDir,
+}
+
+/// Loads `scene` and runs it into a new temporary directory (from [`tempfile`]: a random
+/// name, created exclusively, in `$TMPDIR`). An incomplete run (a signal) gives the
+/// signal's exit code.
+fn run_to_temp(
+    scene: &Path,
+    precision: Option<Precision>,
+    it: &Interrupt,
+) -> Result<TempRun, ExitCode> {
     let sc = load(Some(scene))?;
-    let out = std::env::temp_dir().join(format!("debrisflow-{}-{}", sc.name, std::process::id()));
+    if it.requested() {
+        return Err(it.exit());
+    }
+    let dir = tempfile::Builder::new()
+        .prefix("debrisflow-")
+        .tempdir()
+        .map_err(|e| {
+            fail(format_args!(
+                "cannot create a temporary directory in {}: {e}",
+                std::env::temp_dir().display()
+            ))
+        })?;
     let opt = RunOptions {
-        out: out.clone(),
+        out: dir.path().to_path_buf(),
         precision,
         until: None,
         quiet: true,
     };
-    run_scene(&sc, &opt)?;
-    Ok((sc, out))
+    let s = run_scene(&sc, &opt, it, false)?;
+    if !s.complete {
+        return Err(it.exit());
+    }
+    Ok(TempRun { scene: sc, dir })
 }
 
 fn cmd_check(
@@ -217,116 +352,155 @@ fn cmd_check(
     golden_dir: PathBuf,
     tol: Tolerance,
     precision: Option<Precision>,
+    it: &Interrupt,
 ) -> ExitCode {
-    let (sc, out) = match run_to_temp(&scene, precision) {
+    if let Err(c) = check_number("--rtol", tol.rtol, 0.0, false)
+        .and_then(|_| check_number("--atol", tol.atol, 0.0, false))
+    {
+        return c;
+    }
+    // Every golden file must be there before the run is worth doing.
+    for name in GOLDEN_FILES {
+        let g = golden_dir.join(name);
+        if !g.is_file() {
+            return fail(format_args!(
+                "golden file {} is missing (run `debrisflow bless`)",
+                g.display()
+            ));
+        }
+    }
+    let run = match run_to_temp(&scene, precision, it) {
         Ok(r) => r,
         Err(c) => return c,
     };
     let mut mismatches = Vec::new();
     for name in GOLDEN_FILES {
         let g = golden_dir.join(name);
-        if !g.is_file() {
-            eprintln!(
-                "error: golden file {} is missing (run `debrisflow bless`)",
-                g.display()
-            );
-            return ExitCode::from(2);
-        }
-        match golden::compare_csv(&g, &out.join(name), tol, 20) {
+        match golden::compare_with_golden(&g, &run.dir.path().join(name), tol, 20) {
             Ok(m) => mismatches.extend(
                 m.into_iter()
                     .filter(|m| m.column.as_deref() != Some("wall_time_s")),
             ),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(2);
-            }
+            Err(e) => return fail(format_args!("{e}")),
         }
     }
-    let _ = std::fs::remove_dir_all(&out);
+    if it.requested() {
+        return it.exit();
+    }
+    let name = &run.scene.name;
     if mismatches.is_empty() {
-        println!(
-            "{}: all {} golden files match ({})",
-            sc.name,
+        say(format_args!(
+            "{name}: all {} golden files match ({})\n",
             GOLDEN_FILES.len(),
             if tol.is_exact() {
                 "bit-exact"
             } else {
                 "within tolerance"
             }
-        );
+        ));
         ExitCode::SUCCESS
     } else {
         for m in &mismatches {
-            println!("{m}");
+            say(format_args!("{m}\n"));
         }
-        println!("{}: {} mismatches", sc.name, mismatches.len());
-        ExitCode::from(1)
+        say(format_args!("{name}: {} mismatches\n", mismatches.len()));
+        ExitCode::from(EXIT_MISMATCH)
     }
 }
 
-fn cmd_bless(scene: PathBuf, golden_dir: PathBuf, precision: Option<Precision>) -> ExitCode {
-    let (sc, out) = match run_to_temp(&scene, precision) {
+fn cmd_bless(
+    scene: PathBuf,
+    golden_dir: PathBuf,
+    precision: Option<Precision>,
+    it: &Interrupt,
+) -> ExitCode {
+    let run = match run_to_temp(&scene, precision, it) {
         Ok(r) => r,
         Err(c) => return c,
     };
-    if let Err(e) = std::fs::create_dir_all(&golden_dir) {
-        eprintln!("error: {}: {e}", golden_dir.display());
-        return ExitCode::from(2);
+    // The whole set is written next to the old one before any file of it is replaced.
+    let set = match golden::GoldenSet::stage(run.dir.path(), &golden_dir, &GOLDEN_FILES) {
+        Ok(s) => s,
+        Err(e) => return fail(format_args!("{e}")),
+    };
+    if it.requested() {
+        return it.exit();
     }
-    for name in GOLDEN_FILES {
-        if let Err(e) = std::fs::copy(out.join(name), golden_dir.join(name)) {
-            eprintln!("error: writing {}: {e}", golden_dir.join(name).display());
-            return ExitCode::from(2);
-        }
+    if let Err(e) = set.commit() {
+        return fail(format_args!("{e}"));
     }
-    let _ = std::fs::remove_dir_all(&out);
-    println!(
-        "{}: wrote {} golden files to {}",
-        sc.name,
+    say(format_args!(
+        "{}: wrote {} golden files to {}\n",
+        run.scene.name,
         GOLDEN_FILES.len(),
         golden_dir.display()
-    );
+    ));
     ExitCode::SUCCESS
+}
+
+fn cmd_export(
+    scene: PathBuf,
+    out: PathBuf,
+    precision: Option<Precision>,
+    it: &Interrupt,
+) -> ExitCode {
+    let sc = match load(Some(&scene)) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    if it.requested() {
+        return it.exit();
+    }
+    let p = precision.unwrap_or(Precision::F32);
+    match debrisflow::export::cmd_export(&sc, &out, p, &it.stop) {
+        Ok(Some(report)) => {
+            say(format_args!("{report}"));
+            ExitCode::SUCCESS
+        }
+        Ok(None) => it.exit(),
+        Err(e) => fail(format_args!("{e}")),
+    }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // `info` and `trade` keep the default action of a signal.
+    let it = Interrupt::install;
     match cli.command {
-        None => cmd_run(None, None, None, None, false),
+        None => cmd_run(None, None, None, None, false, &it()),
         Some(Command::Run {
             scene,
             out,
             precision,
             until,
             quiet,
-        }) => cmd_run(scene, out, precision, until, quiet),
+        }) => cmd_run(scene, out, precision, until, quiet, &it()),
         Some(Command::Check {
             scene,
             golden,
             rtol,
             atol,
             precision,
-        }) => cmd_check(scene, golden, Tolerance { rtol, atol }, precision),
+        }) => cmd_check(scene, golden, Tolerance { rtol, atol }, precision, &it()),
         Some(Command::Bless {
             scene,
             golden,
             precision,
-        }) => cmd_bless(scene, golden, precision),
+        }) => cmd_bless(scene, golden, precision, &it()),
         Some(Command::Export {
             scene,
             out,
             precision,
-        }) => debrisflow::export::cli(&scene, &out, precision),
+        }) => cmd_export(scene, out, precision, &it()),
         Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
         Some(Command::Info { scene }) => {
-            print!("{}", debrisflow::info::kernel_info());
+            say(format_args!("{}", debrisflow::info::kernel_info()));
             if let Some(p) = scene {
                 let sc = match load(Some(&p)) {
                     Ok(s) => s,
                     Err(c) => return c,
                 };
-                print!("{}", debrisflow::info::scene_info(&sc));
+                say(format_args!("{}", debrisflow::info::scene_info(&sc)));
             }
             ExitCode::SUCCESS
         }

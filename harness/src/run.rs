@@ -115,7 +115,8 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// Final-state digest (FNV-1a over the canonical bits of H, qx, qy and the particles).
     pub digest: u64,
-    /// Whether the run reached its end time (false after Ctrl-C).
+    /// Whether the run reached its end time and wrote every output, its directory marked
+    /// `COMPLETE` (false after a signal: the directory is marked `INCOMPLETE`).
     pub complete: bool,
     /// Wall time split: fluid, DEM (sub-steps, including sampling the flow at each
     /// particle), output, coupling (drag reaction onto the fluid, eq 4), s.
@@ -268,6 +269,12 @@ pub fn state_bytes<R: Real>(scene: &Scene) -> (usize, usize, usize) {
 }
 
 /// Runs `scene` and writes its outputs into `opt.out`.
+///
+/// `stop` is the interrupt flag (set by a signal handler): the time loop checks it before
+/// each step and the output writing before each file. A run stopped in its time loop
+/// still writes the outputs of the time it reached (the flag is cleared once the loop has
+/// obeyed it, so that a further signal stops that writing too); either way its directory
+/// is marked `INCOMPLETE` and [`RunSummary::complete`] is false.
 pub fn run(scene: &Scene, opt: &RunOptions, stop: &AtomicBool) -> Result<RunSummary, RunError> {
     match opt.precision.unwrap_or(scene.run.precision) {
         Precision::F64 => run_in::<f64>(scene, opt, stop),
@@ -388,6 +395,10 @@ fn run_in<R: Real>(
     let mut watch = Watch::new(scene, opt, stop, out, t_end, wall0);
     let v0 = sim.fluid.volume();
     let end = drive::run(&mut sim, schedule, &fo, &mut releases, &mut watch)?;
+    if !end.complete {
+        // The signal that stopped the time loop has been obeyed.
+        stop.store(false, Ordering::SeqCst);
+    }
     watch.progress.done();
     if !opt.quiet && watch.placed[1] + watch.placed[2] > 0 {
         eprintln!(
@@ -642,7 +653,7 @@ impl<R: Real> Observer<R> for Watch<'_> {
 
     fn stop_requested(&mut self, _t: f64) -> bool {
         self.clock = Instant::now();
-        self.stop.load(Ordering::Relaxed)
+        self.stop.load(Ordering::SeqCst)
     }
 
     fn fluid_done(&mut self, ledger: &k::fluid::Ledger) {
@@ -688,8 +699,34 @@ impl<R: Real> Observer<R> for Watch<'_> {
     }
 }
 
-/// After the time loop: the digest, `summary.csv`, every table and picture, timing.txt
-/// and the completion marker.
+/// Lets the end-of-run outputs be written one by one while no signal asks to stop, and
+/// remembers whether it skipped any.
+struct OutputGate<'a> {
+    stop: &'a AtomicBool,
+    skipped: bool,
+}
+
+impl<'a> OutputGate<'a> {
+    fn new(stop: &'a AtomicBool) -> Self {
+        OutputGate {
+            stop,
+            skipped: false,
+        }
+    }
+
+    /// Whether the next output may be written (false once a stop is requested).
+    fn pass(&mut self) -> bool {
+        if self.stop.load(Ordering::SeqCst) {
+            self.skipped = true;
+        }
+        !self.skipped
+    }
+}
+
+/// After the time loop: the digest, `summary.csv` (always, first), every table and
+/// picture and timing.txt (each unless a signal arrived since, [`OutputGate`]), and the
+/// completion marker: `COMPLETE` for a run that reached its end and wrote everything,
+/// `INCOMPLETE` otherwise.
 fn finish<R: Real>(
     scene: &Scene,
     sim: &Coupled<'_, R>,
@@ -728,7 +765,8 @@ fn finish<R: Real>(
         Cell::from(if end.complete { "true" } else { "false" }),
     ]);
     summary.write(&w.out.file("summary.csv"))?;
-    write_tables(scene, sim, &mut w)?;
+    let mut gate = OutputGate::new(w.stop);
+    write_tables(scene, sim, &mut w, &mut gate)?;
     let split = &mut w.split;
     let timing = format!(
         "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s\n{wall_s},{},{},{},{steps},{t},{},{}\n",
@@ -738,17 +776,27 @@ fn finish<R: Real>(
         split[1],
         split[3]
     );
-    w.out.write("timing.txt", timing.as_bytes())?;
+    if gate.pass() {
+        w.out.write("timing.txt", timing.as_bytes())?;
+    }
     split[2] += tw.elapsed().as_secs_f64();
-    let dir = if end.complete {
+    let complete = end.complete && gate.pass();
+    let dir = if complete {
         w.out
             .finish(&format!("{} {} {digest:016x}\n", scene.name, R::NAME))?
     } else {
         let p = w.out.path().to_path_buf();
-        crate::output::write_atomic(
-            &p.join(crate::output::INCOMPLETE),
-            format!("interrupted at t = {t} s of {} s\n", w.progress.t_end).as_bytes(),
-        )?;
+        let mut note = if end.complete {
+            format!("interrupted after the run reached its end, t = {t} s\n")
+        } else {
+            format!("interrupted at t = {t} s of {} s\n", w.progress.t_end)
+        };
+        if gate.skipped {
+            note.push_str(
+                "interrupted while writing the outputs: some files are missing, or left from an earlier run\n",
+            );
+        }
+        crate::output::write_atomic(&p.join(crate::output::INCOMPLETE), note.as_bytes())?;
         p
     };
     Ok(RunSummary {
@@ -757,7 +805,7 @@ fn finish<R: Real>(
         t,
         wall_s,
         digest,
-        complete: end.complete,
+        complete,
         split_s: w.split,
     })
 }
@@ -768,18 +816,32 @@ fn write_tables<R: Real>(
     scene: &Scene,
     sim: &Coupled<'_, R>,
     w: &mut Watch<'_>,
+    gate: &mut OutputGate<'_>,
 ) -> Result<(), RunError> {
     let (hm, out) = (&scene.mesh, &w.out);
     let rec = &w.rec;
-    rec.ledger.write(&out.file("ledger.csv"))?;
-    rec.probes.table().write(&out.file("probes.csv"))?;
+    if gate.pass() {
+        rec.ledger.write(&out.file("ledger.csv"))?;
+    }
+    if gate.pass() {
+        rec.probes.table().write(&out.file("probes.csv"))?;
+    }
     w.host.load(&sim.fluid);
     let host = &w.host;
-    tables::nodes_table(hm, &host.h, &host.u, &host.v).write(&out.file("nodes.csv"))?;
-    rec.maxima.table(hm).write(&out.file("max.csv"))?;
-    tables::particles_table(&particle_snapshots(sim, &w.ids)).write(&out.file("particles.csv"))?;
-    rec.pvd.write(&out.file("series.pvd"))?;
-    write_pictures(scene, sim, host, rec, out)
+    if gate.pass() {
+        tables::nodes_table(hm, &host.h, &host.u, &host.v).write(&out.file("nodes.csv"))?;
+    }
+    if gate.pass() {
+        rec.maxima.table(hm).write(&out.file("max.csv"))?;
+    }
+    if gate.pass() {
+        let ps = particle_snapshots(sim, &w.ids);
+        tables::particles_table(&ps).write(&out.file("particles.csv"))?;
+    }
+    if gate.pass() {
+        rec.pvd.write(&out.file("series.pvd"))?;
+    }
+    write_pictures(scene, sim, host, rec, out, gate)
 }
 
 /// Where scene particle `p` is drawn: its mesh location and the elevation of its centre
@@ -901,14 +963,17 @@ fn write_pictures<R: Real>(
     host: &HostState,
     rec: &Records,
     out: &OutputDir,
+    gate: &mut OutputGate<'_>,
 ) -> Result<(), RunError> {
     let hm = &scene.mesh;
-    if scene.output.asc {
+    if scene.output.asc && gate.pass() {
         for (name, grid) in rec.maxima.grids(hm, scene.output.raster_cell) {
-            asc::write_asc(&out.file(&format!("{name}.asc")), &grid)?;
+            if gate.pass() {
+                asc::write_asc(&out.file(&format!("{name}.asc")), &grid)?;
+            }
         }
     }
-    if scene.output.png {
+    if scene.output.png && gate.pass() {
         let h = &host.h;
         let dots: Vec<png::Dot> = particle_snapshots(sim, &[])
             .iter()
@@ -921,6 +986,9 @@ fn write_pictures<R: Real>(
             .collect();
         png::depth_map(hm, h, &dots, &png::DepthMapOptions::default())
             .write(&out.file("depth.png"))?;
+        if !gate.pass() {
+            return Ok(());
+        }
         let series = [png::Series {
             label: "front (largest x with h > arrival depth)".into(),
             points: rec.front.clone(),
@@ -978,7 +1046,40 @@ impl ProgressBar {
     }
 }
 
-/// Where the default scene's results go when no `--out` is given.
-pub fn default_out(scene: &Scene) -> PathBuf {
-    Path::new("out").join(&scene.name)
+/// Where a scene's results go when no `--out` is given: `out/<name>`.
+///
+/// The scene's `name` must then be a plain file name, or the scene is refused (an input
+/// error on the key `name`; the command exits 2): not empty, `.` or `..`; no `/`, `\`,
+/// NUL or other control character; not starting with `.`; at most 255 bytes. So a scene
+/// file never chooses a directory outside `out/`, nor a hidden one.
+pub fn default_out(scene: &Scene) -> Result<PathBuf, InputError> {
+    let n = &scene.name;
+    let why = if n.is_empty() {
+        Some("is empty")
+    } else if n.starts_with('.') {
+        Some("starts with `.` (a hidden, current or parent directory)")
+    } else if n.contains(['/', '\\']) {
+        Some("holds a path separator")
+    } else if n.chars().any(char::is_control) {
+        Some("holds a control character")
+    } else if n.len() > 255 {
+        Some("is longer than 255 bytes")
+    } else {
+        None
+    };
+    match why {
+        None => Ok(Path::new("out").join(n)),
+        Some(why) => {
+            let shown: String = n.chars().take(64).flat_map(char::escape_default).collect();
+            let more = if n.chars().count() > 64 { "…" } else { "" };
+            Err(InputError::key(
+                &scene.file,
+                "name",
+                format!(
+                    "`{shown}{more}` {why}, so it cannot name the output directory out/<name>: \
+                     give --out DIR, or a name that is a plain file name"
+                ),
+            ))
+        }
+    }
 }

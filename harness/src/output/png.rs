@@ -149,11 +149,19 @@ impl Canvas {
         }
     }
 
-    /// A filled disc.
+    /// A filled disc. Only the part of its bounding box that lies on the canvas is
+    /// visited, so a disc far larger than the picture (a boulder wider than the domain)
+    /// costs no more than the picture's pixels.
     pub fn disc(&mut self, cx: f64, cy: f64, r: f64, c: Rgb) {
         let r2 = r * r;
-        for y in (cy - r).floor() as i64..=(cy + r).ceil() as i64 {
-            for x in (cx - r).floor() as i64..=(cx + r).ceil() as i64 {
+        let (w, h) = (self.width as f64, self.height as f64);
+        let (x0, x1) = ((cx - r).floor().max(0.0), (cx + r).ceil().min(w - 1.0));
+        let (y0, y1) = ((cy - r).floor().max(0.0), (cy + r).ceil().min(h - 1.0));
+        if !(x0 <= x1 && y0 <= y1) {
+            return;
+        }
+        for y in y0 as i64..=y1 as i64 {
+            for x in x0 as i64..=x1 as i64 {
                 let (dx, dy) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
                 if dx * dx + dy * dy <= r2 {
                     self.set(x, y, c);
