@@ -40,6 +40,16 @@
 // negated comparison is intentional.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+/// `println!` that never panics: a line to standard output, where a closed pipe
+/// (`debrisflow report DIR | head -1`) or a full disk is not an error worth a panic.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
 pub mod cases;
 pub mod error;
 pub mod exact;

@@ -71,7 +71,7 @@ pub fn main(runs: &Path, scenes: &Path) -> ExitCode {
             ExitCode::from(2)
         }
         Ok(n) => {
-            println!(
+            crate::outln!(
                 "report: {n} runs; pictures in {}",
                 runs.join("img").display()
             );
@@ -115,12 +115,12 @@ fn exp1(d: &Dirs) -> Res<usize> {
         "exp1_cross_h01",
     ] {
         if !d.have(s) {
-            println!("{s}: missing");
+            crate::outln!("{s}: missing");
             continue;
         }
         let dir = d.run(s);
         let sp = cases::max_speed(&dir)?;
-        println!("{s}: {}", exp1_line(&dir, &sp)?);
+        crate::outln!("{s}: {}", exp1_line(&dir, &sp)?);
         spread.push((s.to_string(), cases::spreading(&dir, &times(6.0))?));
         speeds.push((s.to_string(), sp));
     }
@@ -192,12 +192,12 @@ fn particle_runs(d: &Dirs) -> Res<usize> {
         "exp3_cross_h01",
     ] {
         if !d.have(s) {
-            println!("{s}: missing");
+            crate::outln!("{s}: missing");
             continue;
         }
         found += 1;
         let dir = d.run(s);
-        println!("{s}: {}", spheres_line(&dir)?);
+        crate::outln!("{s}: {}", spheres_line(&dir)?);
         // `exp2_bingham_h03_t0.5` is a shortened run of the scene `exp2_bingham_h03`.
         let scene = s.split("_t").next().unwrap_or(s);
         cases::depth_picture(
@@ -261,7 +261,7 @@ fn exp3_spreading(d: &Dirs) -> Res<()> {
             sp.get(k)
                 .map_or(f64::NAN, |p| (p.1 * 1000.0).round() / 1000.0)
         };
-        println!(
+        crate::outln!(
             "{s}: front at 0.5/1/2/3/5 s = {:?}; stop {:?} s; max speed at end {:.4} m/s",
             [5usize, 10, 20, 30, 50].map(at),
             cases::stop_time(&speed, 1e-3),
@@ -289,7 +289,7 @@ fn field(d: &Dirs) -> Res<usize> {
         ("caraballeda_fluid_2.2h", "caraballeda_fluid"),
     ] {
         if !d.have(s) {
-            println!("{s}: missing");
+            crate::outln!("{s}: missing");
             continue;
         }
         found += 1;
@@ -327,11 +327,11 @@ fn field_run(
     let n = match Nodes::read(dir) {
         Ok(n) => n,
         Err(e) => {
-            println!("{s}: skipped, outputs of an older format ({e})");
+            crate::outln!("{s}: skipped, outputs of an older format ({e})");
             return Ok(());
         }
     };
-    println!("{s}: {}", field_cost(dir, t)?);
+    crate::outln!("{s}: {}", field_cost(dir, t)?);
     field_flow(dir, mesh, &n)?;
     let p = cases::particles(dir).unwrap_or_default();
     if !p.is_empty() {
@@ -374,12 +374,12 @@ fn field_flow(dir: &Path, mesh: &HostMesh, n: &Nodes) -> Res<()> {
         .map(|i| n.speed[i])
         .collect();
     for thr in [0.1, 0.5] {
-        println!(
+        crate::outln!(
             "   flooded area (all 3 nodes of a triangle h > {thr} m) {:.3} km2",
             cases::flooded_area(mesh, &n.h, thr) * 1e-6
         );
     }
-    println!(
+    crate::outln!(
         "   speed over nodes with h > 0.1 m: median {:.2}, 90 % {:.2}, max {:.2} m/s ({} nodes); max depth {:.2} m; front x (h > 0.1 m) {:.0} m",
         cases::quantile(&wet, 0.5),
         cases::quantile(&wet, 0.9),
@@ -398,7 +398,7 @@ fn field_flow(dir: &Path, mesh: &HostMesh, n: &Nodes) -> Res<()> {
             .filter(|&i| h[i] > 0.1)
             .map(|i| u[i].hypot(v[i]))
             .collect();
-        println!(
+        crate::outln!(
             "   at 2.2 h (fluid_00022.vtu): flooded area {:.3} km2 (h > 0.1 m), {:.3} km2 (h > 0.5 m); speed over h > 0.1 m: median {:.2}, 90 % {:.2}, max {:.2} m/s; max depth {:.2} m",
             cases::flooded_area(mesh, &h, 0.1) * 1e-6,
             cases::flooded_area(mesh, &h, 0.5) * 1e-6,
@@ -413,7 +413,7 @@ fn field_flow(dir: &Path, mesh: &HostMesh, n: &Nodes) -> Res<()> {
         .into_iter()
         .filter(|v| *v > 0.0)
         .collect();
-    println!(
+    crate::outln!(
         "   largest speed over the run at nodes reached: median {:.2}, 90 % {:.2}, max {:.2} m/s",
         cases::quantile(&vmax, 0.5),
         cases::quantile(&vmax, 0.9),
@@ -476,7 +476,7 @@ fn field_boulders(
     let speeds_max = (0..a.len())
         .map(|i| (a[i] * a[i] + b[i] * b[i] + c[i] * c[i]).sqrt())
         .fold(0.0, f64::max);
-    println!(
+    crate::outln!(
         "   Spearman(diameter, travel) without the exited ones: {:.3} ({} boulders); largest boulder speed at the end {speeds_max:.2} m/s",
         cases::spearman(
             &kept.iter().map(|&i| d[i]).collect::<Vec<_>>(),
@@ -490,7 +490,7 @@ fn field_boulders(
         .collect();
     let big_shore = shore.iter().map(|q| q.d).fold(0.0, f64::max);
     let count = |state: &str| p.iter().filter(|q| q.state == state).count();
-    println!(
+    crate::outln!(
         "   boulders: {} released, {} moving, {} deposited, {} exited; Spearman(diameter, travel from release, exited = farthest) = {:.3}; at the shoreline (x > 1150 m or exited): {} boulders, largest {big_shore:.2} m; median travel {:.0} m; largest overlap at the end {:.4} of the smaller diameter",
         p.len(),
         count("moving"),
@@ -517,7 +517,7 @@ fn field_boulders(
         .iter()
         .filter(|q| q.d > 5.0 && (q.state == "exited" || q.x > 1150.0))
         .count();
-    println!(
+    crate::outln!(
         "   Spearman(diameter, final distance from the apex, exited = farthest) = {:.3}; boulders > 5 m at the shoreline or beyond: {big_out}",
         cases::spearman(&d, &apex)
     );
@@ -535,7 +535,7 @@ fn size_classes(p: &[cases::Particle], dist: &[f64]) {
             .map(|(_, &r)| r)
             .collect();
         let inside: Vec<f64> = v.iter().copied().filter(|&r| r < 1e9).collect();
-        println!(
+        crate::outln!(
             "     d in [{lo}, {hi}) m: {} boulders, median travel {:.1} m, 90 % {:.1} m, largest inside {:.0} m; {} travelled more than 50 m, {} exited",
             v.len(),
             cases::quantile(&v, 0.5),

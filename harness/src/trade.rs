@@ -1252,7 +1252,7 @@ fn single_point(index: &str, quick: bool) -> std::process::ExitCode {
     };
     let dir = std::env::temp_dir().join(format!("debrisflow-trade-point-{}", std::process::id()));
     let p = run_job(j, &dir);
-    println!(
+    crate::outln!(
         "{} {} {} error {:e}",
         p.case,
         p.precision.name(),
@@ -1340,7 +1340,7 @@ pub fn main(quick: bool, out: Option<PathBuf>) -> std::process::ExitCode {
             return ExitCode::from(2);
         }
     };
-    println!(
+    crate::outln!(
         "trade: {} points in {:.1} s; wrote {}, {}, {}",
         study.points.len(),
         w.elapsed().as_secs_f64(),
@@ -1349,7 +1349,7 @@ pub fn main(quick: bool, out: Option<PathBuf>) -> std::process::ExitCode {
         files[2].display()
     );
     for (u, p, _) in recommend(&study.points) {
-        println!(
+        crate::outln!(
             "  {u}: {} {} Cr {} e {} -> depth L1 {}, front {} m, particles {} m, {:.3} s, {} steps",
             p.precision.name(),
             p.mesh,
