@@ -359,7 +359,7 @@ fn run_in<R: Real>(
     let tags = TagMap::new(scene)?;
     let sizes = scene.sizes();
     let mut mb = MeshBuffers::<R>::new(scene, &tags);
-    let mesh = mb.mesh()?;
+    let mesh = mb.mesh().map_err(|e| mesh_error(scene, e))?;
     if !opt.quiet {
         log_mesh(&mesh, &sizes);
     }
@@ -451,6 +451,29 @@ impl<R: Real> MeshBuffers<R> {
         } = self;
         Mesh::new_checked(x, y, z, tri, edge_tags, reals, indices)
             .map_err(kerr("building the mesh", 0.0))
+    }
+}
+
+/// A mesh the kernel refuses (in the run's precision: an element whose area rounds to
+/// zero in f32, a tag beyond the kernel's slots) is an input error of the file the mesh
+/// came from: the mesh file, or the scene that generated it.
+fn mesh_error(scene: &Scene, e: RunError) -> RunError {
+    match e {
+        RunError::Kernel {
+            error: k::Error::BadMesh { what, index },
+            ..
+        } => {
+            let file = match &scene.mesh_source {
+                scene::MeshSource::File(p) => p.as_path(),
+                _ => scene.file.as_path(),
+            };
+            RunError::Input(InputError::item(
+                file,
+                format!("mesh record {index} (0-based)"),
+                format!("{what}, in the run's precision"),
+            ))
+        }
+        other => other,
     }
 }
 

@@ -558,3 +558,50 @@ fn fan_winding_twice_round_its_node_is_rejected() {
         "{s}"
     );
 }
+
+/// A mesh that is sound in f64 but whose triangles have no area in f32 (1 mm cells 1e8 m
+/// from the origin, where an f32 step is 8 m) is refused by the kernel when an f32 run
+/// builds it: the error is an input error of the mesh file, not a kernel error with no
+/// file.
+#[test]
+fn kernel_mesh_errors_name_the_mesh_file() {
+    use debrisflow::run::{run, RunError, RunOptions};
+    use debrisflow::scene::{Precision, Scene};
+    let dir = std::env::temp_dir().join(format!("debrisflow-f32-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let msh = dir.join("far.msh");
+    let x0 = 1e8;
+    std::fs::write(
+        &msh,
+        format!(
+            "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n\
+             1 {x0} 0 0\n2 {} 0 0\n3 {} 0.001 0\n4 {x0} 0.001 0\n$EndNodes\n\
+             $Elements\n2\n1 2 2 0 1 1 2 3\n2 2 2 0 1 1 3 4\n$EndElements\n",
+            x0 + 1e-3,
+            x0 + 1e-3
+        ),
+    )
+    .unwrap();
+    let toml = "[mesh]\nfile = \"far.msh\"\n\n[topography]\nkind = \"mesh\"\n\n\
+                [fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.02\nh_min = 1e-4\n\n\
+                [run]\nend_time = 0.1\noutput_interval = 0.1\n";
+    let scene_path = dir.join("far.toml");
+    std::fs::write(&scene_path, toml).unwrap();
+    let scene = Scene::load(&scene_path).unwrap_or_else(|e| panic!("{e}"));
+    let opt = |p| RunOptions {
+        out: dir.join(format!("out-{p:?}")),
+        precision: Some(p),
+        until: None,
+        quiet: true,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    run(&scene, &opt(Precision::F64), &stop).unwrap_or_else(|e| panic!("f64: {e}"));
+    match run(&scene, &opt(Precision::F32), &stop) {
+        Err(RunError::Input(e)) => {
+            assert_eq!(e.file, msh, "{e}");
+            assert!(e.to_string().contains("mesh record"), "{e}");
+        }
+        other => panic!("expected an input error naming far.msh, got {other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
