@@ -6,7 +6,7 @@
 //! reads through [`read_bounded`] or [`read_bounded_bytes`], so a device (`/dev/zero`), a
 //! named pipe or a directory given as an input is refused before a byte is read, and a
 //! file larger than its limit is refused from its size. The limits, and the counts that
-//! each reader checks against them, are listed in `docs/limits.md`.
+//! each reader checks against them, are listed in `docs/scenes.md` (Input limits).
 
 use crate::error::{InputError, Result};
 use std::io::Read;
