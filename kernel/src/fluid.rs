@@ -107,7 +107,7 @@ use crate::error::{Error, Result};
 use crate::mesh::{Mesh, StorageLen, MAX_TAGS};
 use crate::real::Real;
 use crate::rheology::Rheology;
-use crate::storage::{Carve, Tally};
+use crate::storage::Carve;
 use boundary::NodeBoundary;
 
 /// Stage coefficients of the four-step scheme (docs/numerics.md §1.3).
@@ -500,14 +500,10 @@ fn desing<R: Real>(q: R, h: R, hmin: R) -> R {
 impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid on a mesh of `nodes` nodes and `elems` elements: 16 reals and 2
     /// indices per node, 6 reals and 1 index per element.
-    pub fn storage_len(nodes: usize, elems: usize) -> StorageLen {
-        let mut r = Tally::default();
-        r.add(NODE_REALS * nodes).add(ELEM_REALS * elems);
-        let mut u = Tally::default();
-        u.add(2 * nodes).add(elems);
+    pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         StorageLen {
-            reals: r.count,
-            indices: u.count,
+            reals: NODE_REALS * nodes + ELEM_REALS * elems,
+            indices: 2 * nodes + elems,
         }
     }
 

@@ -344,12 +344,11 @@ impl RunStorage {
 /// boundary edges and `particles` particles (0: fluid only). A `const fn`, so a device
 /// can size its statics at compile time.
 pub const fn storage(nodes: usize, triangles: usize, edges: usize, particles: usize) -> RunStorage {
-    // Mesh::storage_len and Fluid::storage_len, spelled out to be const (the unit test
-    // `storage_adds_up` holds them equal).
-    let mesh_reals = 8 * triangles + 3 * nodes;
-    let mesh_idx = 9 * triangles + 2 * nodes + 1;
-    let fluid_reals = 16 * nodes + 6 * triangles;
-    let fluid_idx = 2 * nodes + triangles;
+    // The lengths do not depend on the scalar type; f32 only names one.
+    let mesh = Mesh::<'static, f32>::storage_len(nodes, triangles);
+    let fluid = Fluid::<'static, f32>::storage_len(nodes, triangles);
+    let (mesh_reals, mesh_idx) = (mesh.reals, mesh.indices);
+    let (fluid_reals, fluid_idx) = (fluid.reals, fluid.indices);
     let (dr, dw, dc) = if particles > 0 {
         let l = drive::dem_layout(particles);
         (l.reals(), l.words(), l.contact_lists())

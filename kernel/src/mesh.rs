@@ -50,7 +50,7 @@ mod build;
 
 use crate::error::Result;
 use crate::real::Real;
-use crate::storage::{Carve, Tally};
+use crate::storage::Carve;
 
 /// Number of boundary tags (tag values `0 .. MAX_TAGS`).
 pub const MAX_TAGS: usize = 8;
@@ -153,14 +153,10 @@ impl<'a, R: Real> Mesh<'a, R> {
     /// normal (3).
     /// Indices: per element the connectivity and the neighbours (6) plus the node→element
     /// list (3); per node the CSR offsets and flags (2), plus one offset.
-    pub fn storage_len(nodes: usize, elems: usize) -> StorageLen {
-        let mut r = Tally::default();
-        r.add(8 * elems).add(3 * nodes);
-        let mut u = Tally::default();
-        u.add(9 * elems).add(2 * nodes + 1);
+    pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         StorageLen {
-            reals: r.count,
-            indices: u.count,
+            reals: 8 * elems + 3 * nodes,
+            indices: 9 * elems + 2 * nodes + 1,
         }
     }
 

@@ -3,8 +3,10 @@
 //! The kernel never allocates: every array it works on is carved out of a buffer the
 //! caller lends (a `Vec` on the host, a `static` on a device). [`Carve`] hands out
 //! consecutive, non-overlapping sub-slices and fails with [`Error::StorageTooSmall`]
-//! instead of panicking; [`Tally`] counts what a layout would take, so the host can size
-//! buffers exactly and report the bytes a scene needs.
+//! instead of panicking. The lengths a layout takes come from `const fn`s
+//! ([`crate::mesh::Mesh::storage_len`], [`crate::fluid::Fluid::storage_len`],
+//! [`crate::image::storage`]), so a host sizes its buffers exactly and a device sizes its
+//! statics at compile time.
 
 use crate::error::{Error, Result};
 
@@ -46,21 +48,6 @@ impl<'a, T> Carve<'a, T> {
     /// Elements still available.
     pub fn remaining(&self) -> usize {
         self.rest.len()
-    }
-}
-
-/// Counts the elements a layout takes, without any buffer.
-#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
-pub struct Tally {
-    /// Elements counted so far.
-    pub count: usize,
-}
-
-impl Tally {
-    /// Adds `n` elements.
-    pub fn add(&mut self, n: usize) -> &mut Self {
-        self.count += n;
-        self
     }
 }
 
