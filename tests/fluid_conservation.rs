@@ -111,7 +111,7 @@ fn open_boundaries_balance() {
         rheology: Some(debrisflow_kernel::rheology::Rheology::manning(1000.0, 0.02)),
         ..FluidParams::default()
     };
-    params.boundary[0] = BoundaryKind::Wall { slip: 0.9 };
+    params.boundary[0] = BoundaryKind::Wall { friction: 0.01 };
     params.boundary[1] = BoundaryKind::Inflow;
     params.boundary[2] = BoundaryKind::Outflow;
     params.boundary[3] = BoundaryKind::Stage;

@@ -171,7 +171,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         gravity: f(r.gravity),
     };
     let wall = BoundaryKind::Wall {
-        slip: f(fp.wall_slip),
+        friction: f(fp.wall_friction),
     };
     let mut boundary = [wall; MAX_TAGS];
     for b in &scene.boundaries {
@@ -179,7 +179,9 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
             continue;
         };
         boundary[s as usize] = match &b.condition {
-            BoundaryCondition::Wall { slip } => BoundaryKind::Wall { slip: f(*slip) },
+            BoundaryCondition::Wall { friction } => BoundaryKind::Wall {
+                friction: f(*friction),
+            },
             BoundaryCondition::Inflow { .. } => BoundaryKind::Inflow,
             BoundaryCondition::Outflow => BoundaryKind::Outflow,
             BoundaryCondition::Stage(_) => BoundaryKind::Stage,

@@ -47,7 +47,7 @@ fn exp2_resolves() {
     assert!(matches!(s.dem.as_ref().unwrap().stiffness, Stiffness::Constant { k_n } if k_n == 1e6));
     assert_eq!(s.probes.len(), 2);
     assert_eq!(s.boundaries.len(), 2);
-    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { slip } if slip == 0.9));
+    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { friction } if friction == 0.0));
     assert_eq!(s.run.precision, Precision::F64);
 }
 
@@ -128,7 +128,7 @@ fn schema_errors_name_the_key() {
         "{s}"
     );
     // Unknown key of a table read by kind: the key, its line, the kind and the keys.
-    let e = err_of(&base.replace("wall_slip = 0.9", "wall_slip = 0.9\nwal_slip = 0.9"));
+    let e = err_of(&base.replace("wall_slip = 1.0", "wall_slip = 1.0\nwal_slip = 0.9"));
     let s = e.to_string();
     assert!(
         e.location == InputLocation::KeyLine("fluid.wal_slip".into(), 16)
@@ -150,9 +150,25 @@ fn schema_errors_name_the_key() {
     assert!(s.contains("herschel") && s.contains("bingham"), "{s}");
     // Ranges.
     key_err(
-        &base.replace("wall_slip = 0.9", "wall_slip = 1.5"),
+        &base.replace("wall_slip = 1.0", "wall_slip = 1.5"),
         "fluid.wall_slip",
-        "[0, 1]",
+        "1 (free slip) or 0 (no slip)",
+    );
+    // The old partial slip fraction is refused with the physical key to use instead.
+    key_err(
+        &base.replace("wall_slip = 1.0", "wall_slip = 0.9"),
+        "fluid.wall_slip",
+        "`wall_friction` = C_w",
+    );
+    key_err(
+        &base.replace("wall_slip = 1.0", "wall_friction = -0.1"),
+        "fluid.wall_friction",
+        "[0, inf)",
+    );
+    key_err(
+        &base.replace("wall_slip = 1.0", "wall_slip = 1.0\nwall_friction = 0.01"),
+        "fluid.wall_friction",
+        "at most one",
     );
     key_err(
         &base.replace("courant = 0.5", "courant = 0.0"),
@@ -273,7 +289,7 @@ fn strip_and_release_requirements() {
     let text = text.replace("h_min_relative = 0.01", "h_min = 1e-4")
         + "[[boundary]]\ntag = \"left\"\nkind = \"wall\"\nslip = 0.0\n";
     let s = Scene::from_toml(Path::new("ok.toml"), &text).unwrap();
-    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { slip } if slip == 0.0));
+    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { friction } if friction == f64::INFINITY));
     assert_eq!(s.name, "ok");
 }
 
@@ -483,7 +499,7 @@ fn steps_per_contact_and_its_former_name() {
 fn keys_of_a_kind() {
     let base = exp2_text();
     // A wrong type in a table read by kind: the key and its line.
-    let e = err_of(&base.replace("wall_slip = 0.9", "wall_slip = \"x\""));
+    let e = err_of(&base.replace("wall_slip = 1.0", "wall_slip = \"x\""));
     assert_eq!(
         e.location,
         InputLocation::KeyLine("fluid.wall_slip".into(), 15),

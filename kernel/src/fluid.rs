@@ -43,8 +43,11 @@
 //!   speed and halves a step whose end-of-step Courant number exceeds the limit.
 //!
 //! # Boundaries (by tag, [`BoundaryKind`])
-//! - `Wall { slip }`: normal velocity 0, tangential × `slip` (paper's 90 % slip is 0.9);
-//!   corners V = 0 (docs/numerics.md §2).
+//! - `Wall { friction }`: normal velocity 0; the tangential velocity feels the wall shear
+//!   stress `τ_w = ρ C_w |u_t| u_t` over the wetted wall height, integrated implicitly
+//!   with the bed friction in one solve per stage, so its effect per second does not
+//!   depend on Δt or on the stages (C_w = 0 free slip, C_w = +∞ no slip, V = 0); corners
+//!   V = 0 (docs/numerics.md §2, §2.6).
 //! - `Inflow`: discharge Q(t) (m³/s, from [`Forcing`], e.g. a [`Hydrograph`]) spread over
 //!   the tag's nodes by boundary length; it enters with the critical velocity
 //!   `(g Q/L)^{1/3}` along the inward normal. Its concentration Cv is carried into the
@@ -151,10 +154,12 @@ pub enum MomentumForm {
 /// Boundary condition of one tag.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum BoundaryKind<R> {
-    /// Wall: normal velocity 0, tangential velocity × `slip` ∈ [0, 1].
+    /// Wall: normal velocity 0, wall shear stress `τ_w = ρ C_w |u_t| u_t` on the
+    /// tangential velocity (see the module doc).
     Wall {
-        /// Slip factor (1 = free slip, 0 = no slip).
-        slip: R,
+        /// Wall friction coefficient C_w, dimensionless, in [0, +∞]: 0 = free slip,
+        /// +∞ = no slip (tangential velocity 0).
+        friction: R,
     },
     /// Inflow of the discharge in [`Forcing::discharge_m3s`].
     Inflow,
@@ -201,7 +206,7 @@ impl<R: Real> Default for FluidParams<R> {
             lapidus: R::ZERO,
             momentum: MomentumForm::Conservative,
             rheology: None,
-            boundary: [BoundaryKind::Wall { slip: R::ONE }; MAX_TAGS],
+            boundary: [BoundaryKind::Wall { friction: R::ZERO }; MAX_TAGS],
             dt_min: R::from_f64(1e-9),
             dt_max: R::from_f64(1e3),
         }
@@ -243,13 +248,14 @@ impl<R: Real> FluidParams<R> {
             self.dt_max >= self.dt_min,
         )?;
         for b in self.boundary.iter() {
-            if let BoundaryKind::Wall { slip } = *b {
-                chk(
-                    slip,
-                    "wall slip",
-                    "in [0, 1]",
-                    slip >= R::ZERO && slip <= R::ONE,
-                )?;
+            if let BoundaryKind::Wall { friction } = *b {
+                // +∞ (no slip) is admitted; NaN and negative values are not.
+                if !(friction >= R::ZERO) {
+                    return Err(Error::BadParameter {
+                        what: "wall friction",
+                        expected: "C_w >= 0 (0 = free slip, +inf = no slip)",
+                    });
+                }
             }
         }
         if let Some(r) = &self.rheology {

@@ -128,7 +128,7 @@ pub fn release_with_flow(mode: f64) -> Option<bool> {
 
 /// The enum codes of the fluid and DEM sections (one `u8` each), with the encoding
 /// (`*_code`) and decoding functions that the writer (`debrisflow export`) and this
-/// reader share. Values carried by a variant travel beside its code (a wall's slip, a
+/// reader share. Values carried by a variant travel beside its code (a wall's friction, a
 /// drag law's viscosity and yield stress, the stiffness).
 pub mod code {
     use crate::dem::{DragLaw, Stiffness};
@@ -154,8 +154,11 @@ pub mod code {
     /// [`RheologyKind::BinghamSheet`].
     pub const RHEOLOGY_BINGHAM_SHEET: u8 = 4;
 
-    /// [`BoundaryKind::Wall`] (value: the slip factor).
+    /// [`BoundaryKind::Wall`] with a finite friction coefficient (value: C_w).
     pub const BOUNDARY_WALL: u8 = 0;
+    /// [`BoundaryKind::Wall`] with C_w = +∞, no slip (value 0: an image holds only
+    /// finite scalars).
+    pub const BOUNDARY_WALL_NO_SLIP: u8 = 10;
     /// [`BoundaryKind::Inflow`].
     pub const BOUNDARY_INFLOW: u8 = 1;
     /// [`BoundaryKind::Outflow`].
@@ -219,10 +222,13 @@ pub mod code {
         })
     }
 
-    /// The code and value (slip, or 0) of a boundary kind.
+    /// The code and value (a finite wall friction, or 0) of a boundary kind.
     pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> (u8, R) {
         match b {
-            BoundaryKind::Wall { slip } => (BOUNDARY_WALL, slip),
+            BoundaryKind::Wall { friction } if !friction.is_finite() => {
+                (BOUNDARY_WALL_NO_SLIP, R::ZERO)
+            }
+            BoundaryKind::Wall { friction } => (BOUNDARY_WALL, friction),
             BoundaryKind::Inflow => (BOUNDARY_INFLOW, R::ZERO),
             BoundaryKind::Outflow => (BOUNDARY_OUTFLOW, R::ZERO),
             BoundaryKind::Stage => (BOUNDARY_STAGE, R::ZERO),
@@ -230,9 +236,12 @@ pub mod code {
     }
 
     /// The boundary kind of a code and its value.
-    pub fn boundary_kind<R: Real>(c: u8, slip: R) -> Option<BoundaryKind<R>> {
+    pub fn boundary_kind<R: Real>(c: u8, value: R) -> Option<BoundaryKind<R>> {
         Some(match c {
-            BOUNDARY_WALL => BoundaryKind::Wall { slip },
+            BOUNDARY_WALL => BoundaryKind::Wall { friction: value },
+            BOUNDARY_WALL_NO_SLIP => BoundaryKind::Wall {
+                friction: R::from_f64(f64::INFINITY),
+            },
             BOUNDARY_INFLOW => BoundaryKind::Inflow,
             BOUNDARY_OUTFLOW => BoundaryKind::Outflow,
             BOUNDARY_STAGE => BoundaryKind::Stage,
@@ -1146,7 +1155,7 @@ mod tests {
             assert_eq!(code::rheology_kind(code::rheology_code(k)), Some(k));
         }
         for b in [
-            BoundaryKind::Wall { slip: 0.25 },
+            BoundaryKind::Wall { friction: 0.25 },
             BoundaryKind::Inflow,
             BoundaryKind::Outflow,
             BoundaryKind::Stage,

@@ -417,6 +417,14 @@ impl<R: Real> Rheology<R> {
     /// form. Never NaN: a dry node (`h ≤ 0`) or a non-finite input returns 0 (arrest),
     /// `dt ≤ 0` or `s_star = 0` returns 1.
     pub fn friction_factor(&self, h: R, s_star: R, dt: R) -> R {
+        self.friction_factor_with(h, s_star, dt, R::ZERO)
+    }
+
+    /// [`Rheology::friction_factor`] with a further quadratic sink `c_extra s²`,
+    /// `c_extra` ≥ 0 in 1/m (a wall's stress, docs/numerics.md §2.6), solved in the same
+    /// implicit update as the bed's so that the steady state balances both sinks exactly,
+    /// whatever Δt.
+    pub fn friction_factor_with(&self, h: R, s_star: R, dt: R, c_extra: R) -> R {
         if !(s_star > R::ZERO) || !(dt > R::ZERO) {
             return R::ONE;
         }
@@ -432,11 +440,14 @@ impl<R: Real> Rheology<R> {
         if !(r > R::ZERO) {
             return R::ZERO;
         }
-        let c2 = if self.manning_n > R::ZERO {
+        let mut c2 = if self.manning_n > R::ZERO {
             self.gravity * self.manning_n * self.manning_n / (h * Self::h43(h))
         } else {
             R::ZERO
         };
+        if c_extra > R::ZERO {
+            c2 += c_extra;
+        }
         let s = match self.kind {
             RheologyKind::Manning | RheologyKind::Newtonian | RheologyKind::Bingham => {
                 let c1 = if self.kind == RheologyKind::Manning {
@@ -528,6 +539,22 @@ impl<R: Real> Rheology<R> {
             s = next;
         }
         s
+    }
+
+    /// The implicit update of a pure quadratic sink: `f ∈ [0, 1]` with `s = f s*` the
+    /// root of `s + Δt c s² = s*` (`c` ≥ 0, 1/m), `2 / (1 + √(1 + 4 Δt c s*))`; 1 when
+    /// there is nothing to do, 0 for a non-finite product.
+    pub fn quadratic_factor(s_star: R, dt: R, c: R) -> R {
+        if !(s_star > R::ZERO) || !(dt > R::ZERO) || !(c > R::ZERO) {
+            return R::ONE;
+        }
+        let a = R::from_f64(4.0) * dt * c * s_star;
+        let f = R::from_f64(2.0) / (R::ONE + (R::ONE + a).sqrt());
+        if f.is_finite() {
+            f.clamp_to(R::ZERO, R::ONE)
+        } else {
+            R::ZERO
+        }
     }
 
     /// Speed V, m/s, of steady uniform flow of depth `h` on a bed of slope `slope`

@@ -59,7 +59,7 @@ impl Scene {
             let bc = self.boundaries.iter().find(|b| b.tag == tag).map_or(
                 "wall (default)".to_string(),
                 |b| match &b.condition {
-                    BoundaryCondition::Wall { slip } => format!("wall, slip {slip}"),
+                    BoundaryCondition::Wall { friction } => format!("wall, friction C_w {friction}"),
                     BoundaryCondition::Inflow { hydrograph, .. } => {
                         format!(
                             "inflow, {:.6e} m^3 over {} samples",
@@ -93,8 +93,8 @@ impl Scene {
         let f = &self.fluid;
         let _ = writeln!(
             s,
-            "  h_min {:.6e} m, wall slip {}, lumping e {}, Lapidus c {}, Courant {}, momentum {:?}",
-            f.h_min, f.wall_slip, f.lumping, f.lapidus, f.courant, f.momentum
+            "  h_min {:.6e} m, wall friction C_w {}, lumping e {}, Lapidus c {}, Courant {}, momentum {:?}",
+            f.h_min, f.wall_friction, f.lumping, f.lapidus, f.courant, f.momentum
         );
         let _ = writeln!(
             s,

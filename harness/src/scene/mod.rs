@@ -125,8 +125,9 @@ pub struct FluidSpec {
     pub cv: Option<f64>,
     /// Minimum depth separating wet from dry, m (resolved from `h_min_relative`).
     pub h_min: f64,
-    /// Wall slip fraction (1 = free slip, 0 = no slip; paper 0.9).
-    pub wall_slip: f64,
+    /// Wall friction coefficient C_w of the walls, dimensionless (wall stress
+    /// τ_w = ρ C_w |u_t| u_t; 0 = free slip, +∞ = no slip).
+    pub wall_friction: f64,
     /// Selective lumping parameter e (1 = consistent mass).
     pub lumping: f64,
     /// Lapidus viscosity coefficient c (0 = off).
@@ -158,10 +159,10 @@ pub struct InitialState {
 /// What a boundary tag does.
 #[derive(Clone, Debug, PartialEq)]
 pub enum BoundaryCondition {
-    /// A wall with this slip fraction (the fluid's `wall_slip` unless overridden).
+    /// A wall with this friction coefficient (the fluid's walls' unless overridden).
     Wall {
-        /// Slip fraction in [0, 1].
-        slip: f64,
+        /// Wall friction coefficient C_w ≥ 0 (0 = free slip, +∞ = no slip).
+        friction: f64,
     },
     /// Inflow with a hydrograph (Q already multiplied by `q_scale`, or scaled so that
     /// the delivered sediment volume is `sediment_volume`).

@@ -69,8 +69,9 @@ pub(super) struct NodeBoundary<'a, R> {
     pub inflow_len: [R; MAX_TAGS],
     /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
     pub inflow_ell: [R; MAX_TAGS],
-    /// Slip factor of each tag (1 where the tag is not a wall).
-    pub slip: [R; MAX_TAGS],
+    /// Wall friction coefficient C_w of each tag (0 where the tag is not a wall; +∞ on a
+    /// no-slip wall).
+    pub wall_friction: [R; MAX_TAGS],
 }
 
 impl<'a, R: Real> NodeBoundary<'a, R> {
@@ -111,10 +112,10 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
                 }
             }
         }
-        let mut slip = [R::ONE; MAX_TAGS];
-        for (s, k) in slip.iter_mut().zip(kinds.iter()) {
-            if let BoundaryKind::Wall { slip: w } = *k {
-                *s = w;
+        let mut wall_friction = [R::ZERO; MAX_TAGS];
+        for (c, k) in wall_friction.iter_mut().zip(kinds.iter()) {
+            if let BoundaryKind::Wall { friction } = *k {
+                *c = friction;
             }
         }
         NodeBoundary {
@@ -124,15 +125,36 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
             ny,
             inflow_len,
             inflow_ell,
-            slip,
+            wall_friction,
         }
     }
 
     /// The velocity (or momentum) `(vx, vy)` at wall node `i` of role word `role` after
-    /// the wall condition: see [`wall_projection`].
+    /// the wall's kinematic condition: see [`wall_projection`].
     #[inline]
     pub(super) fn wall(&self, i: usize, role: u32, vx: R, vy: R) -> (R, R) {
-        wall_projection(role, self.nx[i], self.ny[i], self.slip[tag(role)], vx, vy)
+        let no_slip = !self.wall_friction[tag(role)].is_finite();
+        wall_projection(role, self.nx[i], self.ny[i], no_slip, vx, vy)
+    }
+
+    /// The wall's momentum sink coefficient `c_w` at node `i` of role word `role`, lumped
+    /// area `m`, m², and depth `h`, m: the wall stress `τ_w = ρ C_w |u_t| u_t` acts over
+    /// the wetted wall `h × L_i/2`, so the node's unit discharge s = |q| (tangential after
+    /// the projection) loses `c_w s²` per second, `c_w = C_w (L_i/2) / (M_L,i h)`, 1/m
+    /// (docs/numerics.md §2.6). Zero at free-slip, no-slip (already V = 0), corner, dry
+    /// and non-wall nodes.
+    #[inline]
+    pub(super) fn wall_drag(&self, i: usize, role: u32, m: R, h: R) -> R {
+        let cw = self.wall_friction[tag(role)];
+        if kind(role) != ROLE_WALL
+            || role & ROLE_CORNER != 0
+            || !(cw > R::ZERO)
+            || !cw.is_finite()
+            || !(h > R::ZERO)
+        {
+            return R::ZERO;
+        }
+        cw * self.half_len[i] / (m * h)
     }
 
     /// Free-outflow volume of node `i` in a stage of length `adt`, s, at depth `h` and
@@ -185,10 +207,18 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
 }
 
 /// Wall projection of a vector at a wall node with normal `(nx, ny)`: normal part 0,
-/// tangential × slip; corners 0 (docs/numerics.md §2).
+/// tangential part kept (the wall stress acts through [`NodeBoundary::wall_drag`]);
+/// corners and no-slip walls 0 (docs/numerics.md §2).
 #[inline]
-pub(super) fn wall_projection<R: Real>(role: u32, nx: R, ny: R, slip: R, vx: R, vy: R) -> (R, R) {
-    if role & ROLE_CORNER != 0 {
+pub(super) fn wall_projection<R: Real>(
+    role: u32,
+    nx: R,
+    ny: R,
+    no_slip: bool,
+    vx: R,
+    vy: R,
+) -> (R, R) {
+    if role & ROLE_CORNER != 0 || no_slip {
         return (R::ZERO, R::ZERO);
     }
     // Divide by |n|² so that an approximate square root in the normal's normalisation
@@ -198,7 +228,7 @@ pub(super) fn wall_projection<R: Real>(role: u32, nx: R, ny: R, slip: R, vx: R, 
         return (vx, vy);
     }
     let vt = (-vx * ny + vy * nx) / n2;
-    (-slip * vt * ny, slip * vt * nx)
+    (-vt * ny, vt * nx)
 }
 
 /// Each boundary edge `(a, b)` of `mesh` with its tag's role code, in element and local

@@ -68,9 +68,17 @@ pub(super) trait MomentumTransfer {
     fn start_value<R: Real>(h0: R, u0: R) -> R;
 
     /// The new nodal velocity, m/s, from the predicted variable `(sx, sy)` at the new
-    /// depth `hn`, m, after the implicit friction of a stage of length `adt`, s (through
-    /// [`Rheology::friction_factor`]), with the thin-node speed cap `cap`, m/s.
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R);
+    /// depth `hn`, m, after the implicit bed and wall friction of a stage of length
+    /// `adt`, s, of the predicted `s = (sx, sy)` (through [`friction`]; `wall` is the node's wall sink coefficient, 1/m),
+    /// with the thin-node speed cap `cap`, m/s.
+    fn velocity<R: Real>(
+        law: &NodeLaw<'_, R>,
+        hn: R,
+        s: (R, R),
+        adt: R,
+        wall: R,
+        cap: R,
+    ) -> (R, R);
 }
 
 /// q = Hu on the limited mass transfers with the central face velocity (the default).
@@ -105,14 +113,30 @@ fn q_at_rest<R: Real>(h: R, u: R, v: R) -> bool {
     h * u == R::ZERO && h * v == R::ZERO
 }
 
+/// The implicit friction factor of a node of depth `hn`, m, and unit discharge `s`, m²/s,
+/// in a stage of length `adt`, s: the bed law and the wall sink `wall`, 1/m, in one solve
+/// ([`Rheology::friction_factor_with`], or [`Rheology::quadratic_factor`] without a bed
+/// law).
+#[inline]
+fn friction<R: Real>(law: &NodeLaw<'_, R>, hn: R, s: R, adt: R, wall: R) -> R {
+    match law.friction {
+        Some(rheo) => rheo.friction_factor_with(hn, s, adt, wall),
+        None => Rheology::quadratic_factor(s, adt, wall),
+    }
+}
+
 /// The velocity of the q forms: `f q`, desingularised by [`desing_factor`], then capped at
 /// `cap` where `hn` is below the thin-node depth.
 #[inline]
-fn q_velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
-    let f = match law.friction {
-        Some(rheo) => rheo.friction_factor(hn, (sx * sx + sy * sy).sqrt(), adt),
-        None => R::ONE,
-    };
+fn q_velocity<R: Real>(
+    law: &NodeLaw<'_, R>,
+    hn: R,
+    (sx, sy): (R, R),
+    adt: R,
+    wall: R,
+    cap: R,
+) -> (R, R) {
+    let f = friction(law, hn, (sx * sx + sy * sy).sqrt(), adt, wall);
     let fac = f * desing_factor(hn, law.h_min);
     let mut u = fac * sx;
     let mut v = fac * sy;
@@ -168,8 +192,15 @@ impl MomentumTransfer for Conservative {
     }
 
     #[inline]
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
-        q_velocity(law, hn, sx, sy, adt, cap)
+    fn velocity<R: Real>(
+        law: &NodeLaw<'_, R>,
+        hn: R,
+        s: (R, R),
+        adt: R,
+        wall: R,
+        cap: R,
+    ) -> (R, R) {
+        q_velocity(law, hn, s, adt, wall, cap)
     }
 }
 
@@ -236,8 +267,15 @@ impl MomentumTransfer for ConservativeDonor {
     }
 
     #[inline]
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, cap: R) -> (R, R) {
-        q_velocity(law, hn, sx, sy, adt, cap)
+    fn velocity<R: Real>(
+        law: &NodeLaw<'_, R>,
+        hn: R,
+        s: (R, R),
+        adt: R,
+        wall: R,
+        cap: R,
+    ) -> (R, R) {
+        q_velocity(law, hn, s, adt, wall, cap)
     }
 }
 
@@ -307,13 +345,18 @@ impl MomentumTransfer for Velocity {
 
     /// `f u` with the friction factor of the discharge `hn |u|`; no cap.
     #[inline]
-    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, sx: R, sy: R, adt: R, _cap: R) -> (R, R) {
-        let f = match law.friction {
-            Some(rheo) => {
-                let s = hn * (sx * sx + sy * sy).sqrt();
-                rheo.friction_factor(hn, s, adt)
-            }
-            None => R::ONE,
+    fn velocity<R: Real>(
+        law: &NodeLaw<'_, R>,
+        hn: R,
+        (sx, sy): (R, R),
+        adt: R,
+        wall: R,
+        _cap: R,
+    ) -> (R, R) {
+        let f = if law.friction.is_some() || wall > R::ZERO {
+            friction(law, hn, hn * (sx * sx + sy * sy).sqrt(), adt, wall)
+        } else {
+            R::ONE
         };
         (f * sx, f * sy)
     }

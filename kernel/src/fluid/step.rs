@@ -295,7 +295,12 @@ impl<R: Real> Fluid<'_, R> {
                     sy = -vin * bnd.ny[i];
                 }
             }
-            let (u, v) = M::velocity(&law, hn, sx, sy, adt, cap[i]);
+            let wall = if code == ROLE_WALL {
+                bnd.wall_drag(i, role, m, hn)
+            } else {
+                R::ZERO
+            };
+            let (u, v) = M::velocity(&law, hn, (sx, sy), adt, wall, cap[i]);
             h[i] = hn;
             if !(hn > hmin) || code == ROLE_STAGE {
                 n_recv += 1;

@@ -9,18 +9,19 @@ use crate::scene::schema::{BoundaryKeys, BoundaryKindKeys, InflowKeys};
 use crate::scene::{Boundary, BoundaryCondition};
 use std::collections::BTreeMap;
 
-/// The boundary conditions in tag order; `wall_slip` is the walls' default slip.
+/// The boundary conditions in tag order; `wall_friction` is the walls' default friction
+/// coefficient C_w.
 pub(super) fn resolve_boundaries(
     cx: &Ctx<'_>,
     bs: &[BoundaryKeys],
     mesh: &HostMesh,
-    wall_slip: f64,
+    wall_friction: f64,
 ) -> Result<Vec<Boundary>> {
     let mut out: BTreeMap<u32, Boundary> = BTreeMap::new();
     for (k, b) in bs.iter().enumerate() {
         let key = format!("boundary[{k}]");
         let tag = resolve_tag(cx, &key, &b.tag, mesh)?;
-        let condition = condition(cx, &key, &b.kind, wall_slip)?;
+        let condition = condition(cx, &key, &b.kind, wall_friction)?;
         if out.contains_key(&tag) {
             return Err(cx.err(
                 &format!("{key}.tag"),
@@ -77,15 +78,13 @@ fn condition(
     cx: &Ctx<'_>,
     key: &str,
     kind: &BoundaryKindKeys,
-    wall_slip: f64,
+    wall_friction: f64,
 ) -> Result<BoundaryCondition> {
     let kk = |s: &str| format!("{key}.{s}");
     Ok(match kind {
         BoundaryKindKeys::Wall(w) => BoundaryCondition::Wall {
-            slip: match w.slip {
-                Some(s) => cx.range(&kk("slip"), s, 0.0, 1.0, false, false, "(fraction)")?,
-                None => wall_slip,
-            },
+            friction: super::fluid::wall_law(cx, key, "slip", "friction", w.slip, w.friction)?
+                .unwrap_or(wall_friction),
         },
         BoundaryKindKeys::Inflow(i) => inflow(cx, key, i)?,
         BoundaryKindKeys::Outflow => BoundaryCondition::Outflow,

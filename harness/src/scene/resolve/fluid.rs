@@ -229,15 +229,15 @@ fn numerics(
         rheology,
         cv,
         h_min,
-        wall_slip: cx.range(
-            "fluid.wall_slip",
-            c.wall_slip.unwrap_or(0.9),
-            0.0,
-            1.0,
-            false,
-            false,
-            "(fraction)",
-        )?,
+        wall_friction: wall_law(
+            cx,
+            "fluid",
+            "wall_slip",
+            "wall_friction",
+            c.wall_slip,
+            c.wall_friction,
+        )?
+        .unwrap_or(0.0),
         lumping: cx.range(
             "fluid.lumping",
             c.lumping.unwrap_or(0.8),
@@ -267,4 +267,39 @@ fn numerics(
         )?,
         momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
     })
+}
+
+/// The wall friction coefficient C_w that the keys `slip_key` (only 1 = free slip or
+/// 0 = no slip) and `friction_key` (C_w ≥ 0) of table `table` give, at most one of them;
+/// `None` when neither is given. A slip fraction between 0 and 1 is refused: it used to
+/// scale the tangential velocity once per stage, an effect that depended on the time
+/// step; a partly slipping wall is now a friction coefficient.
+pub(super) fn wall_law(
+    cx: &Ctx<'_>,
+    table: &str,
+    slip_key: &str,
+    friction_key: &str,
+    slip: Option<f64>,
+    friction: Option<f64>,
+) -> Result<Option<f64>> {
+    let sk = format!("{table}.{slip_key}");
+    let fk = format!("{table}.{friction_key}");
+    match (slip, friction) {
+        (Some(_), Some(_)) => Err(cx.err(
+            &fk,
+            format!("give at most one of `{slip_key}` (1 or 0) and `{friction_key}` (C_w)"),
+        )),
+        (Some(s), None) if s == 1.0 => Ok(Some(0.0)),
+        (Some(s), None) if s == 0.0 => Ok(Some(f64::INFINITY)),
+        (Some(s), None) => Err(cx.err(
+            &sk,
+            format!(
+                "`{slip_key}` is 1 (free slip) or 0 (no slip), found {s}; a partly slipping \
+                 wall is `{friction_key}` = C_w >= 0, the wall stress tau_w = rho C_w |u_t| u_t \
+                 (docs/scenes.md; the old per-stage slip factor depended on the time step)"
+            ),
+        )),
+        (None, Some(c)) => Ok(Some(cx.range(&fk, c, 0.0, f64::INFINITY, false, true, "(C_w, dimensionless)")?)),
+        (None, None) => Ok(None),
+    }
 }

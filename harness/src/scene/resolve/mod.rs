@@ -91,7 +91,7 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
 
     let initial = initial::resolve_initial(&cx, raw.initial.as_ref(), &mesh_source, &mesh)?;
     let fluid = fluid::resolve_fluid(&cx, &raw.fluid, &initial)?;
-    let boundaries = boundary::resolve_boundaries(&cx, &raw.boundary, &mesh, fluid.wall_slip)?;
+    let boundaries = boundary::resolve_boundaries(&cx, &raw.boundary, &mesh, fluid.wall_friction)?;
     let particles = particles::resolve_particles(&cx, raw.particles.as_ref(), &locator)?;
     let dem = match (&raw.dem, particles.is_empty()) {
         (Some(d), false) => Some(particles::resolve_dem(&cx, d)?),

@@ -255,6 +255,7 @@ pub struct FluidCommonKeys {
     pub h_min: Option<f64>,
     pub h_min_relative: Option<f64>,
     pub wall_slip: Option<f64>,
+    pub wall_friction: Option<f64>,
     pub lumping: Option<f64>,
     pub lapidus: Option<f64>,
     pub courant: Option<f64>,
@@ -455,6 +456,7 @@ pub enum BoundaryKindKeys {
 #[serde(deny_unknown_fields)]
 pub struct WallKeys {
     pub slip: Option<f64>,
+    pub friction: Option<f64>,
 }
 
 /// `kind = "inflow"`.
