@@ -36,8 +36,16 @@ const END_S: f64 = 30.0;
 /// `cw` and Courant number `courant`.
 fn section(cw: f64, courant: f64) -> Vec<f64> {
     // Tags: ends (x = 0, x = L) 0, side walls (y = 0, y = W) 1.
-    let g = rect([0.0, LENGTH_M, 0.0, WIDTH_M], NX, NY, Diagonal::Alternating, [0, 0, 1, 1]);
-    let zb: Vec<f64> = (0..g.nodes()).map(|i| SLOPE * (LENGTH_M - g.x[i])).collect();
+    let g = rect(
+        [0.0, LENGTH_M, 0.0, WIDTH_M],
+        NX,
+        NY,
+        Diagonal::Alternating,
+        [0, 0, 1, 1],
+    );
+    let zb: Vec<f64> = (0..g.nodes())
+        .map(|i| SLOPE * (LENGTH_M - g.x[i]))
+        .collect();
     let rheo = Rheology::manning(1000.0, MANNING_N);
     let v_law = rheo.uniform_speed(DEPTH_M, SLOPE);
     let mut params = FluidParams::<f64> {
@@ -70,7 +78,10 @@ fn wall_friction_independent_of_courant() {
     let centre = reference[NY / 2];
     println!("Cr 0.25: {reference:?}");
     let ratio = reference[0] / centre;
-    assert!(ratio < 0.97, "the wall does not act: u_wall/u_centre = {ratio}");
+    assert!(
+        ratio < 0.97,
+        "the wall does not act: u_wall/u_centre = {ratio}"
+    );
     for courant in [0.5, 1.0] {
         let s = section(cw, courant);
         let worst = s

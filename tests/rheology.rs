@@ -294,3 +294,46 @@ fn bingham_sheet_is_the_exact_sheet_law() {
         assert!(paper.uniform_speed(h, slope) * h > q);
     }
 }
+
+/// Side walls of a narrow channel (docs/numerics.md §2.7): the bed-stress increment
+/// 2H(τy + 6μV/B)/B. Norms: a Newtonian sheet's uniform speed equals the closed form
+/// V = ρgS / (μ (3/H² + 12/B²)) to 1e-12 relative; a Bingham layer stops below the
+/// wall-raised yield depth τy/(ρgS − 2τy/B) (0.99× stops, 1.01× flows); and the implicit
+/// update is exact in the steady uniform flow with side walls (≤ 1e-9, Δt 1e-4…10 s).
+#[test]
+fn side_walls_uniform_flow() {
+    let (rho, mu, tau, b, slope) = (1410.0, 0.0362, 25.34, 0.19, 0.0699);
+    let mut n = Rheology::<f64>::newtonian(rho, mu, 0.0);
+    n.side_wall_width = b;
+    let h = 0.025;
+    let exact = rho * 9.81 * slope / (mu * (3.0 / (h * h) + 12.0 / (b * b)));
+    let v = n.uniform_speed(h, slope);
+    assert!(rel(v, exact) < 1e-12, "{v} vs {exact}");
+    let mut bi = Rheology::<f64>::bingham(rho, mu, tau, 0.0);
+    bi.side_wall_width = b;
+    let rg = rho * 9.81;
+    let h_stop = tau / (rg * slope - 2.0 * tau / b);
+    println!(
+        "Bingham yield depth with side walls {h_stop} m, without {} m",
+        tau / (rg * slope)
+    );
+    assert_eq!(bi.uniform_speed(0.99 * h_stop, slope), 0.0);
+    assert!(bi.uniform_speed(1.01 * h_stop, slope) > 0.0);
+    let mut sheet = Rheology::<f64>::bingham_sheet(rho, mu, tau, 0.0);
+    sheet.side_wall_width = b;
+    assert_eq!(sheet.uniform_speed(0.99 * h_stop, slope), 0.0);
+    for r in [n, bi, sheet] {
+        let h = 0.05;
+        let q = h * r.uniform_speed(h, slope);
+        assert!(q > 0.0);
+        for dt in [1e-4, 1e-2, 1.0, 10.0] {
+            let q_star = q + dt * 9.81 * h * slope;
+            let q_new = r.friction_factor(h, q_star, dt) * q_star;
+            assert!(
+                rel(q_new, q) <= 1e-9,
+                "{} dt={dt}: {q_new} vs {q}",
+                r.kind.name()
+            );
+        }
+    }
+}

@@ -154,6 +154,7 @@ fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
                 r.cross_mu_inf,
                 r.cross_kb,
                 r.gravity,
+                r.side_wall_width,
             ] {
                 f.f64(v);
             }
@@ -161,7 +162,7 @@ fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
         None => {
             f.u8(0);
             f.u8(0);
-            for _ in 0..8 {
+            for _ in 0..9 {
                 f.f64(0.0);
             }
         }

@@ -169,6 +169,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         cross_mu_inf: f(r.cross_mu_inf),
         cross_kb: f(r.cross_kb),
         gravity: f(r.gravity),
+        side_wall_width: f(r.side_wall_width),
     };
     let wall = BoundaryKind::Wall {
         friction: f(fp.wall_friction),

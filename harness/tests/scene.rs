@@ -47,7 +47,9 @@ fn exp2_resolves() {
     assert!(matches!(s.dem.as_ref().unwrap().stiffness, Stiffness::Constant { k_n } if k_n == 1e6));
     assert_eq!(s.probes.len(), 2);
     assert_eq!(s.boundaries.len(), 2);
-    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { friction } if friction == 0.0));
+    assert!(
+        matches!(s.boundaries[0].condition, BoundaryCondition::Wall { friction } if friction == 0.0)
+    );
     assert_eq!(s.run.precision, Precision::F64);
 }
 
@@ -289,7 +291,9 @@ fn strip_and_release_requirements() {
     let text = text.replace("h_min_relative = 0.01", "h_min = 1e-4")
         + "[[boundary]]\ntag = \"left\"\nkind = \"wall\"\nslip = 0.0\n";
     let s = Scene::from_toml(Path::new("ok.toml"), &text).unwrap();
-    assert!(matches!(s.boundaries[0].condition, BoundaryCondition::Wall { friction } if friction == f64::INFINITY));
+    assert!(
+        matches!(s.boundaries[0].condition, BoundaryCondition::Wall { friction } if friction == f64::INFINITY)
+    );
     assert_eq!(s.name, "ok");
 }
 

@@ -59,7 +59,7 @@ use crate::storage::Carve;
 /// The first 8 bytes of every image.
 pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
 /// The format version this kernel reads and the harness writes.
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
 
@@ -83,7 +83,7 @@ pub const FLAG_DEM: u8 = 1;
 pub const FLAG_TWO_WAY: u8 = 2;
 
 /// Bytes of the fluid section (fixed).
-pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 8 * 8 + MAX_TAGS * (1 + 8);
+pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 9 * 8 + MAX_TAGS * (1 + 8);
 /// Bytes of one forcing entry without its points.
 pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
 /// Bytes of one hydrograph point (t, Q, Cv).
@@ -742,7 +742,7 @@ impl<'a> Image<'a> {
         let has_rheo = r.u8()?;
         let at_kind = r.pos;
         let kind = r.u8()?;
-        let mut v = [0.0f64; 8];
+        let mut v = [0.0f64; 9];
         for x in v.iter_mut() {
             *x = r.f64()?;
         }
@@ -761,6 +761,7 @@ impl<'a> Image<'a> {
                 cross_mu_inf: f(v[5]),
                 cross_kb: f(v[6]),
                 gravity: f(v[7]),
+                side_wall_width: f(v[8]),
             }),
             _ => return bad("rheology flag must be 0 or 1", at),
         };

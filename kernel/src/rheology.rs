@@ -143,6 +143,10 @@ pub struct Rheology<R> {
     pub cross_kb: R,
     /// Gravity g, m/s².
     pub gravity: R,
+    /// Width B, m, of a narrow channel whose two side walls resist the flow
+    /// (docs/numerics.md §2.7); 0 = no side walls. Newtonian, Bingham and Bingham-sheet
+    /// laws only.
+    pub side_wall_width: R,
 }
 
 /// Largest number of Newton iterations of the Cross friction update. The iteration is
@@ -168,6 +172,7 @@ impl<R: Real> Rheology<R> {
             cross_mu_inf: viscosity,
             cross_kb: kb,
             gravity: R::from_f64(GRAVITY),
+            side_wall_width: R::ZERO,
         }
     }
 
@@ -232,6 +237,7 @@ impl<R: Real> Rheology<R> {
             (self.cross_mu_inf, "cross_mu_inf"),
             (self.cross_kb, "cross_kb"),
             (self.gravity, "gravity"),
+            (self.side_wall_width, "side_wall_width"),
         ];
         for (i, (v, name)) in fields.iter().enumerate() {
             if !v.is_finite() {
@@ -263,6 +269,17 @@ impl<R: Real> Rheology<R> {
             return Err(Error::BadParameter {
                 what: "viscosity",
                 expected: "a value > 0 Pa s (the bingham-sheet law needs a plastic viscosity)",
+            });
+        }
+        if self.side_wall_width > R::ZERO
+            && !matches!(
+                self.kind,
+                RheologyKind::Newtonian | RheologyKind::Bingham | RheologyKind::BinghamSheet
+            )
+        {
+            return Err(Error::BadParameter {
+                what: "side_wall_width",
+                expected: "side walls only with the newtonian, bingham or bingham-sheet law",
             });
         }
         if self.kind == RheologyKind::Cross && !(self.cross_mu0 > R::ZERO) {
@@ -397,7 +414,41 @@ impl<R: Real> Rheology<R> {
             R::ZERO
         };
         let turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
-        yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent
+        let slope = yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent;
+        if self.side_wall_width > R::ZERO {
+            slope + self.side_wall_stress(h, speed) / (rg * h)
+        } else {
+            slope
+        }
+    }
+
+    /// The linear sink of the side walls' viscous stress, `12μ/(ρB²)`, 1/s (the stress
+    /// 12μs/B² per ρ for the unit discharge s; docs/numerics.md §2.7); 0 without them.
+    #[inline]
+    fn side_wall_linear(&self) -> R {
+        let b = self.side_wall_width;
+        if b > R::ZERO {
+            R::from_f64(12.0) * self.viscosity / (self.density * b * b)
+        } else {
+            R::ZERO
+        }
+    }
+
+    /// The bed-stress increment of the two side walls of a channel of width B,
+    /// `2H τ_wall / B` with `τ_wall = τy + 6μV/B`, Pa (docs/numerics.md §2.7); 0 without
+    /// side walls.
+    pub fn side_wall_stress(&self, h: R, speed: R) -> R {
+        let b = self.side_wall_width;
+        if !(b > R::ZERO) {
+            return R::ZERO;
+        }
+        let ty = if self.has_yield() {
+            self.yield_stress
+        } else {
+            R::ZERO
+        };
+        let tau_wall = ty + R::from_f64(6.0) * self.viscosity * speed / b;
+        R::from_f64(2.0) * h * tau_wall / b
     }
 
     /// Bed shear stress τ_b = ρ g H S_f, Pa.
@@ -433,7 +484,14 @@ impl<R: Real> Rheology<R> {
         }
         // Yield stress: the impulse Δt τy/ρ can cancel the momentum but not reverse it.
         let r = if self.has_yield() {
-            s_star - dt * self.yield_stress / self.density
+            let b = self.side_wall_width;
+            let ty = if b > R::ZERO {
+                // The side walls' yield stress over the wetted height, 2Hτy/B (§2.7).
+                self.yield_stress + R::from_f64(2.0) * h * self.yield_stress / b
+            } else {
+                self.yield_stress
+            };
+            s_star - dt * ty / self.density
         } else {
             s_star
         };
@@ -450,11 +508,14 @@ impl<R: Real> Rheology<R> {
         }
         let s = match self.kind {
             RheologyKind::Manning | RheologyKind::Newtonian | RheologyKind::Bingham => {
-                let c1 = if self.kind == RheologyKind::Manning {
+                let mut c1 = if self.kind == RheologyKind::Manning {
                     R::ZERO
                 } else {
                     R::from_f64(3.0) * self.viscosity / (self.density * h * h)
                 };
+                if self.side_wall_width > R::ZERO {
+                    c1 += self.side_wall_linear();
+                }
                 // s (1 + Δt c1) + Δt c2 s² = r: the positive root in the cancellation-free
                 // form 2r / (b + sqrt(b² + 4 a r)). Overflow to ∞ gives s = 0, not NaN.
                 let b = R::ONE + dt * c1;
@@ -463,7 +524,7 @@ impl<R: Real> Rheology<R> {
                 two * r / (b + (b * b + R::from_f64(4.0) * a * r).sqrt())
             }
             RheologyKind::Cross => self.cross_root(h, r, dt, c2),
-            RheologyKind::BinghamSheet => self.sheet_root(h, r, dt, c2),
+            RheologyKind::BinghamSheet => self.sheet_root(h, r, dt, c2, self.side_wall_linear()),
         };
         let f = s / s_star;
         if f.is_finite() {
@@ -476,7 +537,7 @@ impl<R: Real> Rheology<R> {
     /// Root of `s + Δt D(s) = r` for the exact Bingham sheet, solved for the excess bed
     /// stress δ = τ − τy (in which the discharge `s = H V(δ)` is explicit): `g(δ) = s(δ) +
     /// Δt[δ/ρ + c2 s(δ)²] − r` increases from `−r` at `δ = 0` and is positive at `δ = ρ r/Δt`.
-    fn sheet_root(&self, h: R, r: R, dt: R, c2: R) -> R {
+    fn sheet_root(&self, h: R, r: R, dt: R, c2: R, c1: R) -> R {
         let rho = self.density;
         let hi = rho * r / dt;
         if !hi.is_finite() {
@@ -489,8 +550,8 @@ impl<R: Real> Rheology<R> {
         let delta = Self::bracketed(R::ZERO, hi, x0, |delta| {
             let (v, dv) = self.sheet_speed(h, delta);
             let s = h * v;
-            let g = s + dt * (delta / rho + c2 * s * s) - r;
-            let dg = h * dv * (R::ONE + two * dt * c2 * s) + dt / rho;
+            let g = s + dt * (delta / rho + c1 * s + c2 * s * s) - r;
+            let dg = h * dv * (R::ONE + dt * c1 + two * dt * c2 * s) + dt / rho;
             (g, dg)
         });
         let (v, _) = self.sheet_speed(h, delta);
@@ -567,7 +628,11 @@ impl<R: Real> Rheology<R> {
         } else {
             0.0
         };
-        let s_rest = tau_y / (rg * h);
+        let mut s_rest = tau_y / (rg * h);
+        let b = self.side_wall_width.to_f64();
+        if b > 0.0 {
+            s_rest += 2.0 * tau_y / (rg * b);
+        }
         if slope <= s_rest {
             return 0.0;
         }
@@ -606,6 +671,7 @@ impl<R: Real> Rheology<R> {
             cross_mu_inf: self.cross_mu_inf.to_f64(),
             cross_kb: self.cross_kb.to_f64(),
             gravity: self.gravity.to_f64(),
+            side_wall_width: self.side_wall_width.to_f64(),
         }
     }
 

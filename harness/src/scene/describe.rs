@@ -59,7 +59,9 @@ impl Scene {
             let bc = self.boundaries.iter().find(|b| b.tag == tag).map_or(
                 "wall (default)".to_string(),
                 |b| match &b.condition {
-                    BoundaryCondition::Wall { friction } => format!("wall, friction C_w {friction}"),
+                    BoundaryCondition::Wall { friction } => {
+                        format!("wall, friction C_w {friction}")
+                    }
                     BoundaryCondition::Inflow { hydrograph, .. } => {
                         format!(
                             "inflow, {:.6e} m^3 over {} samples",

@@ -71,14 +71,8 @@ pub(super) trait MomentumTransfer {
     /// depth `hn`, m, after the implicit bed and wall friction of a stage of length
     /// `adt`, s, of the predicted `s = (sx, sy)` (through [`friction`]; `wall` is the node's wall sink coefficient, 1/m),
     /// with the thin-node speed cap `cap`, m/s.
-    fn velocity<R: Real>(
-        law: &NodeLaw<'_, R>,
-        hn: R,
-        s: (R, R),
-        adt: R,
-        wall: R,
-        cap: R,
-    ) -> (R, R);
+    fn velocity<R: Real>(law: &NodeLaw<'_, R>, hn: R, s: (R, R), adt: R, wall: R, cap: R)
+        -> (R, R);
 }
 
 /// q = Hu on the limited mass transfers with the central face velocity (the default).

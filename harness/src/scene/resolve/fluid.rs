@@ -54,6 +54,26 @@ pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) ->
         }
     };
     rheology.gravity = gravity;
+    if let Some(sw) = &c.side_walls {
+        if !matches!(
+            kind,
+            RheologyKind::Newtonian | RheologyKind::Bingham | RheologyKind::BinghamSheet
+        ) {
+            return Err(cx.err(
+                "fluid.side_walls",
+                "side walls are modelled for rheology = \"newtonian\", \"bingham\" or \"bingham-sheet\" only (docs/numerics.md §2.7)",
+            ));
+        }
+        rheology.side_wall_width = cx.range(
+            "fluid.side_walls.width_m",
+            sw.width_m,
+            0.0,
+            1e4,
+            true,
+            true,
+            "m",
+        )?;
+    }
     if let Some(ck) = f.law.cross() {
         cross_parameters(cx, ck, yield_stress, &mut rheology)?;
     }
@@ -299,7 +319,15 @@ pub(super) fn wall_law(
                  (docs/scenes.md; the old per-stage slip factor depended on the time step)"
             ),
         )),
-        (None, Some(c)) => Ok(Some(cx.range(&fk, c, 0.0, f64::INFINITY, false, true, "(C_w, dimensionless)")?)),
+        (None, Some(c)) => Ok(Some(cx.range(
+            &fk,
+            c,
+            0.0,
+            f64::INFINITY,
+            false,
+            true,
+            "(C_w, dimensionless)",
+        )?)),
         (None, None) => Ok(None),
     }
 }

@@ -256,10 +256,18 @@ pub struct FluidCommonKeys {
     pub h_min_relative: Option<f64>,
     pub wall_slip: Option<f64>,
     pub wall_friction: Option<f64>,
+    pub side_walls: Option<SideWallKeys>,
     pub lumping: Option<f64>,
     pub lapidus: Option<f64>,
     pub courant: Option<f64>,
     pub momentum: Option<MomentumName>,
+}
+
+/// `side_walls = { width_m = … }`: the side-wall resistance of a narrow channel.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SideWallKeys {
+    pub width_m: f64,
 }
 
 /// `rheology`, with the keys of its law.
