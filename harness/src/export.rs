@@ -155,6 +155,7 @@ fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
                 r.cross_kb,
                 r.gravity,
                 r.side_wall_width,
+                r.chezy_c,
             ] {
                 f.f64(v);
             }
@@ -162,7 +163,7 @@ fn fluid_section(scene: &Scene, tags: &TagMap) -> W {
         None => {
             f.u8(0);
             f.u8(0);
-            for _ in 0..9 {
+            for _ in 0..10 {
                 f.f64(0.0);
             }
         }

@@ -170,6 +170,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         cross_kb: f(r.cross_kb),
         gravity: f(r.gravity),
         side_wall_width: f(r.side_wall_width),
+        chezy_c: f(r.chezy_c),
     };
     let wall = BoundaryKind::Wall {
         friction: f(fp.wall_friction),

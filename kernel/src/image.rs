@@ -83,7 +83,7 @@ pub const FLAG_DEM: u8 = 1;
 pub const FLAG_TWO_WAY: u8 = 2;
 
 /// Bytes of the fluid section (fixed).
-pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 9 * 8 + MAX_TAGS * (1 + 8);
+pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 10 * 8 + MAX_TAGS * (1 + 8);
 /// Bytes of one forcing entry without its points.
 pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
 /// Bytes of one hydrograph point (t, Q, Cv).
@@ -153,6 +153,8 @@ pub mod code {
     pub const RHEOLOGY_CROSS: u8 = 3;
     /// [`RheologyKind::BinghamSheet`].
     pub const RHEOLOGY_BINGHAM_SHEET: u8 = 4;
+    /// [`RheologyKind::Chezy`].
+    pub const RHEOLOGY_CHEZY: u8 = 5;
 
     /// [`BoundaryKind::Wall`] with a finite friction coefficient (value: C_w).
     pub const BOUNDARY_WALL: u8 = 0;
@@ -207,6 +209,7 @@ pub mod code {
             RheologyKind::Bingham => RHEOLOGY_BINGHAM,
             RheologyKind::Cross => RHEOLOGY_CROSS,
             RheologyKind::BinghamSheet => RHEOLOGY_BINGHAM_SHEET,
+            RheologyKind::Chezy => RHEOLOGY_CHEZY,
         }
     }
 
@@ -218,6 +221,7 @@ pub mod code {
             RHEOLOGY_BINGHAM => RheologyKind::Bingham,
             RHEOLOGY_CROSS => RheologyKind::Cross,
             RHEOLOGY_BINGHAM_SHEET => RheologyKind::BinghamSheet,
+            RHEOLOGY_CHEZY => RheologyKind::Chezy,
             _ => return None,
         })
     }
@@ -742,7 +746,7 @@ impl<'a> Image<'a> {
         let has_rheo = r.u8()?;
         let at_kind = r.pos;
         let kind = r.u8()?;
-        let mut v = [0.0f64; 9];
+        let mut v = [0.0f64; 10];
         for x in v.iter_mut() {
             *x = r.f64()?;
         }
@@ -762,6 +766,7 @@ impl<'a> Image<'a> {
                 cross_kb: f(v[6]),
                 gravity: f(v[7]),
                 side_wall_width: f(v[8]),
+                chezy_c: f(v[9]),
             }),
             _ => return bad("rheology flag must be 0 or 1", at),
         };
@@ -1151,12 +1156,16 @@ mod tests {
             RheologyKind::Bingham,
             RheologyKind::Cross,
             RheologyKind::BinghamSheet,
+            RheologyKind::Chezy,
         ];
         for k in kinds {
             assert_eq!(code::rheology_kind(code::rheology_code(k)), Some(k));
         }
         for b in [
             BoundaryKind::Wall { friction: 0.25 },
+            BoundaryKind::Wall {
+                friction: f64::INFINITY,
+            },
             BoundaryKind::Inflow,
             BoundaryKind::Outflow,
             BoundaryKind::Stage,
@@ -1193,7 +1202,7 @@ mod tests {
             seen[c] = true;
         }
         assert_eq!(code::momentum_form(3), None);
-        assert_eq!(code::rheology_kind(5), None);
+        assert_eq!(code::rheology_kind(6), None);
         assert_eq!(code::boundary_kind(4, 0.0), None);
         assert_eq!(code::drag_law(4, 0.0, 0.0), None);
         assert_eq!(code::stiffness(2, 0.0), None);

@@ -14,7 +14,8 @@
 //!
 //! | kind | `S_f(H, V)` | source |
 //! |---|---|---|
-//! | [`RheologyKind::Manning`] | `n² V² / H^{4/3}` | Manning |
+//! | [`RheologyKind::Manning`] | `n² V² / H^{4/3}` (n = 0: frictionless) | Manning |
+//! | [`RheologyKind::Chezy`] | `V² / (C² H) + n² V² / H^{4/3}` | Chézy |
 //! | [`RheologyKind::Newtonian`] | `3 μ V / (ρ g H²) + n² V² / H^{4/3}` | laminar sheet + Manning |
 //! | [`RheologyKind::Bingham`] | `τy / (ρ g H) + 3 μ V / (ρ g H²) + n² V² / H^{4/3}` | paper eq 5-6 (O'Brien & Julien 1985) |
 //! | [`RheologyKind::Cross`] | `μ_eff(γ̇) γ̇ / (ρ g H) + n² V² / H^{4/3}`, `γ̇ = 3V/H` | paper eqs 9-11 |
@@ -95,8 +96,10 @@ impl ConcentrationLaw {
 /// Which friction law the fluid obeys.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum RheologyKind {
-    /// Turbulent Manning friction only (clear water).
+    /// Turbulent Manning friction only (clear water); frictionless with n = 0.
     Manning,
+    /// Turbulent Chézy friction `S_f = V²/(C² H)` (clear water), plus Manning.
+    Chezy,
     /// Laminar Newtonian sheet plus Manning.
     Newtonian,
     /// Bingham plastic plus Manning (paper eqs 5-6).
@@ -114,6 +117,7 @@ impl RheologyKind {
     pub fn name(self) -> &'static str {
         match self {
             RheologyKind::Manning => "manning",
+            RheologyKind::Chezy => "chezy",
             RheologyKind::Newtonian => "newtonian",
             RheologyKind::Bingham => "bingham",
             RheologyKind::Cross => "cross",
@@ -135,6 +139,8 @@ pub struct Rheology<R> {
     pub yield_stress: R,
     /// Manning roughness n, s/m^{1/3}; 0 disables the turbulent term.
     pub manning_n: R,
+    /// Chézy coefficient C, m^{1/2}/s, of [`RheologyKind::Chezy`] (0 for every other law).
+    pub chezy_c: R,
     /// Cross zero-shear viscosity μ0, Pa·s (default 1000 μ, paper eq 11b).
     pub cross_mu0: R,
     /// Cross infinite-shear viscosity μ∞, Pa·s (default μ).
@@ -168,6 +174,7 @@ impl<R: Real> Rheology<R> {
             viscosity,
             yield_stress,
             manning_n,
+            chezy_c: R::ZERO,
             cross_mu0: mu0,
             cross_mu_inf: viscosity,
             cross_kb: kb,
@@ -179,6 +186,14 @@ impl<R: Real> Rheology<R> {
     /// Manning friction only; `density` only scales reported stresses.
     pub fn manning(density: R, manning_n: R) -> Self {
         Self::base(RheologyKind::Manning, density, R::ZERO, R::ZERO, manning_n)
+    }
+
+    /// Chézy friction of coefficient `chezy_c`, m^{1/2}/s; `density` only scales reported
+    /// stresses.
+    pub fn chezy(density: R, chezy_c: R) -> Self {
+        let mut r = Self::base(RheologyKind::Chezy, density, R::ZERO, R::ZERO, R::ZERO);
+        r.chezy_c = chezy_c;
+        r
     }
 
     /// Laminar Newtonian plus Manning.
@@ -233,6 +248,7 @@ impl<R: Real> Rheology<R> {
             (self.viscosity, "viscosity"),
             (self.yield_stress, "yield_stress"),
             (self.manning_n, "manning_n"),
+            (self.chezy_c, "chezy_c"),
             (self.cross_mu0, "cross_mu0"),
             (self.cross_mu_inf, "cross_mu_inf"),
             (self.cross_kb, "cross_kb"),
@@ -269,6 +285,12 @@ impl<R: Real> Rheology<R> {
             return Err(Error::BadParameter {
                 what: "viscosity",
                 expected: "a value > 0 Pa s (the bingham-sheet law needs a plastic viscosity)",
+            });
+        }
+        if (self.kind == RheologyKind::Chezy) != (self.chezy_c > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "chezy_c",
+                expected: "a value > 0 m^0.5/s for the chezy law, 0 for every other law",
             });
         }
         if self.side_wall_width > R::ZERO
@@ -384,7 +406,7 @@ impl<R: Real> Rheology<R> {
     #[inline]
     fn viscous_stress(&self, h: R, speed: R) -> R {
         match self.kind {
-            RheologyKind::Manning => R::ZERO,
+            RheologyKind::Manning | RheologyKind::Chezy => R::ZERO,
             RheologyKind::Newtonian | RheologyKind::Bingham => {
                 R::from_f64(3.0) * self.viscosity * speed / h
             }
@@ -413,7 +435,10 @@ impl<R: Real> Rheology<R> {
         } else {
             R::ZERO
         };
-        let turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
+        let mut turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
+        if self.chezy_c > R::ZERO {
+            turbulent += speed * speed / (self.chezy_c * self.chezy_c * h);
+        }
         let slope = yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent;
         if self.side_wall_width > R::ZERO {
             slope + self.side_wall_stress(h, speed) / (rg * h)
@@ -503,12 +528,19 @@ impl<R: Real> Rheology<R> {
         } else {
             R::ZERO
         };
+        if self.chezy_c > R::ZERO {
+            // g H S_f = g s² / (C² H²) for the unit discharge s.
+            c2 += self.gravity / (self.chezy_c * self.chezy_c * h * h);
+        }
         if c_extra > R::ZERO {
             c2 += c_extra;
         }
         let s = match self.kind {
-            RheologyKind::Manning | RheologyKind::Newtonian | RheologyKind::Bingham => {
-                let mut c1 = if self.kind == RheologyKind::Manning {
+            RheologyKind::Manning
+            | RheologyKind::Chezy
+            | RheologyKind::Newtonian
+            | RheologyKind::Bingham => {
+                let mut c1 = if matches!(self.kind, RheologyKind::Manning | RheologyKind::Chezy) {
                     R::ZERO
                 } else {
                     R::from_f64(3.0) * self.viscosity / (self.density * h * h)
@@ -667,6 +699,7 @@ impl<R: Real> Rheology<R> {
             viscosity: self.viscosity.to_f64(),
             yield_stress: self.yield_stress.to_f64(),
             manning_n: self.manning_n.to_f64(),
+            chezy_c: self.chezy_c.to_f64(),
             cross_mu0: self.cross_mu0.to_f64(),
             cross_mu_inf: self.cross_mu_inf.to_f64(),
             cross_kb: self.cross_kb.to_f64(),

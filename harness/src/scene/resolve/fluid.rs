@@ -31,15 +31,40 @@ pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) ->
         true,
         "m/s^2",
     )?;
-    if kind == RheologyKind::Manning && !(manning_n > 0.0) {
+    let frictionless = matches!(f.law, LawKeys::None);
+    if frictionless && manning_n > 0.0 {
         return Err(cx.err(
             "fluid.manning_n",
-            "rheology = \"manning\" needs manning_n > 0",
+            "rheology = \"none\" is frictionless: give no manning_n, or use rheology = \"manning\"",
+        ));
+    }
+    if kind == RheologyKind::Manning && !frictionless && !(manning_n > 0.0) {
+        return Err(cx.err(
+            "fluid.manning_n",
+            "rheology = \"manning\" needs manning_n > 0 (a frictionless fluid is rheology = \"none\")",
         ));
     }
     let (viscosity, yield_stress) = properties(cx, &f.law)?;
     let mut rheology = match kind {
         RheologyKind::Manning => Rheology::manning(density, manning_n),
+        RheologyKind::Chezy => {
+            let c = match &f.law {
+                LawKeys::Chezy(k) => k.chezy_c,
+                _ => None,
+            }
+            .ok_or_else(|| {
+                cx.err(
+                    "fluid.chezy_c",
+                    "rheology = \"chezy\" needs chezy_c (C, m^0.5/s)",
+                )
+            })?;
+            let mut r = Rheology::chezy(
+                density,
+                cx.range("fluid.chezy_c", c, 0.0, 1e4, true, true, "m^0.5/s")?,
+            );
+            r.manning_n = manning_n;
+            r
+        }
         RheologyKind::Newtonian => Rheology::newtonian(density, viscosity, manning_n),
         RheologyKind::Bingham => Rheology::bingham(density, viscosity, yield_stress, manning_n),
         RheologyKind::Cross => Rheology::cross(density, viscosity, yield_stress, manning_n),

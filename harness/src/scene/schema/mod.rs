@@ -272,7 +272,10 @@ pub struct SideWallKeys {
 
 /// `rheology`, with the keys of its law.
 pub enum LawKeys {
+    /// Frictionless: Manning with n = 0.
+    None,
     Manning,
+    Chezy(ChezyKeys),
     Newtonian(ViscousKeys),
     Bingham(ViscousKeys, PlasticKeys),
     Cross(ViscousKeys, PlasticKeys, CrossKeys),
@@ -282,7 +285,9 @@ pub enum LawKeys {
 #[derive(Deserialize)]
 #[serde(rename_all = "lowercase")]
 enum RheologyName {
+    None,
     Manning,
+    Chezy,
     Newtonian,
     Bingham,
     Cross,
@@ -307,6 +312,13 @@ pub struct PlasticKeys {
     pub yield_stress: Option<f64>,
     pub alpha2: Option<f64>,
     pub beta2: Option<f64>,
+}
+
+/// The Chézy law's coefficient.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChezyKeys {
+    pub chezy_c: Option<f64>,
 }
 
 /// The Cross law's own parameters (paper eq 11b).
@@ -342,7 +354,8 @@ impl LawKeys {
     /// The kernel's friction law of these keys.
     pub fn kind(&self) -> RheologyKind {
         match self {
-            LawKeys::Manning => RheologyKind::Manning,
+            LawKeys::None | LawKeys::Manning => RheologyKind::Manning,
+            LawKeys::Chezy(_) => RheologyKind::Chezy,
             LawKeys::Newtonian(_) => RheologyKind::Newtonian,
             LawKeys::Bingham(..) => RheologyKind::Bingham,
             LawKeys::Cross(..) => RheologyKind::Cross,
@@ -353,7 +366,7 @@ impl LawKeys {
     /// The viscosity keys (every law but Manning).
     pub fn viscous(&self) -> Option<&ViscousKeys> {
         match self {
-            LawKeys::Manning => None,
+            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) => None,
             LawKeys::Newtonian(v)
             | LawKeys::Bingham(v, _)
             | LawKeys::Cross(v, ..)
@@ -364,7 +377,7 @@ impl LawKeys {
     /// The yield-stress keys (the plastic laws).
     pub fn plastic(&self) -> Option<&PlasticKeys> {
         match self {
-            LawKeys::Manning | LawKeys::Newtonian(_) => None,
+            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) | LawKeys::Newtonian(_) => None,
             LawKeys::Bingham(_, p) | LawKeys::Cross(_, p, _) | LawKeys::BinghamSheet(_, p) => {
                 Some(p)
             }
@@ -385,10 +398,15 @@ impl FluidKeys {
         let name = t.kind::<RheologyName>("rheology")?;
         let common = t.take::<FluidCommonKeys>()?;
         let law = match name {
+            RheologyName::None => {
+                t.rest::<NoKeys>()?;
+                LawKeys::None
+            }
             RheologyName::Manning => {
                 t.rest::<NoKeys>()?;
                 LawKeys::Manning
             }
+            RheologyName::Chezy => LawKeys::Chezy(t.rest()?),
             RheologyName::Newtonian => LawKeys::Newtonian(t.rest()?),
             RheologyName::Bingham => LawKeys::Bingham(t.take()?, t.rest()?),
             RheologyName::Cross => LawKeys::Cross(t.take()?, t.take()?, t.rest()?),
