@@ -334,8 +334,8 @@ pub(super) fn wall_law(
             &fk,
             format!("give at most one of `{slip_key}` (1 or 0) and `{friction_key}` (C_w)"),
         )),
-        (Some(s), None) if s == 1.0 => Ok(Some(0.0)),
-        (Some(s), None) if s == 0.0 => Ok(Some(f64::INFINITY)),
+        (Some(1.0), None) => Ok(Some(0.0)),
+        (Some(0.0), None) => Ok(Some(f64::INFINITY)),
         (Some(s), None) => Err(cx.err(
             &sk,
             format!(
