@@ -119,19 +119,10 @@ fn exp2_short_physics() {
         assert!(q.x > x0 + 0.05, "sphere {} has not moved: {q:?}", q.id);
         assert!(q.state != "exited", "{q:?}");
     }
-    for row in [0..7, 7..14] {
-        let r: Vec<&cases::Particle> = p.iter().filter(|q| row.contains(&q.id)).collect();
-        let centre = r.iter().find(|q| q.id % 7 == 3).unwrap().x;
-        let walls = r
-            .iter()
-            .filter(|q| q.id % 7 == 0 || q.id % 7 == 6)
-            .map(|q| q.x)
-            .fold(f64::MIN, f64::max);
-        assert!(
-            centre > walls,
-            "centre {centre} m not ahead of the wall spheres {walls} m"
-        );
-    }
+    // The scene's walls are free-slip: the depth-averaged flow has no profile across the
+    // channel that would make the wall spheres lag the central ones (that lag came from a
+    // per-stage slip factor whose effect depended on the time step; a frictional wall is
+    // now `wall_friction`, which these scenes do not state).
     let _ = std::fs::remove_dir_all(&dir);
 }
 
