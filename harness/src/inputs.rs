@@ -324,3 +324,106 @@ pub fn read_particles(path: &Path) -> Result<Vec<ParticleRecord>> {
     }
     Ok(out)
 }
+
+/// Where a row of a nodal initial-state CSV applies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NodeAt {
+    /// The node of this index (column `node`).
+    Index(usize),
+    /// The node at these coordinates, m (columns `x`, `y`).
+    Point(f64, f64),
+}
+
+/// One row of a nodal initial-state CSV.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InitialNodeRow {
+    /// The node, by index or position.
+    pub at: NodeAt,
+    /// Depth h (m), or the free-surface elevation η (m) when `is_stage`.
+    pub value: f64,
+    /// Whether `value` is η (column `eta`) rather than h (column `h`).
+    pub is_stage: bool,
+    /// Velocity (u, v), m/s (0 where the file has no such column).
+    pub velocity: [f64; 2],
+    /// The row's line in the file.
+    pub line: usize,
+}
+
+/// Reads a nodal initial-state CSV: a header naming `node` or `x,y`, exactly one of `h`
+/// (depth, m) and `eta` (free-surface elevation, m), and optionally `u`, `v` (m/s), in
+/// any order.
+pub fn read_initial_nodes(path: &Path) -> Result<Vec<InitialNodeRow>> {
+    let mut rd = reader(path)?;
+    let head: Vec<String> = rd
+        .headers()
+        .map_err(|e| csv_err(path, &e))?
+        .iter()
+        .map(|h| h.to_ascii_lowercase())
+        .collect();
+    let col = |name: &str| head.iter().position(|h| h == name);
+    let bad_head = |why: &str| {
+        InputError::line(
+            path,
+            1,
+            format!(
+                "{why}: the header names `node` or `x,y`, one of `h` or `eta`, and optionally `u`, `v`; found `{}`",
+                head.join(",")
+            ),
+        )
+    };
+    for h in &head {
+        if !["node", "x", "y", "h", "eta", "u", "v"].contains(&h.as_str()) {
+            return Err(bad_head(&format!("unknown column `{h}`")));
+        }
+    }
+    let (node, x, y) = (col("node"), col("x"), col("y"));
+    if node.is_some() == (x.is_some() || y.is_some()) || x.is_some() != y.is_some() {
+        return Err(bad_head("give either `node` or both `x` and `y`"));
+    }
+    let (value, is_stage) = match (col("h"), col("eta")) {
+        (Some(c), None) => (c, false),
+        (None, Some(c)) => (c, true),
+        _ => return Err(bad_head("give exactly one of `h` and `eta`")),
+    };
+    let (cu, cv) = (col("u"), col("v"));
+    let mut rows = Vec::new();
+    for rec in rd.records() {
+        let rec = rec.map_err(|e| csv_err(path, &e))?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let at = match (node, x, y) {
+            (Some(c), _, _) => {
+                let raw = &rec[c];
+                NodeAt::Index(raw.parse::<usize>().map_err(|_| {
+                    InputError::line(
+                        path,
+                        line,
+                        format!("column `node`: expected a node index >= 0, found `{raw}`"),
+                    )
+                })?)
+            }
+            (None, Some(cx), Some(cy)) => NodeAt::Point(
+                cell(path, line, "x", &rec[cx])?,
+                cell(path, line, "y", &rec[cy])?,
+            ),
+            _ => return Err(bad_head("give either `node` or both `x` and `y`")),
+        };
+        let name = if is_stage { "eta" } else { "h" };
+        let v = cell(path, line, name, &rec[value])?;
+        if !is_stage && v < 0.0 {
+            return Err(InputError::line(
+                path,
+                line,
+                format!("column `h`: a depth must be >= 0 m, found {v}"),
+            ));
+        }
+        let vel = |c: Option<usize>, n: &str| c.map_or(Ok(0.0), |c| cell(path, line, n, &rec[c]));
+        rows.push(InitialNodeRow {
+            at,
+            value: v,
+            is_stage,
+            velocity: [vel(cu, "u")?, vel(cv, "v")?],
+            line,
+        });
+    }
+    Ok(rows)
+}

@@ -3,10 +3,12 @@
 
 use super::Ctx;
 use crate::error::Result;
+use crate::inputs::{read_initial_nodes, NodeAt};
 use crate::mesh_io::generate::{FlumeParams, ReleaseLevel};
 use crate::mesh_io::HostMesh;
-use crate::scene::schema::{InitialKeys, RegionKeys, ReleaseKeys};
+use crate::scene::schema::{InitialGridKeys, InitialKeys, RegionKeys, ReleaseKeys};
 use crate::scene::{InitialState, MeshSource, ReleaseFit};
+use crate::topo::read_asc;
 
 /// The initial state: dry and at rest, then the regions in file order, then the release.
 pub(super) fn resolve_initial(
@@ -25,6 +27,12 @@ pub(super) fn resolve_initial(
         release: None,
     };
     if let Some(init) = init {
+        if let Some(g) = &init.grid {
+            apply_grid(cx, g, mesh, &mut st)?;
+        }
+        if let Some(f) = &init.nodes_csv {
+            apply_nodes_csv(cx, f, mesh, &mut st)?;
+        }
         for (k, r) in init.region.iter().enumerate() {
             apply_region(cx, &format!("initial.region[{k}]"), r, mesh, &mut st)?;
         }
@@ -43,6 +51,87 @@ pub(super) fn resolve_initial(
         st.volume += tri.iter().map(|&i| a * st.h[i as usize]).sum::<f64>();
     }
     Ok(st)
+}
+
+/// `[initial.grid]`: every node's depth (or stage, depth max(0, η − z)) and velocity from
+/// ESRI ASCII grids, interpolated bilinearly between cell centres (the topography's
+/// reader and sampler).
+fn apply_grid(
+    cx: &Ctx<'_>,
+    g: &InitialGridKeys,
+    mesh: &HostMesh,
+    st: &mut InitialState,
+) -> Result<()> {
+    let (key, file, is_stage) = match (&g.depth, &g.stage) {
+        (Some(f), None) => ("initial.grid.depth", f, false),
+        (None, Some(f)) => ("initial.grid.stage", f, true),
+        _ => {
+            return Err(cx.err(
+                "initial.grid",
+                "give exactly one of `depth` and `stage` (ESRI ASCII grids, m)",
+            ))
+        }
+    };
+    let sample = |key: &str, file: &str| -> Result<Vec<f64>> {
+        let grid = read_asc(&cx.path(file))?;
+        (0..mesh.node_count())
+            .map(|i| {
+                grid.sample(mesh.x[i], mesh.y[i]).map_err(|m| {
+                    cx.err(
+                        key,
+                        format!("node {i} at ({}, {}): {m}", mesh.x[i], mesh.y[i]),
+                    )
+                })
+            })
+            .collect()
+    };
+    let values = sample(key, file)?;
+    for (i, &v) in values.iter().enumerate() {
+        st.h[i] = if is_stage {
+            (v - mesh.z[i]).max(0.0)
+        } else if v >= 0.0 {
+            v
+        } else {
+            return Err(cx.err(key, format!("node {i}: a depth must be >= 0 m, found {v}")));
+        };
+    }
+    if let Some(f) = &g.u {
+        st.u = sample("initial.grid.u", f)?;
+    }
+    if let Some(f) = &g.v {
+        st.v = sample("initial.grid.v", f)?;
+    }
+    Ok(())
+}
+
+/// `initial.nodes_csv`: the depth (or stage) and velocity of the nodes the CSV lists,
+/// by index or by coordinates (matched to 1e-9 m × (1 + |x| + |y|)).
+fn apply_nodes_csv(cx: &Ctx<'_>, file: &str, mesh: &HostMesh, st: &mut InitialState) -> Result<()> {
+    let path = cx.path(file);
+    let n = mesh.node_count();
+    for row in read_initial_nodes(&path)? {
+        let at_line = |msg: String| crate::error::InputError::line(&path, row.line, msg);
+        let i = match row.at {
+            NodeAt::Index(i) if i < n => i,
+            NodeAt::Index(i) => {
+                return Err(at_line(format!("node {i} is not on the mesh ({n} nodes)")))
+            }
+            NodeAt::Point(x, y) => {
+                let tol = 1e-9 * (1.0 + x.abs() + y.abs());
+                (0..n)
+                    .find(|&k| (mesh.x[k] - x).abs() <= tol && (mesh.y[k] - y).abs() <= tol)
+                    .ok_or_else(|| at_line(format!("no mesh node at ({x}, {y})")))?
+            }
+        };
+        st.h[i] = if row.is_stage {
+            (row.value - mesh.z[i]).max(0.0)
+        } else {
+            row.value
+        };
+        st.u[i] = row.velocity[0];
+        st.v[i] = row.velocity[1];
+    }
+    Ok(())
 }
 
 /// How a region sets the depth of its nodes.

@@ -422,9 +422,21 @@ impl FluidKeys {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialKeys {
+    pub grid: Option<InitialGridKeys>,
+    pub nodes_csv: Option<String>,
     #[serde(default)]
     pub region: Vec<RegionKeys>,
     pub release: Option<ReleaseKeys>,
+}
+
+/// `[initial.grid]`: ESRI ASCII grids of the depth or the stage, and of the velocity.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialGridKeys {
+    pub depth: Option<String>,
+    pub stage: Option<String>,
+    pub u: Option<String>,
+    pub v: Option<String>,
 }
 
 /// `[[initial.region]]`.
