@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | `case_goldens_match_bit_exactly` | `exp1_short`, `exp2_short`, `caraballeda_short` | every golden CSV cell equal bit for bit |
 //! | `exp1_short_physics` | `exp1_short` (1.5 s) | volume error < 1e-12; max speed non-increasing from 0.4 s on (after the dam-break surge); front advances monotonically and stays on the channel |
-//! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream; the central spheres of each row are ahead of that row's wall spheres |
+//! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream, none exited (free-slip walls: no wall-sphere lag is asserted) |
 //! | `caraballeda_short_physics` | `caraballeda_short` (4 min, 2 × 20 boulders, the second batch drawn onto the first) | volume error < 1e-9 of the volume; mud has entered through the apex; no boulder thrown (none exited, all slower than 1 m/s), all inside the fan and 1-6 m |
 //! | `validation_report` (ignored) | the full runs under `$DF_CASES` | prints the figures of `docs/validation.md` and writes its pictures |
 

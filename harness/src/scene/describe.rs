@@ -92,6 +92,16 @@ impl Scene {
                 .cv
                 .map_or(String::new(), |c| format!(" (from Cv = {c})"))
         );
+        if r.chezy_c > 0.0 {
+            let _ = writeln!(s, "  Chezy C {} m^0.5/s", r.chezy_c);
+        }
+        if r.side_wall_width > 0.0 {
+            let _ = writeln!(
+                s,
+                "  side walls of a {} m wide channel (docs/numerics.md §2.7)",
+                r.side_wall_width
+            );
+        }
         let f = &self.fluid;
         let _ = writeln!(
             s,
