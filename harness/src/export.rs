@@ -212,6 +212,8 @@ fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
                 ("cross_mu_inf", r.cross_mu_inf),
                 ("cross_kb", r.cross_kb),
                 ("gravity", r.gravity),
+                ("side_wall_width", r.side_wall_width),
+                ("chezy_c", r.chezy_c),
             ] {
                 f.param(v, || format!("rheology parameter {name}"));
             }
@@ -219,7 +221,7 @@ fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
         None => {
             f.u8(0);
             f.u8(0);
-            for _ in 0..8 {
+            for _ in 0..10 {
                 f.f64(0.0);
             }
         }

@@ -170,9 +170,11 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         cross_mu_inf: f(r.cross_mu_inf),
         cross_kb: f(r.cross_kb),
         gravity: f(r.gravity),
+        side_wall_width: f(r.side_wall_width),
+        chezy_c: f(r.chezy_c),
     };
     let wall = BoundaryKind::Wall {
-        slip: f(fp.wall_slip),
+        friction: f(fp.wall_friction),
     };
     let mut boundary = [wall; MAX_TAGS];
     for b in &scene.boundaries {
@@ -180,7 +182,9 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
             continue;
         };
         boundary[s as usize] = match &b.condition {
-            BoundaryCondition::Wall { slip } => BoundaryKind::Wall { slip: f(*slip) },
+            BoundaryCondition::Wall { friction } => BoundaryKind::Wall {
+                friction: f(*friction),
+            },
             BoundaryCondition::Inflow { .. } => BoundaryKind::Inflow,
             BoundaryCondition::Outflow => BoundaryKind::Outflow,
             BoundaryCondition::Stage(_) => BoundaryKind::Stage,

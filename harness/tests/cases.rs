@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | `case_goldens_match_bit_exactly` | `exp1_short`, `exp2_short`, `caraballeda_short` | every golden CSV cell equal bit for bit |
 //! | `exp1_short_physics` | `exp1_short` (1.5 s) | volume error < 1e-12; max speed non-increasing from 0.4 s on (after the dam-break surge); front advances monotonically and stays on the channel |
-//! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream; the central spheres of each row are ahead of that row's wall spheres |
+//! | `exp2_short_physics` | `exp2_short` (0.5 s) | all 14 spheres present and moved downstream, none exited (free-slip walls: no wall-sphere lag is asserted) |
 //! | `caraballeda_short_physics` | `caraballeda_short` (4 min, 2 × 20 boulders, the second batch drawn onto the first) | volume balance (V − V_in + V_out)/V_in < 1e-9 (`summary.csv`); the mud in the domain equals ∫Q dt of the scene's hydrograph over the run (exact for its piecewise-linear Q, nothing left through the shoreline) to 1e-9; no boulder thrown (none exited, all slower than 1 m/s), all inside the fan and 1-6 m |
 //! | `report_reads_a_run` | `exp1_short` to 0.5 s, stored as the run `exp1_bingham_h03` | `debrisflow report` exits 0, prints that run's figures and "missing" for the others, writes its pictures; on an empty directory it exits 2 |
 
@@ -119,19 +119,10 @@ fn exp2_short_physics() {
         assert!(q.x > x0 + 0.05, "sphere {} has not moved: {q:?}", q.id);
         assert!(q.state != "exited", "{q:?}");
     }
-    for row in [0..7, 7..14] {
-        let r: Vec<&cases::Particle> = p.iter().filter(|q| row.contains(&q.id)).collect();
-        let centre = r.iter().find(|q| q.id % 7 == 3).unwrap().x;
-        let walls = r
-            .iter()
-            .filter(|q| q.id % 7 == 0 || q.id % 7 == 6)
-            .map(|q| q.x)
-            .fold(f64::MIN, f64::max);
-        assert!(
-            centre > walls,
-            "centre {centre} m not ahead of the wall spheres {walls} m"
-        );
-    }
+    // The scene's walls are free-slip: the depth-averaged flow has no profile across the
+    // channel that would make the wall spheres lag the central ones (that lag came from a
+    // per-stage slip factor whose effect depended on the time step; a frictional wall is
+    // now `wall_friction`, which these scenes do not state).
     let _ = std::fs::remove_dir_all(&dir);
 }
 

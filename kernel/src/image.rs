@@ -59,7 +59,7 @@ use crate::storage::Carve;
 /// The first 8 bytes of every image.
 pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
 /// The format version this kernel reads and the harness writes.
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
 
@@ -83,7 +83,7 @@ pub const FLAG_DEM: u8 = 1;
 pub const FLAG_TWO_WAY: u8 = 2;
 
 /// Bytes of the fluid section (fixed).
-pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 8 * 8 + MAX_TAGS * (1 + 8);
+pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 10 * 8 + MAX_TAGS * (1 + 8);
 /// Bytes of one forcing entry without its points.
 pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
 /// Bytes of one hydrograph point (t, Q, Cv).
@@ -128,7 +128,7 @@ pub fn release_with_flow(mode: f64) -> Option<bool> {
 
 /// The enum codes of the fluid and DEM sections (one `u8` each), with the encoding
 /// (`*_code`) and decoding functions that the writer (`debrisflow export`) and this
-/// reader share. Values carried by a variant travel beside its code (a wall's slip, a
+/// reader share. Values carried by a variant travel beside its code (a wall's friction, a
 /// drag law's viscosity and yield stress, the stiffness).
 pub mod code {
     use crate::dem::{DragLaw, Stiffness};
@@ -153,9 +153,14 @@ pub mod code {
     pub const RHEOLOGY_CROSS: u8 = 3;
     /// [`RheologyKind::BinghamSheet`].
     pub const RHEOLOGY_BINGHAM_SHEET: u8 = 4;
+    /// [`RheologyKind::Chezy`].
+    pub const RHEOLOGY_CHEZY: u8 = 5;
 
-    /// [`BoundaryKind::Wall`] (value: the slip factor).
+    /// [`BoundaryKind::Wall`] with a finite friction coefficient (value: C_w).
     pub const BOUNDARY_WALL: u8 = 0;
+    /// [`BoundaryKind::Wall`] with C_w = +∞, no slip (value 0: an image holds only
+    /// finite scalars).
+    pub const BOUNDARY_WALL_NO_SLIP: u8 = 10;
     /// [`BoundaryKind::Inflow`].
     pub const BOUNDARY_INFLOW: u8 = 1;
     /// [`BoundaryKind::Outflow`].
@@ -204,6 +209,7 @@ pub mod code {
             RheologyKind::Bingham => RHEOLOGY_BINGHAM,
             RheologyKind::Cross => RHEOLOGY_CROSS,
             RheologyKind::BinghamSheet => RHEOLOGY_BINGHAM_SHEET,
+            RheologyKind::Chezy => RHEOLOGY_CHEZY,
         }
     }
 
@@ -215,14 +221,18 @@ pub mod code {
             RHEOLOGY_BINGHAM => RheologyKind::Bingham,
             RHEOLOGY_CROSS => RheologyKind::Cross,
             RHEOLOGY_BINGHAM_SHEET => RheologyKind::BinghamSheet,
+            RHEOLOGY_CHEZY => RheologyKind::Chezy,
             _ => return None,
         })
     }
 
-    /// The code and value (slip, or 0) of a boundary kind.
+    /// The code and value (a finite wall friction, or 0) of a boundary kind.
     pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> (u8, R) {
         match b {
-            BoundaryKind::Wall { slip } => (BOUNDARY_WALL, slip),
+            BoundaryKind::Wall { friction } if !friction.is_finite() => {
+                (BOUNDARY_WALL_NO_SLIP, R::ZERO)
+            }
+            BoundaryKind::Wall { friction } => (BOUNDARY_WALL, friction),
             BoundaryKind::Inflow => (BOUNDARY_INFLOW, R::ZERO),
             BoundaryKind::Outflow => (BOUNDARY_OUTFLOW, R::ZERO),
             BoundaryKind::Stage => (BOUNDARY_STAGE, R::ZERO),
@@ -230,9 +240,12 @@ pub mod code {
     }
 
     /// The boundary kind of a code and its value.
-    pub fn boundary_kind<R: Real>(c: u8, slip: R) -> Option<BoundaryKind<R>> {
+    pub fn boundary_kind<R: Real>(c: u8, value: R) -> Option<BoundaryKind<R>> {
         Some(match c {
-            BOUNDARY_WALL => BoundaryKind::Wall { slip },
+            BOUNDARY_WALL => BoundaryKind::Wall { friction: value },
+            BOUNDARY_WALL_NO_SLIP => BoundaryKind::Wall {
+                friction: R::from_f64(f64::INFINITY),
+            },
             BOUNDARY_INFLOW => BoundaryKind::Inflow,
             BOUNDARY_OUTFLOW => BoundaryKind::Outflow,
             BOUNDARY_STAGE => BoundaryKind::Stage,
@@ -732,7 +745,7 @@ impl<'a> Image<'a> {
         let has_rheo = r.u8()?;
         let at_kind = r.pos;
         let kind = r.u8()?;
-        let mut v = [0.0f64; 8];
+        let mut v = [0.0f64; 10];
         for x in v.iter_mut() {
             *x = r.f64()?;
         }
@@ -751,6 +764,8 @@ impl<'a> Image<'a> {
                 cross_mu_inf: f(v[5]),
                 cross_kb: f(v[6]),
                 gravity: f(v[7]),
+                side_wall_width: f(v[8]),
+                chezy_c: f(v[9]),
             }),
             _ => return bad("rheology flag must be 0 or 1", at),
         };
@@ -1140,12 +1155,16 @@ mod tests {
             RheologyKind::Bingham,
             RheologyKind::Cross,
             RheologyKind::BinghamSheet,
+            RheologyKind::Chezy,
         ];
         for k in kinds {
             assert_eq!(code::rheology_kind(code::rheology_code(k)), Some(k));
         }
         for b in [
-            BoundaryKind::Wall { slip: 0.25 },
+            BoundaryKind::Wall { friction: 0.25 },
+            BoundaryKind::Wall {
+                friction: f64::INFINITY,
+            },
             BoundaryKind::Inflow,
             BoundaryKind::Outflow,
             BoundaryKind::Stage,
@@ -1182,7 +1201,7 @@ mod tests {
             seen[c] = true;
         }
         assert_eq!(code::momentum_form(3), None);
-        assert_eq!(code::rheology_kind(5), None);
+        assert_eq!(code::rheology_kind(6), None);
         assert_eq!(code::boundary_kind(4, 0.0), None);
         assert_eq!(code::drag_law(4, 0.0, 0.0), None);
         assert_eq!(code::stiffness(2, 0.0), None);

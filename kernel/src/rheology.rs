@@ -14,7 +14,8 @@
 //!
 //! | kind | `S_f(H, V)` | source |
 //! |---|---|---|
-//! | [`RheologyKind::Manning`] | `n² V² / H^{4/3}` | Manning |
+//! | [`RheologyKind::Manning`] | `n² V² / H^{4/3}` (n = 0: frictionless) | Manning |
+//! | [`RheologyKind::Chezy`] | `V² / (C² H) + n² V² / H^{4/3}` | Chézy |
 //! | [`RheologyKind::Newtonian`] | `3 μ V / (ρ g H²) + n² V² / H^{4/3}` | laminar sheet + Manning |
 //! | [`RheologyKind::Bingham`] | `τy / (ρ g H) + 3 μ V / (ρ g H²) + n² V² / H^{4/3}` | paper eq 5-6 (O'Brien & Julien 1985) |
 //! | [`RheologyKind::Cross`] | `μ_eff(γ̇) γ̇ / (ρ g H) + n² V² / H^{4/3}`, `γ̇ = 3V/H` | paper eqs 9-11 |
@@ -95,8 +96,10 @@ impl ConcentrationLaw {
 /// Which friction law the fluid obeys.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum RheologyKind {
-    /// Turbulent Manning friction only (clear water).
+    /// Turbulent Manning friction only (clear water); frictionless with n = 0.
     Manning,
+    /// Turbulent Chézy friction `S_f = V²/(C² H)` (clear water), plus Manning.
+    Chezy,
     /// Laminar Newtonian sheet plus Manning.
     Newtonian,
     /// Bingham plastic plus Manning (paper eqs 5-6).
@@ -114,6 +117,7 @@ impl RheologyKind {
     pub fn name(self) -> &'static str {
         match self {
             RheologyKind::Manning => "manning",
+            RheologyKind::Chezy => "chezy",
             RheologyKind::Newtonian => "newtonian",
             RheologyKind::Bingham => "bingham",
             RheologyKind::Cross => "cross",
@@ -135,6 +139,8 @@ pub struct Rheology<R> {
     pub yield_stress: R,
     /// Manning roughness n, s/m^{1/3}; 0 disables the turbulent term.
     pub manning_n: R,
+    /// Chézy coefficient C, m^{1/2}/s, of [`RheologyKind::Chezy`] (0 for every other law).
+    pub chezy_c: R,
     /// Cross zero-shear viscosity μ0, Pa·s (default 1000 μ, paper eq 11b).
     pub cross_mu0: R,
     /// Cross infinite-shear viscosity μ∞, Pa·s (default μ).
@@ -143,6 +149,10 @@ pub struct Rheology<R> {
     pub cross_kb: R,
     /// Gravity g, m/s².
     pub gravity: R,
+    /// Width B, m, of a narrow channel whose two side walls resist the flow
+    /// (docs/numerics.md §2.7); 0 = no side walls. Newtonian, Bingham and Bingham-sheet
+    /// laws only.
+    pub side_wall_width: R,
 }
 
 /// Largest number of Newton iterations of the Cross friction update. The iteration is
@@ -164,16 +174,26 @@ impl<R: Real> Rheology<R> {
             viscosity,
             yield_stress,
             manning_n,
+            chezy_c: R::ZERO,
             cross_mu0: mu0,
             cross_mu_inf: viscosity,
             cross_kb: kb,
             gravity: R::from_f64(GRAVITY),
+            side_wall_width: R::ZERO,
         }
     }
 
     /// Manning friction only; `density` only scales reported stresses.
     pub fn manning(density: R, manning_n: R) -> Self {
         Self::base(RheologyKind::Manning, density, R::ZERO, R::ZERO, manning_n)
+    }
+
+    /// Chézy friction of coefficient `chezy_c`, m^{1/2}/s; `density` only scales reported
+    /// stresses.
+    pub fn chezy(density: R, chezy_c: R) -> Self {
+        let mut r = Self::base(RheologyKind::Chezy, density, R::ZERO, R::ZERO, R::ZERO);
+        r.chezy_c = chezy_c;
+        r
     }
 
     /// Laminar Newtonian plus Manning.
@@ -228,10 +248,12 @@ impl<R: Real> Rheology<R> {
             (self.viscosity, "viscosity"),
             (self.yield_stress, "yield_stress"),
             (self.manning_n, "manning_n"),
+            (self.chezy_c, "chezy_c"),
             (self.cross_mu0, "cross_mu0"),
             (self.cross_mu_inf, "cross_mu_inf"),
             (self.cross_kb, "cross_kb"),
             (self.gravity, "gravity"),
+            (self.side_wall_width, "side_wall_width"),
         ];
         for (i, (v, name)) in fields.iter().enumerate() {
             if !v.is_finite() {
@@ -263,6 +285,23 @@ impl<R: Real> Rheology<R> {
             return Err(Error::BadParameter {
                 what: "viscosity",
                 expected: "a value > 0 Pa s (the bingham-sheet law needs a plastic viscosity)",
+            });
+        }
+        if (self.kind == RheologyKind::Chezy) != (self.chezy_c > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "chezy_c",
+                expected: "a value > 0 m^0.5/s for the chezy law, 0 for every other law",
+            });
+        }
+        if self.side_wall_width > R::ZERO
+            && !matches!(
+                self.kind,
+                RheologyKind::Newtonian | RheologyKind::Bingham | RheologyKind::BinghamSheet
+            )
+        {
+            return Err(Error::BadParameter {
+                what: "side_wall_width",
+                expected: "side walls only with the newtonian, bingham or bingham-sheet law",
             });
         }
         if self.kind == RheologyKind::Cross && !(self.cross_mu0 > R::ZERO) {
@@ -367,7 +406,7 @@ impl<R: Real> Rheology<R> {
     #[inline]
     fn viscous_stress(&self, h: R, speed: R) -> R {
         match self.kind {
-            RheologyKind::Manning => R::ZERO,
+            RheologyKind::Manning | RheologyKind::Chezy => R::ZERO,
             RheologyKind::Newtonian | RheologyKind::Bingham => {
                 R::from_f64(3.0) * self.viscosity * speed / h
             }
@@ -396,8 +435,45 @@ impl<R: Real> Rheology<R> {
         } else {
             R::ZERO
         };
-        let turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
-        yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent
+        let mut turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
+        if self.chezy_c > R::ZERO {
+            turbulent += speed * speed / (self.chezy_c * self.chezy_c * h);
+        }
+        let slope = yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent;
+        if self.side_wall_width > R::ZERO {
+            slope + self.side_wall_stress(h, speed) / (rg * h)
+        } else {
+            slope
+        }
+    }
+
+    /// The linear sink of the side walls' viscous stress, `12μ/(ρB²)`, 1/s (the stress
+    /// 12μs/B² per ρ for the unit discharge s; docs/numerics.md §2.7); 0 without them.
+    #[inline]
+    fn side_wall_linear(&self) -> R {
+        let b = self.side_wall_width;
+        if b > R::ZERO {
+            R::from_f64(12.0) * self.viscosity / (self.density * b * b)
+        } else {
+            R::ZERO
+        }
+    }
+
+    /// The bed-stress increment of the two side walls of a channel of width B,
+    /// `2H τ_wall / B` with `τ_wall = τy + 6μV/B`, Pa (docs/numerics.md §2.7); 0 without
+    /// side walls.
+    pub fn side_wall_stress(&self, h: R, speed: R) -> R {
+        let b = self.side_wall_width;
+        if !(b > R::ZERO) {
+            return R::ZERO;
+        }
+        let ty = if self.has_yield() {
+            self.yield_stress
+        } else {
+            R::ZERO
+        };
+        let tau_wall = ty + R::from_f64(6.0) * self.viscosity * speed / b;
+        R::from_f64(2.0) * h * tau_wall / b
     }
 
     /// Bed shear stress τ_b = ρ g H S_f, Pa.
@@ -417,6 +493,14 @@ impl<R: Real> Rheology<R> {
     /// form. Never NaN: a dry node (`h ≤ 0`) or a non-finite input returns 0 (arrest),
     /// `dt ≤ 0` or `s_star = 0` returns 1.
     pub fn friction_factor(&self, h: R, s_star: R, dt: R) -> R {
+        self.friction_factor_with(h, s_star, dt, R::ZERO)
+    }
+
+    /// [`Rheology::friction_factor`] with a further quadratic sink `c_extra s²`,
+    /// `c_extra` ≥ 0 in 1/m (a wall's stress, docs/numerics.md §2.6), solved in the same
+    /// implicit update as the bed's so that the steady state balances both sinks exactly,
+    /// whatever Δt.
+    pub fn friction_factor_with(&self, h: R, s_star: R, dt: R, c_extra: R) -> R {
         if !(s_star > R::ZERO) || !(dt > R::ZERO) {
             return R::ONE;
         }
@@ -425,25 +509,45 @@ impl<R: Real> Rheology<R> {
         }
         // Yield stress: the impulse Δt τy/ρ can cancel the momentum but not reverse it.
         let r = if self.has_yield() {
-            s_star - dt * self.yield_stress / self.density
+            let b = self.side_wall_width;
+            let ty = if b > R::ZERO {
+                // The side walls' yield stress over the wetted height, 2Hτy/B (§2.7).
+                self.yield_stress + R::from_f64(2.0) * h * self.yield_stress / b
+            } else {
+                self.yield_stress
+            };
+            s_star - dt * ty / self.density
         } else {
             s_star
         };
         if !(r > R::ZERO) {
             return R::ZERO;
         }
-        let c2 = if self.manning_n > R::ZERO {
+        let mut c2 = if self.manning_n > R::ZERO {
             self.gravity * self.manning_n * self.manning_n / (h * Self::h43(h))
         } else {
             R::ZERO
         };
+        if self.chezy_c > R::ZERO {
+            // g H S_f = g s² / (C² H²) for the unit discharge s.
+            c2 += self.gravity / (self.chezy_c * self.chezy_c * h * h);
+        }
+        if c_extra > R::ZERO {
+            c2 += c_extra;
+        }
         let s = match self.kind {
-            RheologyKind::Manning | RheologyKind::Newtonian | RheologyKind::Bingham => {
-                let c1 = if self.kind == RheologyKind::Manning {
+            RheologyKind::Manning
+            | RheologyKind::Chezy
+            | RheologyKind::Newtonian
+            | RheologyKind::Bingham => {
+                let mut c1 = if matches!(self.kind, RheologyKind::Manning | RheologyKind::Chezy) {
                     R::ZERO
                 } else {
                     R::from_f64(3.0) * self.viscosity / (self.density * h * h)
                 };
+                if self.side_wall_width > R::ZERO {
+                    c1 += self.side_wall_linear();
+                }
                 // s (1 + Δt c1) + Δt c2 s² = r: the positive root in the cancellation-free
                 // form 2r / (b + sqrt(b² + 4 a r)). Overflow to ∞ gives s = 0, not NaN.
                 let b = R::ONE + dt * c1;
@@ -452,7 +556,7 @@ impl<R: Real> Rheology<R> {
                 two * r / (b + (b * b + R::from_f64(4.0) * a * r).sqrt())
             }
             RheologyKind::Cross => self.cross_root(h, r, dt, c2),
-            RheologyKind::BinghamSheet => self.sheet_root(h, r, dt, c2),
+            RheologyKind::BinghamSheet => self.sheet_root(h, r, dt, c2, self.side_wall_linear()),
         };
         let f = s / s_star;
         if f.is_finite() {
@@ -465,7 +569,7 @@ impl<R: Real> Rheology<R> {
     /// Root of `s + Δt D(s) = r` for the exact Bingham sheet, solved for the excess bed
     /// stress δ = τ − τy (in which the discharge `s = H V(δ)` is explicit): `g(δ) = s(δ) +
     /// Δt[δ/ρ + c2 s(δ)²] − r` increases from `−r` at `δ = 0` and is positive at `δ = ρ r/Δt`.
-    fn sheet_root(&self, h: R, r: R, dt: R, c2: R) -> R {
+    fn sheet_root(&self, h: R, r: R, dt: R, c2: R, c1: R) -> R {
         let rho = self.density;
         let hi = rho * r / dt;
         if !hi.is_finite() {
@@ -478,8 +582,8 @@ impl<R: Real> Rheology<R> {
         let delta = Self::bracketed(R::ZERO, hi, x0, |delta| {
             let (v, dv) = self.sheet_speed(h, delta);
             let s = h * v;
-            let g = s + dt * (delta / rho + c2 * s * s) - r;
-            let dg = h * dv * (R::ONE + two * dt * c2 * s) + dt / rho;
+            let g = s + dt * (delta / rho + c1 * s + c2 * s * s) - r;
+            let dg = h * dv * (R::ONE + dt * c1 + two * dt * c2 * s) + dt / rho;
             (g, dg)
         });
         let (v, _) = self.sheet_speed(h, delta);
@@ -530,6 +634,22 @@ impl<R: Real> Rheology<R> {
         s
     }
 
+    /// The implicit update of a pure quadratic sink: `f ∈ [0, 1]` with `s = f s*` the
+    /// root of `s + Δt c s² = s*` (`c` ≥ 0, 1/m), `2 / (1 + √(1 + 4 Δt c s*))`; 1 when
+    /// there is nothing to do, 0 for a non-finite product.
+    pub fn quadratic_factor(s_star: R, dt: R, c: R) -> R {
+        if !(s_star > R::ZERO) || !(dt > R::ZERO) || !(c > R::ZERO) {
+            return R::ONE;
+        }
+        let a = R::from_f64(4.0) * dt * c * s_star;
+        let f = R::from_f64(2.0) / (R::ONE + (R::ONE + a).sqrt());
+        if f.is_finite() {
+            f.clamp_to(R::ZERO, R::ONE)
+        } else {
+            R::ZERO
+        }
+    }
+
     /// Speed V, m/s, of steady uniform flow of depth `h` on a bed of slope `slope`
     /// (`S_f(h, V) = slope`): the law's own solution, which the fluid solver must
     /// reproduce. Zero when the layer is below its yield depth. Computed in `f64`.
@@ -540,7 +660,11 @@ impl<R: Real> Rheology<R> {
         } else {
             0.0
         };
-        let s_rest = tau_y / (rg * h);
+        let mut s_rest = tau_y / (rg * h);
+        let b = self.side_wall_width.to_f64();
+        if b > 0.0 {
+            s_rest += 2.0 * tau_y / (rg * b);
+        }
         if slope <= s_rest {
             return 0.0;
         }
@@ -575,10 +699,12 @@ impl<R: Real> Rheology<R> {
             viscosity: self.viscosity.to_f64(),
             yield_stress: self.yield_stress.to_f64(),
             manning_n: self.manning_n.to_f64(),
+            chezy_c: self.chezy_c.to_f64(),
             cross_mu0: self.cross_mu0.to_f64(),
             cross_mu_inf: self.cross_mu_inf.to_f64(),
             cross_kb: self.cross_kb.to_f64(),
             gravity: self.gravity.to_f64(),
+            side_wall_width: self.side_wall_width.to_f64(),
         }
     }
 

@@ -59,7 +59,9 @@ impl Scene {
             let bc = self.boundaries.iter().find(|b| b.tag == tag).map_or(
                 "wall (default)".to_string(),
                 |b| match &b.condition {
-                    BoundaryCondition::Wall { slip } => format!("wall, slip {slip}"),
+                    BoundaryCondition::Wall { friction } => {
+                        format!("wall, friction C_w {friction}")
+                    }
                     BoundaryCondition::Inflow { hydrograph, .. } => {
                         format!(
                             "inflow, {:.6e} m^3 over {} samples",
@@ -90,11 +92,21 @@ impl Scene {
                 .cv
                 .map_or(String::new(), |c| format!(" (from Cv = {c})"))
         );
+        if r.chezy_c > 0.0 {
+            let _ = writeln!(s, "  Chezy C {} m^0.5/s", r.chezy_c);
+        }
+        if r.side_wall_width > 0.0 {
+            let _ = writeln!(
+                s,
+                "  side walls of a {} m wide channel (docs/numerics.md §2.7)",
+                r.side_wall_width
+            );
+        }
         let f = &self.fluid;
         let _ = writeln!(
             s,
-            "  h_min {:.6e} m, wall slip {}, lumping e {}, Lapidus c {}, Courant {}, momentum {:?}",
-            f.h_min, f.wall_slip, f.lumping, f.lapidus, f.courant, f.momentum
+            "  h_min {:.6e} m, wall friction C_w {}, lumping e {}, Lapidus c {}, Courant {}, momentum {:?}",
+            f.h_min, f.wall_friction, f.lumping, f.lapidus, f.courant, f.momentum
         );
         let _ = writeln!(
             s,

@@ -31,15 +31,40 @@ pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) ->
         true,
         "m/s^2",
     )?;
-    if kind == RheologyKind::Manning && !(manning_n > 0.0) {
+    let frictionless = matches!(f.law, LawKeys::None);
+    if frictionless && manning_n > 0.0 {
         return Err(cx.err(
             "fluid.manning_n",
-            "rheology = \"manning\" needs manning_n > 0",
+            "rheology = \"none\" is frictionless: give no manning_n, or use rheology = \"manning\"",
+        ));
+    }
+    if kind == RheologyKind::Manning && !frictionless && !(manning_n > 0.0) {
+        return Err(cx.err(
+            "fluid.manning_n",
+            "rheology = \"manning\" needs manning_n > 0 (a frictionless fluid is rheology = \"none\")",
         ));
     }
     let (viscosity, yield_stress) = properties(cx, &f.law)?;
     let mut rheology = match kind {
         RheologyKind::Manning => Rheology::manning(density, manning_n),
+        RheologyKind::Chezy => {
+            let c = match &f.law {
+                LawKeys::Chezy(k) => k.chezy_c,
+                _ => None,
+            }
+            .ok_or_else(|| {
+                cx.err(
+                    "fluid.chezy_c",
+                    "rheology = \"chezy\" needs chezy_c (C, m^0.5/s)",
+                )
+            })?;
+            let mut r = Rheology::chezy(
+                density,
+                cx.range("fluid.chezy_c", c, 0.0, 1e4, true, true, "m^0.5/s")?,
+            );
+            r.manning_n = manning_n;
+            r
+        }
         RheologyKind::Newtonian => Rheology::newtonian(density, viscosity, manning_n),
         RheologyKind::Bingham => Rheology::bingham(density, viscosity, yield_stress, manning_n),
         RheologyKind::Cross => Rheology::cross(density, viscosity, yield_stress, manning_n),
@@ -54,6 +79,26 @@ pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) ->
         }
     };
     rheology.gravity = gravity;
+    if let Some(sw) = &c.side_walls {
+        if !matches!(
+            kind,
+            RheologyKind::Newtonian | RheologyKind::Bingham | RheologyKind::BinghamSheet
+        ) {
+            return Err(cx.err(
+                "fluid.side_walls",
+                "side walls are modelled for rheology = \"newtonian\", \"bingham\" or \"bingham-sheet\" only (docs/numerics.md §2.7)",
+            ));
+        }
+        rheology.side_wall_width = cx.range(
+            "fluid.side_walls.width_m",
+            sw.width_m,
+            0.0,
+            1e4,
+            true,
+            true,
+            "m",
+        )?;
+    }
     if let Some(ck) = f.law.cross() {
         cross_parameters(cx, ck, yield_stress, &mut rheology)?;
     }
@@ -229,15 +274,15 @@ fn numerics(
         rheology,
         cv,
         h_min,
-        wall_slip: cx.range(
-            "fluid.wall_slip",
-            c.wall_slip.unwrap_or(0.9),
-            0.0,
-            1.0,
-            false,
-            false,
-            "(fraction)",
-        )?,
+        wall_friction: wall_law(
+            cx,
+            "fluid",
+            "wall_slip",
+            "wall_friction",
+            c.wall_slip,
+            c.wall_friction,
+        )?
+        .unwrap_or(0.0),
         lumping: cx.range(
             "fluid.lumping",
             c.lumping.unwrap_or(0.8),
@@ -267,4 +312,47 @@ fn numerics(
         )?,
         momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
     })
+}
+
+/// The wall friction coefficient C_w that the keys `slip_key` (only 1 = free slip or
+/// 0 = no slip) and `friction_key` (C_w ≥ 0) of table `table` give, at most one of them;
+/// `None` when neither is given. A slip fraction between 0 and 1 is refused: it used to
+/// scale the tangential velocity once per stage, an effect that depended on the time
+/// step; a partly slipping wall is now a friction coefficient.
+pub(super) fn wall_law(
+    cx: &Ctx<'_>,
+    table: &str,
+    slip_key: &str,
+    friction_key: &str,
+    slip: Option<f64>,
+    friction: Option<f64>,
+) -> Result<Option<f64>> {
+    let sk = format!("{table}.{slip_key}");
+    let fk = format!("{table}.{friction_key}");
+    match (slip, friction) {
+        (Some(_), Some(_)) => Err(cx.err(
+            &fk,
+            format!("give at most one of `{slip_key}` (1 or 0) and `{friction_key}` (C_w)"),
+        )),
+        (Some(1.0), None) => Ok(Some(0.0)),
+        (Some(0.0), None) => Ok(Some(f64::INFINITY)),
+        (Some(s), None) => Err(cx.err(
+            &sk,
+            format!(
+                "`{slip_key}` is 1 (free slip) or 0 (no slip), found {s}; a partly slipping \
+                 wall is `{friction_key}` = C_w >= 0, the wall stress tau_w = rho C_w |u_t| u_t \
+                 (docs/scenes.md; the old per-stage slip factor depended on the time step)"
+            ),
+        )),
+        (None, Some(c)) => Ok(Some(cx.range(
+            &fk,
+            c,
+            0.0,
+            f64::INFINITY,
+            false,
+            true,
+            "(C_w, dimensionless)",
+        )?)),
+        (None, None) => Ok(None),
+    }
 }

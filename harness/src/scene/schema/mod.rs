@@ -255,15 +255,27 @@ pub struct FluidCommonKeys {
     pub h_min: Option<f64>,
     pub h_min_relative: Option<f64>,
     pub wall_slip: Option<f64>,
+    pub wall_friction: Option<f64>,
+    pub side_walls: Option<SideWallKeys>,
     pub lumping: Option<f64>,
     pub lapidus: Option<f64>,
     pub courant: Option<f64>,
     pub momentum: Option<MomentumName>,
 }
 
+/// `side_walls = { width_m = … }`: the side-wall resistance of a narrow channel.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SideWallKeys {
+    pub width_m: f64,
+}
+
 /// `rheology`, with the keys of its law.
 pub enum LawKeys {
+    /// Frictionless: Manning with n = 0.
+    None,
     Manning,
+    Chezy(ChezyKeys),
     Newtonian(ViscousKeys),
     Bingham(ViscousKeys, PlasticKeys),
     Cross(ViscousKeys, PlasticKeys, CrossKeys),
@@ -273,7 +285,9 @@ pub enum LawKeys {
 #[derive(Deserialize)]
 #[serde(rename_all = "lowercase")]
 enum RheologyName {
+    None,
     Manning,
+    Chezy,
     Newtonian,
     Bingham,
     Cross,
@@ -298,6 +312,13 @@ pub struct PlasticKeys {
     pub yield_stress: Option<f64>,
     pub alpha2: Option<f64>,
     pub beta2: Option<f64>,
+}
+
+/// The Chézy law's coefficient.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChezyKeys {
+    pub chezy_c: Option<f64>,
 }
 
 /// The Cross law's own parameters (paper eq 11b).
@@ -333,7 +354,8 @@ impl LawKeys {
     /// The kernel's friction law of these keys.
     pub fn kind(&self) -> RheologyKind {
         match self {
-            LawKeys::Manning => RheologyKind::Manning,
+            LawKeys::None | LawKeys::Manning => RheologyKind::Manning,
+            LawKeys::Chezy(_) => RheologyKind::Chezy,
             LawKeys::Newtonian(_) => RheologyKind::Newtonian,
             LawKeys::Bingham(..) => RheologyKind::Bingham,
             LawKeys::Cross(..) => RheologyKind::Cross,
@@ -344,7 +366,7 @@ impl LawKeys {
     /// The viscosity keys (every law but Manning).
     pub fn viscous(&self) -> Option<&ViscousKeys> {
         match self {
-            LawKeys::Manning => None,
+            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) => None,
             LawKeys::Newtonian(v)
             | LawKeys::Bingham(v, _)
             | LawKeys::Cross(v, ..)
@@ -355,7 +377,7 @@ impl LawKeys {
     /// The yield-stress keys (the plastic laws).
     pub fn plastic(&self) -> Option<&PlasticKeys> {
         match self {
-            LawKeys::Manning | LawKeys::Newtonian(_) => None,
+            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) | LawKeys::Newtonian(_) => None,
             LawKeys::Bingham(_, p) | LawKeys::Cross(_, p, _) | LawKeys::BinghamSheet(_, p) => {
                 Some(p)
             }
@@ -376,10 +398,15 @@ impl FluidKeys {
         let name = t.kind::<RheologyName>("rheology")?;
         let common = t.take::<FluidCommonKeys>()?;
         let law = match name {
+            RheologyName::None => {
+                t.rest::<NoKeys>()?;
+                LawKeys::None
+            }
             RheologyName::Manning => {
                 t.rest::<NoKeys>()?;
                 LawKeys::Manning
             }
+            RheologyName::Chezy => LawKeys::Chezy(t.rest()?),
             RheologyName::Newtonian => LawKeys::Newtonian(t.rest()?),
             RheologyName::Bingham => LawKeys::Bingham(t.take()?, t.rest()?),
             RheologyName::Cross => LawKeys::Cross(t.take()?, t.take()?, t.rest()?),
@@ -395,9 +422,21 @@ impl FluidKeys {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialKeys {
+    pub grid: Option<InitialGridKeys>,
+    pub nodes_csv: Option<String>,
     #[serde(default)]
     pub region: Vec<RegionKeys>,
     pub release: Option<ReleaseKeys>,
+}
+
+/// `[initial.grid]`: ESRI ASCII grids of the depth or the stage, and of the velocity.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialGridKeys {
+    pub depth: Option<String>,
+    pub stage: Option<String>,
+    pub u: Option<String>,
+    pub v: Option<String>,
 }
 
 /// `[[initial.region]]`.
@@ -455,6 +494,7 @@ pub enum BoundaryKindKeys {
 #[serde(deny_unknown_fields)]
 pub struct WallKeys {
     pub slip: Option<f64>,
+    pub friction: Option<f64>,
 }
 
 /// `kind = "inflow"`.
