@@ -112,7 +112,9 @@ fn open_boundaries_balance() {
         ..FluidParams::default()
     };
     params.boundary[0] = BoundaryKind::Wall { slip: 0.9 };
-    params.boundary[1] = BoundaryKind::Inflow;
+    params.boundary[1] = BoundaryKind::Inflow {
+        supercritical_depth_m: 0.0,
+    };
     params.boundary[2] = BoundaryKind::Outflow;
     params.boundary[3] = BoundaryKind::Stage;
     let pts = [[0.0, 0.0, 0.1], [1.0, 0.05, 0.2], [3.0, 0.02, 0.3]];

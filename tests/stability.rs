@@ -941,7 +941,9 @@ fn dry_start_rising_hydrograph() {
         rheology: Some(Rheology::bingham(1410.0, 0.0362, 5.0, 0.0)),
         ..FluidParams::default()
     };
-    p.boundary[1] = BoundaryKind::Inflow;
+    p.boundary[1] = BoundaryKind::Inflow {
+        supercritical_depth_m: 0.0,
+    };
     p.boundary[2] = BoundaryKind::Outflow;
     let pts = [[0.0, 0.0, 0.0], [1.0, 0.002, 0.0], [10.0, 0.002, 0.0]];
     let hg = Hydrograph::new(&pts).unwrap();

@@ -194,7 +194,9 @@ fn forcing_section(scene: &Scene, tags: &TagMap) -> ForcingSection {
         };
         let w = &mut fo.bytes;
         match &b.condition {
-            BoundaryCondition::Inflow { hydrograph: h, cv } => {
+            BoundaryCondition::Inflow {
+                hydrograph: h, cv, ..
+            } => {
                 w.u8(s as u8);
                 w.u8(forcing_kind::INFLOW);
                 w.u16(0);

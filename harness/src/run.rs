@@ -180,8 +180,14 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         };
         boundary[s as usize] = match &b.condition {
             BoundaryCondition::Wall { slip } => BoundaryKind::Wall { slip: f(*slip) },
-            BoundaryCondition::Inflow { .. } => BoundaryKind::Inflow,
-            BoundaryCondition::Outflow => BoundaryKind::Outflow,
+            BoundaryCondition::Inflow {
+                supercritical_depth,
+                ..
+            } => BoundaryKind::Inflow {
+                supercritical_depth_m: f(supercritical_depth.unwrap_or(0.0)),
+            },
+            BoundaryCondition::Outflow { critical: true } => BoundaryKind::OutflowCritical,
+            BoundaryCondition::Outflow { critical: false } => BoundaryKind::Outflow,
             BoundaryCondition::Stage(_) => BoundaryKind::Stage,
         };
     }
@@ -207,7 +213,7 @@ fn forcing<R: Real>(scene: &Scene, tags: &TagMap, t: f64) -> Forcing<R> {
         };
         let s = s as usize;
         match &b.condition {
-            BoundaryCondition::Inflow { hydrograph, cv } => {
+            BoundaryCondition::Inflow { hydrograph, cv, .. } => {
                 fo.discharge_m3s[s] = R::from_f64(hydrograph.discharge(t));
                 let c = hydrograph.concentration(t).or(*cv).unwrap_or(0.0);
                 fo.cv[s] = R::from_f64(c);

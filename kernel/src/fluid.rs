@@ -156,11 +156,23 @@ pub enum BoundaryKind<R> {
         /// Slip factor (1 = free slip, 0 = no slip).
         slip: R,
     },
-    /// Inflow of the discharge in [`Forcing::discharge_m3s`].
-    Inflow,
-    /// Free outflow.
+    /// Inflow of the discharge Q in [`Forcing::discharge_m3s`], exactly `Q Δt` per step,
+    /// with a characteristic boundary state: subcritical, the depth from the outgoing
+    /// Riemann invariant; supercritical, depth and velocity imposed (docs/numerics.md §2).
+    Inflow {
+        /// Depth of a supercritical inflow, m; 0 = the critical depth ((Q/L)²/g)^{1/3}.
+        supercritical_depth_m: R,
+    },
+    /// Transmissive (zero-gradient) outflow: the flux `(L/2) max(q·n, 0)` of the node's
+    /// own state. Right where the flow leaves supercritically; a subcritical flow needs
+    /// [`BoundaryKind::Stage`] or [`BoundaryKind::OutflowCritical`].
     Outflow,
-    /// Prescribed water level [`Forcing::stage_m`].
+    /// Outflow over a free overfall: critical depth when the flow leaving is subcritical,
+    /// transmissive when it is supercritical.
+    OutflowCritical,
+    /// Prescribed water level [`Forcing::stage_m`], the velocity from the outgoing Riemann
+    /// invariant; transmissive where the flow leaves supercritically. Serves as a stage
+    /// inflow and as a subcritical outflow of given level.
     Stage,
 }
 
@@ -243,6 +255,12 @@ impl<R: Real> FluidParams<R> {
             self.dt_max >= self.dt_min,
         )?;
         for b in self.boundary.iter() {
+            if let BoundaryKind::Inflow {
+                supercritical_depth_m: d,
+            } = *b
+            {
+                chk(d, "supercritical inflow depth", ">= 0 m", d >= R::ZERO)?;
+            }
             if let BoundaryKind::Wall { slip } = *b {
                 chk(
                     slip,
@@ -762,17 +780,31 @@ impl<'a, R: Real> Fluid<'a, R> {
         (dt, worst)
     }
 
-    /// The step the inflows of `f` allow: `Cr ℓ_in / (2 (g Q/L)^{1/3})` per inflow tag,
-    /// where `(g Q/L)^{1/3}` is both the critical velocity the inflow enters with and the
-    /// wave speed √(g h_c) at its critical depth h_c = ((Q/L)²/g)^{1/3}, and ℓ_in the
-    /// smallest ℓ_e of the elements on the tag. `dt_max` without inflow.
+    /// The step the inflows and stages of `f` allow, `Cr ℓ_in / s` per tag, ℓ_in the
+    /// smallest ℓ_e of the elements on the tag: for an inflow s = 2 (g Q/L)^{1/3}, the
+    /// critical velocity plus the wave speed at the critical depth, or `w + √(g h_s)` at
+    /// its supercritical depth h_s if larger; for a stage s = 3√(g (η − min z_b)), the
+    /// speed of a dry-bed front plus the wave speed behind it. `dt_max` without either.
     fn inflow_dt(&self, f: &Forcing<R>) -> R {
         let mut dt = self.p.dt_max;
+        let g = self.p.gravity;
         for tag in 0..MAX_TAGS {
             let len = self.bnd.inflow_len[tag];
             let q = f.discharge_m3s[tag];
+            let mut s = R::ZERO;
             if len > R::ZERO && q > R::ZERO && q.is_finite() {
-                let s = R::from_f64(2.0) * (self.p.gravity * q / len).cbrt();
+                s = R::from_f64(2.0) * (g * q / len).cbrt();
+                let hs = self.bnd.inflow_depth[tag];
+                if hs > R::ZERO {
+                    s = s.max(q / (len * hs) + (g * hs).sqrt());
+                }
+            } else if matches!(self.p.boundary[tag], BoundaryKind::Stage) {
+                let d = f.stage_m[tag] - self.bnd.stage_zmin[tag];
+                if d > R::ZERO && d.is_finite() {
+                    s = R::from_f64(3.0) * (g * d).sqrt();
+                }
+            }
+            if s > R::ZERO && self.bnd.inflow_ell[tag] > R::ZERO {
                 let d = self.p.courant * self.bnd.inflow_ell[tag] / s;
                 if d < dt {
                     dt = d;

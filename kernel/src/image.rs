@@ -156,12 +156,14 @@ pub mod code {
 
     /// [`BoundaryKind::Wall`] (value: the slip factor).
     pub const BOUNDARY_WALL: u8 = 0;
-    /// [`BoundaryKind::Inflow`].
+    /// [`BoundaryKind::Inflow`] (value: the supercritical inflow depth, 0 = critical).
     pub const BOUNDARY_INFLOW: u8 = 1;
     /// [`BoundaryKind::Outflow`].
     pub const BOUNDARY_OUTFLOW: u8 = 2;
     /// [`BoundaryKind::Stage`].
     pub const BOUNDARY_STAGE: u8 = 3;
+    /// [`BoundaryKind::OutflowCritical`].
+    pub const BOUNDARY_OUTFLOW_CRITICAL: u8 = 4;
 
     /// [`DragLaw::Constant`] (values: C_d, 0).
     pub const DRAG_CONSTANT: u8 = 0;
@@ -219,22 +221,28 @@ pub mod code {
         })
     }
 
-    /// The code and value (slip, or 0) of a boundary kind.
+    /// The code and value (slip, supercritical inflow depth, or 0) of a boundary kind.
     pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> (u8, R) {
         match b {
             BoundaryKind::Wall { slip } => (BOUNDARY_WALL, slip),
-            BoundaryKind::Inflow => (BOUNDARY_INFLOW, R::ZERO),
+            BoundaryKind::Inflow {
+                supercritical_depth_m,
+            } => (BOUNDARY_INFLOW, supercritical_depth_m),
             BoundaryKind::Outflow => (BOUNDARY_OUTFLOW, R::ZERO),
+            BoundaryKind::OutflowCritical => (BOUNDARY_OUTFLOW_CRITICAL, R::ZERO),
             BoundaryKind::Stage => (BOUNDARY_STAGE, R::ZERO),
         }
     }
 
     /// The boundary kind of a code and its value.
-    pub fn boundary_kind<R: Real>(c: u8, slip: R) -> Option<BoundaryKind<R>> {
+    pub fn boundary_kind<R: Real>(c: u8, value: R) -> Option<BoundaryKind<R>> {
         Some(match c {
-            BOUNDARY_WALL => BoundaryKind::Wall { slip },
-            BOUNDARY_INFLOW => BoundaryKind::Inflow,
+            BOUNDARY_WALL => BoundaryKind::Wall { slip: value },
+            BOUNDARY_INFLOW => BoundaryKind::Inflow {
+                supercritical_depth_m: value,
+            },
             BOUNDARY_OUTFLOW => BoundaryKind::Outflow,
+            BOUNDARY_OUTFLOW_CRITICAL => BoundaryKind::OutflowCritical,
             BOUNDARY_STAGE => BoundaryKind::Stage,
             _ => return None,
         })
@@ -1147,8 +1155,11 @@ mod tests {
         }
         for b in [
             BoundaryKind::Wall { slip: 0.25 },
-            BoundaryKind::Inflow,
+            BoundaryKind::Inflow {
+                supercritical_depth_m: 0.5,
+            },
             BoundaryKind::Outflow,
+            BoundaryKind::OutflowCritical,
             BoundaryKind::Stage,
         ] {
             let (c, v) = code::boundary_code(b);

@@ -67,7 +67,12 @@ impl Scene {
                             hydrograph.t.len()
                         )
                     }
-                    BoundaryCondition::Outflow => "free outflow".into(),
+                    BoundaryCondition::Outflow { critical: true } => {
+                        "outflow (critical depth when subcritical)".into()
+                    }
+                    BoundaryCondition::Outflow { critical: false } => {
+                        "transmissive outflow".into()
+                    }
                     BoundaryCondition::Stage(z) => format!("stage {z} m"),
                 },
             );

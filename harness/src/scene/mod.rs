@@ -170,9 +170,15 @@ pub enum BoundaryCondition {
         hydrograph: HydrographTable,
         /// Constant concentration when the hydrograph has no `Cv` column (fraction).
         cv: Option<f64>,
+        /// Depth of a supercritical inflow, m (`None`: the critical depth).
+        supercritical_depth: Option<f64>,
     },
-    /// Free outflow.
-    Outflow,
+    /// Outflow: transmissive where the flow leaves supercritically; where it leaves
+    /// subcritically, critical depth (`critical`, a free overfall) or still transmissive.
+    Outflow {
+        /// Critical depth when subcritical (`false`: transmissive in every regime).
+        critical: bool,
+    },
     /// Imposed free-surface elevation, m.
     Stage(f64),
 }

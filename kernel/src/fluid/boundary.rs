@@ -1,10 +1,10 @@
 //! The boundary nodes of the fluid: what each node is (its role, built once by
 //! [`NodeBoundary::build`] from the mesh's tagged edges and the tags' [`BoundaryKind`]s),
 //! and the pointwise rules a stage applies there — the wall projection, free outflow and
-//! the inflow (the `# Boundaries` list of the [module doc](super)).
+//! the characteristic states of the inflow, stage and critical outflow (the `# Boundaries` list of the [module doc](super)).
 //!
 //! A node takes the highest-priority kind among its boundary edges (stage > inflow >
-//! outflow > wall), with the tag of the first such edge. Its half length and normal sum
+//! critical outflow > outflow > wall), with the tag of the first such edge. Its half length and normal sum
 //! over its edges of that kind; a wall node whose wall edges turn by more than
 //! [`CORNER_ANGLE_DEG`] from its mean wall normal is a corner (V = 0, docs/numerics.md §2).
 
@@ -23,10 +23,12 @@ pub(super) const ROLE_NONE: u32 = 0;
 pub(super) const ROLE_WALL: u32 = 1;
 /// Role code of a free-outflow node.
 pub(super) const ROLE_OUTFLOW: u32 = 2;
+/// Role code of a critical-depth outflow node.
+pub(super) const ROLE_OUTFLOW_CRITICAL: u32 = 3;
 /// Role code of an inflow node.
-pub(super) const ROLE_INFLOW: u32 = 3;
+pub(super) const ROLE_INFLOW: u32 = 4;
 /// Role code of a prescribed-stage node.
-pub(super) const ROLE_STAGE: u32 = 4;
+pub(super) const ROLE_STAGE: u32 = 5;
 /// Role flag of a wall corner.
 pub(super) const ROLE_CORNER: u32 = 1 << 16;
 
@@ -36,7 +38,8 @@ impl<R> BoundaryKind<R> {
         match self {
             BoundaryKind::Wall { .. } => ROLE_WALL,
             BoundaryKind::Outflow => ROLE_OUTFLOW,
-            BoundaryKind::Inflow => ROLE_INFLOW,
+            BoundaryKind::OutflowCritical => ROLE_OUTFLOW_CRITICAL,
+            BoundaryKind::Inflow { .. } => ROLE_INFLOW,
             BoundaryKind::Stage => ROLE_STAGE,
         }
     }
@@ -67,8 +70,12 @@ pub(super) struct NodeBoundary<'a, R> {
     pub ny: &'a [R],
     /// Boundary length L of each inflow tag, m.
     pub inflow_len: [R; MAX_TAGS],
-    /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
+    /// Smallest ℓ_e of the elements with a node on each inflow or stage tag, m.
     pub inflow_ell: [R; MAX_TAGS],
+    /// Lowest bed z_b of the nodes of each stage tag, m (for the stage's time step).
+    pub stage_zmin: [R; MAX_TAGS],
+    /// Supercritical inflow depth of each inflow tag, m (0: the critical depth).
+    pub inflow_depth: [R; MAX_TAGS],
     /// Slip factor of each tag (1 where the tag is not a wall).
     pub slip: [R; MAX_TAGS],
 }
@@ -103,7 +110,7 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
         for e in 0..mesh.elems() {
             for k in 0..3 {
                 let r = role[tri[3 * e + k] as usize];
-                if kind(r) == ROLE_INFLOW {
+                if kind(r) == ROLE_INFLOW || kind(r) == ROLE_STAGE {
                     let t = tag(r);
                     if inflow_ell[t] == R::ZERO || ell[e] < inflow_ell[t] {
                         inflow_ell[t] = ell[e];
@@ -111,10 +118,27 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
                 }
             }
         }
+        let mut stage_zmin = [R::ZERO; MAX_TAGS];
+        let mut seen = [false; MAX_TAGS];
+        let zb = mesh.zb();
+        for i in 0..role.len() {
+            if kind(role[i]) == ROLE_STAGE {
+                let t = tag(role[i]);
+                if !seen[t] || zb[i] < stage_zmin[t] {
+                    stage_zmin[t] = zb[i];
+                    seen[t] = true;
+                }
+            }
+        }
         let mut slip = [R::ONE; MAX_TAGS];
-        for (s, k) in slip.iter_mut().zip(kinds.iter()) {
-            if let BoundaryKind::Wall { slip: w } = *k {
-                *s = w;
+        let mut inflow_depth = [R::ZERO; MAX_TAGS];
+        for ((s, d), k) in slip.iter_mut().zip(inflow_depth.iter_mut()).zip(kinds.iter()) {
+            match *k {
+                BoundaryKind::Wall { slip: w } => *s = w,
+                BoundaryKind::Inflow {
+                    supercritical_depth_m: h,
+                } => *d = h,
+                _ => {}
             }
         }
         NodeBoundary {
@@ -124,6 +148,8 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
             ny,
             inflow_len,
             inflow_ell,
+            stage_zmin,
+            inflow_depth,
             slip,
         }
     }
@@ -150,38 +176,164 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
         }
     }
 
-    /// The inflow at node `i` of inflow tag `t` in a stage of length `adt`, s: the volume
-    /// `adt Q (L_i/2)/L`, m³, and the critical velocity `(g Q/L)^{1/3}`, m/s, it enters
-    /// with along −n; `None` while Q = 0.
-    #[inline]
-    pub(super) fn inflow(
+    /// The boundary state of open node `i` of role word `role` (inflow, critical
+    /// outflow or stage; `None` for the other roles and for an inflow while Q = 0) from
+    /// its own state `(h, u, v)` (the interior trace) and the imposed data, by the
+    /// characteristics along the outward normal n (docs/numerics.md §2):
+    /// - inflow of q = Q/L per metre: with the outgoing invariant R⁻ = w − 2c of the
+    ///   inward speed w = −u·n and c = √(gh), subcritical when R⁻ < −c_c, c_c = (g q)^{1/3}
+    ///   (then h_b solves q/h_b − 2√(g h_b) = R⁻, [`subcritical_inflow_celerity`]), else
+    ///   supercritical with the scene's depth or the critical depth c_c²/g, and w_b = q/h_b
+    ///   along −n;
+    /// - stage η: h_b = max(η − z_b, 0), the outward speed from R⁺ = u·n + 2c:
+    ///   u_b·n = R⁺ − 2√(g h_b), tangential part kept;
+    /// - critical outflow: c_b = R⁺/3, h_b = c_b²/g, u_b·n = c_b (no flux while R⁺ ≤ 0);
+    /// - stage and critical outflow are transmissive (the node's own state) where the flow
+    ///   leaves supercritically, u·n ≥ c.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn open_state(
         &self,
         i: usize,
-        t: usize,
+        role: u32,
         forcing: &Forcing<R>,
         g: R,
-        adt: R,
-    ) -> Option<(R, R)> {
-        let len = self.inflow_len[t];
-        let qin = forcing.discharge_m3s[t];
-        if len > R::ZERO && qin > R::ZERO {
-            Some((adt * qin * self.half_len[i] / len, (g * qin / len).cbrt()))
-        } else {
-            None
+        zb: R,
+        h: R,
+        u: R,
+        v: R,
+    ) -> Option<OpenState<R>> {
+        let code = kind(role);
+        let t = tag(role);
+        let (nx, ny) = (self.nx[i], self.ny[i]);
+        let un = u * nx + v * ny;
+        let c = (g * h.max(R::ZERO)).sqrt();
+        let two = R::from_f64(2.0);
+        let transmissive = OpenState { h, u, v };
+        match code {
+            ROLE_INFLOW => {
+                let len = self.inflow_len[t];
+                let qin = forcing.discharge_m3s[t];
+                if !(len > R::ZERO && qin > R::ZERO) {
+                    return None;
+                }
+                let q = qin / len;
+                let cc = (g * q).cbrt();
+                let r_minus = -un - two * c;
+                let hb = if r_minus < -cc {
+                    let cb = subcritical_inflow_celerity(r_minus, q, g, cc);
+                    cb * cb / g
+                } else if self.inflow_depth[t] > R::ZERO {
+                    self.inflow_depth[t]
+                } else {
+                    cc * cc / g
+                };
+                let w = q / hb;
+                Some(OpenState {
+                    h: hb,
+                    u: -w * nx,
+                    v: -w * ny,
+                })
+            }
+            ROLE_STAGE => {
+                if !(un < c) {
+                    return Some(transmissive);
+                }
+                let hb = (forcing.stage_m[t] - zb).max(R::ZERO);
+                let ubn = un + two * c - two * (g * hb).sqrt();
+                Some(OpenState {
+                    h: hb,
+                    u: u + (ubn - un) * nx,
+                    v: v + (ubn - un) * ny,
+                })
+            }
+            ROLE_OUTFLOW_CRITICAL => {
+                if !(un < c) {
+                    return Some(transmissive);
+                }
+                let r_plus = un + two * c;
+                if !(r_plus > R::ZERO) {
+                    // Flow towards the domain at an overfall: no flux, no pressure change.
+                    return Some(OpenState {
+                        h,
+                        u: u - un * nx,
+                        v: v - un * ny,
+                    });
+                }
+                let cb = r_plus / R::from_f64(3.0);
+                Some(OpenState {
+                    h: cb * cb / g,
+                    u: u + (cb - un) * nx,
+                    v: v + (cb - un) * ny,
+                })
+            }
+            _ => None,
         }
     }
 
-    /// The critical velocity `(g Q/L)^{1/3}`, m/s, of inflow tag `t`; `None` while Q = 0.
+    /// The volume `(L_i/2) h_b (u_b·n) adt`, m³, the boundary state `b` of node `i` lets
+    /// out (negative: in) in a stage of length `adt`, s.
     #[inline]
-    pub(super) fn inflow_speed(&self, t: usize, forcing: &Forcing<R>, g: R) -> Option<R> {
+    pub(super) fn open_volume(&self, i: usize, b: &OpenState<R>, adt: R) -> R {
+        adt * self.half_len[i] * b.h * (b.u * self.nx[i] + b.v * self.ny[i])
+    }
+
+    /// The momentum, m⁴/s, that leaves node `i` at depth `h` with the volume `out`, m³,
+    /// of its boundary state `b` in a stage of length `adt`, s: the advected `out · u_b`
+    /// and the pressure the boundary state adds to the one the Galerkin gravity term
+    /// already exerts at the node (that of a wall at depth h),
+    /// `(L_i/2)(g/2)(h_b² − h²) n adt`.
+    #[inline]
+    pub(super) fn open_momentum(&self, i: usize, b: &OpenState<R>, out: R, g: R, h: R, adt: R) -> (R, R) {
+        let p = adt * self.half_len[i] * R::from_f64(0.5) * g * (b.h * b.h - h * h);
+        (out * b.u + p * self.nx[i], out * b.v + p * self.ny[i])
+    }
+
+    /// The inflow volume `adt Q (L_i/2)/L`, m³, of node `i` of inflow tag `t` in a stage of
+    /// length `adt`, s; `None` while Q = 0.
+    #[inline]
+    pub(super) fn inflow_volume(&self, i: usize, t: usize, forcing: &Forcing<R>, adt: R) -> Option<R> {
         let len = self.inflow_len[t];
         let qin = forcing.discharge_m3s[t];
         if len > R::ZERO && qin > R::ZERO {
-            Some((g * qin / len).cbrt())
+            Some(adt * qin * self.half_len[i] / len)
         } else {
             None
         }
     }
+}
+
+/// The state `(h_b, u_b, v_b)` (m, m/s) an open boundary imposes at a node.
+#[derive(Copy, Clone, Debug)]
+pub(super) struct OpenState<R> {
+    /// Boundary depth, m.
+    pub h: R,
+    /// Boundary velocity x, m/s.
+    pub u: R,
+    /// Boundary velocity y, m/s.
+    pub v: R,
+}
+
+/// The celerity c_b = √(g h_b), m/s, of a subcritical inflow of q m²/s with outgoing
+/// invariant `r_minus` = R⁻ < −c_c: the root of q/h − 2√(gh) = R⁻, i.e. of
+/// p(c) = 2c³ + R⁻c² − g q (one positive root, above −R⁻/3, where p is convex).
+/// Newton from c₀ = max(−R⁻, (g q)^{1/3}), where p ≥ 0, decreases monotonically to it;
+/// the iteration stops when a step no longer decreases c (at most 40 steps).
+fn subcritical_inflow_celerity<R: Real>(r_minus: R, q: R, g: R, cc: R) -> R {
+    let gq = g * q;
+    let mut c = (-r_minus).max(cc);
+    for _ in 0..40 {
+        let p = (R::from_f64(2.0) * c + r_minus) * c * c - gq;
+        let dp = (R::from_f64(6.0) * c + R::from_f64(2.0) * r_minus) * c;
+        if !(dp > R::ZERO) {
+            break;
+        }
+        let next = c - p / dp;
+        if !(next < c) {
+            break;
+        }
+        c = next;
+    }
+    c
 }
 
 /// Wall projection of a vector at a wall node with normal `(nx, ny)`: normal part 0,

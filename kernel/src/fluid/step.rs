@@ -18,7 +18,9 @@
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
-use super::boundary::{kind, tag, ROLE_INFLOW, ROLE_OUTFLOW, ROLE_STAGE, ROLE_WALL};
+use super::boundary::{
+    kind, tag, ROLE_INFLOW, ROLE_OUTFLOW, ROLE_OUTFLOW_CRITICAL, ROLE_STAGE, ROLE_WALL,
+};
 use super::momentum::{MomentumTransfer, NodeLaw};
 use super::{desing, Fluid, Forcing, Ledger, ALPHAS, THIN_FACTOR};
 use crate::error::{Error, Result};
@@ -46,7 +48,7 @@ impl<R: Real> Fluid<'_, R> {
             let last = k == ALPHAS.len() - 1;
             let adt = R::from_f64(alpha) * dt;
             self.element_pass::<M>(adt, na);
-            self.limit_outflow(adt, last, &mut ledger);
+            self.limit_outflow(adt, forcing, last, &mut ledger);
             self.scatter::<M>(na);
             let n_recv = self.node_pass::<M>(t, adt, last, forcing, &mut ledger)?;
             self.front_velocity(n_recv, na);
@@ -59,7 +61,7 @@ impl<R: Real> Fluid<'_, R> {
     /// Start of step, first part: Hⁿ, the desingularised uⁿ, and the activity (see the
     /// module doc): marks the touched nodes, lists the active elements, counts the wet
     /// ones in `ledger`. Returns the number of nodes that take a front velocity (dry or
-    /// stage) and the number of active elements.
+    /// nodes) and the number of active elements.
     #[inline]
     fn mark_active(&mut self, forcing: &Forcing<R>, ledger: &mut Ledger) -> (usize, usize) {
         let mesh = self.mesh;
@@ -73,7 +75,7 @@ impl<R: Real> Fluid<'_, R> {
         for i in 0..mesh.nodes() {
             let h = h[i];
             h0[i] = h;
-            if !(h > hmin) || kind(role[i]) == ROLE_STAGE {
+            if !(h > hmin) {
                 n_recv0 += 1;
             }
             ux[i] = desing(qx[i], h, hmin);
@@ -117,8 +119,8 @@ impl<R: Real> Fluid<'_, R> {
         (n_recv0, na)
     }
 
-    /// Start of step, second part: clears the accumulators, gives the `n_recv0` dry and
-    /// stage nodes their front velocity, applies the walls to uⁿ and keeps uⁿ (every form
+    /// Start of step, second part: clears the accumulators, gives the `n_recv0` dry nodes
+    /// their front velocity, applies the walls to uⁿ and keeps uⁿ (every form
     /// keeps uⁿ; the q forms' qⁿ is Hⁿ uⁿ).
     #[inline]
     fn start_velocities(&mut self, n_recv0: usize, na: usize) {
@@ -134,7 +136,6 @@ impl<R: Real> Fluid<'_, R> {
             dry_velocity(
                 self.mesh.triangles(),
                 &self.active[..na],
-                bnd.role,
                 self.h,
                 (&mut *self.ux, &mut *self.uy),
                 (&mut *self.dm, &mut *self.dqx, &mut *self.dqy),
@@ -161,17 +162,29 @@ impl<R: Real> Fluid<'_, R> {
         }
     }
 
-    /// Limiter of a stage of length `adt`, s: adds each node's free outflow to its outflow
+    /// Limiter of a stage of length `adt`, s: adds each node's outflow through the boundary
+    /// (free, or what the stage or critical-outflow state lets out) to its outflow
     /// sum P_i and replaces the sum by the ratio `r_i = min(1, M_L,i Hⁿ_i / P_i)` in
     /// `pout`; counts the limited nodes of the `last` stage in `ledger`.
     #[inline]
-    fn limit_outflow(&mut self, adt: R, last: bool, ledger: &mut Ledger) {
+    fn limit_outflow(&mut self, adt: R, forcing: &Forcing<R>, last: bool, ledger: &mut Ledger) {
         let ml = self.mesh.lumped_area();
+        let zb = self.mesh.zb();
         let bnd = self.bnd;
+        let g = self.p.gravity;
         let (h, h0, ux, uy) = (&*self.h, &*self.h0, &*self.ux, &*self.uy);
         let pout = &mut *self.pout;
         for i in 0..self.mesh.nodes() {
-            let out = bnd.outflow(i, bnd.role[i], h[i], ux[i], uy[i], adt);
+            let role = bnd.role[i];
+            let code = kind(role);
+            let out = if code == ROLE_STAGE || code == ROLE_OUTFLOW_CRITICAL {
+                match bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
+                    Some(b) => bnd.open_volume(i, &b, adt).max(R::ZERO),
+                    None => R::ZERO,
+                }
+            } else {
+                bnd.outflow(i, role, h[i], ux[i], uy[i], adt)
+            };
             let p = pout[i] + out;
             let avail = ml[i] * h0[i];
             pout[i] = if p > avail {
@@ -234,6 +247,7 @@ impl<R: Real> Fluid<'_, R> {
             let m = ml[i];
             let inv_m = R::ONE / m;
             let mut gain = dm[i];
+            let mut inflow_velocity = None;
             let mut mgx = dqx[i];
             let mut mgy = dqy[i];
             dm[i] = R::ZERO;
@@ -250,32 +264,43 @@ impl<R: Real> Fluid<'_, R> {
                     ledger.volume_out_m3[t_i] += out.to_f64();
                 }
             } else if code == ROLE_INFLOW {
-                if let Some((amount, vin)) = bnd.inflow(i, t_i, forcing, g, adt) {
+                if let Some(amount) = bnd.inflow_volume(i, t_i, forcing, adt) {
                     gain += amount;
-                    // The inflow enters at the critical velocity, along −n.
-                    if !M::VELOCITY {
-                        mgx -= amount * vin * bnd.nx[i];
-                        mgy -= amount * vin * bnd.ny[i];
+                    if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
+                        if !M::VELOCITY {
+                            let (mx, my) = bnd.open_momentum(i, &b, -amount, g, h[i], adt);
+                            mgx -= mx;
+                            mgy -= my;
+                        }
+                        inflow_velocity = Some((b.u, b.v));
                     }
                     if last {
                         ledger.volume_in_m3[t_i] += amount.to_f64();
                         ledger.sediment_in_m3[t_i] += (amount * forcing.cv[t_i]).to_f64();
                     }
                 }
-            }
-            let mut hn = (h0[i] + gain * inv_m).max(R::ZERO);
-            if code == ROLE_STAGE {
-                let hs = (forcing.stage_m[t_i] - zb[i]).max(R::ZERO);
-                if last {
-                    let d = (m * (hs - hn)).to_f64();
-                    if d > 0.0 {
-                        ledger.volume_in_m3[t_i] += d;
-                    } else {
-                        ledger.volume_out_m3[t_i] -= d;
+            } else if code == ROLE_STAGE || code == ROLE_OUTFLOW_CRITICAL {
+                if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
+                    let mut out = bnd.open_volume(i, &b, adt);
+                    // Only what leaves is limited (the ratio of the limiter, in `pout`).
+                    let r = if out > R::ZERO { pout[i] } else { R::ONE };
+                    out *= r;
+                    if !M::VELOCITY {
+                        let (mx, my) = bnd.open_momentum(i, &b, out, g, h[i], adt);
+                        mgx -= r * mx;
+                        mgy -= r * my;
+                    }
+                    gain -= out;
+                    if last {
+                        if out > R::ZERO {
+                            ledger.volume_out_m3[t_i] += out.to_f64();
+                        } else {
+                            ledger.volume_in_m3[t_i] -= out.to_f64();
+                        }
                     }
                 }
-                hn = hs;
             }
+            let hn = (h0[i] + gain * inv_m).max(R::ZERO);
             // Momentum (or velocity) predictor.
             let q0x = M::start_value(h0[i], ux0[i]);
             let q0y = M::start_value(h0[i], uy0[i]);
@@ -289,15 +314,15 @@ impl<R: Real> Fluid<'_, R> {
             }
             if code == ROLE_WALL {
                 (sx, sy) = bnd.wall(i, role, sx, sy);
-            } else if code == ROLE_INFLOW && M::VELOCITY {
-                if let Some(vin) = bnd.inflow_speed(t_i, forcing, g) {
-                    sx = -vin * bnd.nx[i];
-                    sy = -vin * bnd.ny[i];
+            } else if M::VELOCITY {
+                if let Some((u, v)) = inflow_velocity {
+                    sx = u;
+                    sy = v;
                 }
             }
             let (u, v) = M::velocity(&law, hn, sx, sy, adt, cap[i]);
             h[i] = hn;
-            if !(hn > hmin) || code == ROLE_STAGE {
+            if !(hn > hmin) {
                 n_recv += 1;
             }
             ux[i] = u;
@@ -307,7 +332,7 @@ impl<R: Real> Fluid<'_, R> {
         Ok(n_recv)
     }
 
-    /// End of a stage: the `n_recv` dry and stage nodes take their front velocity, then
+    /// End of a stage: the `n_recv` dry nodes take their front velocity, then
     /// the walls apply to the dry wall nodes (the accumulators are zero again after it).
     #[inline]
     fn front_velocity(&mut self, n_recv: usize, na: usize) {
@@ -317,7 +342,6 @@ impl<R: Real> Fluid<'_, R> {
             dry_velocity(
                 self.mesh.triangles(),
                 &self.active[..na],
-                bnd.role,
                 self.h,
                 (&mut *self.ux, &mut *self.uy),
                 (&mut *self.dm, &mut *self.dqx, &mut *self.dqy),
@@ -363,8 +387,8 @@ impl<R: Real> Fluid<'_, R> {
     }
 }
 
-/// Front velocity: dry nodes (H ≤ h_min) and stage nodes take Σ H_j u_j / Σ H_j over the
-/// wet, non-stage nodes of their active elements (each neighbour counted once per shared
+/// Front velocity: dry nodes (H ≤ h_min) take Σ H_j u_j / Σ H_j over the
+/// wet nodes of their active elements (each neighbour counted once per shared
 /// element), or 0 if dry and without wet neighbours: a front node never has its velocity
 /// zeroed while a wet neighbour moves (zeroing it runs a dry-bed front at 40 % of the
 /// Ritter speed). Uses `dm`, `dqx`, `dqy` as scratch: zero on entry, zero on exit.
@@ -372,13 +396,12 @@ impl<R: Real> Fluid<'_, R> {
 fn dry_velocity<R: Real>(
     tri: &[u32],
     active: &[u32],
-    role: &[u32],
     h: &[R],
     (ux, uy): (&mut [R], &mut [R]),
     (dm, dqx, dqy): (&mut [R], &mut [R], &mut [R]),
     hmin: R,
 ) {
-    let recv = |i: usize| !(h[i] > hmin) || kind(role[i]) == ROLE_STAGE;
+    let recv = |i: usize| !(h[i] > hmin);
     let mut any = false;
     for &e in active {
         let e = e as usize;

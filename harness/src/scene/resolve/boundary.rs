@@ -1,11 +1,11 @@
 //! `[[boundary]]`: which mesh tag each entry is about, and its condition (wall, inflow
-//! with its hydrograph, free outflow, imposed stage).
+//! with its hydrograph, outflow, imposed stage).
 
 use super::Ctx;
 use crate::error::Result;
 use crate::inputs::read_hydrograph;
 use crate::mesh_io::HostMesh;
-use crate::scene::schema::{BoundaryKeys, BoundaryKindKeys, InflowKeys};
+use crate::scene::schema::{BoundaryKeys, BoundaryKindKeys, InflowKeys, SubcriticalOutflow};
 use crate::scene::{Boundary, BoundaryCondition};
 use std::collections::BTreeMap;
 
@@ -88,7 +88,10 @@ fn condition(
             },
         },
         BoundaryKindKeys::Inflow(i) => inflow(cx, key, i)?,
-        BoundaryKindKeys::Outflow => BoundaryCondition::Outflow,
+        BoundaryKindKeys::Outflow(o) => BoundaryCondition::Outflow {
+            critical: o.subcritical.unwrap_or(SubcriticalOutflow::Critical)
+                == SubcriticalOutflow::Critical,
+        },
         BoundaryKindKeys::Stage(s) => {
             let s = s.stage.ok_or_else(|| {
                 cx.err(
@@ -157,8 +160,13 @@ fn inflow(cx: &Ctx<'_>, key: &str, b: &InflowKeys) -> Result<BoundaryCondition> 
         }
         None => scale,
     };
+    let supercritical_depth = match b.supercritical_depth {
+        Some(d) => Some(cx.positive(&kk("supercritical_depth"), d, "m")?),
+        None => None,
+    };
     Ok(BoundaryCondition::Inflow {
         hydrograph: h.scaled(scale),
         cv,
+        supercritical_depth,
     })
 }

@@ -446,7 +446,7 @@ enum BoundaryName {
 pub enum BoundaryKindKeys {
     Wall(WallKeys),
     Inflow(InflowKeys),
-    Outflow,
+    Outflow(OutflowKeys),
     Stage(StageKeys),
 }
 
@@ -465,6 +465,24 @@ pub struct InflowKeys {
     pub q_scale: Option<f64>,
     pub sediment_volume: Option<f64>,
     pub cv: Option<f64>,
+    pub supercritical_depth: Option<f64>,
+}
+
+/// `kind = "outflow"`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutflowKeys {
+    pub subcritical: Option<SubcriticalOutflow>,
+}
+
+/// `subcritical` of an outflow: what it imposes where the flow leaves subcritically.
+#[derive(Deserialize, Copy, Clone, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SubcriticalOutflow {
+    /// Critical depth (a free overfall); the default.
+    Critical,
+    /// Zero gradient, as where the flow is supercritical.
+    Transmissive,
 }
 
 /// `kind = "stage"`.
@@ -481,10 +499,7 @@ impl BoundaryKeys {
         let kind = match name {
             BoundaryName::Wall => BoundaryKindKeys::Wall(t.rest()?),
             BoundaryName::Inflow => BoundaryKindKeys::Inflow(t.rest()?),
-            BoundaryName::Outflow => {
-                t.rest::<NoKeys>()?;
-                BoundaryKindKeys::Outflow
-            }
+            BoundaryName::Outflow => BoundaryKindKeys::Outflow(t.rest()?),
             BoundaryName::Stage => BoundaryKindKeys::Stage(t.rest()?),
         };
         Ok(BoundaryKeys { tag, kind })
