@@ -206,7 +206,7 @@ fn schema_errors_name_the_key() {
     key_err(
         &base.replace("kind = \"outflow\"", "kind = \"outflow\"\nstage = 1.0"),
         "boundary[1].stage",
-        "unknown field `stage` for kind = \"outflow\", expected one of `kind`, `tag`",
+        "unknown field `stage` for kind = \"outflow\", expected one of `kind`, `tag`, `subcritical`",
     );
     key_err(
         &base.replace("tag = \"outflow\"", "tag = \"wall\""),

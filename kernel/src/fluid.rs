@@ -39,20 +39,34 @@
 //!   `ν_e (−b_i b_j − c_i c_j)/(4A)` on η* (mass) and on u weighted by min(H_i, H_j)
 //!   (momentum); off where the element's min H < 10 h_min.
 //! - **Time step** `Δt = Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))` ([`Fluid::stable_dt`]),
-//!   Cr ≤ [`COURANT_MAX`]; [`Fluid::advance`] also bounds it by the inflow's critical
+//!   Cr ≤ [`COURANT_MAX`]; [`Fluid::advance`] also bounds it by the inflow's entry
 //!   speed and halves a step whose end-of-step Courant number exceeds the limit.
 //!
 //! # Boundaries (by tag, [`BoundaryKind`])
 //! - `Wall { slip }`: normal velocity 0, tangential × `slip` (paper's 90 % slip is 0.9);
 //!   corners V = 0 (docs/numerics.md §2).
-//! - `Inflow`: discharge Q(t) (m³/s, from [`Forcing`], e.g. a [`Hydrograph`]) spread over
-//!   the tag's nodes by boundary length; it enters with the critical velocity
-//!   `(g Q/L)^{1/3}` along the inward normal. Its concentration Cv is carried into the
-//!   ledger (sediment volume in).
-//! - `Outflow`: free outflow, flux `(L/2) max(q·n, 0)` per node, taking its momentum.
+//! - Inflow and critical outflow are characteristic (docs/numerics.md §2.7): at such a node the
+//!   boundary state (h_b, u_b) is built from the imposed data and the outgoing Riemann
+//!   invariant u·n ± 2√(gh) of the node's own state, and the node exchanges through its
+//!   boundary length L_i/2 the flux `h_b (u_b·n)` of volume, `h_b (u_b·n) u_b` of
+//!   momentum and the pressure `(g/2)(h_b² − H_i²) n` that the boundary state adds to the
+//!   one the Galerkin gravity term already exerts at the node. What leaves is limited
+//!   with the other outflows of the node; all of it is booked to the tag.
+//! - `Inflow { supercritical_depth_m }`: discharge Q(t) (m³/s, from [`Forcing`], e.g. a
+//!   [`Hydrograph`]), exactly `Q Δt` per step spread over the tag's nodes by boundary
+//!   length. Subcritical (outgoing invariant R⁻ = −u·n − 2c below −(gQ/L)^{1/3}): the
+//!   depth from R⁻; supercritical: the given depth, or the critical depth if 0. Its
+//!   concentration Cv is carried into the ledger (sediment volume in).
+//! - `Outflow`: transmissive, flux `(L/2) max(q·n, 0)` per node of its own state, taking
+//!   its momentum.
+//! - `OutflowCritical`: critical depth h_b = (R⁺/3)²/g, R⁺ = u·n + 2c, where the flow
+//!   leaves subcritically; transmissive where it leaves supercritically.
 //! - `Stage`: prescribed water level η(t), m: H = max(η − z_b, 0) at the tag's nodes; the
-//!   volume this adds or removes is booked to the tag. The velocity there is taken from
-//!   the wet interior neighbours (Σq/ΣH, zero gradient), like a dry front node.
+//!   volume this adds or removes is booked to the tag. The tangential velocity is taken
+//!   from the wet interior neighbours (Σq/ΣH, zero gradient), like a dry front node; the
+//!   normal one from the outgoing invariant, u_b·n = u_n + 2√(g H*) − 2√(g H), with H*
+//!   the depth the scheme predicts at the node (kept where the flow arriving is
+//!   supercritical).
 //!
 //! # Activity
 //! A node is *touched* if it lies in an element with Hⁿ > 0 at some node (or receives
@@ -72,8 +86,8 @@
 //! - The global time step is set by the worst element, and the lumping diffusion scales
 //!   with 1/Δt: a mesh with an 8° minimum angle took 5× the steps and tripled the Thacker
 //!   error. No local time stepping.
-//! - Free outflow uses the lumped boundary flux (L/2) q_i·n (first order); the inflow
-//!   enters at the critical velocity; a stage node takes its velocity from the interior.
+//! - The open boundaries use the lumped boundary flux (L/2) of the node's boundary state
+//!   (first order), with the node's own state as the interior trace.
 //!
 //! # Coupling
 //! Fluid momentum is `ρ Σ_i M_L,i q_i`. [`Fluid::add_momentum`] adds `Δ(M_L q)` to a node
@@ -85,7 +99,8 @@
 //! - this file: parameters, forcing, ledger, the state, the choice of the time step
 //!   ([`Fluid::advance`]) and the dispatch on the momentum form;
 //! - `fluid/boundary.rs`: node roles, normals and corners of the boundary tags (built by
-//!   [`Fluid::new`]), and the pointwise wall, outflow and inflow rules;
+//!   [`Fluid::new`]), the pointwise wall and transmissive-outflow rules and the
+//!   characteristic states of the inflow, stage and critical outflow;
 //! - `fluid/momentum.rs`: the rules in which the three momentum forms differ, one
 //!   zero-sized implementor of one trait per form;
 //! - `fluid/transfers.rs`: the element passes — lumping transfers, median-dual fluxes,
@@ -158,7 +173,7 @@ pub enum BoundaryKind<R> {
     },
     /// Inflow of the discharge Q in [`Forcing::discharge_m3s`], exactly `Q Δt` per step,
     /// with a characteristic boundary state: subcritical, the depth from the outgoing
-    /// Riemann invariant; supercritical, depth and velocity imposed (docs/numerics.md §2).
+    /// Riemann invariant; supercritical, depth and velocity imposed (docs/numerics.md §2.7).
     Inflow {
         /// Depth of a supercritical inflow, m; 0 = the critical depth ((Q/L)²/g)^{1/3}.
         supercritical_depth_m: R,
@@ -170,9 +185,9 @@ pub enum BoundaryKind<R> {
     /// Outflow over a free overfall: critical depth when the flow leaving is subcritical,
     /// transmissive when it is supercritical.
     OutflowCritical,
-    /// Prescribed water level [`Forcing::stage_m`], the velocity from the outgoing Riemann
-    /// invariant; transmissive where the flow leaves supercritically. Serves as a stage
-    /// inflow and as a subcritical outflow of given level.
+    /// Prescribed water level [`Forcing::stage_m`], the normal velocity from the outgoing
+    /// Riemann invariant. Serves as a stage inflow and as a subcritical outflow of given
+    /// level.
     Stage,
 }
 
@@ -780,31 +795,22 @@ impl<'a, R: Real> Fluid<'a, R> {
         (dt, worst)
     }
 
-    /// The step the inflows and stages of `f` allow, `Cr ℓ_in / s` per tag, ℓ_in the
-    /// smallest ℓ_e of the elements on the tag: for an inflow s = 2 (g Q/L)^{1/3}, the
-    /// critical velocity plus the wave speed at the critical depth, or `w + √(g h_s)` at
-    /// its supercritical depth h_s if larger; for a stage s = 3√(g (η − min z_b)), the
-    /// speed of a dry-bed front plus the wave speed behind it. `dt_max` without either.
+    /// The step the inflows of `f` allow: `Cr ℓ_in / s` per inflow tag, with ℓ_in the
+    /// smallest ℓ_e of the elements on the tag and s = 2 (g Q/L)^{1/3}, the critical
+    /// velocity plus the wave speed at the critical depth, or `w + √(g h_s)` at its
+    /// supercritical depth h_s if larger. `dt_max` without inflow.
     fn inflow_dt(&self, f: &Forcing<R>) -> R {
         let mut dt = self.p.dt_max;
         let g = self.p.gravity;
         for tag in 0..MAX_TAGS {
             let len = self.bnd.inflow_len[tag];
             let q = f.discharge_m3s[tag];
-            let mut s = R::ZERO;
             if len > R::ZERO && q > R::ZERO && q.is_finite() {
-                s = R::from_f64(2.0) * (g * q / len).cbrt();
+                let mut s = R::from_f64(2.0) * (g * q / len).cbrt();
                 let hs = self.bnd.inflow_depth[tag];
                 if hs > R::ZERO {
                     s = s.max(q / (len * hs) + (g * hs).sqrt());
                 }
-            } else if matches!(self.p.boundary[tag], BoundaryKind::Stage) {
-                let d = f.stage_m[tag] - self.bnd.stage_zmin[tag];
-                if d > R::ZERO && d.is_finite() {
-                    s = R::from_f64(3.0) * (g * d).sqrt();
-                }
-            }
-            if s > R::ZERO && self.bnd.inflow_ell[tag] > R::ZERO {
                 let d = self.p.courant * self.bnd.inflow_ell[tag] / s;
                 if d < dt {
                     dt = d;

@@ -2,10 +2,12 @@
 //!
 //! - [`grid`]: structured triangle meshes of rectangles (strips and squares) with their
 //!   boundary tags;
+//! - [`bump`]: steady flow over a bump, exact depth by Bernoulli and Rankine–Hugoniot;
 //! - [`exact`]: exact solutions (Ritter, Stoker, Thacker planar, Bingham deposits);
 //! - [`run`]: small drivers and norms shared by the fluid tests;
 //! - [`dem_scenes`]: analytic terrains and flows for the DEM tests.
 
+pub mod bump;
 pub mod dem_scenes;
 pub mod exact;
 pub mod grid;

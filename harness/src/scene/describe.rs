@@ -70,9 +70,7 @@ impl Scene {
                     BoundaryCondition::Outflow { critical: true } => {
                         "outflow (critical depth when subcritical)".into()
                     }
-                    BoundaryCondition::Outflow { critical: false } => {
-                        "transmissive outflow".into()
-                    }
+                    BoundaryCondition::Outflow { critical: false } => "transmissive outflow".into(),
                     BoundaryCondition::Stage(z) => format!("stage {z} m"),
                 },
             );

@@ -1,7 +1,7 @@
 //! The boundary nodes of the fluid: what each node is (its role, built once by
 //! [`NodeBoundary::build`] from the mesh's tagged edges and the tags' [`BoundaryKind`]s),
 //! and the pointwise rules a stage applies there — the wall projection, free outflow and
-//! the characteristic states of the inflow, stage and critical outflow (the `# Boundaries` list of the [module doc](super)).
+//! the characteristic states of the inflow, the stage and the critical outflow (the `# Boundaries` list of the [module doc](super)).
 //!
 //! A node takes the highest-priority kind among its boundary edges (stage > inflow >
 //! critical outflow > outflow > wall), with the tag of the first such edge. Its half length and normal sum
@@ -70,10 +70,8 @@ pub(super) struct NodeBoundary<'a, R> {
     pub ny: &'a [R],
     /// Boundary length L of each inflow tag, m.
     pub inflow_len: [R; MAX_TAGS],
-    /// Smallest ℓ_e of the elements with a node on each inflow or stage tag, m.
+    /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
     pub inflow_ell: [R; MAX_TAGS],
-    /// Lowest bed z_b of the nodes of each stage tag, m (for the stage's time step).
-    pub stage_zmin: [R; MAX_TAGS],
     /// Supercritical inflow depth of each inflow tag, m (0: the critical depth).
     pub inflow_depth: [R; MAX_TAGS],
     /// Slip factor of each tag (1 where the tag is not a wall).
@@ -110,7 +108,7 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
         for e in 0..mesh.elems() {
             for k in 0..3 {
                 let r = role[tri[3 * e + k] as usize];
-                if kind(r) == ROLE_INFLOW || kind(r) == ROLE_STAGE {
+                if kind(r) == ROLE_INFLOW {
                     let t = tag(r);
                     if inflow_ell[t] == R::ZERO || ell[e] < inflow_ell[t] {
                         inflow_ell[t] = ell[e];
@@ -118,21 +116,13 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
                 }
             }
         }
-        let mut stage_zmin = [R::ZERO; MAX_TAGS];
-        let mut seen = [false; MAX_TAGS];
-        let zb = mesh.zb();
-        for i in 0..role.len() {
-            if kind(role[i]) == ROLE_STAGE {
-                let t = tag(role[i]);
-                if !seen[t] || zb[i] < stage_zmin[t] {
-                    stage_zmin[t] = zb[i];
-                    seen[t] = true;
-                }
-            }
-        }
         let mut slip = [R::ONE; MAX_TAGS];
         let mut inflow_depth = [R::ZERO; MAX_TAGS];
-        for ((s, d), k) in slip.iter_mut().zip(inflow_depth.iter_mut()).zip(kinds.iter()) {
+        for ((s, d), k) in slip
+            .iter_mut()
+            .zip(inflow_depth.iter_mut())
+            .zip(kinds.iter())
+        {
             match *k {
                 BoundaryKind::Wall { slip: w } => *s = w,
                 BoundaryKind::Inflow {
@@ -148,7 +138,6 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
             ny,
             inflow_len,
             inflow_ell,
-            stage_zmin,
             inflow_depth,
             slip,
         }
@@ -176,10 +165,10 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
         }
     }
 
-    /// The boundary state of open node `i` of role word `role` (inflow, critical
-    /// outflow or stage; `None` for the other roles and for an inflow while Q = 0) from
+    /// The boundary state of open node `i` of role word `role` (inflow, stage or critical
+    /// outflow; `None` for the other roles and for an inflow while Q = 0) from
     /// its own state `(h, u, v)` (the interior trace) and the imposed data, by the
-    /// characteristics along the outward normal n (docs/numerics.md §2):
+    /// characteristics along the outward normal n (docs/numerics.md §2.7):
     /// - inflow of q = Q/L per metre: with the outgoing invariant R⁻ = w − 2c of the
     ///   inward speed w = −u·n and c = √(gh), subcritical when R⁻ < −c_c, c_c = (g q)^{1/3}
     ///   (then h_b solves q/h_b − 2√(g h_b) = R⁻, [`subcritical_inflow_celerity`]), else
@@ -283,7 +272,15 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
     /// already exerts at the node (that of a wall at depth h),
     /// `(L_i/2)(g/2)(h_b² − h²) n adt`.
     #[inline]
-    pub(super) fn open_momentum(&self, i: usize, b: &OpenState<R>, out: R, g: R, h: R, adt: R) -> (R, R) {
+    pub(super) fn open_momentum(
+        &self,
+        i: usize,
+        b: &OpenState<R>,
+        out: R,
+        g: R,
+        h: R,
+        adt: R,
+    ) -> (R, R) {
         let p = adt * self.half_len[i] * R::from_f64(0.5) * g * (b.h * b.h - h * h);
         (out * b.u + p * self.nx[i], out * b.v + p * self.ny[i])
     }
@@ -291,7 +288,13 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
     /// The inflow volume `adt Q (L_i/2)/L`, m³, of node `i` of inflow tag `t` in a stage of
     /// length `adt`, s; `None` while Q = 0.
     #[inline]
-    pub(super) fn inflow_volume(&self, i: usize, t: usize, forcing: &Forcing<R>, adt: R) -> Option<R> {
+    pub(super) fn inflow_volume(
+        &self,
+        i: usize,
+        t: usize,
+        forcing: &Forcing<R>,
+        adt: R,
+    ) -> Option<R> {
         let len = self.inflow_len[t];
         let qin = forcing.discharge_m3s[t];
         if len > R::ZERO && qin > R::ZERO {

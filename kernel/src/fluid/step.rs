@@ -61,7 +61,7 @@ impl<R: Real> Fluid<'_, R> {
     /// Start of step, first part: Hⁿ, the desingularised uⁿ, and the activity (see the
     /// module doc): marks the touched nodes, lists the active elements, counts the wet
     /// ones in `ledger`. Returns the number of nodes that take a front velocity (dry or
-    /// nodes) and the number of active elements.
+    /// or stage) and the number of active elements.
     #[inline]
     fn mark_active(&mut self, forcing: &Forcing<R>, ledger: &mut Ledger) -> (usize, usize) {
         let mesh = self.mesh;
@@ -75,7 +75,7 @@ impl<R: Real> Fluid<'_, R> {
         for i in 0..mesh.nodes() {
             let h = h[i];
             h0[i] = h;
-            if !(h > hmin) {
+            if !(h > hmin) || kind(role[i]) == ROLE_STAGE {
                 n_recv0 += 1;
             }
             ux[i] = desing(qx[i], h, hmin);
@@ -119,8 +119,8 @@ impl<R: Real> Fluid<'_, R> {
         (n_recv0, na)
     }
 
-    /// Start of step, second part: clears the accumulators, gives the `n_recv0` dry nodes
-    /// their front velocity, applies the walls to uⁿ and keeps uⁿ (every form
+    /// Start of step, second part: clears the accumulators, gives the `n_recv0` dry and
+    /// stage nodes their front velocity, applies the walls to uⁿ and keeps uⁿ (every form
     /// keeps uⁿ; the q forms' qⁿ is Hⁿ uⁿ).
     #[inline]
     fn start_velocities(&mut self, n_recv0: usize, na: usize) {
@@ -136,6 +136,7 @@ impl<R: Real> Fluid<'_, R> {
             dry_velocity(
                 self.mesh.triangles(),
                 &self.active[..na],
+                bnd.role,
                 self.h,
                 (&mut *self.ux, &mut *self.uy),
                 (&mut *self.dm, &mut *self.dqx, &mut *self.dqy),
@@ -266,7 +267,8 @@ impl<R: Real> Fluid<'_, R> {
             } else if code == ROLE_INFLOW {
                 if let Some(amount) = bnd.inflow_volume(i, t_i, forcing, adt) {
                     gain += amount;
-                    if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
+                    if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i])
+                    {
                         if !M::VELOCITY {
                             let (mx, my) = bnd.open_momentum(i, &b, -amount, g, h[i], adt);
                             mgx -= mx;
@@ -322,7 +324,7 @@ impl<R: Real> Fluid<'_, R> {
             }
             let (u, v) = M::velocity(&law, hn, sx, sy, adt, cap[i]);
             h[i] = hn;
-            if !(hn > hmin) {
+            if !(hn > hmin) || code == ROLE_STAGE {
                 n_recv += 1;
             }
             ux[i] = u;
@@ -332,7 +334,7 @@ impl<R: Real> Fluid<'_, R> {
         Ok(n_recv)
     }
 
-    /// End of a stage: the `n_recv` dry nodes take their front velocity, then
+    /// End of a stage: the `n_recv` dry and stage nodes take their front velocity, then
     /// the walls apply to the dry wall nodes (the accumulators are zero again after it).
     #[inline]
     fn front_velocity(&mut self, n_recv: usize, na: usize) {
@@ -342,6 +344,7 @@ impl<R: Real> Fluid<'_, R> {
             dry_velocity(
                 self.mesh.triangles(),
                 &self.active[..na],
+                bnd.role,
                 self.h,
                 (&mut *self.ux, &mut *self.uy),
                 (&mut *self.dm, &mut *self.dqx, &mut *self.dqy),
@@ -387,8 +390,8 @@ impl<R: Real> Fluid<'_, R> {
     }
 }
 
-/// Front velocity: dry nodes (H ≤ h_min) take Σ H_j u_j / Σ H_j over the
-/// wet nodes of their active elements (each neighbour counted once per shared
+/// Front velocity: dry nodes (H ≤ h_min) and stage nodes take Σ H_j u_j / Σ H_j over the
+/// wet, non-stage nodes of their active elements (each neighbour counted once per shared
 /// element), or 0 if dry and without wet neighbours: a front node never has its velocity
 /// zeroed while a wet neighbour moves (zeroing it runs a dry-bed front at 40 % of the
 /// Ritter speed). Uses `dm`, `dqx`, `dqy` as scratch: zero on entry, zero on exit.
@@ -396,12 +399,13 @@ impl<R: Real> Fluid<'_, R> {
 fn dry_velocity<R: Real>(
     tri: &[u32],
     active: &[u32],
+    role: &[u32],
     h: &[R],
     (ux, uy): (&mut [R], &mut [R]),
     (dm, dqx, dqy): (&mut [R], &mut [R], &mut [R]),
     hmin: R,
 ) {
-    let recv = |i: usize| !(h[i] > hmin);
+    let recv = |i: usize| !(h[i] > hmin) || kind(role[i]) == ROLE_STAGE;
     let mut any = false;
     for &e in active {
         let e = e as usize;
