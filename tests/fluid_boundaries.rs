@@ -11,13 +11,21 @@
 //! | transcritical, jump | 0.18 | discharge | stage, h = 0.33 m (given) |
 //!
 //! on a strip one cell wide (free-slip walls at the sides, alternating diagonals), from
-//! still water at the downstream level, run to a steady state (residual
-//! max_i |ΔH_i| / Δt over the last second, stated per test). Exact solution:
-//! `debrisflow_suite::bump` (Bernoulli + mass, Rankine–Hugoniot for the jump).
+//! still water at the downstream level (0.5 m in the transcritical case), frictionless
+//! (`rheology: None`), e = 0.8, Cr = 1, conservative momentum with Lapidus c = 0.5
+//! (without it the frictionless steady state keeps a node-to-node mode of q_x in the
+//! supercritical reach: L1(q) 0.26 at every mesh), run to a steady state at 200 s (past the t ≈ 154 s at which the critical-velocity
+//! inflow crashed in the jump case at 400 cells; at 100 s the subcritical case still
+//! carries a transient of L1(H) ≈ 4e-4). Exact solution: `debrisflow_suite::bump` (Bernoulli + mass,
+//! Rankine–Hugoniot for the jump, at x = 11.666 m).
 //!
 //! Norms: relative L1 of the depth Σ M_L |H − H_ex| / Σ M_L H_ex and of the unit
-//! discharge Σ M_L |q_x − q| / (q Σ M_L). Thresholds per test (observed order
-//! `e(n)/e(4n) ≤ 0.5` at the least, and the absolute L1 at the finest mesh).
+//! discharge Σ M_L |q_x − q| / (q Σ M_L); the steady residual is
+//! Σ M_L |H(T) − H(T − 1 s)| / (Σ M_L H · 1 s). Thresholds per test: the observed order
+//! e(n)/e(4n) ≤ 0.5 at the least, and the absolute L1 at the finest mesh.
+//!
+//! `bump_benchmarks` runs 50/100/200 cells (CI); `bump_benchmarks_400` (ignored, run with
+//! `--ignored`) runs 100/200/400 with the thresholds of the resolutions.
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
@@ -29,8 +37,29 @@ use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
 
 const G: f64 = 9.81;
 
-/// One steady bump run at `nx` cells to `t_end`, s: `(L1 of H, L1 of q, residual m/s)`.
-fn bump_run(case: BumpCase, nx: usize, t_end: f64) -> (f64, f64, f64) {
+/// Lapidus coefficient of the runs (see the module doc).
+const LAPIDUS: f64 = 0.5;
+/// Courant number of the runs.
+const COURANT: f64 = 1.0;
+
+/// What one steady bump run measured.
+#[derive(Copy, Clone, Debug)]
+struct BumpErrors {
+    /// Relative L1 of H.
+    h: f64,
+    /// Relative L1 of q_x.
+    q: f64,
+    /// Steady residual, 1/s (see the module doc).
+    residual: f64,
+}
+
+/// The end time of a case's run, s.
+fn t_end(_case: BumpCase) -> f64 {
+    200.0
+}
+
+/// One steady bump run at `nx` cells.
+fn bump_run(case: BumpCase, nx: usize) -> BumpErrors {
     let dy = 25.0 / nx as f64;
     let g = rect(
         [0.0, 25.0, 0.0, dy],
@@ -43,19 +72,8 @@ fn bump_run(case: BumpCase, nx: usize, t_end: f64) -> (f64, f64, f64) {
     let mut params = FluidParams::<f64> {
         gravity: G,
         h_min: 1e-4,
-        courant: std::env::var("CR")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1.0),
-        lapidus: std::env::var("LAP")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0.0),
-        momentum: if std::env::var("DONOR").is_ok() {
-            debrisflow_kernel::fluid::MomentumForm::ConservativeDonor
-        } else {
-            debrisflow_kernel::fluid::MomentumForm::Conservative
-        },
+        courant: COURANT,
+        lapidus: LAPIDUS,
         rheology: None,
         ..FluidParams::default()
     };
@@ -71,8 +89,8 @@ fn bump_run(case: BumpCase, nx: usize, t_end: f64) -> (f64, f64, f64) {
     let mut f = Forcing::default();
     f.discharge_m3s[1] = q * dy;
     f.stage_m[2] = case.h_out().unwrap_or(0.0);
-    // Still water at the downstream level (the transcritical case: 0.5 m).
     let level = case.h_out().unwrap_or(0.5);
+    let t_end = t_end(case);
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
         for i in 0..h.len() {
@@ -81,78 +99,108 @@ fn bump_run(case: BumpCase, nx: usize, t_end: f64) -> (f64, f64, f64) {
         run_to(fl, 0.0, t_end - 1.0, &f, |_, _| {}).expect("run");
         let before = fl.depth().to_vec();
         run_to(fl, t_end - 1.0, t_end, &f, |_, _| {}).expect("run");
-        let res = fl
-            .depth()
-            .iter()
-            .zip(&before)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        if std::env::var("DUMP").is_ok() {
-            let m = fl.mesh();
-            for i in (0..m.nodes()).step_by(2) {
-                println!(
-                    "x {:.3} h {:.5} ex {:.5} q {:.5} qy {:.2e}",
-                    m.x()[i],
-                    fl.depth()[i],
-                    case.depth(m.x()[i], G),
-                    fl.qx()[i],
-                    fl.qy()[i]
-                );
-            }
-        }
-        if std::env::var("DUMP").is_ok() {
-            let mut worst = (0, 0.0);
-            for i in 0..before.len() {
-                let d = (fl.depth()[i] - before[i]).abs();
-                if d > worst.1 {
-                    worst = (i, d);
-                }
-            }
-            println!("worst residual at x {}", fl.mesh().x()[worst.0]);
-        }
-        let eh = rel_l1(fl, |x, _| case.depth(x, G));
         let ml = fl.mesh().lumped_area();
-        let (mut num, mut den) = (0.0, 0.0);
+        let (mut dh, mut vol, mut dq, mut area) = (0.0, 0.0, 0.0, 0.0);
         for i in 0..ml.len() {
-            num += ml[i] * (fl.qx()[i] - q).abs();
-            den += ml[i] * q;
+            dh += ml[i] * (fl.depth()[i] - before[i]).abs();
+            vol += ml[i] * fl.depth()[i];
+            dq += ml[i] * (fl.qx()[i] - q).abs();
+            area += ml[i];
         }
-        (eh, num / den, res)
+        BumpErrors {
+            h: rel_l1(fl, |x, _| case.depth(x, G)),
+            q: dq / (q * area),
+            residual: dh / vol,
+        }
     })
 }
 
-fn convergence(case: BumpCase, cells: &[usize], t_end: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let (mut eh, mut eq, mut res) = (Vec::new(), Vec::new(), Vec::new());
-    for &nx in cells {
-        let (a, b, r) = bump_run(case, nx, t_end);
-        println!("{case:?} nx {nx}: L1(H) {a:.3e} L1(q) {b:.3e} residual {r:.2e} m/s");
-        eh.push(a);
-        eq.push(b);
-        res.push(r);
+/// Runs `case` at `cells` and checks: residual ≤ `max_residual`, e(n)/e(4n) ≤ 0.5 for H
+/// and q between the coarsest and the finest mesh, and the finest L1 of H and q below
+/// `limits`.
+fn check(case: BumpCase, cells: [usize; 3], max_residual: f64, limits: [f64; 2]) {
+    let runs: Vec<BumpErrors> = cells.iter().map(|&nx| bump_run(case, nx)).collect();
+    for (nx, e) in cells.iter().zip(&runs) {
+        println!(
+            "{case:?} nx {nx}: L1(H) {:.3e} L1(q) {:.3e} residual {:.2e} 1/s",
+            e.h, e.q, e.residual
+        );
     }
+    let eh: Vec<f64> = runs.iter().map(|e| e.h).collect();
+    let eq: Vec<f64> = runs.iter().map(|e| e.q).collect();
     println!("{case:?} orders H {:?} q {:?}", orders(&eh), orders(&eq));
-    (eh, eq, res)
+    for (nx, e) in cells.iter().zip(&runs) {
+        assert!(
+            e.residual <= max_residual,
+            "{case:?} nx {nx}: not steady, residual {:e}",
+            e.residual
+        );
+    }
+    assert!(
+        eh[2] <= 0.5 * eh[0],
+        "{case:?}: L1(H) {eh:?} below first order"
+    );
+    assert!(
+        eq[2] <= 0.5 * eq[0],
+        "{case:?}: L1(q) {eq:?} below first order"
+    );
+    assert!(
+        eh[2] <= limits[0],
+        "{case:?}: L1(H) {} > {}",
+        eh[2],
+        limits[0]
+    );
+    assert!(
+        eq[2] <= limits[1],
+        "{case:?}: L1(q) {} > {}",
+        eq[2],
+        limits[1]
+    );
 }
 
+/// The exact jump position of the helper is the benchmark's, x = 11.666 m (Delestre et al.
+/// 2013 give 11.665 m), to 1e-3 m.
 #[test]
-fn bump_probe() {
-    let t = std::env::var("T")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(100.0);
-    let only = std::env::var("CASE").unwrap_or_default();
-    let cells: Vec<usize> = std::env::var("NX")
-        .ok()
-        .map(|s| s.split(',').map(|v| v.parse().unwrap()).collect())
-        .unwrap_or(vec![100, 200, 400]);
-    for case in [
-        BumpCase::Subcritical,
-        BumpCase::Transcritical,
-        BumpCase::Jump,
-    ] {
-        if only.is_empty() || format!("{case:?}") == only {
-            convergence(case, &cells, t);
-        }
-    }
-    println!("jump at {:?}", BumpCase::Jump.jump_x(G));
+fn bump_exact_jump_position() {
+    let x = BumpCase::Jump.jump_x(G).unwrap_or(0.0);
+    println!("jump at x = {x:.5} m");
+    assert!((x - 11.6656).abs() < 1e-3, "jump at {x}");
 }
+
+/// CI resolutions 50/100/200 (thresholds: the constants below).
+#[test]
+fn bump_benchmarks() {
+    check(BumpCase::Subcritical, [50, 100, 200], RES_CI, SUB_CI);
+    check(BumpCase::Transcritical, [50, 100, 200], RES_CI, TRANS_CI);
+    check(BumpCase::Jump, [50, 100, 200], RES_CI, JUMP_CI);
+}
+
+/// The resolutions 100/200/400 (about a minute in the test profile).
+#[test]
+#[ignore]
+fn bump_benchmarks_400() {
+    check(BumpCase::Subcritical, [100, 200, 400], RES_400, SUB_400);
+    check(BumpCase::Transcritical, [100, 200, 400], RES_400, TRANS_400);
+    check(BumpCase::Jump, [100, 200, 400], RES_400, JUMP_400);
+}
+
+// Thresholds: the measured values ×1.3, rounded up (measured at 200 s in the test
+// profile; CI: L1(H), L1(q) at 200 cells 7.06e-5, 1.27e-4 subcritical, 4.02e-3, 4.51e-3
+// transcritical, 3.80e-3, 9.71e-3 jump; largest residual 6.8e-4 1/s at 50 cells. 400:
+// 3.15e-5, 5.36e-5 / 1.87e-3, 2.71e-3 / 1.78e-3, 5.12e-3; largest residual 1.8e-4 1/s).
+/// Largest steady residual at 50/100/200 cells, 1/s.
+const RES_CI: f64 = 1e-3;
+/// Subcritical L1 of H and q at 200 cells.
+const SUB_CI: [f64; 2] = [9.2e-5, 1.7e-4];
+/// Transcritical L1 of H and q at 200 cells.
+const TRANS_CI: [f64; 2] = [5.3e-3, 5.9e-3];
+/// Jump L1 of H and q at 200 cells.
+const JUMP_CI: [f64; 2] = [5.0e-3, 1.3e-2];
+/// Largest steady residual at 100/200/400 cells, 1/s.
+const RES_400: f64 = 2.5e-4;
+/// Subcritical L1 of H and q at 400 cells.
+const SUB_400: [f64; 2] = [4.1e-5, 7.0e-5];
+/// Transcritical L1 of H and q at 400 cells.
+const TRANS_400: [f64; 2] = [2.5e-3, 3.6e-3];
+/// Jump L1 of H and q at 400 cells.
+const JUMP_400: [f64; 2] = [2.4e-3, 6.7e-3];
