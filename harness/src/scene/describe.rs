@@ -68,9 +68,11 @@ impl Scene {
                         )
                     }
                     BoundaryCondition::Outflow { critical: true } => {
-                        "outflow (critical depth when subcritical)".into()
+                        "free outflow (critical depth when subcritical)".into()
                     }
-                    BoundaryCondition::Outflow { critical: false } => "transmissive outflow".into(),
+                    BoundaryCondition::Outflow { critical: false } => {
+                        "free outflow (transmissive)".into()
+                    }
                     BoundaryCondition::Stage(z) => format!("stage {z} m"),
                 },
             );
