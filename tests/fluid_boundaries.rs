@@ -204,3 +204,44 @@ const SUB_400: [f64; 2] = [4.1e-5, 7.0e-5];
 const TRANS_400: [f64; 2] = [2.5e-3, 3.6e-3];
 /// Jump L1 of H and q at 400 cells.
 const JUMP_400: [f64; 2] = [2.4e-3, 6.7e-3];
+
+/// A stage of 0.1 m over a dry flat strip (20 cells, 4 m): the first step is CFL-sized
+/// (the stage's entry speed bounds it), the run of 2 s does not fail, the volume balance
+/// V(t) − Σ in + Σ out holds to 1e-12 of the volume entered at every step, and water
+/// has entered and moved off the boundary.
+#[test]
+fn stage_fills_a_dry_strip() {
+    let g = rect(
+        [0.0, 4.0, 0.0, 0.2],
+        20,
+        1,
+        Diagonal::Alternating,
+        [1, 2, 0, 0],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let mut params = FluidParams::<f64> {
+        gravity: G,
+        h_min: 1e-4,
+        rheology: None,
+        ..FluidParams::default()
+    };
+    params.boundary[1] = BoundaryKind::Stage;
+    params.boundary[2] = BoundaryKind::OutflowCritical;
+    let mut f = Forcing::default();
+    f.stage_m[1] = 0.1;
+    with_fluid(&g, &zb, params, |fl| {
+        let (mut vin, mut vout, mut worst, mut first) = (0.0, 0.0, 0.0f64, None);
+        run_to(fl, 0.0, 2.0, &f, |fl, l| {
+            first.get_or_insert(l.dt_s);
+            vin += l.volume_in_m3.iter().sum::<f64>();
+            vout += l.volume_out_m3.iter().sum::<f64>();
+            worst = worst.max((fl.volume() - vin + vout).abs());
+        })
+        .expect("run");
+        let wet = fl.depth().iter().filter(|&&h| h > 1e-3).count();
+        println!("stage into dry: first dt {first:?} s, in {vin:.4e} m3, imbalance {worst:.2e}, {wet} wet nodes");
+        assert!(first.unwrap_or(1.0) < 0.1, "first step {first:?}");
+        assert!(worst <= 1e-12 * vin, "imbalance {worst:e}");
+        assert!(vin > 0.0 && wet > 4, "in {vin}, {wet} wet nodes");
+    });
+}

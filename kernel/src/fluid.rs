@@ -39,13 +39,13 @@
 //!   `ν_e (−b_i b_j − c_i c_j)/(4A)` on η* (mass) and on u weighted by min(H_i, H_j)
 //!   (momentum); off where the element's min H < 10 h_min.
 //! - **Time step** `Δt = Cr · min_e ℓ_e / max_i∈e(|u_i| + √(g H_i))` ([`Fluid::stable_dt`]),
-//!   Cr ≤ [`COURANT_MAX`]; [`Fluid::advance`] also bounds it by the inflow's entry
-//!   speed and halves a step whose end-of-step Courant number exceeds the limit.
+//!   Cr ≤ [`COURANT_MAX`]; [`Fluid::advance`] also bounds it by the inflow's and the
+//!   stage's entry speeds and halves a step whose end-of-step Courant number exceeds the limit.
 //!
 //! # Boundaries (by tag, [`BoundaryKind`])
 //! - `Wall { slip }`: normal velocity 0, tangential × `slip` (paper's 90 % slip is 0.9);
 //!   corners V = 0 (docs/numerics.md §2).
-//! - Inflow and critical outflow are characteristic (docs/numerics.md §2.7): at such a node the
+//! - Open boundaries are characteristic (docs/numerics.md §2.7): at an open node the
 //!   boundary state (h_b, u_b) is built from the imposed data and the outgoing Riemann
 //!   invariant u·n ± 2√(gh) of the node's own state, and the node exchanges through its
 //!   boundary length L_i/2 the flux `h_b (u_b·n)` of volume, `h_b (u_b·n) u_b` of
@@ -61,12 +61,12 @@
 //!   its momentum.
 //! - `OutflowCritical`: critical depth h_b = (R⁺/3)²/g, R⁺ = u·n + 2c, where the flow
 //!   leaves subcritically; transmissive where it leaves supercritically.
-//! - `Stage`: prescribed water level η(t), m: H = max(η − z_b, 0) at the tag's nodes; the
-//!   volume this adds or removes is booked to the tag. The tangential velocity is taken
-//!   from the wet interior neighbours (Σq/ΣH, zero gradient), like a dry front node; the
-//!   normal one from the outgoing invariant, u_b·n = u_n + 2√(g H*) − 2√(g H), with H*
-//!   the depth the scheme predicts at the node (kept where the flow arriving is
-//!   supercritical).
+//! - `Stage`: prescribed water level η(t), m: h_b = max(η − z_b, 0), u_b·n = R⁺ −
+//!   2√(g h_b), R⁺ = u_n + 2c; transmissive where the flow leaves supercritically. Water
+//!   enters or leaves as the invariant decides. The velocity of a stage node is taken
+//!   from its wet interior neighbours (Σq/ΣH, zero gradient), like a dry front node: its
+//!   own momentum, on a stage boundary along the flow, grew by a fixed factor per step
+//!   through the lumping transfers (measured: ×1.12 per step whatever Δt).
 //!
 //! # Activity
 //! A node is *touched* if it lies in an element with Hⁿ > 0 at some node (or receives
@@ -795,22 +795,46 @@ impl<'a, R: Real> Fluid<'a, R> {
         (dt, worst)
     }
 
-    /// The step the inflows of `f` allow: `Cr ℓ_in / s` per inflow tag, with ℓ_in the
-    /// smallest ℓ_e of the elements on the tag and s = 2 (g Q/L)^{1/3}, the critical
-    /// velocity plus the wave speed at the critical depth, or `w + √(g h_s)` at its
-    /// supercritical depth h_s if larger. `dt_max` without inflow.
+    /// The step the inflows and stages of `f` allow, `Cr ℓ_in / s` per tag, with ℓ_in
+    /// the smallest ℓ_e of the elements on the tag: for an inflow s = 2 (g Q/L)^{1/3},
+    /// the critical velocity plus the wave speed at the critical depth, or `w + √(g h_s)`
+    /// at its supercritical depth h_s if larger; for a stage s = 3√(g d) with d the largest
+    /// depth deficit η − z_b − H of the tag's nodes: the entry speed 2√(g d) of water
+    /// onto a dry node plus the wave speed there (so that a dry domain under a stage takes
+    /// a CFL-sized first step; once the nodes are at the stage it no longer binds).
+    /// `dt_max` without either.
     fn inflow_dt(&self, f: &Forcing<R>) -> R {
         let mut dt = self.p.dt_max;
         let g = self.p.gravity;
+        let mut deficit = [R::ZERO; MAX_TAGS];
+        let zb = self.mesh.zb();
+        for i in 0..self.h.len() {
+            let r = self.bnd.role[i];
+            if boundary::kind(r) == boundary::ROLE_STAGE {
+                let t = boundary::tag(r);
+                let d = f.stage_m[t] - zb[i] - self.h[i];
+                if d > deficit[t] {
+                    deficit[t] = d;
+                }
+            }
+        }
         for tag in 0..MAX_TAGS {
             let len = self.bnd.inflow_len[tag];
             let q = f.discharge_m3s[tag];
+            let mut s = R::ZERO;
             if len > R::ZERO && q > R::ZERO && q.is_finite() {
-                let mut s = R::from_f64(2.0) * (g * q / len).cbrt();
+                s = R::from_f64(2.0) * (g * q / len).cbrt();
                 let hs = self.bnd.inflow_depth[tag];
                 if hs > R::ZERO {
                     s = s.max(q / (len * hs) + (g * hs).sqrt());
                 }
+            } else if matches!(self.p.boundary[tag], BoundaryKind::Stage) {
+                let d = deficit[tag];
+                if d > R::ZERO && d.is_finite() {
+                    s = R::from_f64(3.0) * (g * d).sqrt();
+                }
+            }
+            if s > R::ZERO && self.bnd.inflow_ell[tag] > R::ZERO {
                 let d = self.p.courant * self.bnd.inflow_ell[tag] / s;
                 if d < dt {
                     dt = d;

@@ -70,7 +70,7 @@ pub(super) struct NodeBoundary<'a, R> {
     pub ny: &'a [R],
     /// Boundary length L of each inflow tag, m.
     pub inflow_len: [R; MAX_TAGS],
-    /// Smallest ℓ_e of the elements with a node on each inflow tag, m.
+    /// Smallest ℓ_e of the elements with a node on each inflow or stage tag, m.
     pub inflow_ell: [R; MAX_TAGS],
     /// Supercritical inflow depth of each inflow tag, m (0: the critical depth).
     pub inflow_depth: [R; MAX_TAGS],
@@ -108,7 +108,7 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
         for e in 0..mesh.elems() {
             for k in 0..3 {
                 let r = role[tri[3 * e + k] as usize];
-                if kind(r) == ROLE_INFLOW {
+                if kind(r) == ROLE_INFLOW || kind(r) == ROLE_STAGE {
                     let t = tag(r);
                     if inflow_ell[t] == R::ZERO || ell[e] < inflow_ell[t] {
                         inflow_ell[t] = ell[e];
@@ -175,7 +175,8 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
     ///   supercritical with the scene's depth or the critical depth c_c²/g, and w_b = q/h_b
     ///   along −n;
     /// - stage η: h_b = max(η − z_b, 0), the outward speed from R⁺ = u·n + 2c:
-    ///   u_b·n = R⁺ − 2√(g h_b), tangential part kept;
+    ///   u_b·n = R⁺ − 2√(g h_b), tangential part kept (a stage node's velocity is its wet
+    ///   neighbours', see `step.rs`);
     /// - critical outflow: c_b = R⁺/3, h_b = c_b²/g, u_b·n = c_b (no flux while R⁺ ≤ 0);
     /// - stage and critical outflow are transmissive (the node's own state) where the flow
     ///   leaves supercritically, u·n ≥ c.
@@ -224,7 +225,8 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
                 })
             }
             ROLE_STAGE => {
-                if !(un < c) {
+                // Supercritical leaving (a dry node at rest is not: water may enter it).
+                if !(un < c) && un > R::ZERO {
                     return Some(transmissive);
                 }
                 let hb = (forcing.stage_m[t] - zb).max(R::ZERO);
