@@ -1195,7 +1195,7 @@ mod tests {
         }
         assert_eq!(code::momentum_form(3), None);
         assert_eq!(code::rheology_kind(5), None);
-        assert_eq!(code::boundary_kind(4, 0.0), None);
+        assert_eq!(code::boundary_kind(5, 0.0), None);
         assert_eq!(code::drag_law(4, 0.0, 0.0), None);
         assert_eq!(code::stiffness(2, 0.0), None);
         assert_eq!(release_with_flow(0.5), None);
