@@ -61,7 +61,7 @@ impl<R: Real> Fluid<'_, R> {
     /// Start of step, first part: Hⁿ, the desingularised uⁿ, and the activity (see the
     /// module doc): marks the touched nodes, lists the active elements, counts the wet
     /// ones in `ledger`. Returns the number of nodes that take a front velocity (dry or
-    /// or stage) and the number of active elements.
+    /// stage) and the number of active elements.
     #[inline]
     fn mark_active(&mut self, forcing: &Forcing<R>, ledger: &mut Ledger) -> (usize, usize) {
         let mesh = self.mesh;
@@ -283,15 +283,16 @@ impl<R: Real> Fluid<'_, R> {
                 }
             } else if code == ROLE_STAGE || code == ROLE_OUTFLOW_CRITICAL {
                 if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
-                    let mut out = bnd.open_volume(i, &b, adt);
-                    // Only what leaves is limited (the ratio of the limiter, in `pout`).
+                    let out = bnd.open_volume(i, &b, adt);
+                    // Only what leaves is limited (the ratio of the limiter, in `pout`);
+                    // its momentum and pressure with it.
                     let r = if out > R::ZERO { pout[i] } else { R::ONE };
-                    out *= r;
                     if !M::VELOCITY {
                         let (mx, my) = bnd.open_momentum(i, &b, out, g, h[i], adt);
                         mgx -= r * mx;
                         mgy -= r * my;
                     }
+                    let out = r * out;
                     gain -= out;
                     if last {
                         if out > R::ZERO {
