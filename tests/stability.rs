@@ -993,7 +993,9 @@ fn dry_start_rising_hydrograph() {
         rheology: Some(Rheology::bingham(1410.0, 0.0362, 5.0, 0.0)),
         ..FluidParams::default()
     };
-    p.boundary[1] = BoundaryKind::Inflow;
+    p.boundary[1] = BoundaryKind::Inflow {
+        supercritical_depth_m: 0.0,
+    };
     p.boundary[2] = BoundaryKind::Outflow;
     // Uniform flow of eq 5 carrying q = Q/W: H_n by bisection, V_n = q / H_n.
     let (rho, mu, tau, slope, q) = (1410.0, 0.0362, 5.0, 0.1, 0.002 / 0.4);

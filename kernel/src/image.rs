@@ -161,12 +161,14 @@ pub mod code {
     /// [`BoundaryKind::Wall`] with C_w = +∞, no slip (value 0: an image holds only
     /// finite scalars).
     pub const BOUNDARY_WALL_NO_SLIP: u8 = 10;
-    /// [`BoundaryKind::Inflow`].
+    /// [`BoundaryKind::Inflow`] (value: the supercritical inflow depth, 0 = critical).
     pub const BOUNDARY_INFLOW: u8 = 1;
     /// [`BoundaryKind::Outflow`].
     pub const BOUNDARY_OUTFLOW: u8 = 2;
     /// [`BoundaryKind::Stage`].
     pub const BOUNDARY_STAGE: u8 = 3;
+    /// [`BoundaryKind::OutflowCritical`].
+    pub const BOUNDARY_OUTFLOW_CRITICAL: u8 = 4;
 
     /// [`DragLaw::Constant`] (values: C_d, 0).
     pub const DRAG_CONSTANT: u8 = 0;
@@ -226,15 +228,18 @@ pub mod code {
         })
     }
 
-    /// The code and value (a finite wall friction, or 0) of a boundary kind.
+    /// The code and value (a finite wall friction, the supercritical inflow depth, or 0) of a boundary kind.
     pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> (u8, R) {
         match b {
             BoundaryKind::Wall { friction } if !friction.is_finite() => {
                 (BOUNDARY_WALL_NO_SLIP, R::ZERO)
             }
             BoundaryKind::Wall { friction } => (BOUNDARY_WALL, friction),
-            BoundaryKind::Inflow => (BOUNDARY_INFLOW, R::ZERO),
+            BoundaryKind::Inflow {
+                supercritical_depth_m,
+            } => (BOUNDARY_INFLOW, supercritical_depth_m),
             BoundaryKind::Outflow => (BOUNDARY_OUTFLOW, R::ZERO),
+            BoundaryKind::OutflowCritical => (BOUNDARY_OUTFLOW_CRITICAL, R::ZERO),
             BoundaryKind::Stage => (BOUNDARY_STAGE, R::ZERO),
         }
     }
@@ -246,8 +251,11 @@ pub mod code {
             BOUNDARY_WALL_NO_SLIP => BoundaryKind::Wall {
                 friction: R::from_f64(f64::INFINITY),
             },
-            BOUNDARY_INFLOW => BoundaryKind::Inflow,
+            BOUNDARY_INFLOW => BoundaryKind::Inflow {
+                supercritical_depth_m: value,
+            },
             BOUNDARY_OUTFLOW => BoundaryKind::Outflow,
+            BOUNDARY_OUTFLOW_CRITICAL => BoundaryKind::OutflowCritical,
             BOUNDARY_STAGE => BoundaryKind::Stage,
             _ => return None,
         })
@@ -1165,8 +1173,11 @@ mod tests {
             BoundaryKind::Wall {
                 friction: f64::INFINITY,
             },
-            BoundaryKind::Inflow,
+            BoundaryKind::Inflow {
+                supercritical_depth_m: 0.5,
+            },
             BoundaryKind::Outflow,
+            BoundaryKind::OutflowCritical,
             BoundaryKind::Stage,
         ] {
             let (c, v) = code::boundary_code(b);
@@ -1202,7 +1213,7 @@ mod tests {
         }
         assert_eq!(code::momentum_form(3), None);
         assert_eq!(code::rheology_kind(6), None);
-        assert_eq!(code::boundary_kind(4, 0.0), None);
+        assert_eq!(code::boundary_kind(5, 0.0), None);
         assert_eq!(code::drag_law(4, 0.0, 0.0), None);
         assert_eq!(code::stiffness(2, 0.0), None);
         assert_eq!(release_with_flow(0.5), None);

@@ -69,7 +69,12 @@ impl Scene {
                             hydrograph.t.len()
                         )
                     }
-                    BoundaryCondition::Outflow => "free outflow".into(),
+                    BoundaryCondition::Outflow { critical: true } => {
+                        "free outflow (critical depth when subcritical)".into()
+                    }
+                    BoundaryCondition::Outflow { critical: false } => {
+                        "free outflow (transmissive)".into()
+                    }
                     BoundaryCondition::Stage(z) => format!("stage {z} m"),
                 },
             );
