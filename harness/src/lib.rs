@@ -30,6 +30,7 @@
 pub mod cases;
 pub mod error;
 pub mod export;
+pub mod gauges;
 pub mod golden;
 pub mod info;
 pub mod inputs;

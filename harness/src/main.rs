@@ -91,6 +91,20 @@ enum Command {
         /// Scene file.
         scene: Option<PathBuf>,
     },
+    /// Depth at a run's probes against measured gauge series: RMS, arrival and peak errors.
+    Gauges {
+        /// Run directory (its probes.csv).
+        run_dir: PathBuf,
+        /// Measured series: a time column and one depth column per gauge, m.
+        #[arg(long)]
+        measured: PathBuf,
+        /// Gauge list `NAME x y`; NAME is the measured column and the probe.
+        #[arg(long)]
+        gauges: PathBuf,
+        /// Depth change that counts as arrival, m.
+        #[arg(long, default_value_t = debrisflow::gauges::DEFAULT_ARRIVAL_RISE_M)]
+        arrival_rise: f64,
+    },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
         /// The small variant that runs in the test suite.
@@ -319,6 +333,12 @@ fn main() -> ExitCode {
             precision,
         }) => debrisflow::export::cli(&scene, &out, precision),
         Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
+        Some(Command::Gauges {
+            run_dir,
+            measured,
+            gauges,
+            arrival_rise,
+        }) => debrisflow::gauges::cli(&run_dir, &measured, &gauges, arrival_rise),
         Some(Command::Info { scene }) => {
             print!("{}", debrisflow::info::kernel_info());
             if let Some(p) = scene {
