@@ -101,6 +101,15 @@ def rel_l1(hbar, hex_, area):
     return float(np.sum(area * np.abs(hbar - hex_)) / np.sum(area * hex_))
 
 
+def smooth_mask(px, tri, t):
+    """Triangles wholly inside the smooth part of the rarefaction: from 5 m past its head
+    (the kink at x0 - c0 t) to 10 m short of the dry front (x0 + 2 c0 t)."""
+    c0 = math.sqrt(G * DEPTH_L_M)
+    lo, hi = DAM_X_M - c0 * t + 5.0, DAM_X_M + 2.0 * c0 * t - 10.0
+    X = px[tri]
+    return (X.min(axis=1) >= lo) & (X.max(axis=1) <= hi)
+
+
 # --------------------------------------------------------------------------- meshes
 
 
@@ -283,10 +292,10 @@ def equal_error(df, peer):
     return rows
 
 
-def orders(rows):
+def orders(rows, key="l1"):
     """Observed order between consecutive meshes: log2(L1_coarse / L1_fine) (h halves)."""
     return [
-        (a["triangles"], b["triangles"], math.log2(a["l1"] / b["l1"]))
+        (a["triangles"], b["triangles"], math.log2(a[key] / b[key]))
         for a, b in zip(rows, rows[1:])
     ]
 
@@ -294,22 +303,31 @@ def orders(rows):
 def markdown(results, cores_note):
     codes = sorted({r["code"] for r in results}, key=lambda c: (c != "debrisflow", c))
     by = {c: sorted([r for r in results if r["code"] == c], key=lambda r: r["triangles"]) for c in codes}
-    s = ["| code | triangles | steps | CPU s (median) | runs | L1 | element-steps per CPU s |", "|---|---|---|---|---|---|---|"]
+    s = [
+        "| code | triangles | steps | CPU s (median) | runs | L1 | L1 smooth part | element-steps per CPU s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for c in codes:
         for r in by[c]:
             s.append(
                 f"| {c} | {r['triangles']} | {r['steps']} | {r['cpu_s']:.3f} | {r['runs']} | "
-                f"{r['l1']:.3e} | {r['triangles'] * r['steps'] / r['cpu_s']:.2e} |"
+                f"{r['l1']:.3e} | {r['l1_smooth']:.3e} | {r['triangles'] * r['steps'] / r['cpu_s']:.2e} |"
             )
     pairs = orders(by[codes[0]])
     if pairs:
         s.append("")
-        s.append("Observed order (log2 of the L1 ratio between consecutive meshes):")
+        s.append("Observed order (log2 of the L1 ratio between consecutive meshes; smooth = the")
+        s.append("rarefaction from 5 m past its head to 10 m short of the front):")
         s.append("")
-        s.append("| code | " + " | ".join(f"{a} -> {b}" for a, b, _ in pairs) + " |")
-        s.append("|---|" + "---|" * len(pairs))
+        s.append("| code | L1 | " + " | ".join(f"{a} -> {b}" for a, b, _ in pairs) + " |")
+        s.append("|---|---|" + "---|" * len(pairs))
         for c in codes:
-            s.append(f"| {c} | " + " | ".join(f"{o:.2f}" for _, _, o in orders(by[c])) + " |")
+            for key, label in (("l1", "whole"), ("l1_smooth", "smooth")):
+                s.append(
+                    f"| {c} | {label} | "
+                    + " | ".join(f"{o:.2f}" for _, _, o in orders(by[c], key))
+                    + " |"
+                )
     for peer in codes:
         if peer == "debrisflow" or "debrisflow" not in by:
             continue
@@ -350,6 +368,8 @@ def main():
         "of the two sides, which makes its lumped initial volume exact)",
     )
     a = ap.parse_args()
+    a.work = os.path.abspath(a.work)
+    a.binary = os.path.abspath(a.binary)
     levels = [int(k) for k in a.levels.split(",")]
     if a.large and 4 not in levels:
         levels.append(4)
@@ -362,6 +382,7 @@ def main():
         nodes, tris = export_gmsh(d, mesh)
         px, py = nodes[:, 0], nodes[:, 1]
         hex_, area = exact_means(px, py, tris, END_S)
+        smooth = smooth_mask(px, tris, END_S)
         ntri = len(tris)
         dx = LENGTH_M / (BASE[0] * 2**level)
         # ANUGA's centroid order is its triangle order, the same as the exported mesh.
@@ -390,19 +411,20 @@ def main():
                 cpus.append(cpu)
                 walls.append(wall)
                 l1 = rel_l1(hbar, hex_, area)
+                l1s = rel_l1(hbar[smooth], hex_[smooth], area[smooth])
                 print(
                     f"{code:10s} {ntri:7d} triangles run {rep + 1}: CPU {cpu:8.3f} s "
-                    f"(wall {wall:7.3f} s), {steps} steps, L1 {l1:.4e}",
+                    f"(wall {wall:7.3f} s), {steps} steps, L1 {l1:.4e} (smooth part {l1s:.4e})",
                     flush=True,
                 )
             results.append(
                 dict(
                     code=code, triangles=ntri, steps=steps, cpu_s=statistics.median(cpus),
                     cpu_all=" ".join(f"{c:.3f}" for c in cpus), wall_s=statistics.median(walls),
-                    runs=a.repeats, l1=l1, **extra,
+                    runs=a.repeats, l1=l1, l1_smooth=l1s, **extra,
                 )
             )
-    keys = ["code", "triangles", "steps", "cpu_s", "cpu_all", "wall_s", "runs", "l1",
+    keys = ["code", "triangles", "steps", "cpu_s", "cpu_all", "wall_s", "runs", "l1", "l1_smooth",
             "setup_cpu_s", "evolve_cpu_s", "cfl", "anuga"]
     with open(os.path.join(a.work, "results.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
