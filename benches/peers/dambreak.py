@@ -181,18 +181,18 @@ asc = false
 
 def run_debrisflow(binary, scene, out_dir):
     """Runs the binary; (user + sys CPU s, wall s, steps)."""
+    log = out_dir + ".log"
     w0 = time.perf_counter()
-    p = subprocess.Popen(
-        [binary, "run", scene, "--out", out_dir, "--quiet"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    _, status, ru = os.wait4(p.pid, 0)
+    with open(log, "w") as f:
+        p = subprocess.Popen([binary, "run", scene, "--out", out_dir, "--quiet"], stdout=f, stderr=f)
+        _, status, ru = os.wait4(p.pid, 0)
     wall = time.perf_counter() - w0
-    out, err = p.stdout.read().decode(), p.stderr.read().decode()
-    p.returncode = os.waitstatus_to_exitcode(status)
-    if p.returncode != 0:
-        raise SystemExit(f"debrisflow failed ({p.returncode}):\n{out}\n{err}")
+    with open(log) as f:
+        out = f.read()
+    code = os.waitstatus_to_exitcode(status)
+    p.returncode = code  # reaped by wait4 above
+    if code != 0:
+        raise SystemExit(f"debrisflow failed ({code}):\n{out}")
     steps = int(out.split(" steps to ")[0].split()[-1])
     return ru.ru_utime + ru.ru_stime, wall, steps
 
@@ -221,8 +221,8 @@ def anuga_worker(level, alg, out_npy):
     d.set_quantity(
         "stage", lambda x, y: np.where(x < DAM_X_M, DEPTH_L_M, 0.0), location="centroids"
     )
-    wall = anuga.Reflective_boundary(d)
-    d.set_boundary({"left": wall, "right": wall, "top": wall, "bottom": wall})
+    reflective = anuga.Reflective_boundary(d)
+    d.set_boundary({"left": reflective, "right": reflective, "top": reflective, "bottom": reflective})
     d.set_name(f"peers_{alg}_{level}")
     d.set_store(False)
     c1 = time.process_time()
@@ -230,6 +230,7 @@ def anuga_worker(level, alg, out_npy):
         pass
     c2 = time.process_time()
     wall = time.perf_counter() - w0
+    assert abs(d.get_time() - END_S) < 1e-9, f"ANUGA stopped at t = {d.get_time()} s"
     np.save(out_npy, d.quantities["height"].centroid_values)
     print(
         json.dumps(
