@@ -54,6 +54,7 @@ pub mod cases;
 pub mod error;
 pub mod exact;
 pub mod export;
+pub mod gauges;
 pub mod golden;
 pub mod info;
 pub mod input_file;

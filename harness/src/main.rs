@@ -111,6 +111,20 @@ enum Command {
         #[arg(long, default_value = "fixtures/cases")]
         scenes: PathBuf,
     },
+    /// Depth at a run's probes against measured gauge series: RMS, arrival and peak errors.
+    Gauges {
+        /// Run directory (its probes.csv).
+        run_dir: PathBuf,
+        /// Measured series: a time column and one depth column per gauge, m.
+        #[arg(long)]
+        measured: PathBuf,
+        /// Gauge list `NAME x y`; NAME is the measured column and the probe.
+        #[arg(long)]
+        gauges: PathBuf,
+        /// Depth change that counts as arrival, m.
+        #[arg(long, default_value_t = debrisflow::gauges::DEFAULT_ARRIVAL_RISE_M)]
+        arrival_rise: f64,
+    },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
         /// The small variant that runs in the test suite.
@@ -502,6 +516,12 @@ fn main() -> ExitCode {
         }) => cmd_export(scene, out, precision, &it()),
         Some(Command::Report { dir, scenes }) => debrisflow::report::main(&dir, &scenes),
         Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
+        Some(Command::Gauges {
+            run_dir,
+            measured,
+            gauges,
+            arrival_rise,
+        }) => debrisflow::gauges::cli(&run_dir, &measured, &gauges, arrival_rise),
         Some(Command::Info { scene }) => {
             say(format_args!("{}", debrisflow::info::kernel_info()));
             if let Some(p) = scene {
