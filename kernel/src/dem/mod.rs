@@ -38,8 +38,8 @@
 //! `J = Σ F_FD Δt` (N·s, 3D) it actually applied, with the element and position the
 //! particle had at the start of the fluid step ([`Dem::drag_impulse`]). The fluid must
 //! lose exactly `−J` (distributed to the element's nodes by its shape functions at that
-//! position); the vertical component is the lead's to decide (a depth-averaged fluid has
-//! no vertical momentum).
+//! position). A depth-averaged fluid has no vertical momentum: the coupling returns the
+//! horizontal components, and the bed carries the vertical one ([`crate::coupling`]).
 //!
 //! ## Resting particles (sleeping)
 //! A deposit is not stepped like a moving particle ("dry elements and absent physics cost
@@ -134,7 +134,8 @@ pub enum Locate {
 
 /// The terrain seen by particles: a triangulated bed and vertical walls.
 ///
-/// The lead implements this for the real mesh. All coordinates are in m, z up.
+/// [`crate::coupling::MeshTerrain`] implements it for the fluid's mesh; tests use planes
+/// and boxes. All coordinates are in m, z up.
 pub trait Terrain<R: Real> {
     /// The element containing `(x, y)`, walking from `hint` (the particle's last element);
     /// `Outside { last }` when the point has left the domain. O(1) for a slow particle.
