@@ -98,6 +98,26 @@ pub fn quote(tok: &str) -> String {
     }
 }
 
+/// Longest path an error message prints whole; a longer one keeps its first and last
+/// [`PATH_KEEP_CHARS`] characters.
+pub const PATH_CHARS: usize = 256;
+/// Characters kept at each end of a path longer than [`PATH_CHARS`].
+pub const PATH_KEEP_CHARS: usize = 100;
+
+/// `path` for an error message: whole when at most [`PATH_CHARS`] characters (any real
+/// path), else its two ends around an ellipsis, so a path built from a hostile scene
+/// value still gives a readable line that ends with the file's name.
+pub fn quote_path(path: &Path) -> String {
+    let text = path.display().to_string();
+    let n = text.chars().count();
+    if n <= PATH_CHARS {
+        return text;
+    }
+    let head: String = text.chars().take(PATH_KEEP_CHARS).collect();
+    let tail: String = text.chars().skip(n - PATH_KEEP_CHARS).collect();
+    format!("{head}…{tail} ({} bytes)", text.len())
+}
+
 /// `message` with every backtick-quoted token cut by [`quote`]: a message that repeats a
 /// key or a value as the file spells it stays readable however long that token is.
 pub fn quote_tokens(message: &str) -> String {

@@ -40,6 +40,17 @@ pub(super) fn resolve_boundaries(
     Ok(out.into_values().collect())
 }
 
+/// Up to ten names, each in backticks (so an error cuts a long one), and how many there
+/// are when there are more.
+fn name_list<'a>(names: impl ExactSizeIterator<Item = &'a String>) -> String {
+    let n = names.len();
+    let mut out: Vec<String> = names.take(10).map(|s| format!("`{s}`")).collect();
+    if n > 10 {
+        out.push(format!("… ({n} in all)"));
+    }
+    out.join(", ")
+}
+
 /// The mesh tag that `tag` (a name or a number) of entry `key` names; it must be on
 /// the mesh boundary.
 fn resolve_tag(cx: &Ctx<'_>, key: &str, tag: &toml::Value, mesh: &HostMesh) -> Result<u32> {
@@ -49,8 +60,8 @@ fn resolve_tag(cx: &Ctx<'_>, key: &str, tag: &toml::Value, mesh: &HostMesh) -> R
             cx.err(
                 &format!("{key}.tag"),
                 format!(
-                    "the mesh has no tag named `{n}` (names: {:?})",
-                    mesh.tag_names.values().collect::<Vec<_>>()
+                    "the mesh has no tag named `{n}` (names: {})",
+                    name_list(mesh.tag_names.values())
                 ),
             )
         })?,
