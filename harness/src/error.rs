@@ -5,7 +5,7 @@
 //! `FILE:LINE: message` or `FILE: key `K`: message`, so a user can go straight to the
 //! fault. Readers never panic on bad input.
 
-use crate::input_file::{quote, quote_path, quote_tokens};
+use crate::input_file::{cut_message, quote, quote_path, quote_tokens};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -84,7 +84,7 @@ impl fmt::Display for InputError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let file = quote_path(&self.file);
         // Tokens a message quotes from the file are cut to a readable length.
-        let msg = quote_tokens(&self.message);
+        let msg = cut_message(&quote_tokens(&self.message));
         match &self.location {
             InputLocation::File => write!(f, "{file}: {msg}"),
             InputLocation::Line(l) => write!(f, "{file}:{l}: {msg}"),

@@ -118,6 +118,18 @@ pub fn quote_path(path: &Path) -> String {
     format!("{head}…{tail} ({} bytes)", text.len())
 }
 
+/// Longest message an input error prints; past it the message is cut (a backstop for
+/// messages whose quoted tokens hold backticks themselves).
+pub const MESSAGE_CHARS: usize = 400;
+
+/// `message` cut to [`MESSAGE_CHARS`] characters, with its length in bytes when cut.
+pub fn cut_message(message: &str) -> String {
+    match message.char_indices().nth(MESSAGE_CHARS) {
+        None => message.to_string(),
+        Some((cut, _)) => format!("{}… ({} bytes)", &message[..cut], message.len()),
+    }
+}
+
 /// `message` with every backtick-quoted token cut by [`quote`]: a message that repeats a
 /// key or a value as the file spells it stays readable however long that token is.
 pub fn quote_tokens(message: &str) -> String {
