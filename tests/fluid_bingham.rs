@@ -3,8 +3,12 @@
 //!
 //! | test | norm | threshold |
 //! |---|---|---|
-//! | `arrested_profile_stays_still` | max |u|, max |H − H0| over 2 s | exactly 0 (yield margin 5 %) |
-//! | `thicker_profile_moves` | max |u| | > 1e-3 m/s |
+//! | `arrested_profile_stays_still` | max |u|, max |H − H0| over 1000 steps | exactly 0 (no yield margin) |
+//! | `thicker_profile_moves` | max |u| (profile × 1.02) | > 1e-3 m/s |
+//! | `static_heap_on_unstructured_mesh_holds` | max |u|, max |ΔH|, 1000 steps (k_h = 0.95 k) | exactly 0 |
+//! | `steeper_heap_moves` | max |u| (k_h = 1.05 k) | > 1e-3 m/s |
+//! | `oblique_heap_on_unstructured_mesh_holds` | max |u|, max |ΔH|, 1000 steps (k_h = k, no margin) | exactly 0 |
+//! | `thicker_oblique_heap_moves` | max |u| (heap × 1.02) | > 1e-3 m/s |
 //! | `slump_arrests_on_flat_bed` | L1 of H vs √(2k(x_f − x)); max |u| at the end | ≤ 0.7 % (nx=100), ≤ 0.4 % (nx=200); ≤ 1e-3 m/s |
 //! | `layer_below_yield_depth_never_moves` | max |u|, max |ΔH|, 1000 steps | exactly 0 |
 //! | `layer_above_yield_depth_moves` | max |u| | > 1e-3 m/s |
@@ -99,32 +103,173 @@ fn flat_run(
     })
 }
 
-/// Yield stress of the solver over the profile's k ρ g in the arrest tests. An
-/// independent 1D implementation held the profile with 2 %; on the 2D strip (alternating diagonals) 1.02 creeps
-/// at 4.4e-5 m/s (nx = 100) because the discrete balance of the √ profile is worst at the
-/// two nodes behind the front (up to ~6-20 % in 1D, depending on where the front falls
-/// between nodes); 1.05 holds exactly at nx = 100 and 200.
-const YIELD_MARGIN: f64 = 1.05;
+/// Runs the flat-bed strip (nx × 4 cells, alternating diagonals, walls) from `h(x)` with
+/// the solver's yield stress `yield_factor` × k ρ g for `steps` steps of the stable Δt;
+/// returns (max |u| seen, max |ΔH| at the end).
+fn flat_steps(nx: usize, yield_factor: f64, h: impl Fn(f64) -> f64, steps: usize) -> (f64, f64) {
+    let g = rect(
+        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Alternating,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    with_fluid(&g, &zb, slump_params(yield_factor), |fl| {
+        let (hh, _, _) = fl.state_mut();
+        for i in 0..hh.len() {
+            hh[i] = h(g.x[i]);
+        }
+        steps_still(fl, steps)
+    })
+}
 
-/// The exact arrested deposit h = √(2k(x_f − x)) with the solver's yield stress 5 % above
-/// the profile's ([`YIELD_MARGIN`]) stays exactly still for 2 s (u ≡ 0, H unchanged),
-/// nx = 100 and 200.
+/// `steps` steps of the stable Δt from rest; (max |u| seen, max |ΔH| at the end).
+fn steps_still(fl: &mut debrisflow_kernel::fluid::Fluid<'_, f64>, steps: usize) -> (f64, f64) {
+    let h0 = fl.depth().to_vec();
+    let f = Forcing::default();
+    let mut umax: f64 = 0.0;
+    let mut t = 0.0;
+    for _ in 0..steps {
+        let dt = fl.stable_dt();
+        let l = fl.step(t, dt, &f).unwrap();
+        t += l.dt_s;
+        umax = umax.max(l.max_speed_ms);
+    }
+    let dh = h0
+        .iter()
+        .zip(fl.depth())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    (umax, dh)
+}
+
+/// The exact arrested deposit h = √(2k(x_f − x)) sampled at the nodes, with the solver's
+/// yield stress equal to the profile's (no margin), stays exactly still for 1000 steps
+/// (u ≡ 0, H unchanged bit for bit), nx = 100 and 200.
 #[test]
 fn arrested_profile_stays_still() {
     for nx in [100, 200] {
-        let (umax, dh, _, _) = flat_run(nx, YIELD_MARGIN, |x| bingham_flat(x, xf(), K), 2.0);
+        let (umax, dh) = flat_steps(nx, 1.0, |x| bingham_flat(x, xf(), K), 1000);
         println!("arrested profile nx={nx}: max|u| {umax:.3e}, max|dH| {dh:.3e}");
         assert_eq!(umax, 0.0);
         assert_eq!(dh, 0.0);
     }
 }
 
-/// The same profile 5 % thicker (H ∂H/∂x 10 % above the balance, 5 % above the solver's
-/// yield with its margin) moves.
+/// The same profile 2 % thicker (H ∂H/∂x 4 % above the yield stress) flows: max |u| over
+/// 200 steps > 1e-3 m/s, nx = 100 and 200.
 #[test]
 fn thicker_profile_moves() {
-    let (umax, dh, _, _) = flat_run(100, YIELD_MARGIN, |x| 1.05 * bingham_flat(x, xf(), K), 0.5);
-    println!("thicker profile: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+    for nx in [100, 200] {
+        let (umax, dh) = flat_steps(nx, 1.0, |x| 1.02 * bingham_flat(x, xf(), K), 200);
+        println!("thicker profile nx={nx}: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+        assert!(umax > 1e-3, "max|u| {umax}");
+    }
+}
+
+/// Deterministic offset in [−1, 1) from a node number (a fixed integer hash).
+fn jitter(i: usize, salt: u64) -> f64 {
+    let mut z = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ salt;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+/// A statically admissible yield-stress heap on an unstructured mesh: the axisymmetric
+/// h = √(2k_h(R − r)), R = 0.3 m, with k_h = `k_factor` k, on a 1 m square of 40 × 40
+/// cells whose interior nodes are moved by up to 0.3 of a cell in x and y (irregular
+/// triangles of every orientation); (max |u| seen, max |ΔH|) after 1000 steps.
+fn heap_run(k_factor: f64) -> (f64, f64) {
+    let g = jittered_square();
+    let zb = vec![0.0; g.nodes()];
+    with_fluid(&g, &zb, slump_params(1.0), |fl| {
+        let (hh, _, _) = fl.state_mut();
+        for i in 0..hh.len() {
+            let r = ((g.x[i] - 0.5).powi(2) + (g.y[i] - 0.5).powi(2)).sqrt();
+            hh[i] = bingham_flat(r, 0.3, k_factor * K);
+        }
+        steps_still(fl, 1000)
+    })
+}
+
+/// The 1 m square of 40 × 40 cells whose interior nodes are moved by up to 0.3 of a cell
+/// in x and y (irregular triangles of every orientation), walls all round.
+fn jittered_square() -> debrisflow_suite::grid::Grid {
+    let n = 40;
+    let mut g = rect([0.0, 1.0, 0.0, 1.0], n, n, Diagonal::Alternating, [0; 4]);
+    let dx = 1.0 / n as f64;
+    for i in 1..n {
+        for j in 1..n {
+            let id = g.id(i, j);
+            g.x[id] += 0.3 * dx * jitter(id, 1);
+            g.y[id] += 0.3 * dx * jitter(id, 2);
+        }
+    }
+    g
+}
+
+/// A static yield-stress heap against the walls of the jittered square: the exact static
+/// profile h = √(2k_h(s_f − s)) along the direction s = x cos 30° + y sin 30°, front at
+/// s_f = 0.8 m (so the heap leans on the walls x = 0 and y = 0 and its front crosses the
+/// irregular mesh obliquely), with k_h = `k_factor` k and the solver's yield stress k ρ g;
+/// (max |u| seen, max |ΔH|) after `steps` steps. Its H² is linear in x and y, so the P1
+/// interpolant of H²/2 is exact on every wet element and each element's driving-to-
+/// resistance ratio is the cosine of the angle between ∇(H²/2) and ∇H_h (docs/numerics.md
+/// §4.4): the heap is in discrete balance on any mesh.
+fn oblique_heap(k_factor: f64, steps: usize) -> (f64, f64) {
+    let g = jittered_square();
+    let zb = vec![0.0; g.nodes()];
+    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    with_fluid(&g, &zb, slump_params(1.0), |fl| {
+        let (hh, _, _) = fl.state_mut();
+        for i in 0..hh.len() {
+            hh[i] = bingham_flat(c * g.x[i] + s * g.y[i], 0.8, k_factor * K);
+        }
+        steps_still(fl, steps)
+    })
+}
+
+/// The oblique static heap on the jittered mesh at exactly the solver's yield stress (no
+/// margin) holds to round-off for 1000 steps: max |u| = 0 and max |ΔH| = 0 exactly.
+#[test]
+fn oblique_heap_on_unstructured_mesh_holds() {
+    let (umax, dh) = oblique_heap(1.0, 1000);
+    println!("oblique heap, k_h = k: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+    assert_eq!(umax, 0.0);
+    assert_eq!(dh, 0.0);
+}
+
+/// The same heap × 1.02 (H|∇H| 4 % above the yield stress) flows: max |u| over 200 steps
+/// > 1e-3 m/s.
+#[test]
+fn thicker_oblique_heap_moves() {
+    let (umax, dh) = oblique_heap(1.0404, 200);
+    println!("oblique heap x 1.02: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+    assert!(umax > 1e-3, "max|u| {umax}");
+}
+
+/// The heap with k_h = 0.95 k (statically admissible: H |∇H| 5 % below the yield
+/// stress) holds exactly for 1000 steps: max |u| = 0 and max |ΔH| = 0. The exact
+/// axisymmetric profile (k_h = k) is not in discrete balance: its H² is not linear on the
+/// elements, so its P1 interpolant is not balanced element by element (measured over
+/// 1000 steps: k_h = k moves at up to 1.2e-2 m/s, 0.99 k 1.1e-2 m/s, 0.98 k 2e-5 m/s;
+/// 0.95 k and 0.9 k hold exactly).
+#[test]
+fn static_heap_on_unstructured_mesh_holds() {
+    let (umax, dh) = heap_run(0.95);
+    println!("static heap: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+    assert_eq!(umax, 0.0);
+    assert_eq!(dh, 0.0);
+}
+
+/// The same heap with k_h = 1.05 k (H |∇H| 5 % above the yield stress) moves: max |u| >
+/// 1e-3 m/s.
+#[test]
+fn steeper_heap_moves() {
+    let (umax, dh) = heap_run(1.05);
+    println!("steeper heap: max|u| {umax:.3e}, max|dH| {dh:.3e}");
     assert!(umax > 1e-3, "max|u| {umax}");
 }
 

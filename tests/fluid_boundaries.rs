@@ -30,7 +30,7 @@
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing};
+use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing, RatingCurve};
 use debrisflow_suite::bump::{bump_bed, BumpCase};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
@@ -244,4 +244,127 @@ fn stage_fills_a_dry_strip() {
         assert!(worst <= 1e-12 * vin, "imbalance {worst:e}");
         assert!(vin > 0.0 && wet > 4, "in {vin}, {wet} wet nodes");
     });
+}
+
+/// Weir coefficient of the rating curve of `rating_outflow_bump_converges`, m^½/s:
+/// q = C h^{3/2} with C = 4.42 / 2^{3/2}, the law through the subcritical benchmark's
+/// downstream state.
+const WEIR_C: f64 = 1.562_706;
+
+/// Depths of the rating curve's points, m (2 m, the benchmark's downstream depth, is not
+/// among them).
+const RATING_DEPTHS: [f64; 8] = [0.0, 0.5, 1.0, 1.5, 1.8, 2.3, 3.0, 4.0];
+
+/// The rating curve's points (h, q = C h^{3/2}).
+fn rating_points() -> Vec<[f64; 2]> {
+    RATING_DEPTHS
+        .iter()
+        .map(|&h| [h, WEIR_C * h * h.sqrt()])
+        .collect()
+}
+
+/// The downstream depth the piecewise-linear rating curve lets out q m²/s through, m: the
+/// root of q_r(h) = q (bisection on the curve as the kernel interpolates it).
+fn rating_depth_of(q: f64) -> f64 {
+    let pts = rating_points();
+    let qr = |h: f64| {
+        let k = pts.iter().position(|p| p[0] > h).unwrap_or(pts.len() - 1);
+        let (a, b) = (pts[k - 1], pts[k]);
+        a[1] + (h - a[0]) / (b[0] - a[0]) * (b[1] - a[1])
+    };
+    debrisflow_suite::bump::bisect(|h| qr(h) - q, 0.1, 3.9)
+}
+
+/// Steady subcritical flow over the bump (q = 4.42 m²/s) with the characteristic
+/// discharge inflow and a rating-curve outflow q_r(h) (`RATING_DEPTHS` of the weir law
+/// q = C h^{3/2}, linear between them) instead of the given downstream depth. The exact
+/// solution is the bump's subcritical one with the downstream depth h_d at which the
+/// curve lets q out (1.9926 m: the chord of the curve between 1.8 and 2.3 m lies above the
+/// weir law), mass and Bernoulli upstream of it. Runs 200 s from still water at 2 m.
+/// Norms: relative L1 of H and q_x as in `bump_benchmarks`; the outflow's depth
+/// |H − h_d| / h_d at the last node column; the ledger's balance
+/// |V(T) − V(0) − Σ in + Σ out| / Σ in. Thresholds: L1 e(50)/e(200) ≤ 0.5 for H and q,
+/// L1(H) at 200 cells ≤ 9.5e-5, outflow depth within 1e-5 at 200 cells, balance ≤ 1e-12
+/// (measured ×1.3 or more). Measured at 50 / 100 / 200 cells: L1(H) 5.14e-4 / 1.80e-4 /
+/// 7.26e-5 (orders 1.51, 1.31), L1(q) 1.04e-3 / 3.36e-4 / 1.31e-4, outflow depth error
+/// 9.4e-6 / 4.3e-6 / 1.8e-6, balance ≤ 2.3e-13.
+#[test]
+fn rating_outflow_bump_converges() {
+    let q = BumpCase::Subcritical.q();
+    let hd = rating_depth_of(q);
+    let e = debrisflow_suite::bump::energy(hd, q, G);
+    let exact = |x: f64| debrisflow_suite::bump::depth_at_energy(e - bump_bed(x), q, G, true);
+    println!("rating curve: downstream depth {hd:.5} m for q = {q}");
+    let curve_pts = rating_points();
+    let curve = RatingCurve::new(&curve_pts).expect("rating curve");
+    let mut eh = Vec::new();
+    let mut eq = Vec::new();
+    for nx in [50, 100, 200] {
+        let dy = 25.0 / nx as f64;
+        let g = rect(
+            [0.0, 25.0, 0.0, dy],
+            nx,
+            1,
+            Diagonal::Alternating,
+            [1, 2, 0, 0],
+        );
+        let zb: Vec<f64> = g.x.iter().map(|&x| bump_bed(x)).collect();
+        let mut params = FluidParams::<f64> {
+            gravity: G,
+            h_min: 1e-4,
+            courant: COURANT,
+            lapidus: LAPIDUS,
+            rheology: None,
+            ..FluidParams::default()
+        };
+        params.boundary[1] = BoundaryKind::Inflow {
+            supercritical_depth_m: 0.0,
+        };
+        params.boundary[2] = BoundaryKind::OutflowRating { curve };
+        let mut f = Forcing::default();
+        f.discharge_m3s[1] = q * dy;
+        let (l1h, l1q, out_err, balance) = with_fluid(&g, &zb, params, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = (2.0 - zb[i]).max(0.0);
+            }
+            let v0 = fl.volume();
+            let (mut vin, mut vout) = (0.0, 0.0);
+            run_to(fl, 0.0, 200.0, &f, |_, l| {
+                vin += l.volume_in_m3.iter().sum::<f64>();
+                vout += l.volume_out_m3.iter().sum::<f64>();
+            })
+            .expect("run");
+            let ml = fl.mesh().lumped_area();
+            let (mut dq, mut area) = (0.0, 0.0);
+            let mut out_err: f64 = 0.0;
+            for i in 0..ml.len() {
+                dq += ml[i] * (fl.qx()[i] - q).abs();
+                area += ml[i];
+                if g.x[i] == 25.0 {
+                    out_err = out_err.max((fl.depth()[i] - hd).abs() / hd);
+                }
+            }
+            let balance = (fl.volume() - v0 - vin + vout).abs() / vin;
+            (
+                rel_l1(fl, |x, _| exact(x)),
+                dq / (q * area),
+                out_err,
+                balance,
+            )
+        });
+        println!(
+            "rating nx {nx}: L1(H) {l1h:.3e} L1(q) {l1q:.3e} outflow depth error {out_err:.2e}, balance {balance:.1e}"
+        );
+        assert!(balance <= 1e-12, "nx {nx}: ledger balance {balance:e}");
+        if nx == 200 {
+            assert!(out_err <= 1e-5, "outflow depth error {out_err:e}");
+        }
+        eh.push(l1h);
+        eq.push(l1q);
+    }
+    println!("rating orders H {:?} q {:?}", orders(&eh), orders(&eq));
+    assert!(eh[2] <= 0.5 * eh[0], "L1(H) {eh:?} below first order");
+    assert!(eq[2] <= 0.5 * eq[0], "L1(q) {eq:?} below first order");
+    assert!(eh[2] <= 9.5e-5, "L1(H) {eh:?}");
 }

@@ -18,14 +18,19 @@
 //! The frictionless fluid (`Rheology::manning(ρ, 0)`, scene `rheology = "none"`) is the
 //! fluid of the Ritter dam break in `tests/fluid_analytical.rs`; its factor is exactly 1
 //! (checked in `frictionless_factor_is_one`).
+//!
+//! | test | reference | norm | threshold |
+//! |---|---|---|---|
+//! | `dressler_dam_break` | Dressler's (1952) first-order Chézy dam break (`exact::dressler`), behind its tip | relative L1 of H on [x₀ − c₀t, x_T], nx = 200 … 1600 | decreasing; e(1600) ≤ e(200)/4, ≤ 7.4e-3 and ≤ a third of the L1 against Ritter |
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
 use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing};
 use debrisflow_kernel::rheology::Rheology;
+use debrisflow_suite::exact::{dressler, dressler_tip, ritter};
 use debrisflow_suite::grid::{rect, Diagonal};
-use debrisflow_suite::run::{run_to, with_fluid};
+use debrisflow_suite::run::{orders, run_to, with_fluid};
 
 const LENGTH_M: f64 = 120.0;
 const NX: usize = 240;
@@ -133,3 +138,93 @@ fn frictionless_factor_is_one() {
         assert_eq!(r.friction_factor(h, s, dt), 1.0);
     }
 }
+
+/// Chézy coefficient of the Dressler case, m^½/s (Delestre et al. 2013).
+const DRESSLER_C: f64 = 40.0;
+/// Reservoir depth of the Dressler case, m.
+const DRESSLER_HL: f64 = 6.0;
+/// Dam position of the Dressler case on its 2000 m channel, m.
+const DRESSLER_X0: f64 = 1000.0;
+
+/// Relative L1 of the depth against Dressler's and against Ritter's solution,
+/// Σ M_L |H − H_ref| / Σ M_L H_ref over the nodes with x₀ − c₀t ≤ x ≤ x_T (the reach
+/// behind the tip where Dressler's expansion holds), of a dam break with Chézy friction
+/// on a strip 2000 m × 2000/nx m of `nx` cells, h_l = 6 m behind x₀ = 1000 m, dry ahead,
+/// at time `t`, s.
+fn dressler_errors(nx: usize, t: f64) -> (f64, f64) {
+    let dy = 2000.0 / nx as f64;
+    let g = rect([0.0, 2000.0, 0.0, dy], nx, 1, Diagonal::Alternating, [0; 4]);
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams::<f64> {
+        gravity: G,
+        h_min: 1e-4,
+        rheology: Some(Rheology::chezy(1000.0, DRESSLER_C)),
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            h[i] = if g.x[i] <= DRESSLER_X0 {
+                DRESSLER_HL
+            } else {
+                0.0
+            };
+        }
+        run_to(fl, 0.0, t, &Forcing::default(), |_, _| {}).expect("run");
+        let xa = DRESSLER_X0 - (G * DRESSLER_HL).sqrt() * t;
+        let xt = dressler_tip(t, DRESSLER_HL, DRESSLER_X0, G, DRESSLER_C);
+        let ml = fl.mesh().lumped_area();
+        let (mut ed, mut er, mut den_d, mut den_r) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..ml.len() {
+            let x = g.x[i];
+            if x < xa || x > xt {
+                continue;
+            }
+            let Some((hd, _)) = dressler(x, t, DRESSLER_HL, DRESSLER_X0, G, DRESSLER_C) else {
+                continue;
+            };
+            let (hr, _) = ritter(x, t, DRESSLER_HL, DRESSLER_X0, G);
+            ed += ml[i] * (fl.depth()[i] - hd).abs();
+            er += ml[i] * (fl.depth()[i] - hr).abs();
+            den_d += ml[i] * hd;
+            den_r += ml[i] * hr;
+        }
+        (ed / den_d, er / den_r)
+    })
+}
+
+/// Dressler's dam break (h_l = 6 m, C = 40 m^½/s, after 20 s; tip at x_T = 1116 m,
+/// Ritter's front at 1307 m): the Chézy run converges towards Dressler's first-order
+/// depth behind the tip, and lies far closer to it than to the frictionless Ritter
+/// solution. Norm: relative L1 of H on [x₀ − c₀t, x_T] (`dressler_errors`). Measured at
+/// nx = 200 / 400 / 800 / 1600: 3.49e-2 / 1.82e-2 / 1.00e-2 / 5.64e-3 against Dressler
+/// (orders 0.94, 0.86, 0.83), 5.49e-2 / 3.98e-2 / 3.12e-2 / 2.65e-2 against Ritter; at
+/// 3200 cells 3.42e-3 (order 0.72: the expansion is first order in the friction, so the
+/// error levels off at its own truncation error, not at zero). Thresholds: the error
+/// against Dressler decreasing at every refinement, e(1600) ≤ e(200)/4, e(1600) ≤
+/// [`DRESSLER_L1`] (measured ×1.3) and ≤ a third of the error against Ritter.
+#[test]
+fn dressler_dam_break() {
+    let t = 20.0;
+    let cells = [200, 400, 800, 1600];
+    let runs: Vec<(f64, f64)> = cells.iter().map(|&nx| dressler_errors(nx, t)).collect();
+    for (nx, (ed, er)) in cells.iter().zip(&runs) {
+        println!("Dressler nx {nx}: L1(H) vs Dressler {ed:.3e}, vs Ritter {er:.3e}");
+    }
+    let ed: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    println!("Dressler orders {:?}", orders(&ed));
+    assert!(ed.windows(2).all(|w| w[1] < w[0]), "not converging: {ed:?}");
+    assert!(ed[3] <= 0.25 * ed[0], "below the expected rate: {ed:?}");
+    assert!(
+        ed[3] <= DRESSLER_L1,
+        "L1 vs Dressler {} > {DRESSLER_L1}",
+        ed[3]
+    );
+    assert!(
+        ed[3] <= runs[3].1 / 3.0,
+        "not closer to Dressler than to Ritter: {runs:?}"
+    );
+}
+
+/// Threshold of `dressler_dam_break` at 1600 cells (measured 5.64e-3, ×1.3).
+const DRESSLER_L1: f64 = 7.4e-3;

@@ -119,3 +119,71 @@ pub fn thacker(x: f64, y: f64, t: f64, a: f64, h0: f64, sigma: f64, g: f64) -> (
 pub fn bingham_flat(x: f64, xf: f64, k: f64) -> f64 {
     (2.0 * k * (xf - x)).max(0.0).sqrt()
 }
+
+/// Dressler's (1952) first-order correction of the Ritter dam break for a Chézy bed
+/// stress τ_b = ρ g u²/C² (dry bed, reservoir of depth `hl` left of `x0`, Chézy
+/// coefficient `chezy_c`, m^½/s), in the form of Delestre et al. (2013, SWASHES §4.1.2):
+/// with c₀ = √(g h_l), ξ = (x − x₀)/(c₀ t), s = 2 − ξ and the friction parameter
+/// g²/C² (m/s²),
+///
+/// ```text
+/// α₁(ξ) = 6/(5s) − 2/3 + (4√3/135) s^{3/2}
+/// α₂(ξ) = 12/s − 8/3 + (8√3/189) s^{3/2} − 108/(7s²)
+/// u_co  = (2c₀/3)(1 + ξ) + (g²/C²) α₂ t
+/// h_co  = [(c₀/3)(2 − ξ) + (g²/C²) α₁ t]² / g
+/// ```
+///
+/// The expansion holds behind the tip, x ≤ x_T(t), where u_co is largest
+/// ([`dressler_tip`]); in the tip the friction dominates and the expansion does not
+/// hold. Returns `(h, u)`: (h_l, 0) behind the rarefaction head x₀ − c₀t, the corrected
+/// state on [x₀ − c₀t, x_T]; `None` past x_T (no first-order reference there).
+pub fn dressler(x: f64, t: f64, hl: f64, x0: f64, g: f64, chezy_c: f64) -> Option<(f64, f64)> {
+    let c0 = (g * hl).sqrt();
+    if x <= x0 - c0 * t {
+        return Some((hl, 0.0));
+    }
+    if x > dressler_tip(t, hl, x0, g, chezy_c) {
+        return None;
+    }
+    let xi = (x - x0) / (c0 * t);
+    let (a1, a2) = dressler_alphas(xi);
+    let r = g * g / (chezy_c * chezy_c);
+    let u = 2.0 * c0 / 3.0 * (1.0 + xi) + r * a2 * t;
+    let c = c0 / 3.0 * (2.0 - xi) + r * a1 * t;
+    Some((c * c / g, u))
+}
+
+/// Dressler's α₁(ξ), α₂(ξ) (see [`dressler`]).
+fn dressler_alphas(xi: f64) -> (f64, f64) {
+    let s = 2.0 - xi;
+    let s32 = s * s.sqrt();
+    let r3 = 3.0f64.sqrt();
+    let a1 = 6.0 / (5.0 * s) - 2.0 / 3.0 + 4.0 * r3 / 135.0 * s32;
+    let a2 = 12.0 / s - 8.0 / 3.0 + 8.0 * r3 / 189.0 * s32 - 108.0 / (7.0 * s * s);
+    (a1, a2)
+}
+
+/// The start x_T of Dressler's tip region at time `t`, m: where the corrected velocity
+/// u_co of [`dressler`] is largest on ξ ∈ (−1, 2) (dense sampling, then golden-section
+/// refinement; u_co → −∞ as ξ → 2).
+pub fn dressler_tip(t: f64, hl: f64, x0: f64, g: f64, chezy_c: f64) -> f64 {
+    let c0 = (g * hl).sqrt();
+    let r = g * g / (chezy_c * chezy_c);
+    let u = |xi: f64| 2.0 * c0 / 3.0 * (1.0 + xi) + r * dressler_alphas(xi).1 * t;
+    let n = 3000;
+    let at = |k: usize| -1.0 + 3.0 * k as f64 / n as f64;
+    let best = (1..n)
+        .max_by(|&a, &b| u(at(a)).total_cmp(&u(at(b))))
+        .unwrap_or(1);
+    let (mut a, mut b) = (at(best - 1), at(best + 1).min(2.0 - 1e-12));
+    let phi = 0.5 * (5.0f64.sqrt() - 1.0);
+    for _ in 0..100 {
+        let (c, d) = (b - phi * (b - a), a + phi * (b - a));
+        if u(c) > u(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    x0 + 0.5 * (a + b) * c0 * t
+}

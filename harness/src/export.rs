@@ -94,6 +94,21 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         Precision::F64 => 8,
         Precision::F32 | Precision::Fast32 => 4,
     };
+    if let Some(b) = scene
+        .boundaries
+        .iter()
+        .find(|b| matches!(b.condition, BoundaryCondition::OutflowRating(_)))
+    {
+        return Err(InputError::file(
+            &scene.file,
+            format!(
+                "boundary tag {} is a rating-curve outflow, which a scene image (format \
+                 version {}) cannot hold; run the scene with `debrisflow run`",
+                b.tag,
+                image::VERSION
+            ),
+        ));
+    }
     let tags = TagMap::new(scene)?;
     let sz = scene.sizes();
     let dem = scene.dem.as_ref().filter(|_| sz.particle_capacity > 0);
@@ -227,7 +242,8 @@ fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
         }
     }
     for (slot, b) in fp.boundary.into_iter().enumerate() {
-        let (kind, slip) = code::boundary_code(b);
+        // `image_bytes` refused the kinds an image cannot hold; u8::MAX is no code.
+        let (kind, slip) = code::boundary_code(b).unwrap_or((u8::MAX, 0.0));
         f.u8(kind);
         f.param(slip, || format!("wall slip of boundary slot {slot}"));
     }

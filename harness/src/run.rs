@@ -26,7 +26,7 @@ use debrisflow_kernel::dem::{
 use debrisflow_kernel::drive::{
     self, DriveError, Observer, Outcome, Progress, Release, ReleaseCursor, Schedule,
 };
-use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing};
+use debrisflow_kernel::fluid::{BoundaryKind, Fluid, FluidParams, Forcing, RatingCurve};
 use debrisflow_kernel::mesh::{Mesh, MAX_TAGS};
 use debrisflow_kernel::real::Fast32;
 use debrisflow_kernel::rheology::Rheology;
@@ -193,6 +193,15 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
             },
             BoundaryCondition::Outflow { critical: true } => BoundaryKind::OutflowCritical,
             BoundaryCondition::Outflow { critical: false } => BoundaryKind::Outflow,
+            BoundaryCondition::OutflowRating(points) => {
+                let pts: Vec<[R; 2]> = points.iter().map(|p| [f(p[0]), f(p[1])]).collect();
+                // The scene's resolution admitted only curves valid in f64 and f32, so
+                // `new` does not fail here; were it to, the outflow would be critical.
+                match RatingCurve::new(&pts) {
+                    Ok(curve) => BoundaryKind::OutflowRating { curve },
+                    Err(_) => BoundaryKind::OutflowCritical,
+                }
+            }
             BoundaryCondition::Stage(_) => BoundaryKind::Stage,
         };
     }

@@ -224,7 +224,7 @@ fn schema_errors_name_the_key() {
     key_err(
         &base.replace("kind = \"outflow\"", "kind = \"outflow\"\nstage = 1.0"),
         "boundary[1].stage",
-        "unknown field `stage` for kind = \"outflow\", expected one of `kind`, `tag`, `subcritical`",
+        "unknown field `stage` for kind = \"outflow\", expected one of `kind`, `tag`, `subcritical`, `rating`",
     );
     key_err(
         &base.replace("tag = \"outflow\"", "tag = \"wall\""),

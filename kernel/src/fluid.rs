@@ -31,7 +31,9 @@
 //!   weighted, `g (A/12)(H_i + ΣH) ∇η*`, with `η*_dry = min(η_dry, mean wet η)` in partly
 //!   dry elements.
 //! - **Friction** per node and stage through [`Rheology::friction_factor`] with the stage
-//!   length `α_k Δt` (implicit: stops a flow, never reverses it).
+//!   length `α_k Δt` (implicit: stops a flow, never reverses it). With a yield stress, a
+//!   node at rest whose Galerkin gravity the yield stress on the same weight balances is
+//!   held at rest for the step (q forms, `arrest.rs`, docs/numerics.md §4.4).
 //! - **Thin and dry nodes.** Where H < 10 h_min, |u| ≤ the largest |uⁿ| of the node and its
 //!   neighbours; a dry node (H ≤ h_min) takes Σq/ΣH of its wet neighbours (counted once per
 //!   shared element), or 0.
@@ -83,9 +85,10 @@
 //!   (`2Δη·A/12` per node), so the lumping drives a spurious cross-channel exchange in
 //!   sloping channel flow: steady uniform flow ran 0.3 % below the friction law's speed on
 //!   such a mesh, exact (1e-14) with alternating diagonals.
-//! - The √ arrested Bingham deposit needs a ~5 % yield margin to stay exactly still on
-//!   the 2D strip (the discrete balance is worst at the two nodes behind the front); on a
-//!   1D line of nodes 2 % suffices.
+//! - A yield-stress heap is held exactly only where it is in discrete balance
+//!   (docs/numerics.md §4.4): a profile whose H² is linear on the elements (the 1D √
+//!   deposit) is, with no margin; an axisymmetric √ heap on an irregular mesh needs its
+//!   H|∇H| 2-5 % below the yield stress. The velocity form keeps the pointwise yield law.
 //! - The global time step is set by the worst element, and the lumping diffusion scales
 //!   with 1/Δt: a mesh with an 8° minimum angle took 5× the steps and tripled the Thacker
 //!   error. No local time stepping.
@@ -116,6 +119,7 @@
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
+mod arrest;
 mod boundary;
 mod momentum;
 mod step;
@@ -194,6 +198,81 @@ pub enum BoundaryKind<R> {
     /// Riemann invariant. Serves as a stage inflow and as a subcritical outflow of given
     /// level.
     Stage,
+    /// Outflow through a control whose rating curve gives the unit discharge q(h) leaving
+    /// at the boundary depth h: where the flow leaves subcritically, the boundary state
+    /// is the one on the outgoing characteristic that the curve lets out; transmissive
+    /// where it leaves supercritically; the critical state where the curve asks for more
+    /// than the characteristic can deliver (docs/numerics.md §2.8).
+    OutflowRating {
+        /// The rating curve.
+        curve: RatingCurve<R>,
+    },
+}
+
+/// Largest number of points of a [`RatingCurve`].
+pub const RATING_POINTS: usize = 16;
+
+/// A rating curve: unit discharge q, m²/s (per metre of boundary), against the depth h, m,
+/// of the water above the bed at the boundary node; `points` pairs `(h_k, q_k)` with
+/// strictly increasing depths and non-decreasing discharges, q ≥ 0, interpolated
+/// linearly by [`interpolate`] (constant beyond the last point; q = q_0 below the first,
+/// so a curve that does not start at (0, 0) lets q_0 out of any wet node).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct RatingCurve<R> {
+    points: [[R; 2]; RATING_POINTS],
+    len: usize,
+}
+
+impl<R: Real> RatingCurve<R> {
+    /// Validates and copies `points` `(h m, q m²/s)`: 2 to [`RATING_POINTS`] points,
+    /// finite, h ≥ 0 strictly increasing, q ≥ 0 non-decreasing.
+    pub fn new(points: &[[R; 2]]) -> Result<Self> {
+        if points.len() < 2 || points.len() > RATING_POINTS {
+            return Err(Error::BadParameter {
+                what: "rating curve",
+                expected: "2 to 16 (depth, discharge) points",
+            });
+        }
+        let mut table = [[R::ZERO; 2]; RATING_POINTS];
+        for (i, p) in points.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(Error::NonFinite {
+                    what: "rating curve point",
+                    index: i,
+                });
+            }
+            let increasing = i == 0 || (p[0] > points[i - 1][0] && p[1] >= points[i - 1][1]);
+            if !(p[0] >= R::ZERO && p[1] >= R::ZERO && increasing) {
+                return Err(Error::BadParameter {
+                    what: "rating curve point",
+                    expected: "depth >= 0 strictly increasing, discharge >= 0 non-decreasing",
+                });
+            }
+            table[i] = *p;
+        }
+        Ok(RatingCurve {
+            points: table,
+            len: points.len(),
+        })
+    }
+
+    /// The curve's points `(h m, q m²/s)`.
+    pub fn points(&self) -> &[[R; 2]] {
+        self.points.get(..self.len).unwrap_or(&[])
+    }
+
+    /// The unit discharge q(h), m²/s, at the depth `h`, m, by [`interpolate`] (0 for a
+    /// curve without points, which [`RatingCurve::new`] does not make).
+    pub fn discharge(&self, h: R) -> R {
+        let p = self.points();
+        let sample = |k: usize| {
+            p.get(k).map(|s| (s[0], s[1])).ok_or(Error::BadParameter {
+                what: "rating curve sample",
+                expected: "an index below the number of points",
+            })
+        };
+        interpolate(p.len(), sample, h).unwrap_or(R::ZERO)
+    }
 }
 
 /// Solver parameters, SI units.

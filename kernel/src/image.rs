@@ -228,9 +228,11 @@ pub mod code {
         })
     }
 
-    /// The code and value (a finite wall friction, the supercritical inflow depth, or 0) of a boundary kind.
-    pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> (u8, R) {
-        match b {
+    /// The code and value (a finite wall friction, the supercritical inflow depth, or 0) of a
+    /// boundary kind; `None` for a kind an image cannot hold (a rating-curve outflow: the
+    /// fluid section has one scalar per tag).
+    pub fn boundary_code<R: Real>(b: BoundaryKind<R>) -> Option<(u8, R)> {
+        Some(match b {
             BoundaryKind::Wall { friction } if !friction.is_finite() => {
                 (BOUNDARY_WALL_NO_SLIP, R::ZERO)
             }
@@ -241,7 +243,8 @@ pub mod code {
             BoundaryKind::Outflow => (BOUNDARY_OUTFLOW, R::ZERO),
             BoundaryKind::OutflowCritical => (BOUNDARY_OUTFLOW_CRITICAL, R::ZERO),
             BoundaryKind::Stage => (BOUNDARY_STAGE, R::ZERO),
-        }
+            BoundaryKind::OutflowRating { .. } => return None,
+        })
     }
 
     /// The boundary kind of a code and its value.
@@ -1180,7 +1183,9 @@ mod tests {
             BoundaryKind::OutflowCritical,
             BoundaryKind::Stage,
         ] {
-            let (c, v) = code::boundary_code(b);
+            let Some((c, v)) = code::boundary_code(b) else {
+                panic!("{b:?} has no image code");
+            };
             assert_eq!(code::boundary_kind(c, v), Some(b));
         }
         for d in [

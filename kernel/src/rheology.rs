@@ -496,6 +496,19 @@ impl<R: Real> Rheology<R> {
         self.friction_factor_with(h, s_star, dt, R::ZERO)
     }
 
+    /// The yield stress resisting a flow of depth `h`, m, Pa: τy, plus the side walls'
+    /// yield stress over the wetted height, 2Hτy/B, where a side-wall width B is set
+    /// (docs/numerics.md §2.7).
+    #[inline]
+    pub fn resisting_yield_stress(&self, h: R) -> R {
+        let b = self.side_wall_width;
+        if b > R::ZERO {
+            self.yield_stress + R::from_f64(2.0) * h * self.yield_stress / b
+        } else {
+            self.yield_stress
+        }
+    }
+
     /// [`Rheology::friction_factor`] with a further quadratic sink `c_extra s²`,
     /// `c_extra` ≥ 0 in 1/m (a wall's stress, docs/numerics.md §2.6), solved in the same
     /// implicit update as the bed's so that the steady state balances both sinks exactly,
@@ -509,14 +522,7 @@ impl<R: Real> Rheology<R> {
         }
         // Yield stress: the impulse Δt τy/ρ can cancel the momentum but not reverse it.
         let r = if self.has_yield() {
-            let b = self.side_wall_width;
-            let ty = if b > R::ZERO {
-                // The side walls' yield stress over the wetted height, 2Hτy/B (§2.7).
-                self.yield_stress + R::from_f64(2.0) * h * self.yield_stress / b
-            } else {
-                self.yield_stress
-            };
-            s_star - dt * ty / self.density
+            s_star - dt * self.resisting_yield_stress(h) / self.density
         } else {
             s_star
         };

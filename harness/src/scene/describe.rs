@@ -75,6 +75,12 @@ impl Scene {
                     BoundaryCondition::Outflow { critical: false } => {
                         "free outflow (transmissive)".into()
                     }
+                    BoundaryCondition::OutflowRating(p) => {
+                        format!(
+                            "outflow, rating curve of {} points when subcritical",
+                            p.len()
+                        )
+                    }
                     BoundaryCondition::Stage(z) => format!("stage {z} m"),
                 },
             );

@@ -180,6 +180,11 @@ pub enum BoundaryCondition {
         /// Critical depth when subcritical (`false`: transmissive in every regime).
         critical: bool,
     },
+    /// Outflow through a control of rating curve `(h m, q m²/s)` points (unit discharge
+    /// against the boundary depth; strictly increasing depths, non-decreasing q):
+    /// transmissive where the flow leaves supercritically, the curve's discharge where it
+    /// leaves subcritically.
+    OutflowRating(Vec<[f64; 2]>),
     /// Imposed free-surface elevation, m.
     Stage(f64),
 }

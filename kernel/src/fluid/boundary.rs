@@ -4,7 +4,7 @@
 //! the characteristic states of the inflow, the stage and the critical outflow (the `# Boundaries` list of the [module doc](super)).
 //!
 //! A node takes the highest-priority kind among its boundary edges (stage > inflow >
-//! critical outflow > outflow > wall), with the tag of the first such edge. Its half length and normal sum
+//! rating-curve outflow > critical outflow > outflow > wall), with the tag of the first such edge. Its half length and normal sum
 //! over its edges of that kind; a wall node whose wall edges turn by more than
 //! [`CORNER_ANGLE_DEG`] from its mean wall normal is a corner (V = 0, docs/numerics.md §2).
 
@@ -13,7 +13,7 @@
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
-use super::{BoundaryKind, Forcing};
+use super::{BoundaryKind, Forcing, RatingCurve};
 use crate::mesh::{Mesh, BOUNDARY, CORNER_ANGLE_DEG, MAX_TAGS};
 use crate::real::Real;
 
@@ -25,10 +25,12 @@ pub(super) const ROLE_WALL: u32 = 1;
 pub(super) const ROLE_OUTFLOW: u32 = 2;
 /// Role code of a critical-depth outflow node.
 pub(super) const ROLE_OUTFLOW_CRITICAL: u32 = 3;
+/// Role code of a rating-curve outflow node.
+pub(super) const ROLE_OUTFLOW_RATING: u32 = 4;
 /// Role code of an inflow node.
-pub(super) const ROLE_INFLOW: u32 = 4;
+pub(super) const ROLE_INFLOW: u32 = 5;
 /// Role code of a prescribed-stage node.
-pub(super) const ROLE_STAGE: u32 = 5;
+pub(super) const ROLE_STAGE: u32 = 6;
 /// Role flag of a wall corner.
 pub(super) const ROLE_CORNER: u32 = 1 << 16;
 
@@ -39,10 +41,19 @@ impl<R> BoundaryKind<R> {
             BoundaryKind::Wall { .. } => ROLE_WALL,
             BoundaryKind::Outflow => ROLE_OUTFLOW,
             BoundaryKind::OutflowCritical => ROLE_OUTFLOW_CRITICAL,
+            BoundaryKind::OutflowRating { .. } => ROLE_OUTFLOW_RATING,
             BoundaryKind::Inflow { .. } => ROLE_INFLOW,
             BoundaryKind::Stage => ROLE_STAGE,
         }
     }
+}
+
+/// Whether a node of role code `code` exchanges through a characteristic boundary state
+/// of its own ([`NodeBoundary::open_state`]) that the limiter bounds where it lets water
+/// out: a stage, a critical or a rating-curve outflow.
+#[inline]
+pub(super) fn exchanges_open_state(code: u32) -> bool {
+    code == ROLE_STAGE || code == ROLE_OUTFLOW_CRITICAL || code == ROLE_OUTFLOW_RATING
 }
 
 /// The role code of a node role word (`ROLE_NONE` … `ROLE_STAGE`).
@@ -200,14 +211,17 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
     ///   u_b·n = R⁺ − 2√(g h_b), tangential part kept (a stage node's velocity is its wet
     ///   neighbours', see `step.rs`);
     /// - critical outflow: c_b = R⁺/3, h_b = c_b²/g, u_b·n = c_b (no flux while R⁺ ≤ 0);
-    /// - stage and critical outflow are transmissive (the node's own state) where the flow
-    ///   leaves supercritically, u·n ≥ c.
+    /// - rating-curve outflow of the tag's curve q_r(h) in `kinds`: the depth h_b on the
+    ///   outgoing characteristic, u_b·n = R⁺ − 2√(g h_b), whose flux h_b (u_b·n) is
+    ///   q_r(h_b) ([`rating_depth`]); no flux while R⁺ ≤ 0;
+    /// - stage, critical and rating-curve outflow are transmissive (the node's own state)
+    ///   where the flow leaves supercritically, u·n ≥ c.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn open_state(
         &self,
         i: usize,
         role: u32,
-        forcing: &Forcing<R>,
+        (forcing, kinds): (&Forcing<R>, &[BoundaryKind<R>; MAX_TAGS]),
         g: R,
         zb: R,
         h: R,
@@ -259,7 +273,7 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
                     v: v + (ubn - un) * ny,
                 })
             }
-            ROLE_OUTFLOW_CRITICAL => {
+            ROLE_OUTFLOW_CRITICAL | ROLE_OUTFLOW_RATING => {
                 if !(un < c) {
                     return Some(transmissive);
                 }
@@ -270,6 +284,18 @@ impl<'a, R: Real> NodeBoundary<'a, R> {
                         h,
                         u: u - un * nx,
                         v: v - un * ny,
+                    });
+                }
+                if code == ROLE_OUTFLOW_RATING {
+                    let BoundaryKind::OutflowRating { curve } = kinds.get(t)? else {
+                        return None;
+                    };
+                    let hb = rating_depth(curve, r_plus, g);
+                    let ubn = r_plus - two * (g * hb).sqrt();
+                    return Some(OpenState {
+                        h: hb,
+                        u: u + (ubn - un) * nx,
+                        v: v + (ubn - un) * ny,
                     });
                 }
                 let cb = r_plus / R::from_f64(3.0);
@@ -361,6 +387,35 @@ fn subcritical_inflow_celerity<R: Real>(r_minus: R, q: R, g: R, cc: R) -> R {
         c = next;
     }
     c
+}
+
+/// The boundary depth h_b, m, of a rating-curve outflow with outgoing invariant
+/// `r_plus` = R⁺ > 0: on the outgoing characteristic the flux is
+/// φ(h) = h (R⁺ − 2√(g h)), largest at the critical depth h_c = (R⁺/3)²/g and zero again
+/// at h_0 = (R⁺/2)²/g (the node's water at rest). Where the curve asks at least φ(h_c)
+/// at h_c the control is drowned out by the critical section: h_c. Otherwise the root of
+/// φ(h) = q_r(h) on the subcritical branch [h_c, h_0] (φ − q_r > 0 at h_c, ≤ 0 at h_0),
+/// by bisection until the bracket stops shrinking (at most 64 halvings).
+fn rating_depth<R: Real>(curve: &RatingCurve<R>, r_plus: R, g: R) -> R {
+    let two = R::from_f64(2.0);
+    let flux = |h: R| h * (r_plus - two * (g * h).sqrt());
+    let c_c = r_plus / R::from_f64(3.0);
+    let (mut lo, mut hi) = (c_c * c_c / g, r_plus * r_plus / (R::from_f64(4.0) * g));
+    if !(curve.discharge(lo) < flux(lo)) {
+        return lo;
+    }
+    for _ in 0..64 {
+        let mid = R::from_f64(0.5) * (lo + hi);
+        if !(mid > lo && mid < hi) {
+            break;
+        }
+        if flux(mid) > curve.discharge(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    R::from_f64(0.5) * (lo + hi)
 }
 
 /// Wall projection of a vector at a wall node with normal `(nx, ny)`: normal part 0,

@@ -3,6 +3,7 @@
 //!
 //! 1. start of step ([`Fluid::mark_active`], [`Fluid::start_velocities`]): Uⁿ, the
 //!    desingularised uⁿ, the activity, the dry-front velocity and the walls on uⁿ;
+//!    the nodes the yield stress holds at rest ([`Fluid::hold_arrested`], `arrest.rs`);
 //! 2. lumping ([`Fluid::lumping_transfers`], in `transfers.rs`);
 //! 3. four stages α_k = [`ALPHAS`]: the element pass and the scatter (`transfers.rs`)
 //!    around the limiter ([`Fluid::limit_outflow`]), then the node pass
@@ -18,8 +19,9 @@
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
+use super::arrest::{held, HELD};
 use super::boundary::{
-    kind, tag, ROLE_INFLOW, ROLE_OUTFLOW, ROLE_OUTFLOW_CRITICAL, ROLE_STAGE, ROLE_WALL,
+    exchanges_open_state, kind, tag, ROLE_INFLOW, ROLE_OUTFLOW, ROLE_STAGE, ROLE_WALL,
 };
 use super::momentum::{MomentumTransfer, NodeLaw};
 use super::{desing, Fluid, Forcing, Ledger, ALPHAS, THIN_FACTOR};
@@ -43,6 +45,7 @@ impl<R: Real> Fluid<'_, R> {
         };
         let (n_recv0, na) = self.mark_active(forcing, &mut ledger);
         self.start_velocities(n_recv0, na);
+        self.hold_arrested::<M>(na);
         self.lumping_transfers::<M>(dt, na);
         for (k, &alpha) in ALPHAS.iter().enumerate() {
             let last = k == ALPHAS.len() - 1;
@@ -172,14 +175,15 @@ impl<R: Real> Fluid<'_, R> {
         let ml = self.mesh.lumped_area();
         let zb = self.mesh.zb();
         let bnd = self.bnd;
+        let kinds = &self.p.boundary;
         let g = self.p.gravity;
         let (h, h0, ux, uy) = (&*self.h, &*self.h0, &*self.ux, &*self.uy);
         let pout = &mut *self.pout;
         for i in 0..self.mesh.nodes() {
             let role = bnd.role[i];
             let code = kind(role);
-            let out = if code == ROLE_STAGE || code == ROLE_OUTFLOW_CRITICAL {
-                match bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
+            let out = if exchanges_open_state(code) {
+                match bnd.open_state(i, role, (forcing, kinds), g, zb[i], h[i], ux[i], uy[i]) {
                     Some(b) => bnd.open_volume(i, &b, adt).max(R::ZERO),
                     None => R::ZERO,
                 }
@@ -221,6 +225,7 @@ impl<R: Real> Fluid<'_, R> {
         let mesh = self.mesh;
         let (ml, zb) = (mesh.lumped_area(), mesh.zb());
         let bnd = self.bnd;
+        let open = (forcing, &self.p.boundary);
         let g = self.p.gravity;
         let hmin = self.p.h_min;
         let law = NodeLaw {
@@ -232,7 +237,11 @@ impl<R: Real> Fluid<'_, R> {
             h_min: hmin,
             thin: R::from_f64(THIN_FACTOR) * hmin,
         };
-        let (h0, ux0, uy0, cap) = (&*self.h0, &*self.ux0, &*self.uy0, &*self.cap);
+        let (h0, ux0, uy0, cap, mark) =
+            (&*self.h0, &*self.ux0, &*self.uy0, &*self.cap, &*self.mark);
+        // Between the start and the end of the step, `qx` holds the yield resistance of
+        // the nodes marked HELD (`arrest.rs`).
+        let qx_resist = &*self.qx;
         let (h, ux, uy) = (&mut *self.h, &mut *self.ux, &mut *self.uy);
         let (pout, dm, dqx, dqy) = (
             &mut *self.pout,
@@ -267,8 +276,7 @@ impl<R: Real> Fluid<'_, R> {
             } else if code == ROLE_INFLOW {
                 if let Some(amount) = bnd.inflow_volume(i, t_i, forcing, adt) {
                     gain += amount;
-                    if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i])
-                    {
+                    if let Some(b) = bnd.open_state(i, role, open, g, zb[i], h[i], ux[i], uy[i]) {
                         if !M::VELOCITY {
                             let (mx, my) = bnd.open_momentum(i, &b, -amount, g, h[i], adt);
                             mgx -= mx;
@@ -281,8 +289,8 @@ impl<R: Real> Fluid<'_, R> {
                         ledger.sediment_in_m3[t_i] += (amount * forcing.cv[t_i]).to_f64();
                     }
                 }
-            } else if code == ROLE_STAGE || code == ROLE_OUTFLOW_CRITICAL {
-                if let Some(b) = bnd.open_state(i, role, forcing, g, zb[i], h[i], ux[i], uy[i]) {
+            } else if exchanges_open_state(code) {
+                if let Some(b) = bnd.open_state(i, role, open, g, zb[i], h[i], ux[i], uy[i]) {
                     let out = bnd.open_volume(i, &b, adt);
                     // Only what leaves is limited (the ratio of the limiter, in `pout`);
                     // its momentum and pressure with it.
@@ -328,7 +336,11 @@ impl<R: Real> Fluid<'_, R> {
             } else {
                 R::ZERO
             };
-            let (u, v) = M::velocity(&law, hn, (sx, sy), adt, wall, cap[i]);
+            let (u, v) = if mark[i] & HELD != 0 && held(sx, sy, adt, qx_resist[i]) {
+                (R::ZERO, R::ZERO)
+            } else {
+                M::velocity(&law, hn, (sx, sy), adt, wall, cap[i])
+            };
             h[i] = hn;
             if !(hn > hmin) || code == ROLE_STAGE {
                 n_recv += 1;

@@ -5,8 +5,11 @@ use super::Ctx;
 use crate::error::Result;
 use crate::inputs::read_hydrograph;
 use crate::mesh_io::HostMesh;
-use crate::scene::schema::{BoundaryKeys, BoundaryKindKeys, InflowKeys, SubcriticalOutflow};
+use crate::scene::schema::{
+    BoundaryKeys, BoundaryKindKeys, InflowKeys, OutflowKeys, SubcriticalOutflow,
+};
 use crate::scene::{Boundary, BoundaryCondition};
+use debrisflow_kernel::fluid::RATING_POINTS;
 use std::collections::BTreeMap;
 
 /// The boundary conditions in tag order; `wall_friction` is the walls' default friction
@@ -98,10 +101,7 @@ fn condition(
                 .unwrap_or(wall_friction),
         },
         BoundaryKindKeys::Inflow(i) => inflow(cx, key, i)?,
-        BoundaryKindKeys::Outflow(o) => BoundaryCondition::Outflow {
-            critical: o.subcritical.unwrap_or(SubcriticalOutflow::Critical)
-                == SubcriticalOutflow::Critical,
-        },
+        BoundaryKindKeys::Outflow(o) => outflow(cx, key, o)?,
         BoundaryKindKeys::Stage(s) => {
             let s = s.stage.ok_or_else(|| {
                 cx.err(
@@ -115,6 +115,70 @@ fn condition(
             BoundaryCondition::Stage(s)
         }
     })
+}
+
+/// An outflow: critical depth (default), transmissive, or a rating curve when the flow
+/// leaves subcritically.
+fn outflow(cx: &Ctx<'_>, key: &str, o: &OutflowKeys) -> Result<BoundaryCondition> {
+    let kk = |s: &str| format!("{key}.{s}");
+    let sub = match (o.subcritical, &o.rating) {
+        (Some(s), _) => s,
+        (None, Some(_)) => SubcriticalOutflow::Rating,
+        (None, None) => SubcriticalOutflow::Critical,
+    };
+    Ok(match (sub, &o.rating) {
+        (SubcriticalOutflow::Critical, None) => BoundaryCondition::Outflow { critical: true },
+        (SubcriticalOutflow::Transmissive, None) => BoundaryCondition::Outflow { critical: false },
+        (SubcriticalOutflow::Rating, Some(points)) => {
+            rating_points(cx, &kk("rating"), points)?;
+            BoundaryCondition::OutflowRating(points.clone())
+        }
+        (SubcriticalOutflow::Rating, None) => {
+            return Err(cx.err(
+                &kk("rating"),
+                "`subcritical = \"rating\"` needs `rating`, the [[depth m, unit discharge m^2/s], ...] points",
+            ))
+        }
+        (_, Some(_)) => {
+            return Err(cx.err(
+                &kk("rating"),
+                "a rating curve is used only with `subcritical = \"rating\"`",
+            ))
+        }
+    })
+}
+
+/// Checks rating-curve points: 2 to `RATING_POINTS`, finite, depth ≥ 0 strictly
+/// increasing (also once rounded to f32, the precision a run may take), discharge ≥ 0
+/// non-decreasing.
+fn rating_points(cx: &Ctx<'_>, key: &str, points: &[[f64; 2]]) -> Result<()> {
+    let n = points.len();
+    if !(2..=RATING_POINTS).contains(&n) {
+        return Err(cx.err(
+            key,
+            format!("expected 2 to {RATING_POINTS} [depth, discharge] points, found {n}"),
+        ));
+    }
+    for (i, p) in points.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite() && p[0] >= 0.0 && p[1] >= 0.0) {
+            return Err(cx.err(
+                key,
+                format!("point {i}: expected finite depth >= 0 m and discharge >= 0 m^2/s"),
+            ));
+        }
+        if i > 0 {
+            let q = points[i - 1];
+            if !(p[0] > q[0] && (p[0] as f32) > (q[0] as f32) && p[1] >= q[1]) {
+                return Err(cx.err(
+                    key,
+                    format!(
+                        "point {i}: depths must increase strictly (also in f32) and discharges must not decrease"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// An inflow: its hydrograph read and scaled by `q_scale`, or so that it delivers

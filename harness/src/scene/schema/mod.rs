@@ -513,6 +513,7 @@ pub struct InflowKeys {
 #[serde(deny_unknown_fields)]
 pub struct OutflowKeys {
     pub subcritical: Option<SubcriticalOutflow>,
+    pub rating: Option<Vec<[f64; 2]>>,
 }
 
 /// `subcritical` of an outflow: what it imposes where the flow leaves subcritically.
@@ -523,6 +524,8 @@ pub enum SubcriticalOutflow {
     Critical,
     /// Zero gradient, as where the flow is supercritical.
     Transmissive,
+    /// The discharge of the rating curve `rating` at the boundary depth.
+    Rating,
 }
 
 /// `kind = "stage"`.
