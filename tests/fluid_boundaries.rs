@@ -184,10 +184,12 @@ fn bump_benchmarks_400() {
     check(BumpCase::Jump, [100, 200, 400], RES_400, JUMP_400);
 }
 
-// Thresholds: the measured values ×1.3, rounded up (measured at 200 s in the test
-// profile; CI: L1(H), L1(q) at 200 cells 7.06e-5, 1.27e-4 subcritical, 4.02e-3, 4.51e-3
-// transcritical, 3.80e-3, 9.71e-3 jump; largest residual 6.8e-4 1/s at 50 cells. 400:
-// 3.15e-5, 5.36e-5 / 1.87e-3, 2.71e-3 / 1.78e-3, 5.12e-3; largest residual 1.8e-4 1/s).
+// Thresholds: the measured values ×1.3, rounded up, when they were set; measured again
+// at 200 s in the test profile with the current scheme (the limiter scaling an open
+// boundary's momentum once), all below them. CI, L1(H), L1(q) at 200 cells: 7.06e-5,
+// 1.27e-4 subcritical; 3.76e-3, 1.71e-3 transcritical; 3.80e-3, 9.71e-3 jump; largest
+// residual 6.8e-4 1/s (jump, 50 cells). 400 cells: 3.15e-5, 5.36e-5 / 1.74e-3, 9.55e-4 /
+// 1.78e-3, 5.12e-3; largest residual 1.6e-4 1/s (transcritical, 100 cells).
 /// Largest steady residual at 50/100/200 cells, 1/s.
 const RES_CI: f64 = 1e-3;
 /// Subcritical L1 of H and q at 200 cells.

@@ -565,3 +565,61 @@ fn keys_of_a_kind() {
         "unknown field `hydrograph` for kind = \"wall\", expected one of `kind`, `tag`, `slip`",
     );
 }
+
+/// An outflow with `rating` resolves to the rating-curve outflow with its points
+/// (`subcritical = "rating"` implied); inconsistent or invalid curves are errors naming
+/// `rating`.
+#[test]
+fn rating_outflow_resolves_and_checks_its_curve() {
+    let base = exp2_text();
+    let with = |extra: &str| {
+        base.replace(
+            "kind = \"outflow\"",
+            &format!("kind = \"outflow\"\n{extra}"),
+        )
+    };
+    let s = Scene::from_toml(
+        &fixture("exp2.toml"),
+        &with("rating = [[0.0, 0.0], [0.5, 0.3], [1.0, 1.0]]"),
+    )
+    .unwrap();
+    let b = s
+        .boundaries
+        .iter()
+        .find(|b| matches!(b.condition, BoundaryCondition::OutflowRating(_)))
+        .expect("a rating outflow");
+    assert_eq!(
+        b.condition,
+        BoundaryCondition::OutflowRating(vec![[0.0, 0.0], [0.5, 0.3], [1.0, 1.0]])
+    );
+    key_err(
+        &with("subcritical = \"rating\""),
+        "boundary[1].rating",
+        "needs `rating`",
+    );
+    key_err(
+        &with("subcritical = \"critical\"\nrating = [[0.0, 0.0], [1.0, 1.0]]"),
+        "boundary[1].rating",
+        "only with",
+    );
+    key_err(
+        &with("rating = [[0.0, 0.0]]"),
+        "boundary[1].rating",
+        "2 to 16",
+    );
+    key_err(
+        &with("rating = [[0.0, 0.0], [1.0, 1.0], [0.5, 2.0]]"),
+        "boundary[1].rating",
+        "increase strictly",
+    );
+    key_err(
+        &with("rating = [[0.0, 0.5], [1.0, 0.2]]"),
+        "boundary[1].rating",
+        "must not decrease",
+    );
+    key_err(
+        &with("rating = [[0.0, -1.0], [1.0, 0.2]]"),
+        "boundary[1].rating",
+        "discharge >= 0",
+    );
+}

@@ -66,6 +66,10 @@
 //!   its momentum.
 //! - `OutflowCritical`: critical depth h_b = (R⁺/3)²/g, R⁺ = u·n + 2c, where the flow
 //!   leaves subcritically; transmissive where it leaves supercritically.
+//! - `OutflowRating { curve }`: where the flow leaves subcritically, the depth h_b on the
+//!   outgoing characteristic whose flux h_b (R⁺ − 2√(g h_b)) is the curve's q(h_b) (the
+//!   critical state where the curve asks for more); transmissive where it leaves
+//!   supercritically.
 //! - `Stage`: prescribed water level η(t), m: h_b = max(η − z_b, 0), u_b·n = R⁺ −
 //!   2√(g h_b), R⁺ = u_n + 2c; transmissive where the flow leaves supercritically. Water
 //!   enters or leaves as the invariant decides. The velocity of a stage node is taken
@@ -86,9 +90,10 @@
 //!   sloping channel flow: steady uniform flow ran 0.3 % below the friction law's speed on
 //!   such a mesh, exact (1e-14) with alternating diagonals.
 //! - A yield-stress heap is held exactly only where it is in discrete balance
-//!   (docs/numerics.md §4.4): a profile whose H² is linear on the elements (the 1D √
-//!   deposit) is, with no margin; an axisymmetric √ heap on an irregular mesh needs its
-//!   H|∇H| 2-5 % below the yield stress. The velocity form keeps the pointwise yield law.
+//!   (docs/numerics.md §4.4): a profile whose H² is linear on the elements (the √
+//!   deposit, along any direction, on any mesh) is, with no margin; an axisymmetric √
+//!   heap on an irregular mesh needs its H|∇H| 2-5 % below the yield stress (the P1
+//!   interpolant of its cone-shaped H² is steeper than the cone in some elements). The velocity form keeps the pointwise yield law.
 //! - The global time step is set by the worst element, and the lumping diffusion scales
 //!   with 1/Δt: a mesh with an 8° minimum angle took 5× the steps and tripled the Thacker
 //!   error. No local time stepping.
