@@ -9,6 +9,8 @@
 //! | subcritical | 4.42 | discharge | stage, h = 2 m (given) |
 //! | transcritical, no jump | 1.53 | discharge | critical outflow (transmissive when supercritical) |
 //! | transcritical, jump | 0.18 | discharge | stage, h = 0.33 m (given) |
+//! | subcritical (`rating_outflow_bump_converges`) | 4.42 | discharge | rating curve (weir law, not containing 2 m) |
+//! | transcritical, jump (same test) | 0.18 | discharge | rating curve (weir law, not containing 0.33 m) |
 //!
 //! on a strip one cell wide (free-slip walls at the sides, alternating diagonals), from
 //! still water at the downstream level (0.5 m in the transcritical case), frictionless
@@ -248,125 +250,191 @@ fn stage_fills_a_dry_strip() {
     });
 }
 
-/// Weir coefficient of the rating curve of `rating_outflow_bump_converges`, m^½/s:
-/// q = C h^{3/2} with C = 4.42 / 2^{3/2}, the law through the subcritical benchmark's
-/// downstream state.
-const WEIR_C: f64 = 1.562_706;
-
-/// Depths of the rating curve's points, m (2 m, the benchmark's downstream depth, is not
-/// among them).
-const RATING_DEPTHS: [f64; 8] = [0.0, 0.5, 1.0, 1.5, 1.8, 2.3, 3.0, 4.0];
-
-/// The rating curve's points (h, q = C h^{3/2}).
-fn rating_points() -> Vec<[f64; 2]> {
-    RATING_DEPTHS
-        .iter()
-        .map(|&h| [h, WEIR_C * h * h.sqrt()])
-        .collect()
+/// A rating curve of the weir law q = C h^{3/2} through a benchmark's downstream state
+/// (h_out, q): C = q / h_out^{3/2}, tabulated at `depths` (which do not include h_out),
+/// linear between them.
+fn weir_points(q: f64, h_out: f64, depths: &[f64]) -> Vec<[f64; 2]> {
+    let c = q / (h_out * h_out.sqrt());
+    depths.iter().map(|&h| [h, c * h * h.sqrt()]).collect()
 }
 
-/// The downstream depth the piecewise-linear rating curve lets out q m²/s through, m: the
+/// The depth at which the piecewise-linear rating curve `pts` lets out q m²/s, m: the
 /// root of q_r(h) = q (bisection on the curve as the kernel interpolates it).
-fn rating_depth_of(q: f64) -> f64 {
-    let pts = rating_points();
+fn rating_depth_of(pts: &[[f64; 2]], q: f64) -> f64 {
     let qr = |h: f64| {
         let k = pts.iter().position(|p| p[0] > h).unwrap_or(pts.len() - 1);
         let (a, b) = (pts[k - 1], pts[k]);
         a[1] + (h - a[0]) / (b[0] - a[0]) * (b[1] - a[1])
     };
-    debrisflow_suite::bump::bisect(|h| qr(h) - q, 0.1, 3.9)
+    let top = pts[pts.len() - 1][0];
+    debrisflow_suite::bump::bisect(|h| qr(h) - q, 1e-6, top)
 }
 
-/// Steady subcritical flow over the bump (q = 4.42 m²/s) with the characteristic
-/// discharge inflow and a rating-curve outflow q_r(h) (`RATING_DEPTHS` of the weir law
-/// q = C h^{3/2}, linear between them) instead of the given downstream depth. The exact
-/// solution is the bump's subcritical one with the downstream depth h_d at which the
-/// curve lets q out (1.9926 m: the chord of the curve between 1.8 and 2.3 m lies above the
-/// weir law), mass and Bernoulli upstream of it. Runs 200 s from still water at 2 m.
+/// What one rating-curve bump run measured: relative L1 of H and q_x, the outflow
+/// column's worst |H − h_d| / h_d, and the ledger balance |V(T) − V(0) − Σ in + Σ out| /
+/// Σ in.
+struct RatingErrors {
+    h: f64,
+    q: f64,
+    outflow: f64,
+    balance: f64,
+}
+
+/// Steady flow of unit discharge `q` over the bump at `nx` cells, from still water at
+/// `level`, with the discharge inflow and the rating-curve outflow `pts`, run 200 s;
+/// errors against `exact(x)`, the outflow depth against `hd`.
+fn rating_run(
+    q: f64,
+    pts: &[[f64; 2]],
+    level: f64,
+    nx: usize,
+    hd: f64,
+    exact: &dyn Fn(f64) -> f64,
+) -> RatingErrors {
+    let curve = RatingCurve::new(pts).expect("rating curve");
+    let dy = 25.0 / nx as f64;
+    let g = rect(
+        [0.0, 25.0, 0.0, dy],
+        nx,
+        1,
+        Diagonal::Alternating,
+        [1, 2, 0, 0],
+    );
+    let zb: Vec<f64> = g.x.iter().map(|&x| bump_bed(x)).collect();
+    let mut params = FluidParams::<f64> {
+        gravity: G,
+        h_min: 1e-4,
+        courant: COURANT,
+        lapidus: LAPIDUS,
+        rheology: None,
+        ..FluidParams::default()
+    };
+    params.boundary[1] = BoundaryKind::Inflow {
+        supercritical_depth_m: 0.0,
+    };
+    params.boundary[2] = BoundaryKind::OutflowRating { curve };
+    let mut f = Forcing::default();
+    f.discharge_m3s[1] = q * dy;
+    with_fluid(&g, &zb, params, |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            h[i] = (level - zb[i]).max(0.0);
+        }
+        let v0 = fl.volume();
+        let (mut vin, mut vout) = (0.0, 0.0);
+        run_to(fl, 0.0, 200.0, &f, |_, l| {
+            vin += l.volume_in_m3.iter().sum::<f64>();
+            vout += l.volume_out_m3.iter().sum::<f64>();
+        })
+        .expect("run");
+        let ml = fl.mesh().lumped_area();
+        let (mut dq, mut area) = (0.0, 0.0);
+        let mut outflow: f64 = 0.0;
+        for i in 0..ml.len() {
+            dq += ml[i] * (fl.qx()[i] - q).abs();
+            area += ml[i];
+            if g.x[i] == 25.0 {
+                outflow = outflow.max((fl.depth()[i] - hd).abs() / hd);
+            }
+        }
+        RatingErrors {
+            h: rel_l1(fl, |x, _| exact(x)),
+            q: dq / (q * area),
+            outflow,
+            balance: (fl.volume() - v0 - vin + vout).abs() / vin,
+        }
+    })
+}
+
+/// Runs a rating-curve case at 50 / 100 / 200 cells and checks: balance ≤ 1e-12 at every
+/// mesh, e(50)/e(200) ≤ 0.5 for H and q, and at 200 cells L1(H) ≤ `max_h` and the
+/// outflow depth within `max_out`.
+fn rating_check(
+    name: &str,
+    q: f64,
+    pts: &[[f64; 2]],
+    level: f64,
+    hd: f64,
+    exact: &dyn Fn(f64) -> f64,
+    (max_h, max_out): (f64, f64),
+) {
+    let runs: Vec<RatingErrors> = [50, 100, 200]
+        .iter()
+        .map(|&nx| rating_run(q, pts, level, nx, hd, exact))
+        .collect();
+    for (nx, e) in [50, 100, 200].iter().zip(&runs) {
+        println!(
+            "rating {name} nx {nx}: L1(H) {:.3e} L1(q) {:.3e} outflow depth error {:.2e}, balance {:.1e}",
+            e.h, e.q, e.outflow, e.balance
+        );
+        assert!(
+            e.balance <= 1e-12,
+            "{name} nx {nx}: ledger balance {:e}",
+            e.balance
+        );
+    }
+    let eh: Vec<f64> = runs.iter().map(|e| e.h).collect();
+    let eq: Vec<f64> = runs.iter().map(|e| e.q).collect();
+    println!(
+        "rating {name} orders H {:?} q {:?}",
+        orders(&eh),
+        orders(&eq)
+    );
+    assert!(
+        eh[2] <= 0.5 * eh[0],
+        "{name}: L1(H) {eh:?} below first order"
+    );
+    assert!(
+        eq[2] <= 0.5 * eq[0],
+        "{name}: L1(q) {eq:?} below first order"
+    );
+    assert!(eh[2] <= max_h, "{name}: L1(H) {eh:?}");
+    assert!(
+        runs[2].outflow <= max_out,
+        "{name}: outflow depth error {:e}",
+        runs[2].outflow
+    );
+}
+
+/// Steady flow over the bump with the characteristic discharge inflow and a rating-curve
+/// outflow instead of the benchmark's given downstream depth: the weir law
+/// q = C h^{3/2} through the benchmark's downstream state, tabulated at depths that do not
+/// include it (linear between them). The exact solution is the benchmark's with the
+/// downstream depth h_d at which the table lets q out — mass and Bernoulli, and for the
+/// jump Rankine–Hugoniot with h_d — never imposed by the run.
+///
+/// | case | q, m²/s | table depths, m | h_d, m | start |
+/// |---|---|---|---|---|
+/// | subcritical | 4.42 | 0, 0.5, 1, 1.5, 1.8, 2.3, 3, 4 | 1.9926 | still water at 2 m |
+/// | jump | 0.18 | 0, 0.1, 0.2, 0.3, 0.36, 0.5, 0.8, 1.2 | 0.3293 (jump at 11.671 m) | still water at 0.5 m |
+///
 /// Norms: relative L1 of H and q_x as in `bump_benchmarks`; the outflow's depth
 /// |H − h_d| / h_d at the last node column; the ledger's balance
-/// |V(T) − V(0) − Σ in + Σ out| / Σ in. Thresholds: L1 e(50)/e(200) ≤ 0.5 for H and q,
-/// L1(H) at 200 cells ≤ 9.5e-5, outflow depth within 1e-5 at 200 cells, balance ≤ 1e-12
-/// (measured ×1.3 or more). Measured at 50 / 100 / 200 cells: L1(H) 5.14e-4 / 1.80e-4 /
+/// |V(T) − V(0) − Σ in + Σ out| / Σ in. Thresholds: balance ≤ 1e-12, L1
+/// e(50)/e(200) ≤ 0.5 for H and q, and at 200 cells (measured ×1.3 or more) L1(H) ≤
+/// 9.5e-5 and outflow depth within 1e-5 (subcritical), L1(H) ≤ 4.8e-3 and within 1e-4
+/// (jump). Measured at 50 / 100 / 200 cells: subcritical L1(H) 5.14e-4 / 1.80e-4 /
 /// 7.26e-5 (orders 1.51, 1.31), L1(q) 1.04e-3 / 3.36e-4 / 1.31e-4, outflow depth error
-/// 9.4e-6 / 4.3e-6 / 1.8e-6, balance ≤ 2.3e-13.
+/// 9.4e-6 / 4.3e-6 / 1.8e-6, balance ≤ 2.3e-13; jump L1(H) 2.02e-2 / 7.76e-3 / 3.69e-3
+/// (orders 1.38, 1.07), L1(q) 3.46e-2 / 1.58e-2 / 9.95e-3, outflow depth error 4.2e-4 /
+/// 1.5e-4 / 5.7e-5, balance ≤ 5.5e-15.
 #[test]
 fn rating_outflow_bump_converges() {
     let q = BumpCase::Subcritical.q();
-    let hd = rating_depth_of(q);
+    let pts = weir_points(q, 2.0, &[0.0, 0.5, 1.0, 1.5, 1.8, 2.3, 3.0, 4.0]);
+    let hd = rating_depth_of(&pts, q);
     let e = debrisflow_suite::bump::energy(hd, q, G);
-    let exact = |x: f64| debrisflow_suite::bump::depth_at_energy(e - bump_bed(x), q, G, true);
-    println!("rating curve: downstream depth {hd:.5} m for q = {q}");
-    let curve_pts = rating_points();
-    let curve = RatingCurve::new(&curve_pts).expect("rating curve");
-    let mut eh = Vec::new();
-    let mut eq = Vec::new();
-    for nx in [50, 100, 200] {
-        let dy = 25.0 / nx as f64;
-        let g = rect(
-            [0.0, 25.0, 0.0, dy],
-            nx,
-            1,
-            Diagonal::Alternating,
-            [1, 2, 0, 0],
-        );
-        let zb: Vec<f64> = g.x.iter().map(|&x| bump_bed(x)).collect();
-        let mut params = FluidParams::<f64> {
-            gravity: G,
-            h_min: 1e-4,
-            courant: COURANT,
-            lapidus: LAPIDUS,
-            rheology: None,
-            ..FluidParams::default()
-        };
-        params.boundary[1] = BoundaryKind::Inflow {
-            supercritical_depth_m: 0.0,
-        };
-        params.boundary[2] = BoundaryKind::OutflowRating { curve };
-        let mut f = Forcing::default();
-        f.discharge_m3s[1] = q * dy;
-        let (l1h, l1q, out_err, balance) = with_fluid(&g, &zb, params, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = (2.0 - zb[i]).max(0.0);
-            }
-            let v0 = fl.volume();
-            let (mut vin, mut vout) = (0.0, 0.0);
-            run_to(fl, 0.0, 200.0, &f, |_, l| {
-                vin += l.volume_in_m3.iter().sum::<f64>();
-                vout += l.volume_out_m3.iter().sum::<f64>();
-            })
-            .expect("run");
-            let ml = fl.mesh().lumped_area();
-            let (mut dq, mut area) = (0.0, 0.0);
-            let mut out_err: f64 = 0.0;
-            for i in 0..ml.len() {
-                dq += ml[i] * (fl.qx()[i] - q).abs();
-                area += ml[i];
-                if g.x[i] == 25.0 {
-                    out_err = out_err.max((fl.depth()[i] - hd).abs() / hd);
-                }
-            }
-            let balance = (fl.volume() - v0 - vin + vout).abs() / vin;
-            (
-                rel_l1(fl, |x, _| exact(x)),
-                dq / (q * area),
-                out_err,
-                balance,
-            )
-        });
-        println!(
-            "rating nx {nx}: L1(H) {l1h:.3e} L1(q) {l1q:.3e} outflow depth error {out_err:.2e}, balance {balance:.1e}"
-        );
-        assert!(balance <= 1e-12, "nx {nx}: ledger balance {balance:e}");
-        if nx == 200 {
-            assert!(out_err <= 1e-5, "outflow depth error {out_err:e}");
-        }
-        eh.push(l1h);
-        eq.push(l1q);
-    }
-    println!("rating orders H {:?} q {:?}", orders(&eh), orders(&eq));
-    assert!(eh[2] <= 0.5 * eh[0], "L1(H) {eh:?} below first order");
-    assert!(eq[2] <= 0.5 * eq[0], "L1(q) {eq:?} below first order");
-    assert!(eh[2] <= 9.5e-5, "L1(H) {eh:?}");
+    let exact = move |x: f64| debrisflow_suite::bump::depth_at_energy(e - bump_bed(x), q, G, true);
+    println!("rating, subcritical: downstream depth {hd:.5} m for q = {q}");
+    rating_check("subcritical", q, &pts, 2.0, hd, &exact, (9.5e-5, 1e-5));
+
+    let q = BumpCase::Jump.q();
+    let pts = weir_points(q, 0.33, &[0.0, 0.1, 0.2, 0.3, 0.36, 0.5, 0.8, 1.2]);
+    let hd = rating_depth_of(&pts, q);
+    let exact = move |x: f64| debrisflow_suite::bump::transcritical_depth(x, q, Some(hd), G);
+    println!(
+        "rating, jump: downstream depth {hd:.5} m for q = {q}, jump at {:.4} m",
+        debrisflow_suite::bump::jump_position(q, hd, G)
+    );
+    rating_check("jump", q, &pts, 0.5, hd, &exact, (4.8e-3, 1e-4));
 }

@@ -97,29 +97,13 @@ impl BumpCase {
         }
     }
 
-    /// Position of the stationary jump, m (`Jump` only): where the supercritical depth of
-    /// the upstream energy and the subcritical depth of the downstream energy have equal
-    /// momentum flux, between the crest and the end of the bump.
+    /// Position of the stationary jump, m (`Jump` only): [`jump_position`] with the
+    /// case's downstream depth.
     pub fn jump_x(self, g: f64) -> Option<f64> {
         if self != BumpCase::Jump {
             return None;
         }
-        let q = self.q();
-        let e_up = 1.5 * critical_depth(q, g) + 0.2;
-        let e_down = energy(self.h_out()?, q, g);
-        let f = |x: f64| {
-            let z = bump_bed(x);
-            if e_down - z <= 1.5 * critical_depth(q, g) {
-                // No subcritical state of the downstream energy here (too near the
-                // crest): the jump lies further down, where the supercritical side
-                // still has the larger momentum flux.
-                return 1.0;
-            }
-            let h1 = depth_at_energy(e_up - z, q, g, false);
-            let h2 = depth_at_energy(e_down - z, q, g, true);
-            momentum_flux(h1, q, g) - momentum_flux(h2, q, g)
-        };
-        Some(bisect(f, 10.0 + 1e-9, 12.0 - 1e-9))
+        Some(jump_position(self.q(), self.h_out()?, g))
     }
 
     /// Exact depth at `x`, m.
@@ -131,17 +115,47 @@ impl BumpCase {
                 let e = energy(2.0, q, g);
                 depth_at_energy(e - z, q, g, true)
             }
-            BumpCase::Transcritical | BumpCase::Jump => {
-                let e_up = 1.5 * critical_depth(q, g) + 0.2;
-                if x <= 10.0 {
-                    depth_at_energy(e_up - z, q, g, true)
-                } else if self == BumpCase::Transcritical || x < self.jump_x(g).unwrap_or(12.0) {
-                    depth_at_energy(e_up - z, q, g, false)
-                } else {
-                    let e_down = energy(0.33, q, g);
-                    depth_at_energy(e_down - z, q, g, true)
-                }
-            }
+            BumpCase::Transcritical => transcritical_depth(x, q, None, g),
+            BumpCase::Jump => transcritical_depth(x, q, self.h_out(), g),
         }
+    }
+}
+
+/// Position of the stationary jump of unit discharge `q` with the downstream depth
+/// `h_out`, m: where the supercritical depth of the upstream energy (critical at the
+/// crest) and the subcritical depth of the downstream energy have equal momentum flux,
+/// between the crest and the end of the bump.
+pub fn jump_position(q: f64, h_out: f64, g: f64) -> f64 {
+    let e_up = 1.5 * critical_depth(q, g) + 0.2;
+    let e_down = energy(h_out, q, g);
+    let f = |x: f64| {
+        let z = bump_bed(x);
+        if e_down - z <= 1.5 * critical_depth(q, g) {
+            // No subcritical state of the downstream energy here (too near the
+            // crest): the jump lies further down, where the supercritical side
+            // still has the larger momentum flux.
+            return 1.0;
+        }
+        let h1 = depth_at_energy(e_up - z, q, g, false);
+        let h2 = depth_at_energy(e_down - z, q, g, true);
+        momentum_flux(h1, q, g) - momentum_flux(h2, q, g)
+    };
+    bisect(f, 10.0 + 1e-9, 12.0 - 1e-9)
+}
+
+/// Exact depth at `x`, m, of the flow critical at the crest: subcritical upstream,
+/// supercritical downstream of the crest, and, with a downstream depth `h_out`, m,
+/// subcritical again behind the jump at [`jump_position`].
+pub fn transcritical_depth(x: f64, q: f64, h_out: Option<f64>, g: f64) -> f64 {
+    let z = bump_bed(x);
+    let e_up = 1.5 * critical_depth(q, g) + 0.2;
+    if x <= 10.0 {
+        return depth_at_energy(e_up - z, q, g, true);
+    }
+    match h_out {
+        Some(hd) if x >= jump_position(q, hd, g) => {
+            depth_at_energy(energy(hd, q, g) - z, q, g, true)
+        }
+        _ => depth_at_energy(e_up - z, q, g, false),
     }
 }
