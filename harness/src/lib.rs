@@ -14,7 +14,8 @@
 //! - [`mesh_io`]: [`mesh_io::HostMesh`], the readers ([`mesh_io::read_mesh`]: Gmsh 2.2/4.1,
 //!   Triangle) and writers, the generators ([`mesh_io::generate`]: strip, flume with the
 //!   release level, synthetic Caraballeda fan), quality and point location.
-//! - [`topo`]: nodal z, plane, piecewise slope along x, ESRI ASCII grids.
+//! - [`topo`]: nodal z, plane, piecewise slope along x, ESRI ASCII grids;
+//!   [`geotiff`]: GeoTIFF rasters read into and written from the same grid.
 //! - [`inputs`]: hydrograph and particle CSV readers.
 //! - [`output`]: round-trip CSV ([`output::csvfmt`]), the standard tables and per-node
 //!   maxima ([`output::tables`]), VTK ([`output::vtk`]), hazard grids ([`output::asc`]),
@@ -55,6 +56,7 @@ pub mod error;
 pub mod exact;
 pub mod export;
 pub mod gauges;
+pub mod geotiff;
 pub mod golden;
 pub mod info;
 pub mod input_file;

@@ -15,7 +15,7 @@ use crate::error::InputError;
 use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
 use crate::output::tables::{self, MaxTracker, ProbeRecorder};
-use crate::output::{asc, png, vtk, OutputDir};
+use crate::output::{png, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
 use debrisflow_kernel::coupling::CouplingMode;
@@ -998,7 +998,10 @@ fn write_pictures<R: Real>(
     if scene.output.asc && gate.pass() {
         for (name, grid) in rec.maxima.grids(hm, scene.output.raster_cell) {
             if gate.pass() {
-                asc::write_asc(&out.file(&format!("{name}.asc")), &grid)?;
+                let crs = crate::geotiff::Crs {
+                    epsg: scene.output.epsg,
+                };
+                crate::output::geotiff::write_grid(out, name, &grid, crs)?;
             }
         }
     }

@@ -272,6 +272,17 @@ impl AscGrid {
 /// Most cells of an ESRI grid read (10^8, 800 MB of values).
 pub const MAX_GRID_CELLS: usize = 100_000_000;
 
+/// Reads a raster, GeoTIFF (by its first bytes) or ESRI ASCII grid.
+pub fn read_raster(path: &Path) -> Result<AscGrid> {
+    let bytes = crate::input_file::read_bounded_bytes(path, MAX_INPUT_BYTES)?;
+    if crate::geotiff::is_tiff(&bytes) {
+        return crate::geotiff::parse_geotiff(path, &bytes).map(|(g, _)| g);
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|_| InputError::file(path, "neither a GeoTIFF nor an ESRI ASCII grid (not UTF-8 text)"))?;
+    parse_asc(path, &text)
+}
+
 /// Reads an ESRI ASCII grid.
 pub fn read_asc(path: &Path) -> Result<AscGrid> {
     parse_asc(path, &read_bounded(path, MAX_INPUT_BYTES)?)

@@ -1,5 +1,6 @@
 //! The host mesh: nodes, 3-node triangles and tagged boundary edges, with its readers
-//! ([`gmsh`], [`triangle`]) and generators ([`generate`]).
+//! ([`gmsh`], [`triangle`]), generators ([`generate`]) and the mesher of outlines over
+//! terrain rasters ([`mesher`], outlines in [`outline`]).
 //!
 //! Coordinates are metres in a horizontal plane (x, y) with the bed elevation z (m).
 //! Triangles are stored counter-clockwise (readers reorient clockwise ones). A boundary
@@ -8,6 +9,8 @@
 
 pub mod generate;
 pub mod gmsh;
+pub mod mesher;
+pub mod outline;
 pub mod triangle;
 pub mod validity;
 

@@ -1,6 +1,7 @@
 //! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`]),
-//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]), PNG pictures
-//! ([`png`]), and the completion protocol of an output directory.
+//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]) and the same grids as
+//! GeoTIFF ([`geotiff`]: [`geotiff::write_grid`] writes both), PNG pictures ([`png`]),
+//! and the completion protocol of an output directory.
 //!
 //! # Completion
 //! A run writes into its directory through [`OutputDir`]: opening it removes any
@@ -20,6 +21,7 @@
 
 pub mod asc;
 pub mod csvfmt;
+pub mod geotiff;
 pub mod png;
 pub mod tables;
 pub mod vtk;

@@ -274,10 +274,13 @@ pub struct OutputSpec {
     pub vtk: bool,
     /// Write PNG pictures.
     pub png: bool,
-    /// Write ESRI ASCII hazard grids.
+    /// Write the hazard grids, each as ESRI ASCII (`.asc`) and GeoTIFF (`.tif`).
     pub asc: bool,
     /// Cell size of the hazard grids and pictures, m.
     pub raster_cell: f64,
+    /// EPSG code of the projected CRS the GeoTIFF grids declare (`None`: user-defined,
+    /// metres).
+    pub epsg: Option<u16>,
     /// Depth above which a node counts as reached (arrival time, front), m.
     pub arrival_depth: f64,
     /// Depth above which a node's speed counts towards its maximum speed, m. Thin

@@ -170,6 +170,15 @@ pub(super) fn resolve_topography(
             })?;
             Topography::Grid(read_asc(&cx.path(f))?)
         }
+        TopographyKeys::Geotiff(a) => {
+            let f = a.file.as_ref().ok_or_else(|| {
+                cx.err(
+                    "topography.file",
+                    "kind = \"geotiff\" needs the raster `file`",
+                )
+            })?;
+            Topography::Grid(crate::geotiff::read_geotiff(&cx.path(f))?)
+        }
     };
     if !matches!(topo, Topography::Nodal)
         && matches!(src, MeshSource::Flume(_) | MeshSource::Caraballeda(_))

@@ -215,6 +215,21 @@ fn resolve_output(
         png: o.and_then(|o| o.png).unwrap_or(true),
         asc: o.and_then(|o| o.asc).unwrap_or(true),
         raster_cell,
+        epsg: match o.and_then(|o| o.epsg) {
+            Some(0) => {
+                return Err(cx.err(
+                    "output.epsg",
+                    "expected the EPSG code of a projected CRS in metres (1 ..= 32766)",
+                ))
+            }
+            Some(c) if c >= 32767 => {
+                return Err(cx.err(
+                    "output.epsg",
+                    "expected the EPSG code of a projected CRS in metres (1 ..= 32766)",
+                ))
+            }
+            e => e,
+        },
         arrival_depth,
         speed_depth: match o.and_then(|o| o.speed_depth) {
             Some(c) => cx.positive("output.speed_depth", c, "m")?,

@@ -187,6 +187,8 @@ pub enum TopographyKeys {
     Plane(PlaneKeys),
     Piecewise(PiecewiseKeys),
     Asc(AscKeys),
+    /// `kind = "geotiff"`: the same keys as `asc`.
+    Geotiff(AscKeys),
 }
 
 #[derive(Deserialize)]
@@ -196,6 +198,7 @@ enum TopographyName {
     Plane,
     Piecewise,
     Asc,
+    Geotiff,
 }
 
 /// `kind = "plane"`.
@@ -217,7 +220,7 @@ pub struct PiecewiseKeys {
     pub z_end: Option<f64>,
 }
 
-/// `kind = "asc"`.
+/// `kind = "asc"` and `kind = "geotiff"`.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AscKeys {
@@ -234,6 +237,7 @@ impl TopographyKeys {
             TopographyName::Plane => TopographyKeys::Plane(t.rest()?),
             TopographyName::Piecewise => TopographyKeys::Piecewise(t.rest()?),
             TopographyName::Asc => TopographyKeys::Asc(t.rest()?),
+            TopographyName::Geotiff => TopographyKeys::Geotiff(t.rest()?),
         })
     }
 }
@@ -658,6 +662,7 @@ pub struct OutputKeys {
     pub png: Option<bool>,
     pub asc: Option<bool>,
     pub raster_cell: Option<f64>,
+    pub epsg: Option<u16>,
     pub arrival_depth: Option<f64>,
     pub speed_depth: Option<f64>,
 }
