@@ -160,6 +160,17 @@ enum Command {
         #[arg(long, default_value_t = 30.0)]
         min_angle: f64,
     },
+    /// Write the bed of a scene's mesh as a raster (GeoTIFF, or ESRI ASCII for `.asc`).
+    Bed {
+        /// Scene file.
+        scene: PathBuf,
+        /// Raster file to write: `.asc` is ESRI ASCII, anything else GeoTIFF.
+        #[arg(long)]
+        out: PathBuf,
+        /// Cell size, m (default: the scene's `[output] raster_cell`).
+        #[arg(long)]
+        cell: Option<f64>,
+    },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
         /// The small variant that runs in the test suite.
@@ -610,6 +621,33 @@ fn main() -> ExitCode {
             match debrisflow::mesh_io::mesher::run_mesh_command(&cmd) {
                 Ok(report) => {
                     say(format_args!("{report}"));
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(format_args!("{e}")),
+            }
+        }
+        Some(Command::Bed { scene, out, cell }) => {
+            let sc = match load(Some(&scene)) {
+                Ok(s) => s,
+                Err(c) => return c,
+            };
+            let cell = match cell.map(|c| check_number("--cell", c, 0.0, true)) {
+                Some(Ok(c)) => c,
+                Some(Err(code)) => return code,
+                None => sc.output.raster_cell,
+            };
+            match debrisflow::output::geotiff::write_bed(&sc, &out, cell) {
+                Ok(g) => {
+                    say(format_args!(
+                        "{}: bed of {} as {} x {} cells of {} m, lower-left corner ({}, {})\n",
+                        out.display(),
+                        sc.name,
+                        g.ncols,
+                        g.nrows,
+                        g.cellsize,
+                        g.x_center - 0.5 * g.cellsize,
+                        g.y_center - 0.5 * g.cellsize
+                    ));
                     ExitCode::SUCCESS
                 }
                 Err(e) => fail(format_args!("{e}")),

@@ -19,3 +19,32 @@ pub fn write_grid(out: &super::OutputDir, stem: &str, grid: &AscGrid, crs: Crs) 
     super::asc::write_asc(&out.file(&format!("{stem}.asc")), grid)?;
     write_geotiff(&out.file(&format!("{stem}.tif")), grid, crs)
 }
+
+/// Writes the bed z of `scene`'s mesh, rasterised on cells of `cell` m over the mesh's
+/// bounding box (linear inside the triangles, NODATA outside the mesh), to `path`: ESRI
+/// ASCII when it ends in `.asc`, else GeoTIFF (in the scene's `[output] epsg`).
+/// Limits the grid to [`crate::topo::MAX_GRID_CELLS`] cells.
+pub fn write_bed(scene: &crate::scene::Scene, path: &Path, cell: f64) -> Result<AscGrid> {
+    let m = &scene.mesh;
+    let (x0, y0, x1, y1) = m.bbox();
+    let cells = ((x1 - x0) / cell).ceil() * ((y1 - y0) / cell).ceil();
+    if !(cells <= crate::topo::MAX_GRID_CELLS as f64) {
+        return Err(InputError::file(
+            path,
+            format!(
+                "{cell} m cells give {cells:.3e} cells (limit {}): use a larger cell",
+                crate::topo::MAX_GRID_CELLS
+            ),
+        ));
+    }
+    let grid = super::asc::rasterise(m, &m.z, cell);
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("asc")) {
+        super::asc::write_asc(path, &grid)?;
+    } else {
+        let crs = Crs {
+            epsg: scene.output.epsg,
+        };
+        write_geotiff(path, &grid, crs)?;
+    }
+    Ok(grid)
+}
