@@ -15,8 +15,10 @@
 //! f32 (GDAL writes it in decimal), and matching cells hold the f64 no-data value.
 //!
 //! The file is read whole through [`read_bounded_bytes`] (at most [`MAX_INPUT_BYTES`]);
-//! the image may hold at most [`MAX_GRID_CELLS`] pixels, checked from its header before
-//! any pixel is decoded, and the decoder's own buffers are bounded ([`decoder_limits`]).
+//! the image may hold at most [`MAX_GRID_CELLS`] pixels, and no more decoded bytes than
+//! the file's length (uncompressed) or 2048 times it (compressed), both checked from its
+//! header before any pixel is decoded; the decoder's own buffers are bounded
+//! ([`decoder_limits`]).
 //! Any malformed, truncated or unsupported file is an [`InputError`] naming it.
 //!
 //! # What is written
@@ -59,6 +61,10 @@ const KEY_LINEAR_UNITS: u16 = 3076;
 const USER_DEFINED: u16 = 32767;
 /// EPSG unit code of the metre.
 const UNIT_METRE: u16 = 9001;
+
+/// Largest ratio of decoded to compressed bytes believed (deflate's limit is about
+/// 1032; LZW's is of the same order for real data).
+const MAX_COMPRESSION_RATIO: u128 = 2048;
 
 /// Largest strip written, bytes.
 pub const STRIP_BYTES: usize = 64 << 10;
@@ -133,6 +139,28 @@ pub fn parse_geotiff(path: &Path, bytes: &[u8]) -> Result<(AscGrid, Crs)> {
         return Err(InputError::file(
             path,
             format!("expected one band (SamplesPerPixel 1), found {spp}"),
+        ));
+    }
+    let compressed = dec
+        .find_tag_unsigned::<u16>(Tag::Compression)
+        .map_err(|e| bad("Compression", e))?
+        .is_some_and(|c| c != 1);
+    let bits = dec
+        .find_tag_unsigned::<u16>(Tag::BitsPerSample)
+        .map_err(|e| bad("BitsPerSample", e))?
+        .unwrap_or(1);
+    // What the pixels decode to may not exceed what the file can hold: its own length
+    // uncompressed, [`MAX_COMPRESSION_RATIO`] times it compressed. So a small file that
+    // claims a large image is refused before the decoder allocates for it.
+    let decoded = cells as u128 * u128::from(bits).div_ceil(8);
+    let room = bytes.len() as u128 * if compressed { MAX_COMPRESSION_RATIO } else { 1 };
+    if decoded > room {
+        return Err(InputError::file(
+            path,
+            format!(
+                "{ncols} × {nrows} pixels of {bits} bits are more than the file's {} bytes can hold (truncated?)",
+                bytes.len()
+            ),
         ));
     }
     let geo = georeferencing(path, &mut dec)?;

@@ -578,23 +578,35 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(c) => return c,
             };
-            let min_size = match check_number("--min-size", min_size.unwrap_or(size / 8.0), 0.0, true) {
-                Ok(s) => s.min(size),
-                Err(c) => return c,
-            };
+            let min_size =
+                match check_number("--min-size", min_size.unwrap_or(size / 8.0), 0.0, true) {
+                    Ok(s) => s.min(size),
+                    Err(c) => return c,
+                };
             if let Err(c) = check_number("--min-angle", min_angle, 0.0, false) {
                 return c;
             }
             let mut parsed = Vec::new();
             for t in &tags {
-                match t.split_once('=').and_then(|(k, n)| Some((k.trim().parse::<usize>().ok()?, n.trim()))) {
+                match t
+                    .split_once('=')
+                    .and_then(|(k, n)| Some((k.trim().parse::<usize>().ok()?, n.trim())))
+                {
                     Some((k, n)) if !n.is_empty() => parsed.push((k, n.to_string())),
-                    _ => return fail(format_args!("--tag `{t}`: expected K=NAME (segment number = tag name)")),
+                    _ => {
+                        return fail(format_args!(
+                            "--tag `{t}`: expected K=NAME (segment number = tag name)"
+                        ))
+                    }
                 }
             }
             let slope_ref = match refine_slope_deg {
                 Some(d) if d.is_finite() && d > 0.0 && d < 90.0 => Some(libm::tan(d.to_radians())),
-                Some(d) => return fail(format_args!("--refine-slope-deg: expected 0 < DEG < 90, found {d}")),
+                Some(d) => {
+                    return fail(format_args!(
+                        "--refine-slope-deg: expected 0 < DEG < 90, found {d}"
+                    ))
+                }
                 None => None,
             };
             if let Some(k) = refine_curvature {

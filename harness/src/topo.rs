@@ -278,8 +278,12 @@ pub fn read_raster(path: &Path) -> Result<AscGrid> {
     if crate::geotiff::is_tiff(&bytes) {
         return crate::geotiff::parse_geotiff(path, &bytes).map(|(g, _)| g);
     }
-    let text = String::from_utf8(bytes)
-        .map_err(|_| InputError::file(path, "neither a GeoTIFF nor an ESRI ASCII grid (not UTF-8 text)"))?;
+    let text = String::from_utf8(bytes).map_err(|_| {
+        InputError::file(
+            path,
+            "neither a GeoTIFF nor an ESRI ASCII grid (not UTF-8 text)",
+        )
+    })?;
     parse_asc(path, &text)
 }
 

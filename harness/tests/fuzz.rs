@@ -1,7 +1,8 @@
 //! Mutation fuzzing of every input reader, on stable Rust, for a bounded time.
 //!
 //! One test per target: scene TOML, Gmsh 2.2 and 4.1, Triangle `.node/.ele/.poly`, ESRI
-//! ASCII grid, hydrograph CSV, particle CSV and the kernel's scene image. Each starts
+//! ASCII grid, GeoTIFF raster, outline (GeoJSON, WKT, CSV), hydrograph CSV, particle CSV
+//! and the kernel's scene image. Each starts
 //! from the seed files in `fuzz/corpus/<target>/` and runs cases until its time is up:
 //! a case is a seed with one to four structure-aware mutations (byte flips, a token
 //! replaced by a huge, negative, NaN, empty or long value, truncation, duplicated,
@@ -26,10 +27,12 @@
 
 use debrisflow::error::InputError;
 use debrisflow::export;
+use debrisflow::geotiff::{parse_geotiff, to_geotiff, Crs};
 use debrisflow::inputs::{parse_hydrograph, parse_particles};
+use debrisflow::mesh_io::outline::parse_outline;
 use debrisflow::mesh_io::{gmsh, triangle};
 use debrisflow::scene::{Precision, Scene};
-use debrisflow::topo::parse_asc;
+use debrisflow::topo::{parse_asc, AscGrid};
 use debrisflow_kernel::image::{self, Image};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -576,6 +579,99 @@ fn fuzz_asc() {
         |rng| text_case(rng, &seeds).1,
         |b| b.clone(),
         |b| match parse_asc(file, &String::from_utf8_lossy(b)) {
+            Ok(_) => Ok(true),
+            Err(e) => check_error(&e, &[file]).map(|()| false),
+        },
+    );
+}
+
+#[test]
+fn fuzz_outline() {
+    let seeds = seeds("outline", &["geojson", "csv", "wkt"]);
+    for (p, b) in &seeds {
+        parse_outline(p, &String::from_utf8_lossy(b), "wall")
+            .unwrap_or_else(|e| panic!("seed: {e}"));
+    }
+    let file = Path::new("case.outline");
+    drive(
+        "outline",
+        |rng| text_case(rng, &seeds).1,
+        |b| b.clone(),
+        |b| match parse_outline(file, &String::from_utf8_lossy(b), "wall") {
+            Ok(_) => Ok(true),
+            Err(e) => check_error(&e, &[file]).map(|()| false),
+        },
+    );
+}
+
+/// The GeoTIFF seeds, written by the harness's own writer: a 7 × 5 grid with no-data
+/// cells, and a 1 × 1 one in a declared CRS.
+fn geotiff_seeds() -> Vec<(PathBuf, Vec<u8>)> {
+    let mut g = AscGrid::new(500_000.5, 1_170_000.25, 2.5, 7, 5);
+    for (k, v) in g.data.iter_mut().enumerate() {
+        *v = if k % 6 == 0 { g.nodata } else { k as f64 * 0.5 };
+    }
+    let mut one = AscGrid::new(0.0, 0.0, 1.0, 1, 1);
+    one.data[0] = 3.0;
+    vec![
+        (
+            PathBuf::from("grid.tif"),
+            to_geotiff(&g, Crs::default()).expect("seed"),
+        ),
+        (
+            PathBuf::from("one.tif"),
+            to_geotiff(&one, Crs { epsg: Some(32619) }).expect("seed"),
+        ),
+    ]
+}
+
+/// A TIFF mutation: a field of an entry of the first IFD (type, count, or value/offset)
+/// overwritten with an extreme value, else one of the image mutations.
+fn mutate_tiff(rng: &mut Rng, b: &mut Vec<u8>) {
+    let ifd = b
+        .get(4..8)
+        .map_or(0, |s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]) as usize);
+    let n = b
+        .get(ifd..ifd + 2)
+        .map_or(0, |s| u16::from_le_bytes([s[0], s[1]]) as usize);
+    if n > 0 && rng.chance(2) {
+        let e = ifd + 2 + 12 * rng.below(n);
+        if e + 12 <= b.len() {
+            match rng.below(3) {
+                0 => {
+                    let t = rng.below(20) as u16;
+                    b[e + 2..e + 4].copy_from_slice(&t.to_le_bytes());
+                }
+                k => {
+                    let at = e + 4 * k;
+                    let v = INTERESTING_U32[rng.below(INTERESTING_U32.len())];
+                    b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+                }
+            }
+            return;
+        }
+    }
+    mutate_image(rng, b);
+}
+
+#[test]
+fn fuzz_geotiff() {
+    let seeds = geotiff_seeds();
+    for (p, b) in &seeds {
+        parse_geotiff(p, b).unwrap_or_else(|e| panic!("seed: {e}"));
+    }
+    let file = Path::new("case.tif");
+    drive(
+        "geotiff",
+        |rng| {
+            let mut b = seeds[rng.below(seeds.len())].1.clone();
+            for _ in 0..1 + rng.below(3) {
+                mutate_tiff(rng, &mut b);
+            }
+            b
+        },
+        |b| b.clone(),
+        |b| match parse_geotiff(file, b) {
             Ok(_) => Ok(true),
             Err(e) => check_error(&e, &[file]).map(|()| false),
         },

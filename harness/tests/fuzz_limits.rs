@@ -214,6 +214,29 @@ fn esri_header_beyond_the_file_reserves_nothing() {
     assert!(e.to_string().starts_with("h.asc:"), "{e}");
 }
 
+/// A GeoTIFF whose header claims 10^4 × 10^4 pixels (ImageWidth and ImageLength
+/// patched in a 4 × 4 file) is refused with no allocation near the 800 MB it claims.
+#[test]
+fn geotiff_header_beyond_the_file_reserves_nothing() {
+    let _s = serial();
+    let g = debrisflow::topo::AscGrid::new(0.0, 0.0, 1.0, 4, 4);
+    let mut b = debrisflow::geotiff::to_geotiff(&g, Default::default()).expect("tiff");
+    let ifd = u32::from_le_bytes(b[4..8].try_into().unwrap()) as usize;
+    let n = u16::from_le_bytes(b[ifd..ifd + 2].try_into().unwrap()) as usize;
+    for k in 0..n {
+        let e = ifd + 2 + 12 * k;
+        let tag = u16::from_le_bytes(b[e..e + 2].try_into().unwrap());
+        if tag == 256 || tag == 257 {
+            b[e + 2..e + 4].copy_from_slice(&4u16.to_le_bytes());
+            b[e + 8..e + 12].copy_from_slice(&10_000u32.to_le_bytes());
+        }
+    }
+    let e = hostile(b.len(), || {
+        debrisflow::geotiff::parse_geotiff(Path::new("h.tif"), &b)
+    });
+    assert!(e.to_string().starts_with("h.tif:"), "{e}");
+}
+
 #[test]
 fn devices_and_pipes_are_refused_promptly() {
     let _s = serial();
@@ -238,6 +261,20 @@ fn devices_and_pipes_are_refused_promptly() {
     for p in [zero.to_path_buf(), fifo.clone()] {
         let q = p.clone();
         errors.push((p.clone(), promptly("asc", move || read_asc(&q).map(|_| ()))));
+        let q = p.clone();
+        errors.push((
+            p.clone(),
+            promptly("geotiff", move || {
+                debrisflow::geotiff::read_geotiff(&q).map(|_| ())
+            }),
+        ));
+        let q = p.clone();
+        errors.push((
+            p.clone(),
+            promptly("outline", move || {
+                debrisflow::mesh_io::outline::read_outline(&q, "wall").map(|_| ())
+            }),
+        ));
         let q = p.clone();
         errors.push((
             p.clone(),

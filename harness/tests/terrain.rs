@@ -21,7 +21,12 @@ fn raster() -> AscGrid {
     for j in 0..g.nrows {
         for i in 0..g.ncols {
             let (x, y) = g.center(i, j);
-            g.set(i, j, 5.0 - 0.05 * x + 2.0 * libm::exp(-((x - 50.0).powi(2) + (y - 40.0).powi(2)) / 200.0));
+            g.set(
+                i,
+                j,
+                5.0 - 0.05 * x
+                    + 2.0 * libm::exp(-((x - 50.0).powi(2) + (y - 40.0).powi(2)) / 200.0),
+            );
         }
     }
     g
@@ -72,7 +77,10 @@ fn polygon_with_hole_area_angle_and_z() {
         assert!(q.min_angle_deg >= 25.0, "min angle {}", q.min_angle_deg);
         assert!(q.max_edge <= 8.0 * 1.5, "max edge {}", q.max_edge);
         for i in 0..m.node_count() {
-            assert_eq!(m.z[i].to_bits(), g.sample(m.x[i], m.y[i]).unwrap().to_bits());
+            assert_eq!(
+                m.z[i].to_bits(),
+                g.sample(m.x[i], m.y[i]).unwrap().to_bits()
+            );
         }
         // No node inside the building.
         assert!((0..m.node_count())
@@ -102,7 +110,12 @@ fn boundary_tags_on_their_segments() {
     let mut len: std::collections::BTreeMap<String, f64> = Default::default();
     for &(a, b, t) in &m.boundary {
         let name = m.tag_names[&t].clone();
-        let (xa, ya, xb, yb) = (m.x[a as usize], m.y[a as usize], m.x[b as usize], m.y[b as usize]);
+        let (xa, ya, xb, yb) = (
+            m.x[a as usize],
+            m.y[a as usize],
+            m.x[b as usize],
+            m.y[b as usize],
+        );
         let on = |f: &dyn Fn(f64, f64) -> bool| f(xa, ya) && f(xb, yb);
         let ok = match name.as_str() {
             "inflow" => on(&|x, _| x == 0.0),
@@ -156,8 +169,14 @@ fn geojson_tags_and_breakline() {
             }
         }
     }
-    assert!((on_line - 80.0).abs() < 1e-9, "breakline covered by {on_line} m of edges");
-    assert!(m.boundary.iter().all(|&(a, b, _)| !(m.y[a as usize] == 60.0 && m.y[b as usize] == 60.0)));
+    assert!(
+        (on_line - 80.0).abs() < 1e-9,
+        "breakline covered by {on_line} m of edges"
+    );
+    assert!(m
+        .boundary
+        .iter()
+        .all(|&(a, b, _)| !(m.y[a as usize] == 60.0 && m.y[b as usize] == 60.0)));
 }
 
 /// The Gmsh 4.1 file reads back through the scene's reader as the same mesh, and a
@@ -214,7 +233,10 @@ epsg = 32619
     )
     .unwrap();
     let sc = debrisflow::scene::Scene::load(&scene).expect("scene");
-    assert_eq!(sc.mesh.z, m.z, "the scene's GeoTIFF terrain gives the mesh's z");
+    assert_eq!(
+        sc.mesh.z, m.z,
+        "the scene's GeoTIFF terrain gives the mesh's z"
+    );
     let out = tmp("run");
     let opt = debrisflow::run::RunOptions {
         out: out.clone(),
@@ -231,9 +253,11 @@ epsg = 32619
             &std::fs::read_to_string(out.join(format!("{stem}.asc"))).unwrap(),
         )
         .unwrap();
-        let (t, crs) =
-            parse_geotiff(Path::new("t"), &std::fs::read(out.join(format!("{stem}.tif"))).unwrap())
-                .unwrap();
+        let (t, crs) = parse_geotiff(
+            Path::new("t"),
+            &std::fs::read(out.join(format!("{stem}.tif"))).unwrap(),
+        )
+        .unwrap();
         assert_eq!(crs.epsg, Some(32619));
         assert_same_grid(&a, &t);
     }
@@ -291,19 +315,27 @@ fn geotiff_round_trip_bit_for_bit() {
 fn geotiff_compressed_f32_from_corner_tiepoint() {
     use tiff::encoder::{colortype, Compression, DeflateLevel, TiffEncoder};
     use tiff::tags::Tag;
-    for c in [Compression::Deflate(DeflateLevel::Balanced), Compression::Lzw] {
+    for c in [
+        Compression::Deflate(DeflateLevel::Balanced),
+        Compression::Lzw,
+    ] {
         let mut buf = std::io::Cursor::new(Vec::new());
         {
             let mut enc = TiffEncoder::new(&mut buf).unwrap().with_compression(c);
             let mut img = enc.new_image::<colortype::Gray32Float>(4, 6).unwrap();
             img.rows_per_strip(3).unwrap();
             let d = img.encoder();
-            d.write_tag(Tag::Unknown(33550), &[10.0f64, 10.0, 0.0][..]).unwrap();
-            d.write_tag(Tag::Unknown(33922), &[0.0f64, 0.0, 0.0, 1000.0, 2060.0, 0.0][..])
+            d.write_tag(Tag::Unknown(33550), &[10.0f64, 10.0, 0.0][..])
                 .unwrap();
+            d.write_tag(
+                Tag::Unknown(33922),
+                &[0.0f64, 0.0, 0.0, 1000.0, 2060.0, 0.0][..],
+            )
+            .unwrap();
             d.write_tag(Tag::Unknown(34735), &[1u16, 1, 0, 1, 1024, 0, 1, 1][..])
                 .unwrap();
-            d.write_tag(Tag::Unknown(42113), "-3.40282346638529e+38").unwrap();
+            d.write_tag(Tag::Unknown(42113), "-3.40282346638529e+38")
+                .unwrap();
             let mut data: Vec<f32> = (0..24).map(|k| k as f32 * 0.5).collect();
             data[5] = -f32::MAX;
             img.write_data(&data).unwrap();
@@ -394,7 +426,11 @@ fn gdal_reads_written_geotiff() {
         .arg(&f)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(j["size"], serde_json::json!([8, 4]));
     assert_eq!(
@@ -402,8 +438,14 @@ fn gdal_reads_written_geotiff() {
         serde_json::json!([500_000.0, 2.5, 0.0, 1_170_010.0, 0.0, -2.5])
     );
     let corner = &j["cornerCoordinates"];
-    assert_eq!(corner["lowerLeft"], serde_json::json!([500_000.0, 1_170_000.0]));
-    assert_eq!(corner["upperRight"], serde_json::json!([500_020.0, 1_170_010.0]));
+    assert_eq!(
+        corner["lowerLeft"],
+        serde_json::json!([500_000.0, 1_170_000.0])
+    );
+    assert_eq!(
+        corner["upperRight"],
+        serde_json::json!([500_020.0, 1_170_010.0])
+    );
     let band = &j["bands"][0];
     assert_eq!(band["type"], "Float64");
     assert_eq!(band["noDataValue"], serde_json::json!(-9999.0));

@@ -73,13 +73,9 @@ impl SizeField {
         if self.slope_ref.is_some() || self.curvature_ref.is_some() {
             let d = terrain.cellsize;
             let z = |px: f64, py: f64| terrain.sample(px, py).ok();
-            if let (Some(c), Some(e), Some(w), Some(n), Some(s)) = (
-                z(x, y),
-                z(x + d, y),
-                z(x - d, y),
-                z(x, y + d),
-                z(x, y - d),
-            ) {
+            if let (Some(c), Some(e), Some(w), Some(n), Some(s)) =
+                (z(x, y), z(x + d, y), z(x - d, y), z(x, y + d), z(x, y - d))
+            {
                 let g = libm::hypot((e - w) / (2.0 * d), (n - s) / (2.0 * d));
                 if let Some(sr) = self.slope_ref {
                     if g > sr {
@@ -169,7 +165,8 @@ pub fn mesh_outline(
         }
         q
     };
-    let too_many = || format!("the mesh would need more than {MAX_MESH_NODES} nodes: use a larger size");
+    let too_many =
+        || format!("the mesh would need more than {MAX_MESH_NODES} nodes: use a larger size");
     if !cdt.refine(params(&cdt, Some(max_area))).refinement_complete {
         return Err(too_many());
     }
@@ -195,7 +192,8 @@ pub fn mesh_outline(
             return Err(too_many());
         }
         for c in add {
-            cdt.insert(c).map_err(|e| format!("cannot insert a point: {e:?}"))?;
+            cdt.insert(c)
+                .map_err(|e| format!("cannot insert a point: {e:?}"))?;
         }
         if !cdt.refine(params(&cdt, None)).refinement_complete {
             return Err(too_many());
@@ -215,8 +213,12 @@ fn constrain_polyline(
     size: &dyn Fn(f64, f64) -> f64,
 ) -> Result<(), String> {
     let insert = |cdt: &mut Cdt, q: [f64; 2]| {
-        cdt.insert(Point2::new(q[0], q[1]))
-            .map_err(|e| format!("the triangulation refuses point ({:?}, {:?}): {e:?}", q[0], q[1]))
+        cdt.insert(Point2::new(q[0], q[1])).map_err(|e| {
+            format!(
+                "the triangulation refuses point ({:?}, {:?}): {e:?}",
+                q[0], q[1]
+            )
+        })
     };
     let Some(&first) = pts.first() else {
         return Ok(());
@@ -278,17 +280,18 @@ fn on_any(m: [f64; 2], len: f64, segs: &[([f64; 2], [f64; 2])]) -> bool {
 fn classify(cdt: &Cdt, breaks: &[([f64; 2], [f64; 2])]) -> Vec<bool> {
     let n = cdt.num_all_faces();
     let mut state: Vec<Option<bool>> = vec![None; n];
-    let flips = |e: &spade::handles::DirectedEdgeHandle<'_, Point2<f64>, (), spade::CdtEdge<()>, ()>| {
-        if !e.is_constraint_edge() {
-            return false;
-        }
-        if breaks.is_empty() {
-            return true;
-        }
-        let [a, b] = e.positions();
-        let m = [0.5 * (a.x + b.x), 0.5 * (a.y + b.y)];
-        !on_any(m, libm::hypot(b.x - a.x, b.y - a.y), breaks)
-    };
+    let flips =
+        |e: &spade::handles::DirectedEdgeHandle<'_, Point2<f64>, (), spade::CdtEdge<()>, ()>| {
+            if !e.is_constraint_edge() {
+                return false;
+            }
+            if breaks.is_empty() {
+                return true;
+            }
+            let [a, b] = e.positions();
+            let m = [0.5 * (a.x + b.x), 0.5 * (a.y + b.y)];
+            !on_any(m, libm::hypot(b.x - a.x, b.y - a.y), breaks)
+        };
     let mut stack: Vec<(FixedFaceHandle<InnerTag>, bool)> = Vec::new();
     for e in cdt.convex_hull() {
         // `convex_hull` edges have the outer face on their left; the inner face is across.
@@ -335,9 +338,9 @@ fn to_host(
                 None => {
                     let i = m.x.len() as u32;
                     let p = v.position();
-                    let z = terrain.sample(p.x, p.y).map_err(|e| {
-                        format!("mesh node at ({:?}, {:?}): {e}", p.x, p.y)
-                    })?;
+                    let z = terrain
+                        .sample(p.x, p.y)
+                        .map_err(|e| format!("mesh node at ({:?}, {:?}): {e}", p.x, p.y))?;
                     m.x.push(p.x);
                     m.y.push(p.y);
                     m.z.push(z);
@@ -360,7 +363,10 @@ fn to_host(
             let tag = ring_segments
                 .iter()
                 .map(|(s0, s1, t)| (seg_dist(mid, *s0, *s1), *t))
-                .fold((f64::INFINITY, 0), |acc, c| if c.0 < acc.0 { c } else { acc })
+                .fold(
+                    (f64::INFINITY, 0),
+                    |acc, c| if c.0 < acc.0 { c } else { acc },
+                )
                 .1;
             let ia = id[e.from().fix().index()];
             let ib = id[e.to().fix().index()];

@@ -72,7 +72,10 @@ impl Outline {
     }
 
     /// Overrides the tags of the first outer ring's segments: `(segment index, name)`.
-    pub fn set_segment_tags(&mut self, tags: &[(usize, String)]) -> std::result::Result<(), String> {
+    pub fn set_segment_tags(
+        &mut self,
+        tags: &[(usize, String)],
+    ) -> std::result::Result<(), String> {
         let Some(r) = self.rings.first_mut() else {
             return Err("the outline has no ring".into());
         };
@@ -107,7 +110,11 @@ pub fn read_outline(path: &Path, default_tag: &str) -> Result<Outline> {
 /// Parses an outline by its first characters (see the module doc).
 pub fn parse_outline(path: &Path, text: &str, default_tag: &str) -> Result<Outline> {
     let head = text.trim_start();
-    let upper: String = head.chars().take(12).collect::<String>().to_ascii_uppercase();
+    let upper: String = head
+        .chars()
+        .take(12)
+        .collect::<String>()
+        .to_ascii_uppercase();
     let o = if head.starts_with('{') {
         parse_geojson(path, text, default_tag)?
     } else if upper.starts_with("POLYGON") || upper.starts_with("MULTIPOLYGON") {
@@ -191,16 +198,18 @@ fn finite(path: &Path, x: f64, y: f64, at: &str) -> Result<[f64; 2]> {
     if x.is_finite() && y.is_finite() {
         Ok([x, y])
     } else {
-        Err(InputError::file(path, format!("{at}: coordinates must be finite")))
+        Err(InputError::file(
+            path,
+            format!("{at}: coordinates must be finite"),
+        ))
     }
 }
 
 // ------------------------------------------------------------------------------ GeoJSON
 
 fn parse_geojson(path: &Path, text: &str, default_tag: &str) -> Result<Outline> {
-    let v: Value = serde_json::from_str(text).map_err(|e| {
-        InputError::line(path, e.line().max(1), format!("not valid JSON: {e}"))
-    })?;
+    let v: Value = serde_json::from_str(text)
+        .map_err(|e| InputError::line(path, e.line().max(1), format!("not valid JSON: {e}")))?;
     let mut o = Outline::default();
     let empty = Value::Null;
     match v.get("type").and_then(Value::as_str) {
@@ -244,7 +253,14 @@ fn geometry(
                 .and_then(Value::as_array)
                 .ok_or_else(|| err("a MultiPolygon needs `coordinates`"))?;
             for (k, p) in c.iter().enumerate() {
-                polygon(path, &format!("{at}, polygon {k}"), p, props, default_tag, o)?;
+                polygon(
+                    path,
+                    &format!("{at}, polygon {k}"),
+                    p,
+                    props,
+                    default_tag,
+                    o,
+                )?;
             }
             Ok(())
         }
@@ -381,16 +397,24 @@ fn parse_wkt(path: &Path, text: &str, default_tag: &str) -> Result<Outline> {
                     for pair in current.split(',') {
                         let t: Vec<&str> = pair.split_whitespace().collect();
                         if t.len() < 2 {
-                            return Err(err(format!("expected `x y`, found `{}`", quote(pair.trim()))));
+                            return Err(err(format!(
+                                "expected `x y`, found `{}`",
+                                quote(pair.trim())
+                            )));
                         }
                         let num = |s: &str| {
-                            s.parse::<f64>()
-                                .map_err(|_| err(format!("expected a number, found `{}`", quote(s))))
+                            s.parse::<f64>().map_err(|_| {
+                                err(format!("expected a number, found `{}`", quote(s)))
+                            })
                         };
                         pts.push(finite(path, num(t[0])?, num(t[1])?, "WKT")?);
                     }
                     let n = pts.len();
-                    o.rings.push(ring(pts, vec![default_tag.to_string(); n], ring_in_polygon > 0));
+                    o.rings.push(ring(
+                        pts,
+                        vec![default_tag.to_string(); n],
+                        ring_in_polygon > 0,
+                    ));
                     ring_in_polygon += 1;
                     current.clear();
                 }
@@ -423,7 +447,11 @@ fn parse_csv(path: &Path, text: &str, default_tag: &str) -> Result<Outline> {
         }
         if l.eq_ignore_ascii_case("hole") {
             if !pts.is_empty() {
-                o.rings.push(ring(std::mem::take(&mut pts), std::mem::take(&mut tags), hole));
+                o.rings.push(ring(
+                    std::mem::take(&mut pts),
+                    std::mem::take(&mut tags),
+                    hole,
+                ));
             }
             hole = true;
             continue;
@@ -441,7 +469,11 @@ fn parse_csv(path: &Path, text: &str, default_tag: &str) -> Result<Outline> {
         }
         let num = |s: &str| {
             s.parse::<f64>().map_err(|_| {
-                InputError::line(path, i + 1, format!("expected a number, found `{}`", quote(s)))
+                InputError::line(
+                    path,
+                    i + 1,
+                    format!("expected a number, found `{}`", quote(s)),
+                )
             })
         };
         let (x, y) = (num(f[0])?, num(f[1])?);
@@ -449,13 +481,21 @@ fn parse_csv(path: &Path, text: &str, default_tag: &str) -> Result<Outline> {
             return Err(InputError::line(path, i + 1, "coordinates must be finite"));
         }
         pts.push([x, y]);
-        tags.push(f.get(2).filter(|t| !t.is_empty()).map_or(default_tag, |t| t).to_string());
+        tags.push(
+            f.get(2)
+                .filter(|t| !t.is_empty())
+                .map_or(default_tag, |t| t)
+                .to_string(),
+        );
     }
     if !pts.is_empty() {
         o.rings.push(ring(pts, tags, hole));
     }
     if o.rings.is_empty() {
-        return Err(InputError::file(path, "no vertices (expected lines `x,y[,tag]`)"));
+        return Err(InputError::file(
+            path,
+            "no vertices (expected lines `x,y[,tag]`)",
+        ));
     }
     Ok(o)
 }

@@ -38,7 +38,10 @@ pub fn write_bed(scene: &crate::scene::Scene, path: &Path, cell: f64) -> Result<
         ));
     }
     let grid = super::asc::rasterise(m, &m.z, cell);
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("asc")) {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("asc"))
+    {
         super::asc::write_asc(path, &grid)?;
     } else {
         let crs = Crs {
