@@ -214,8 +214,9 @@ fn esri_header_beyond_the_file_reserves_nothing() {
     assert!(e.to_string().starts_with("h.asc:"), "{e}");
 }
 
-/// A GeoTIFF whose header claims 10^4 × 10^4 pixels (ImageWidth and ImageLength
-/// patched in a 4 × 4 file) is refused with no allocation near the 800 MB it claims.
+/// A GeoTIFF whose header claims 10^4 × 10^4 pixels in one strip (ImageWidth,
+/// ImageLength and RowsPerStrip patched in a 4 × 4 file) is refused from its size, with
+/// no allocation near the 800 MB it claims.
 #[test]
 fn geotiff_header_beyond_the_file_reserves_nothing() {
     let _s = serial();
@@ -226,7 +227,8 @@ fn geotiff_header_beyond_the_file_reserves_nothing() {
     for k in 0..n {
         let e = ifd + 2 + 12 * k;
         let tag = u16::from_le_bytes(b[e..e + 2].try_into().unwrap());
-        if tag == 256 || tag == 257 {
+        // ImageWidth, ImageLength and RowsPerStrip: one strip of the claimed size.
+        if tag == 256 || tag == 257 || tag == 278 {
             b[e + 2..e + 4].copy_from_slice(&4u16.to_le_bytes());
             b[e + 8..e + 12].copy_from_slice(&10_000u32.to_le_bytes());
         }
@@ -235,6 +237,7 @@ fn geotiff_header_beyond_the_file_reserves_nothing() {
         debrisflow::geotiff::parse_geotiff(Path::new("h.tif"), &b)
     });
     assert!(e.to_string().starts_with("h.tif:"), "{e}");
+    assert!(e.to_string().contains("can hold"), "{e}");
 }
 
 #[test]
