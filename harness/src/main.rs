@@ -126,40 +126,7 @@ enum Command {
         arrival_rise: f64,
     },
     /// Mesh a polygon outline over a terrain raster into a Gmsh 4.1 file (docs/terrain.md).
-    Mesh {
-        /// Outline: GeoJSON (Polygon/MultiPolygon, LineString breaklines), WKT or CSV ring.
-        outline: PathBuf,
-        /// Terrain raster (GeoTIFF or ESRI ASCII); node z is bilinear from it.
-        #[arg(long)]
-        terrain: PathBuf,
-        /// Gmsh 4.1 file to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// Largest edge length, m.
-        #[arg(long)]
-        size: f64,
-        /// Raster of the target edge length, m (finer where it is below --size).
-        #[arg(long)]
-        size_raster: Option<PathBuf>,
-        /// Smallest edge length the slope and curvature rules ask for, m (default size/8).
-        #[arg(long)]
-        min_size: Option<f64>,
-        /// Finer where the terrain is steeper than this, degrees: size × tan(DEG)/|grad z|.
-        #[arg(long)]
-        refine_slope_deg: Option<f64>,
-        /// Finer where |laplacian z| exceeds this, 1/m: size × K/|laplacian z|.
-        #[arg(long)]
-        refine_curvature: Option<f64>,
-        /// Tag of an outer-ring segment, `K=NAME` (segment K runs from vertex K to K+1); repeatable.
-        #[arg(long = "tag")]
-        tags: Vec<String>,
-        /// Tag of segments the outline leaves unnamed.
-        #[arg(long, default_value = "wall")]
-        default_tag: String,
-        /// Smallest angle asked of the refinement, degrees (at most 30).
-        #[arg(long, default_value_t = 30.0)]
-        min_angle: f64,
-    },
+    Mesh(MeshArgs),
     /// Write the bed of a scene's mesh as a raster (GeoTIFF, or ESRI ASCII for `.asc`).
     Bed {
         /// Scene file.
@@ -180,6 +147,43 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// The flags of `debrisflow mesh` (docs/scenes.md).
+#[derive(clap::Args)]
+struct MeshArgs {
+    /// Outline: GeoJSON (Polygon/MultiPolygon, LineString breaklines), WKT or CSV ring.
+    outline: PathBuf,
+    /// Terrain raster (GeoTIFF or ESRI ASCII); node z is bilinear from it.
+    #[arg(long)]
+    terrain: PathBuf,
+    /// Gmsh 4.1 file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Largest edge length, m.
+    #[arg(long)]
+    size: f64,
+    /// Raster of the target edge length, m (finer where it is below --size).
+    #[arg(long)]
+    size_raster: Option<PathBuf>,
+    /// Smallest edge length the slope and curvature rules ask for, m (default size/8).
+    #[arg(long)]
+    min_size: Option<f64>,
+    /// Finer where the terrain is steeper than this, degrees: size × tan(DEG)/|grad z|.
+    #[arg(long)]
+    refine_slope_deg: Option<f64>,
+    /// Finer where |laplacian z| exceeds this, 1/m: size × K/|laplacian z|.
+    #[arg(long)]
+    refine_curvature: Option<f64>,
+    /// Tag of an outer-ring segment, `K=NAME` (segment K runs from vertex K to K+1); repeatable.
+    #[arg(long = "tag")]
+    tags: Vec<String>,
+    /// Tag of segments the outline leaves unnamed.
+    #[arg(long, default_value = "wall")]
+    default_tag: String,
+    /// Smallest angle asked of the refinement, degrees (at most 30).
+    #[arg(long, default_value_t = 30.0)]
+    min_angle: f64,
 }
 
 fn parse_precision(s: &str) -> Result<Precision, String> {
@@ -530,6 +534,114 @@ fn cmd_export(
     }
 }
 
+/// `debrisflow mesh`: checks the flags, meshes, prints the report.
+fn cmd_mesh(a: MeshArgs) -> ExitCode {
+    let MeshArgs {
+        outline,
+        terrain,
+        out,
+        size,
+        size_raster,
+        min_size,
+        refine_slope_deg,
+        refine_curvature,
+        tags,
+        default_tag,
+        min_angle,
+    } = a;
+    let size = match check_number("--size", size, 0.0, true) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let min_size = match check_number("--min-size", min_size.unwrap_or(size / 8.0), 0.0, true) {
+        Ok(s) => s.min(size),
+        Err(c) => return c,
+    };
+    if let Err(c) = check_number("--min-angle", min_angle, 0.0, false) {
+        return c;
+    }
+    let mut parsed = Vec::new();
+    for t in &tags {
+        match t
+            .split_once('=')
+            .and_then(|(k, n)| Some((k.trim().parse::<usize>().ok()?, n.trim())))
+        {
+            Some((k, n)) if !n.is_empty() => parsed.push((k, n.to_string())),
+            _ => {
+                return fail(format_args!(
+                    "--tag `{t}`: expected K=NAME (segment number = tag name)"
+                ))
+            }
+        }
+    }
+    let slope_ref = match refine_slope_deg {
+        Some(d) if d.is_finite() && d > 0.0 && d < 90.0 => Some(libm::tan(d.to_radians())),
+        Some(d) => {
+            return fail(format_args!(
+                "--refine-slope-deg: expected 0 < DEG < 90, found {d}"
+            ))
+        }
+        None => None,
+    };
+    if let Some(k) = refine_curvature {
+        if let Err(c) = check_number("--refine-curvature", k, 0.0, true) {
+            return c;
+        }
+    }
+    let cmd = debrisflow::mesh_io::mesher::MeshCommand {
+        outline,
+        terrain,
+        out,
+        size: debrisflow::mesh_io::mesher::SizeField {
+            max_size: size,
+            min_size,
+            size_raster: None,
+            slope_ref,
+            curvature_ref: refine_curvature,
+        },
+        size_raster,
+        tags: parsed,
+        default_tag,
+        min_angle_deg: min_angle.min(30.0),
+    };
+    match debrisflow::mesh_io::mesher::run_mesh_command(&cmd) {
+        Ok(report) => {
+            say(format_args!("{report}"));
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(format_args!("{e}")),
+    }
+}
+
+/// `debrisflow bed`: the bed of a scene's mesh as a raster.
+fn cmd_bed(scene: &Path, out: &Path, cell: Option<f64>) -> ExitCode {
+    let sc = match load(Some(scene)) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let cell = match cell.map(|c| check_number("--cell", c, 0.0, true)) {
+        Some(Ok(c)) => c,
+        Some(Err(code)) => return code,
+        None => sc.output.raster_cell,
+    };
+    match debrisflow::output::geotiff::write_bed(&sc, out, cell) {
+        Ok(g) => {
+            say(format_args!(
+                "{}: bed of {} as {} x {} cells of {} m, lower-left corner ({}, {})\n",
+                out.display(),
+                sc.name,
+                g.ncols,
+                g.nrows,
+                g.cellsize,
+                g.x_center - 0.5 * g.cellsize,
+                g.y_center - 0.5 * g.cellsize
+            ));
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(format_args!("{e}")),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // `info` and `trade` keep the default action of a signal.
@@ -561,110 +673,8 @@ fn main() -> ExitCode {
             precision,
         }) => cmd_export(scene, out, precision, &it()),
         Some(Command::Report { dir, scenes }) => debrisflow::report::main(&dir, &scenes),
-        Some(Command::Mesh {
-            outline,
-            terrain,
-            out,
-            size,
-            size_raster,
-            min_size,
-            refine_slope_deg,
-            refine_curvature,
-            tags,
-            default_tag,
-            min_angle,
-        }) => {
-            let size = match check_number("--size", size, 0.0, true) {
-                Ok(s) => s,
-                Err(c) => return c,
-            };
-            let min_size =
-                match check_number("--min-size", min_size.unwrap_or(size / 8.0), 0.0, true) {
-                    Ok(s) => s.min(size),
-                    Err(c) => return c,
-                };
-            if let Err(c) = check_number("--min-angle", min_angle, 0.0, false) {
-                return c;
-            }
-            let mut parsed = Vec::new();
-            for t in &tags {
-                match t
-                    .split_once('=')
-                    .and_then(|(k, n)| Some((k.trim().parse::<usize>().ok()?, n.trim())))
-                {
-                    Some((k, n)) if !n.is_empty() => parsed.push((k, n.to_string())),
-                    _ => {
-                        return fail(format_args!(
-                            "--tag `{t}`: expected K=NAME (segment number = tag name)"
-                        ))
-                    }
-                }
-            }
-            let slope_ref = match refine_slope_deg {
-                Some(d) if d.is_finite() && d > 0.0 && d < 90.0 => Some(libm::tan(d.to_radians())),
-                Some(d) => {
-                    return fail(format_args!(
-                        "--refine-slope-deg: expected 0 < DEG < 90, found {d}"
-                    ))
-                }
-                None => None,
-            };
-            if let Some(k) = refine_curvature {
-                if let Err(c) = check_number("--refine-curvature", k, 0.0, true) {
-                    return c;
-                }
-            }
-            let cmd = debrisflow::mesh_io::mesher::MeshCommand {
-                outline,
-                terrain,
-                out,
-                size: debrisflow::mesh_io::mesher::SizeField {
-                    max_size: size,
-                    min_size,
-                    size_raster: None,
-                    slope_ref,
-                    curvature_ref: refine_curvature,
-                },
-                size_raster,
-                tags: parsed,
-                default_tag,
-                min_angle_deg: min_angle.min(30.0),
-            };
-            match debrisflow::mesh_io::mesher::run_mesh_command(&cmd) {
-                Ok(report) => {
-                    say(format_args!("{report}"));
-                    ExitCode::SUCCESS
-                }
-                Err(e) => fail(format_args!("{e}")),
-            }
-        }
-        Some(Command::Bed { scene, out, cell }) => {
-            let sc = match load(Some(&scene)) {
-                Ok(s) => s,
-                Err(c) => return c,
-            };
-            let cell = match cell.map(|c| check_number("--cell", c, 0.0, true)) {
-                Some(Ok(c)) => c,
-                Some(Err(code)) => return code,
-                None => sc.output.raster_cell,
-            };
-            match debrisflow::output::geotiff::write_bed(&sc, &out, cell) {
-                Ok(g) => {
-                    say(format_args!(
-                        "{}: bed of {} as {} x {} cells of {} m, lower-left corner ({}, {})\n",
-                        out.display(),
-                        sc.name,
-                        g.ncols,
-                        g.nrows,
-                        g.cellsize,
-                        g.x_center - 0.5 * g.cellsize,
-                        g.y_center - 0.5 * g.cellsize
-                    ));
-                    ExitCode::SUCCESS
-                }
-                Err(e) => fail(format_args!("{e}")),
-            }
-        }
+        Some(Command::Mesh(a)) => cmd_mesh(a),
+        Some(Command::Bed { scene, out, cell }) => cmd_bed(&scene, &out, cell),
         Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
         Some(Command::Gauges {
             run_dir,
