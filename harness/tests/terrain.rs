@@ -461,3 +461,41 @@ fn gdal_reads_written_geotiff() {
         .unwrap();
     assert_eq!(String::from_utf8_lossy(&v.stdout).trim(), "19.25");
 }
+
+/// Scene keys: `kind = "geotiff"` needs `file`, reads only GeoTIFFs (an ESRI grid given
+/// to it is an error naming the file), and `[output] epsg` is a projected CRS code.
+#[test]
+fn scene_keys_of_the_terrain_path() {
+    let d = tmp("keys");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("dem.asc"), raster().to_asc()).unwrap();
+    let scene = |topo: &str, output: &str| {
+        format!(
+            "[mesh.strip]\nx0 = 0.0\ny0 = 0.0\nlx = 10.0\nly = 10.0\nnx = 2\nny = 2\n{topo}\n\
+             [fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.03\nh_min = 1e-4\n\
+             [run]\nend_time = 1.0\noutput_interval = 1.0\n{output}\n"
+        )
+    };
+    let load = |text: String| {
+        let p = d.join("s.toml");
+        std::fs::write(&p, text).unwrap();
+        debrisflow::scene::Scene::load(&p)
+    };
+    let e = load(scene("[topography]\nkind = \"geotiff\"\n", "")).expect_err("no file");
+    assert!(e.to_string().contains("needs the raster `file`"), "{e}");
+    let e = load(scene(
+        "[topography]\nkind = \"geotiff\"\nfile = \"dem.asc\"\n",
+        "",
+    ))
+    .expect_err("asc as geotiff");
+    assert!(
+        e.to_string().contains("dem.asc") && e.to_string().contains("not a TIFF"),
+        "{e}"
+    );
+    for bad in ["0", "32767", "40000"] {
+        let e = load(scene("", &format!("[output]\nepsg = {bad}\n"))).expect_err("epsg");
+        assert!(e.to_string().contains("output.epsg"), "{bad}: {e}");
+    }
+    let s = load(scene("", "[output]\nepsg = 32619\n")).expect("epsg");
+    assert_eq!(s.output.epsg, Some(32619));
+}
