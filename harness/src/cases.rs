@@ -13,7 +13,8 @@
 //!   front. Smaller is sharper.
 
 use crate::mesh_io::HostMesh;
-use crate::output::png;
+use crate::output::{chart, map};
+use crate::scene::Scene;
 use std::path::Path;
 
 /// A CSV file read as text cells with its header.
@@ -273,62 +274,69 @@ pub fn quantile(v: &[f64], q: f64) -> f64 {
     s[((q * (s.len() - 1) as f64).round() as usize).min(s.len() - 1)]
 }
 
-/// Writes the depth map of a run directory's final state (with its particles, exited
-/// ones left out) to `png_path`.
+/// Writes the depth map of a run directory's final state (with its boulders, exited
+/// ones left out) over the scene's hillshaded bed to `png_path`; the colour scale tops
+/// at `max_depth` m (`None`: the largest depth).
 pub fn depth_picture(
-    mesh: &HostMesh,
+    scene: &Scene,
     dir: &Path,
     title: &str,
     max_depth: Option<f64>,
-    width: usize,
+    size_px: usize,
     png_path: &Path,
 ) -> Result<(), String> {
     let nodes = Nodes::read(dir)?;
-    let dots: Vec<png::Dot> = particles(dir)
+    if nodes.h.len() != scene.mesh.x.len() {
+        return Err(format!(
+            "{}: {} nodes, the scene's mesh has {}",
+            dir.display(),
+            nodes.h.len(),
+            scene.mesh.x.len()
+        ));
+    }
+    let boulders: Vec<map::Boulder> = particles(dir)
         .unwrap_or_default()
         .iter()
         .filter(|p| p.state != "exited")
-        .map(|p| png::Dot {
+        .map(|p| map::Boulder {
             x: p.x,
             y: p.y,
             d: p.d,
         })
         .collect();
-    let opt = png::DepthMapOptions {
-        width,
-        dry_depth: 1e-3 * max_depth.unwrap_or(1.0).min(1.0),
+    let dry = 1e-3 * max_depth.unwrap_or(1.0).min(1.0);
+    let mut m = map::depth_map(
+        &scene.mesh,
+        &scene.boundaries,
+        &nodes.h,
+        dry,
         max_depth,
-        title: title.to_uppercase(),
-        ..png::DepthMapOptions::default()
-    };
-    png::depth_map(mesh, &nodes.h, &dots, &opt)
+        boulders,
+    );
+    m.title = title.into();
+    m.size_px = size_px;
+    map::draw_map(&m)?
+        .picture
         .write(png_path)
         .map_err(|e| e.to_string())
 }
 
-/// Writes a line plot of labelled series to `png_path`.
+/// Writes a line chart of labelled series to `png_path`.
 pub fn plot(
+    title: &str,
     series: Vec<(String, Vec<(f64, f64)>)>,
     x_label: &str,
     y_label: &str,
     png_path: &Path,
 ) -> Result<(), String> {
-    let s: Vec<png::Series> = series
+    let s: Vec<chart::Series> = series
         .into_iter()
-        .map(|(label, points)| png::Series {
-            label: label.to_uppercase(),
-            points,
-        })
+        .enumerate()
+        .map(|(k, (label, points))| chart::Series::line(&label, points, k))
         .collect();
-    png::line_plot(
-        &s,
-        &x_label.to_uppercase(),
-        &y_label.to_uppercase(),
-        700,
-        420,
-    )
-    .write(png_path)
-    .map_err(|e| e.to_string())
+    chart::line_chart(title, x_label, y_label, s, (720, 420))?
+        .write(png_path)
+        .map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

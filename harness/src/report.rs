@@ -10,7 +10,8 @@
 
 use crate::cases::{self, Nodes, Table};
 use crate::mesh_io::HostMesh;
-use crate::output::png;
+use crate::output::map;
+use crate::output::picture::{ColourScale, Ramp};
 use crate::scene::Scene;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -126,8 +127,15 @@ fn exp1(d: &Dirs) -> Res<usize> {
     }
     let found = spread.len();
     if found > 0 {
-        cases::plot(spread, "t (s)", "front x (m)", &d.img("exp1_spreading.png"))?;
         cases::plot(
+            "Experiment 1: front position",
+            spread,
+            "t (s)",
+            "front x (m)",
+            &d.img("exp1_spreading.png"),
+        )?;
+        cases::plot(
+            "Experiment 1: largest speed in the domain",
             speeds,
             "t (s)",
             "max speed (m/s)",
@@ -137,7 +145,7 @@ fn exp1(d: &Dirs) -> Res<usize> {
     for s in ["exp1_bingham_h03", "exp1_bingham_h01"] {
         if d.have(s) {
             cases::depth_picture(
-                &d.scene(s)?.mesh,
+                &d.scene(s)?,
                 &d.run(s),
                 &format!("{s} final depth"),
                 Some(0.03),
@@ -201,7 +209,7 @@ fn particle_runs(d: &Dirs) -> Res<usize> {
         // `exp2_bingham_h03_t0.5` is a shortened run of the scene `exp2_bingham_h03`.
         let scene = s.split("_t").next().unwrap_or(s);
         cases::depth_picture(
-            &d.scene(scene)?.mesh,
+            &d.scene(scene)?,
             &dir,
             &format!("{s} depth and spheres"),
             Some(0.05),
@@ -270,7 +278,13 @@ fn exp3_spreading(d: &Dirs) -> Res<()> {
         spread.push((s.to_string(), sp));
     }
     if !spread.is_empty() {
-        cases::plot(spread, "t (s)", "front x (m)", &d.img("exp3_spreading.png"))?;
+        cases::plot(
+            "Experiment 3: front position",
+            spread,
+            "t (s)",
+            "front x (m)",
+            &d.img("exp3_spreading.png"),
+        )?;
     }
     Ok(())
 }
@@ -280,7 +294,7 @@ fn exp3_spreading(d: &Dirs) -> Res<()> {
 /// The field case: boulders (the full scene, however far it got) and the mud alone, and
 /// the picture of the fan's bed.
 fn field(d: &Dirs) -> Res<usize> {
-    let mesh = d.scene("caraballeda")?.mesh;
+    let scene = d.scene("caraballeda")?;
     let mut found = 0;
     for (s, file) in [
         ("caraballeda-synthetic", "caraballeda"),
@@ -299,16 +313,29 @@ fn field(d: &Dirs) -> Res<usize> {
             .iter()
             .map(|q| (q.id as i64, (q.x, q.y)))
             .collect();
-        field_run(s, &d.run(s), &mesh, release, &d.img(&format!("{s}.png")))?;
+        field_run(s, &d.run(s), &scene, release, &d.img(&format!("{s}.png")))?;
     }
-    let opt = png::DepthMapOptions {
-        width: 500,
-        dry_depth: -1.0,
-        title: "SYNTHETIC FAN BED ELEVATION".into(),
-        bar_label: "Z (M)".into(),
-        ..Default::default()
-    };
-    png::depth_map(&mesh, &mesh.z, &[], &opt)
+    let z = &scene.mesh.z;
+    let mut m = map::Map::new(
+        map::MapField::Nodal {
+            mesh: &scene.mesh,
+            values: z,
+        },
+        ColourScale::spanning(
+            Ramp::Terrain,
+            z.iter().copied().fold(f64::INFINITY, f64::min),
+            z,
+            None,
+        ),
+        "bed elevation",
+        "m",
+    );
+    m.title = "Synthetic fan: bed elevation".into();
+    m.terrain = m.field.into();
+    m.lines = map::wall_lines(&scene.mesh, &scene.boundaries);
+    m.size_px = 560;
+    map::draw_map(&m)?
+        .picture
         .write(&d.img("fan_bed.png"))
         .map_err(|e| e.to_string())?;
     Ok(found)
@@ -319,10 +346,11 @@ fn field(d: &Dirs) -> Res<usize> {
 fn field_run(
     s: &str,
     dir: &Path,
-    mesh: &HostMesh,
+    scene: &Scene,
     release: BTreeMap<i64, (f64, f64)>,
     png_path: &Path,
 ) -> Res<()> {
+    let mesh = &scene.mesh;
     let t = Table::read(&dir.join("summary.csv"))?.col("t_s")?[0];
     let n = match Nodes::read(dir) {
         Ok(n) => n,
@@ -339,11 +367,11 @@ fn field_run(
         field_boulders(dir, &p, &release)?;
     }
     cases::depth_picture(
-        mesh,
+        scene,
         dir,
-        &format!("{s} depth at t = {:.2} h", t / 3600.0),
+        &format!("{s}: depth at t = {:.2} h", t / 3600.0),
         Some(8.0),
-        500,
+        560,
         png_path,
     )
 }

@@ -14,8 +14,9 @@
 use crate::error::InputError;
 use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
+use crate::output::picture::{ColourScale, Picture, Ramp};
 use crate::output::tables::{self, MaxTracker, ProbeRecorder};
-use crate::output::{asc, png, vtk, OutputDir};
+use crate::output::{asc, chart, map, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
 use debrisflow_kernel::coupling::CouplingMode;
@@ -34,7 +35,7 @@ use debrisflow_kernel::sim::Coupled;
 use debrisflow_kernel::Real;
 use std::collections::BTreeMap;
 use std::fmt;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -1003,74 +1004,152 @@ fn write_pictures<R: Real>(
         }
     }
     if scene.output.png && gate.pass() {
-        let h = &host.h;
-        let dots: Vec<png::Dot> = particle_snapshots(sim, &[])
+        let boulders: Vec<map::Boulder> = particle_snapshots(sim, &[])
             .iter()
             .filter(|p| p.state != vtk::ParticleStateLabel::Exited)
-            .map(|p| png::Dot {
+            .map(|p| map::Boulder {
                 x: p.pos[0],
                 y: p.pos[1],
                 d: p.d,
             })
             .collect();
-        png::depth_map(hm, h, &dots, &png::DepthMapOptions::default())
-            .write(&out.file("depth.png"))?;
+        for picture in run_pictures(scene, &host.h, &rec.maxima, boulders) {
+            if !gate.pass() {
+                return Ok(());
+            }
+            let (name, pic) = picture.map_err(|e| InputError::file(out.path(), e))?;
+            pic.write(&out.file(name))?;
+        }
         if !gate.pass() {
             return Ok(());
         }
-        let series = [png::Series {
-            label: "front (largest x with h > arrival depth)".into(),
-            points: rec.front.clone(),
-        }];
-        png::line_plot(&series, "t (s)", "front x (m)", 800, 500).write(&out.file("front.png"))?;
+        let series = vec![chart::Series::line(
+            "front: largest x with h > arrival depth",
+            rec.front.clone(),
+            0,
+        )];
+        chart::line_chart(&scene.name, "t (s)", "front x (m)", series, (760, 440))
+            .map_err(|e| InputError::file(out.path(), e))?
+            .write(&out.file("front.png"))?;
     }
     Ok(())
 }
 
-/// A progress bar on stderr: only on a terminal, only after the first second.
-struct ProgressBar {
-    on: bool,
-    t_end: f64,
-    last: std::cell::Cell<f64>,
+/// The run's maps: `depth.png` (final depth with the boulders), `max_depth.png` and
+/// `max_speed.png` (where the maximum depth passed the speed threshold), each over
+/// the hillshaded bed with the walls. Lazy, so the caller can stop between pictures.
+fn run_pictures<'a>(
+    scene: &'a Scene,
+    h: &'a [f64],
+    maxima: &'a MaxTracker,
+    boulders: Vec<map::Boulder>,
+) -> impl Iterator<Item = Result<(&'static str, Picture), String>> + 'a {
+    let hm = &scene.mesh;
+    let dry = maxima.threshold.max(1e-4);
+    let mut boulders = Some(boulders);
+    (0..3).map(move |k| {
+        let title = |what: &str| format!("{}: {what}", scene.name);
+        let pic = match k {
+            0 => {
+                let mut m = map::depth_map(
+                    hm,
+                    &scene.boundaries,
+                    h,
+                    dry,
+                    None,
+                    boulders.take().unwrap_or_default(),
+                );
+                m.title = title("depth at the end, boulders at true size");
+                ("depth.png", map::draw_map(&m)?)
+            }
+            1 => {
+                let mut m = map::depth_map(
+                    hm,
+                    &scene.boundaries,
+                    &maxima.max_depth,
+                    dry,
+                    None,
+                    Vec::new(),
+                );
+                m.quantity = "maximum depth".into();
+                m.title = title("maximum depth over the run");
+                ("max_depth.png", map::draw_map(&m)?)
+            }
+            _ => {
+                let speed = &maxima.max_speed;
+                let mut m = map::depth_map(hm, &scene.boundaries, speed, dry, None, Vec::new());
+                m.scale = ColourScale::spanning(Ramp::Inferno, 0.0, speed, None);
+                m.only_where = Some((
+                    map::MapField::Nodal {
+                        mesh: hm,
+                        values: &maxima.max_depth,
+                    },
+                    maxima.speed_threshold,
+                ));
+                m.quantity = "maximum speed".into();
+                m.units = "m/s".into();
+                m.title = title(&format!(
+                    "maximum speed where deeper than {} m",
+                    maxima.speed_threshold
+                ));
+                ("max_speed.png", map::draw_map(&m)?)
+            }
+        };
+        Ok((pic.0, pic.1.picture))
+    })
 }
+
+/// A progress bar on stderr (`indicatif`): only on a terminal, not with `--quiet`, and
+/// only once the run has taken a second, so short runs print nothing. It draws when the
+/// time loop reports a step (no thread of its own), so an interrupt stops it with the run.
+struct ProgressBar {
+    bar: Option<indicatif::ProgressBar>,
+    t_end: f64,
+    shown: std::cell::Cell<bool>,
+}
+
+/// Steps of the progress bar over the run.
+const PROGRESS_STEPS: u64 = 1000;
 
 impl ProgressBar {
     fn new(quiet: bool, t_end: f64) -> Self {
+        let on = !quiet && std::io::stderr().is_terminal();
+        let bar = on.then(|| {
+            let b = indicatif::ProgressBar::with_draw_target(
+                Some(PROGRESS_STEPS),
+                indicatif::ProgressDrawTarget::hidden(),
+            );
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "[{bar:40}] {percent:>3}%  {msg}  wall {elapsed}  eta {eta}",
+            ) {
+                b.set_style(style.progress_chars("#> "));
+            }
+            b
+        });
         ProgressBar {
-            on: !quiet && std::io::stderr().is_terminal(),
+            bar,
             t_end,
-            last: std::cell::Cell::new(0.0),
+            shown: std::cell::Cell::new(false),
         }
     }
     fn show(&self, t: f64, wall: f64) {
-        if !self.on || wall < 1.0 || wall - self.last.get() < 0.2 {
+        let Some(b) = &self.bar else { return };
+        if wall < 1.0 {
             return;
         }
-        self.last.set(wall);
+        if !self.shown.replace(true) {
+            b.set_draw_target(indicatif::ProgressDrawTarget::stderr_with_hz(5));
+        }
         let frac = (t / self.t_end).clamp(0.0, 1.0);
-        let w = 40;
-        let fill = (frac * w as f64) as usize;
-        let eta = if frac > 0.0 {
-            wall * (1.0 - frac) / frac
-        } else {
-            0.0
-        };
-        let mut e = std::io::stderr();
-        let _ = write!(
-            e,
-            "\r[{}{}] {:5.1}%  t = {:.3} s  wall {:.1} s  eta {:.0} s ",
-            "#".repeat(fill),
-            " ".repeat(w - fill),
-            100.0 * frac,
-            t,
-            wall,
-            eta
-        );
-        let _ = e.flush();
+        b.set_message(format!("t = {t:.3} s of {} s", self.t_end));
+        b.set_position((frac * PROGRESS_STEPS as f64) as u64);
     }
     fn done(&self) {
-        if self.on && self.last.get() > 0.0 {
-            eprintln!();
+        if let Some(b) = &self.bar {
+            if self.shown.get() {
+                // Leaves the last state on screen, the cursor on the next line.
+                b.abandon();
+            }
         }
     }
 }

@@ -41,8 +41,9 @@
 use crate::cases::{self, Nodes, Table};
 use crate::exact;
 use crate::mesh_io::{HostMesh, PointLocator};
+use crate::output::chart::{self, Figure, FigurePicture, Mark, Panel, Series};
 use crate::output::csvfmt::{Cell, CsvTable};
-use crate::output::png::{line_plot, Series};
+use crate::output::picture::{BLACK, PALETTE};
 use crate::run::{self, RunOptions, RunSummary};
 use crate::scene::{Precision, Scene};
 use debrisflow_kernel::dem::forces::contact_duration;
@@ -1019,45 +1020,79 @@ pub fn table(points: &[Point]) -> CsvTable {
     t
 }
 
-/// Error against cost, log-log, every point as a cross, each case's Pareto front a line.
-pub fn plot(points: &[Point]) -> crate::output::png::Canvas {
-    let mut series = Vec::new();
-    let mut cases: Vec<&'static str> = points.iter().map(|p| p.case).collect();
-    cases.dedup();
-    let xy = |p: &Point| (p.wall_s.max(1e-6).log10(), p.error.max(1e-12).log10());
-    let mut front = Vec::new();
-    for case in &cases {
-        let mut pts = Vec::new();
-        let d = 0.03;
-        for p in points.iter().filter(|p| p.case == *case && p.ok()) {
-            let (x, y) = xy(p);
-            pts.extend([
-                (x - d, y),
-                (x + d, y),
-                (f64::NAN, f64::NAN),
-                (x, y - d),
-                (x, y + d),
-                (f64::NAN, f64::NAN),
-            ]);
+/// The trade figure: one panel per case (in the order the cases first appear), error
+/// against wall time on log-log axes, a mark per precision for every run that finished,
+/// and the case's Pareto front as a thin black line; one legend below the panels.
+pub fn figure(points: &[Point]) -> Figure {
+    let mut cases: Vec<&'static str> = Vec::new();
+    for p in points {
+        if !cases.contains(&p.case) {
+            cases.push(p.case);
         }
-        series.push(Series {
-            label: case.to_string(),
-            points: pts,
-        });
-        let mut f: Vec<(f64, f64)> = points
-            .iter()
-            .filter(|p| p.case == *case && p.pareto)
-            .map(xy)
-            .collect();
-        f.sort_by(|a, b| a.0.total_cmp(&b.0));
-        front.extend(f);
-        front.push((f64::NAN, f64::NAN));
     }
-    series.push(Series {
-        label: "pareto fronts".into(),
-        points: front,
-    });
-    line_plot(&series, "log10 wall time (s)", "log10 error", 1000, 700)
+    let marks = [
+        (Precision::F64, Mark::Circle, PALETTE[0]),
+        (Precision::F32, Mark::Triangle, PALETTE[1]),
+        (Precision::Fast32, Mark::Cross, PALETTE[2]),
+    ];
+    let panels = cases
+        .iter()
+        .map(|case| {
+            let of_case: Vec<&Point> = points.iter().filter(|p| p.case == *case).collect();
+            let failed = of_case.iter().filter(|p| !p.ok()).count();
+            let norm = of_case.first().map_or("", |p| p.norm);
+            let mut series: Vec<Series> = marks
+                .iter()
+                .map(|&(prec, mark, colour)| Series {
+                    label: prec.name().into(),
+                    points: of_case
+                        .iter()
+                        .filter(|p| p.ok() && p.precision == prec)
+                        .map(|p| (p.wall_s, p.error))
+                        .collect(),
+                    colour,
+                    mark,
+                })
+                .filter(|s| !s.points.is_empty())
+                .collect();
+            let mut front: Vec<(f64, f64)> = of_case
+                .iter()
+                .filter(|p| p.pareto)
+                .map(|p| (p.wall_s, p.error))
+                .collect();
+            front.sort_by(|a, b| a.0.total_cmp(&b.0));
+            series.push(Series {
+                label: "Pareto front".into(),
+                points: front,
+                colour: BLACK,
+                mark: Mark::ThinLine,
+            });
+            let title = if failed > 0 {
+                let runs = if failed == 1 { "run" } else { "runs" };
+                format!("{case} ({failed} {runs} failed, not shown)")
+            } else {
+                case.to_string()
+            };
+            Panel {
+                title,
+                x_label: "wall time (s)".into(),
+                y_label: format!("error ({norm})"),
+                log_x: true,
+                log_y: true,
+                series,
+            }
+        })
+        .collect();
+    Figure {
+        title: "Accuracy against cost, one panel per case".into(),
+        panels,
+        panel_px: (420, 320),
+    }
+}
+
+/// The trade figure drawn ([`figure`]).
+pub fn plot(points: &[Point]) -> Result<FigurePicture, String> {
+    chart::draw_figure(&figure(points))
 }
 
 /// The cheapest Exp 2 point that passes `keep`, with `why`; otherwise the most accurate
@@ -1295,7 +1330,10 @@ fn write_outputs(study: &Study, out: &Path, quick: bool) -> Result<[PathBuf; 3],
     table(&study.points)
         .write(&csv)
         .map_err(|e| e.to_string())?;
-    plot(&study.points).write(&png).map_err(|e| e.to_string())?;
+    plot(&study.points)?
+        .picture
+        .write(&png)
+        .map_err(|e| e.to_string())?;
     crate::output::write_atomic(&md, markdown(study, quick).as_bytes())
         .map_err(|e| e.to_string())?;
     Ok([csv, png, md])
@@ -1394,6 +1432,61 @@ mod tests {
         mark_pareto(&mut v);
         let f: Vec<bool> = v.iter().map(|p| p.pareto).collect();
         assert_eq!(f, [true, false, true, true]);
+    }
+
+    /// The trade figure has one panel per case, in the order the cases first appear,
+    /// each titled with its case; failed runs are counted in the title, not drawn; the
+    /// drawn panels and the legend band are disjoint rectangles.
+    #[test]
+    fn trade_figure_has_one_panel_per_case() {
+        let mk = |case: &'static str, prec: Precision, w: f64, e: f64, ok: bool| Point {
+            case,
+            sweep: "s",
+            precision: prec,
+            mesh: String::new(),
+            resolution: 0.0,
+            courant: 0.5,
+            lumping: 0.8,
+            substep: f64::NAN,
+            norm: "L1",
+            error: e,
+            front_err_m: f64::NAN,
+            particle_err_m: f64::NAN,
+            status: if ok { "ok".into() } else { "failed".into() },
+            wall_s: w,
+            steps: 0,
+            instructions: None,
+            pareto: ok,
+        };
+        let pts = vec![
+            mk("ritter", Precision::F64, 0.1, 1e-2, true),
+            mk("stoker", Precision::F32, 0.2, 1e-3, true),
+            mk("ritter", Precision::Fast32, 0.3, 1e-3, true),
+            mk("exp2", Precision::F64, 2.0, 0.1, true),
+            mk("exp2", Precision::F64, 3.0, f64::NAN, false),
+        ];
+        let fig = figure(&pts);
+        let titles: Vec<&str> = fig.panels.iter().map(|p| p.title.as_str()).collect();
+        assert_eq!(
+            titles,
+            ["ritter", "stoker", "exp2 (1 run failed, not shown)"]
+        );
+        assert!(fig.panels.iter().all(|p| p.log_x && p.log_y));
+        let ritter: usize = fig.panels[0]
+            .series
+            .iter()
+            .filter(|s| s.mark != Mark::ThinLine)
+            .map(|s| s.points.len())
+            .sum();
+        assert_eq!(ritter, 2);
+        let drawn = plot(&pts).unwrap();
+        assert_eq!(drawn.panels.len(), 3);
+        for (k, a) in drawn.panels.iter().enumerate() {
+            assert!(!a.overlaps(&drawn.legend));
+            for b in &drawn.panels[k + 1..] {
+                assert!(!a.overlaps(b));
+            }
+        }
     }
 
     /// The re-cut strip is a valid mesh of the same rectangle: every triangle

@@ -1,13 +1,13 @@
-//! Output writers: VTK, ESRI ASCII rasterisation, PNG pictures, completion marker.
+//! Output writers: VTK, ESRI ASCII rasterisation, completion marker (the pictures are
+//! tested in `pictures.rs`).
 
 use debrisflow::mesh_io::generate::{self, FlumeParams, SideTags, StripParams};
-use debrisflow::output::png::{depth_map, line_plot, DepthMapOptions, Dot, Series};
 use debrisflow::output::vtk::{
     fluid_vtu, particles_vtu, ParticleSnapshot, ParticleStateLabel, PvdSeries,
 };
 use debrisflow::output::{asc, is_complete, OutputDir};
 use debrisflow::topo::parse_asc;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("debrisflow-out-{}", std::process::id()));
@@ -107,106 +107,6 @@ fn asc_rasterises_linear_fields_exactly_and_nodata_outside() {
         back.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
         g.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
     );
-}
-
-fn decode(p: &Path) -> (u32, u32, Vec<u8>) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(p).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    (info.width, info.height, buf)
-}
-
-#[test]
-fn pngs_depth_map_and_line_plot() {
-    let m = generate::flume(&FlumeParams {
-        h: 0.03,
-        ..Default::default()
-    })
-    .unwrap();
-    let h: Vec<f64> = (0..m.node_count())
-        .map(|i| {
-            if m.x[i] < 1.0 {
-                0.05 * (1.0 - m.x[i])
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let dots = [
-        Dot {
-            x: 0.5,
-            y: 0.0,
-            d: 0.025,
-        },
-        Dot {
-            x: 2.2,
-            y: 0.3,
-            d: 0.025,
-        },
-    ];
-    let c = depth_map(
-        &m,
-        &h,
-        &dots,
-        &DepthMapOptions {
-            width: 600,
-            title: "EXP 2 T = 1.6 S".into(),
-            ..Default::default()
-        },
-    );
-    let p = tmp("depth.png");
-    c.write(&p).unwrap();
-    let (w, hh, buf) = decode(&p);
-    assert_eq!((w as usize, hh as usize), (c.width, c.height));
-    assert_eq!(buf.len(), 3 * c.width * c.height);
-    // Same inputs, same bytes.
-    assert_eq!(
-        c.encode().unwrap(),
-        depth_map(
-            &m,
-            &h,
-            &dots,
-            &DepthMapOptions {
-                width: 600,
-                title: "EXP 2 T = 1.6 S".into(),
-                ..Default::default()
-            }
-        )
-        .encode()
-        .unwrap()
-    );
-    let series = [
-        Series {
-            label: "bingham".into(),
-            points: (0..30)
-                .map(|k| {
-                    (
-                        0.1 * k as f64,
-                        0.4 + 1.05 * (1.0 - (-(k as f64) / 8.0).exp()),
-                    )
-                })
-                .collect(),
-        },
-        Series {
-            label: "cross".into(),
-            points: (0..30)
-                .map(|k| {
-                    (
-                        0.1 * k as f64,
-                        0.4 + 1.2 * (1.0 - (-(k as f64) / 10.0).exp()),
-                    )
-                })
-                .collect(),
-        },
-    ];
-    let c = line_plot(&series, "T (S)", "FRONT (M)", 640, 400);
-    let p = tmp("front.png");
-    c.write(&p).unwrap();
-    let (w, hh, _) = decode(&p);
-    assert_eq!((w, hh), (640, 400));
-    let black = c.pixels.iter().filter(|p| **p == [0, 0, 0]).count();
-    assert!(black > 500, "axes and labels drawn: {black}");
 }
 
 #[test]

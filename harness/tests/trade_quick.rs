@@ -106,7 +106,8 @@ fn quick_trade_study() {
     // The outputs.
     std::fs::create_dir_all(&dir).unwrap();
     trade::table(pts).write(&dir.join("trade.csv")).unwrap();
-    trade::plot(pts).write(&dir.join("trade.png")).unwrap();
+    let fig = trade::plot(pts).unwrap();
+    fig.picture.write(&dir.join("trade.png")).unwrap();
     let md = trade::markdown(&study, true);
     assert!(
         md.contains("bit-exact validation")

@@ -1,6 +1,7 @@
 //! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`]),
-//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]), PNG pictures
-//! ([`png`]), and the completion protocol of an output directory.
+//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]), PNG pictures (maps
+//! in [`map`], charts in [`chart`], both drawn into a [`picture::Picture`]), and the
+//! completion protocol of an output directory.
 //!
 //! # Completion
 //! A run writes into its directory through [`OutputDir`]: opening it removes any
@@ -19,8 +20,10 @@
 //! full disk) removes its temporary file and leaves the destination as it was.
 
 pub mod asc;
+pub mod chart;
 pub mod csvfmt;
-pub mod png;
+pub mod map;
+pub mod picture;
 pub mod tables;
 pub mod vtk;
 
