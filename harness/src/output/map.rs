@@ -352,22 +352,21 @@ fn axes<DB: DrawingBackend>(
         .y_desc("y (m)")
         .draw()
         .map_err(draw_err)?;
-    // The colour bar's own axis, on its right.
-    let ticks = Layout::BAR_LABELS - 30;
-    let bar_area = sub_area(root, bar.left, bar.top, bar.width + ticks, bar.height);
-    let mut b = ChartBuilder::on(&bar_area)
-        .right_y_label_area_size(ticks as u32)
-        .build_cartesian_2d(0.0..1.0, bar.lo..bar.hi)
-        .map_err(draw_err)?;
+    // The colour bar's ticks, on its right: a 5 px mark and the value.
     let bs = nice_step(bar.hi - bar.lo, 5);
-    b.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_labels(((bar.hi - bar.lo) / bs) as usize + 2)
-        .y_label_formatter(&|v| fmt_tick(*v, bs))
-        .label_style((FONT, 13))
-        .draw()
-        .map_err(draw_err)?;
+    let first = (bar.lo / bs).ceil() as i64;
+    let last = (bar.hi / bs + 1e-9).floor() as i64;
+    let tick = TextStyle::from((FONT, 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
+    for k in first..=last.min(first + 50) {
+        let v = k as f64 * bs;
+        let t = (v - bar.lo) / (bar.hi - bar.lo);
+        let y = (bar.top as f64 + (1.0 - t) * (bar.height - 1) as f64).round() as i32;
+        let x = (bar.left + bar.width) as i32;
+        root.draw(&PathElement::new(vec![(x, y), (x + 5, y)], BLACK_C))
+            .map_err(draw_err)?;
+        root.draw_text(&fmt_tick(v, bs), &tick, (x + 9, y))
+            .map_err(draw_err)?;
+    }
     let label = format!("{} ({})", map.quantity, map.units);
     let style = TextStyle::from((FONT, 14).into_font())
         .transform(FontTransform::Rotate270)
