@@ -133,6 +133,10 @@ enum Command {
         /// Output directory (default: out/trade or out/trade-quick).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Only draw trade.png from this existing trade.csv (into --out, default the
+        /// CSV's directory); runs nothing.
+        #[arg(long, value_name = "CSV")]
+        replot: Option<PathBuf>,
     },
 }
 
@@ -515,7 +519,7 @@ fn main() -> ExitCode {
             precision,
         }) => cmd_export(scene, out, precision, &it()),
         Some(Command::Report { dir, scenes }) => debrisflow::report::main(&dir, &scenes),
-        Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
+        Some(Command::Trade { quick, out, replot }) => debrisflow::trade::main(quick, out, replot),
         Some(Command::Gauges {
             run_dir,
             measured,

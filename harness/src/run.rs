@@ -1120,7 +1120,7 @@ impl ProgressBar {
                 indicatif::ProgressDrawTarget::hidden(),
             );
             if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "[{bar:40}] {percent:>3}%  {msg}  wall {elapsed}  eta {eta}",
+                "[{bar:30}] {percent:>3}%  t = {msg}  eta {eta}",
             ) {
                 b.set_style(style.progress_chars("#> "));
             }
@@ -1141,14 +1141,15 @@ impl ProgressBar {
             b.set_draw_target(indicatif::ProgressDrawTarget::stderr_with_hz(5));
         }
         let frac = (t / self.t_end).clamp(0.0, 1.0);
-        b.set_message(format!("t = {t:.3} s of {} s", self.t_end));
+        b.set_message(format!("{t:.3} / {} s", self.t_end));
         b.set_position((frac * PROGRESS_STEPS as f64) as u64);
     }
     fn done(&self) {
         if let Some(b) = &self.bar {
             if self.shown.get() {
-                // Leaves the last state on screen, the cursor on the next line.
+                // Leaves the last state on screen; the bar leaves the cursor on its line.
                 b.abandon();
+                eprintln!();
             }
         }
     }

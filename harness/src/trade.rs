@@ -1020,11 +1020,49 @@ pub fn table(points: &[Point]) -> CsvTable {
     t
 }
 
+/// What the trade figure needs of a point (a [`Point`], or a row of `trade.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotRow<'a> {
+    /// Case name.
+    pub case: &'a str,
+    /// The norm of `error`.
+    pub norm: &'a str,
+    /// Scalar backend.
+    pub precision: Precision,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Error in `norm`.
+    pub error: f64,
+    /// Whether the run finished with a finite error.
+    pub ok: bool,
+    /// On its case's Pareto front.
+    pub pareto: bool,
+}
+
+impl<'a> From<&'a Point> for PlotRow<'a> {
+    fn from(p: &'a Point) -> Self {
+        PlotRow {
+            case: p.case,
+            norm: p.norm,
+            precision: p.precision,
+            wall_s: p.wall_s,
+            error: p.error,
+            ok: p.ok(),
+            pareto: p.pareto,
+        }
+    }
+}
+
+/// The trade figure of a study's points ([`figure_of`]).
+pub fn figure(points: &[Point]) -> Figure {
+    figure_of(&points.iter().map(PlotRow::from).collect::<Vec<_>>())
+}
+
 /// The trade figure: one panel per case (in the order the cases first appear), error
 /// against wall time on log-log axes, a mark per precision for every run that finished,
 /// and the case's Pareto front as a thin black line; one legend below the panels.
-pub fn figure(points: &[Point]) -> Figure {
-    let mut cases: Vec<&'static str> = Vec::new();
+pub fn figure_of(points: &[PlotRow<'_>]) -> Figure {
+    let mut cases: Vec<&str> = Vec::new();
     for p in points {
         if !cases.contains(&p.case) {
             cases.push(p.case);
@@ -1038,8 +1076,8 @@ pub fn figure(points: &[Point]) -> Figure {
     let panels = cases
         .iter()
         .map(|case| {
-            let of_case: Vec<&Point> = points.iter().filter(|p| p.case == *case).collect();
-            let failed = of_case.iter().filter(|p| !p.ok()).count();
+            let of_case: Vec<&PlotRow<'_>> = points.iter().filter(|p| p.case == *case).collect();
+            let failed = of_case.iter().filter(|p| !p.ok).count();
             let norm = of_case.first().map_or("", |p| p.norm);
             let mut series: Vec<Series> = marks
                 .iter()
@@ -1047,7 +1085,7 @@ pub fn figure(points: &[Point]) -> Figure {
                     label: prec.name().into(),
                     points: of_case
                         .iter()
-                        .filter(|p| p.ok() && p.precision == prec)
+                        .filter(|p| p.ok && p.precision == prec)
                         .map(|p| (p.wall_s, p.error))
                         .collect(),
                     colour,
@@ -1069,7 +1107,7 @@ pub fn figure(points: &[Point]) -> Figure {
             });
             let title = if failed > 0 {
                 let runs = if failed == 1 { "run" } else { "runs" };
-                format!("{case} ({failed} {runs} failed, not shown)")
+                format!("{case} ({failed} {runs} refused or failed)")
             } else {
                 case.to_string()
             };
@@ -1320,6 +1358,55 @@ fn log_point(p: &Point) {
     )
 }
 
+/// Draws the trade figure of an existing `trade.csv` into `png` (no run).
+pub fn replot(csv: &Path, png: &Path) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", csv.display());
+    let mut r = ::csv::Reader::from_path(csv).map_err(|e| err(&e))?;
+    let head = r.headers().map_err(|e| err(&e))?.clone();
+    let col = |name: &str| {
+        head.iter()
+            .position(|h| h == name)
+            .ok_or_else(|| err(&format!("no column `{name}`")))
+    };
+    let [case, norm, prec, wall, error, pareto, status] = [
+        "case",
+        "norm",
+        "precision",
+        "wall_s",
+        "error",
+        "pareto",
+        "status",
+    ]
+    .map(col);
+    let (case, norm, prec, wall, error, pareto, status) =
+        (case?, norm?, prec?, wall?, error?, pareto?, status?);
+    let mut rows = Vec::new();
+    for rec in r.records() {
+        rows.push(rec.map_err(|e| err(&e))?);
+    }
+    let num = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
+    let mut points = Vec::new();
+    for (k, row) in rows.iter().enumerate() {
+        let f = |c: usize| row.get(c).unwrap_or("");
+        let precision = Precision::parse(f(prec))
+            .ok_or_else(|| err(&format!("row {}: precision `{}`", k + 2, f(prec))))?;
+        let e = num(f(error));
+        points.push(PlotRow {
+            case: f(case),
+            norm: f(norm),
+            precision,
+            wall_s: num(f(wall)),
+            error: e,
+            ok: f(status) == "ok" && e.is_finite(),
+            pareto: f(pareto) == "true",
+        });
+    }
+    chart::draw_figure(&figure_of(&points))?
+        .picture
+        .write(png)
+        .map_err(|e| e.to_string())
+}
+
 /// Writes `trade.csv`, `trade.png` and `trade.md` into `out`; their paths.
 fn write_outputs(study: &Study, out: &Path, quick: bool) -> Result<[PathBuf; 3], String> {
     let (csv, png, md) = (
@@ -1340,8 +1427,26 @@ fn write_outputs(study: &Study, out: &Path, quick: bool) -> Result<[PathBuf; 3],
 }
 
 /// Entry point of `debrisflow trade`; returns the process exit code.
-pub fn main(quick: bool, out: Option<PathBuf>) -> std::process::ExitCode {
+pub fn main(
+    quick: bool,
+    out: Option<PathBuf>,
+    replot_csv: Option<PathBuf>,
+) -> std::process::ExitCode {
     use std::process::ExitCode;
+    if let Some(csv) = replot_csv {
+        let dir = out.unwrap_or_else(|| csv.parent().map_or(PathBuf::from("."), Path::to_path_buf));
+        let png = dir.join("trade.png");
+        return match replot(&csv, &png) {
+            Ok(()) => {
+                crate::outln!("{}", png.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
     if let Ok(i) = std::env::var("DEBRISFLOW_TRADE_POINT") {
         return single_point(&i, quick);
     }
@@ -1435,7 +1540,7 @@ mod tests {
     }
 
     /// The trade figure has one panel per case, in the order the cases first appear,
-    /// each titled with its case; failed runs are counted in the title, not drawn; the
+    /// each titled with its case; runs without a result are counted in the title, not drawn; the
     /// drawn panels and the legend band are disjoint rectangles.
     #[test]
     fn trade_figure_has_one_panel_per_case() {
@@ -1469,7 +1574,7 @@ mod tests {
         let titles: Vec<&str> = fig.panels.iter().map(|p| p.title.as_str()).collect();
         assert_eq!(
             titles,
-            ["ritter", "stoker", "exp2 (1 run failed, not shown)"]
+            ["ritter", "stoker", "exp2 (1 run refused or failed)"]
         );
         assert!(fig.panels.iter().all(|p| p.log_x && p.log_y));
         let ritter: usize = fig.panels[0]

@@ -317,6 +317,23 @@ pub fn fmt_value(v: f64) -> String {
     }
 }
 
+/// The label of an axis key point `v`: the value, or on a log axis 10^v where that is
+/// 1, 2 or 5 times a power of ten (other key points stay unlabelled).
+fn axis_label(v: f64, log: bool) -> String {
+    if !log {
+        return fmt_value(v);
+    }
+    let frac = v - v.floor();
+    let round = [0.0, libm::log10(2.0), libm::log10(5.0), 1.0]
+        .iter()
+        .any(|m| (frac - m).abs() < 1e-6);
+    if round {
+        fmt_value(libm::pow(10.0, v))
+    } else {
+        String::new()
+    }
+}
+
 /// The data range of an axis (in log10 where `log`), widened to a non-zero span.
 fn range(vals: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -372,8 +389,8 @@ fn draw_panel<DB: DrawingBackend>(
             ((b - a) / nice_step(b - a, 5)) as usize + 1
         }
     };
-    let fx = |v: &f64| fmt_value(if p.log_x { libm::pow(10.0, *v) } else { *v });
-    let fy = |v: &f64| fmt_value(if p.log_y { libm::pow(10.0, *v) } else { *v });
+    let fx = |v: &f64| axis_label(*v, p.log_x);
+    let fy = |v: &f64| axis_label(*v, p.log_y);
     chart
         .configure_mesh()
         .light_line_style(RGBColor(240, 240, 240))
