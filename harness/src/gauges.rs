@@ -19,6 +19,8 @@
 //! starting value rather than a fixed depth.
 
 use crate::error::{read_text, InputError, Result};
+use crate::output::chart::{self, Figure, Mark, Panel};
+use crate::output::picture::BLACK;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -374,14 +376,13 @@ pub fn read_probes(path: &Path) -> Result<SeriesTable> {
         .collect())
 }
 
-/// The figures of every gauge of `gauges`, taking the model series from
-/// `RUN_DIR/probes.csv` and the measured ones from `measured`.
-pub fn report(
+/// Each gauge of `gauges` with its model series (from `RUN_DIR/probes.csv`) and its
+/// measured one (from `measured`).
+pub fn paired_series(
     run_dir: &Path,
     measured: &Path,
     gauges: &Path,
-    rise: f64,
-) -> Result<Vec<GaugeErrors>> {
+) -> Result<Vec<(Gauge, Series, Series)>> {
     let probes_path = run_dir.join("probes.csv");
     let probes = read_probes(&probes_path)?;
     let meas = read_measured(measured)?;
@@ -393,13 +394,56 @@ pub fn report(
             .map(|(_, s)| s.clone())
             .ok_or_else(|| InputError::file(file, format!("no {what} for gauge `{name}`")))
     };
-    list.iter()
+    list.into_iter()
         .map(|g| {
             let model = find(&probes, &g.name, &probes_path, "column `NAME_h`")?;
             let m = find(&meas, &g.name, measured, "column")?;
-            Ok(compare(g, &model, &m, rise))
+            Ok((g, model, m))
         })
         .collect()
+}
+
+/// The figures of every gauge of `gauges`, taking the model series from
+/// `RUN_DIR/probes.csv` and the measured ones from `measured`.
+pub fn report(
+    run_dir: &Path,
+    measured: &Path,
+    gauges: &Path,
+    rise: f64,
+) -> Result<Vec<GaugeErrors>> {
+    Ok(paired_series(run_dir, measured, gauges)?
+        .iter()
+        .map(|(g, model, m)| compare(g, model, m, rise))
+        .collect())
+}
+
+/// The gauges chart: one panel per gauge, depth against time, the model a line and the
+/// measured series a thin line (its gaps break it).
+pub fn figure(pairs: &[(Gauge, Series, Series)]) -> Figure {
+    let pts = |s: &Series| s.t.iter().copied().zip(s.h.iter().copied()).collect();
+    Figure {
+        title: "Depth at the gauges, model against measured".into(),
+        panels: pairs
+            .iter()
+            .map(|(g, model, m)| Panel {
+                title: format!("{} at ({}, {}) m", g.name, g.x, g.y),
+                x_label: "t (s)".into(),
+                y_label: "h (m)".into(),
+                log_x: false,
+                log_y: false,
+                series: vec![
+                    chart::Series {
+                        label: "measured".into(),
+                        points: pts(m),
+                        colour: BLACK,
+                        mark: Mark::ThinLine,
+                    },
+                    chart::Series::line("model", pts(model), 0),
+                ],
+            })
+            .collect(),
+        panel_px: (420, 280),
+    }
 }
 
 fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
@@ -439,8 +483,15 @@ pub fn markdown(rows: &[GaugeErrors]) -> String {
     s
 }
 
-/// `debrisflow gauges`: prints the report; exit 0, or 2 on bad input.
-pub fn cli(run_dir: &Path, measured: &Path, gauges: &Path, rise: f64) -> std::process::ExitCode {
+/// `debrisflow gauges`: prints the report and, with `plot`, writes the chart of
+/// [`figure`] there; exit 0, or 2 on bad input.
+pub fn cli(
+    run_dir: &Path,
+    measured: &Path,
+    gauges: &Path,
+    rise: f64,
+    plot: Option<&Path>,
+) -> std::process::ExitCode {
     use std::process::ExitCode;
     if !(rise > 0.0 && rise.is_finite()) {
         eprintln!("error: --arrival-rise must be a positive depth in m, found {rise}");
@@ -465,6 +516,16 @@ pub fn cli(run_dir: &Path, measured: &Path, gauges: &Path, rise: f64) -> std::pr
                 );
             }
             print!("{}", markdown(&rows));
+            if let Some(png) = plot {
+                let drawn = paired_series(run_dir, measured, gauges)
+                    .map_err(|e| e.to_string())
+                    .and_then(|p| chart::draw_figure(&figure(&p)))
+                    .and_then(|f| f.picture.write(png).map_err(|e| e.to_string()));
+                if let Err(e) = drawn {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -124,6 +124,9 @@ enum Command {
         /// Depth change that counts as arrival, m.
         #[arg(long, default_value_t = debrisflow::gauges::DEFAULT_ARRIVAL_RISE_M)]
         arrival_rise: f64,
+        /// Also write a PNG chart of model and measured depth, one panel per gauge.
+        #[arg(long, value_name = "PNG")]
+        plot: Option<PathBuf>,
     },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
@@ -525,7 +528,8 @@ fn main() -> ExitCode {
             measured,
             gauges,
             arrival_rise,
-        }) => debrisflow::gauges::cli(&run_dir, &measured, &gauges, arrival_rise),
+            plot,
+        }) => debrisflow::gauges::cli(&run_dir, &measured, &gauges, arrival_rise, plot.as_deref()),
         Some(Command::Info { scene }) => {
             say(format_args!("{}", debrisflow::info::kernel_info()));
             if let Some(p) = scene {

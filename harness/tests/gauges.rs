@@ -236,6 +236,30 @@ fn cli_prints_table_and_fails_on_bad_input() {
     );
     assert!(text.contains("| G1 | 2.65 | 1.15 | 1.00 |"), "{text}");
     assert!(text.contains("mean RMS over 2 gauges"), "{text}");
+    // With --plot: a chart with one panel per gauge.
+    let png = dir.join("gauges.png");
+    let out = bin()
+        .arg("gauges")
+        .arg(&run)
+        .arg("--measured")
+        .arg(&measured)
+        .arg("--gauges")
+        .arg(&gauges)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(out.status.success() && png.is_file());
+    let pairs = debrisflow::gauges::paired_series(&run, &measured, &gauges).unwrap();
+    let fig = debrisflow::output::chart::draw_figure(&debrisflow::gauges::figure(&pairs)).unwrap();
+    assert_eq!(
+        fig.panels
+            .iter()
+            .map(|p| p.name.as_str())
+            .collect::<Vec<_>>(),
+        ["G1 at (2.65, 1.15) m", "G2 at (2.65, -0.6) m"]
+    );
+    assert_eq!(std::fs::read(&png).unwrap(), fig.picture.encode().unwrap());
     std::fs::write(&gauges, "G9 0 0\n").unwrap();
     let out = bin()
         .arg("gauges")
