@@ -124,6 +124,9 @@ enum Command {
         /// Depth change that counts as arrival, m.
         #[arg(long, default_value_t = debrisflow::gauges::DEFAULT_ARRIVAL_RISE_M)]
         arrival_rise: f64,
+        /// Also write a PNG chart of model and measured depth, one panel per gauge.
+        #[arg(long, value_name = "PNG")]
+        plot: Option<PathBuf>,
     },
     /// Mesh a polygon outline over a terrain raster into a Gmsh 4.1 file (docs/terrain.md).
     Mesh(MeshArgs),
@@ -146,6 +149,10 @@ enum Command {
         /// Output directory (default: out/trade or out/trade-quick).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Only draw trade.png from this existing trade.csv (into --out, default the
+        /// CSV's directory); runs nothing.
+        #[arg(long, value_name = "CSV")]
+        replot: Option<PathBuf>,
     },
 }
 
@@ -675,13 +682,14 @@ fn main() -> ExitCode {
         Some(Command::Report { dir, scenes }) => debrisflow::report::main(&dir, &scenes),
         Some(Command::Mesh(a)) => cmd_mesh(a),
         Some(Command::Bed { scene, out, cell }) => cmd_bed(&scene, &out, cell),
-        Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
+        Some(Command::Trade { quick, out, replot }) => debrisflow::trade::main(quick, out, replot),
         Some(Command::Gauges {
             run_dir,
             measured,
             gauges,
             arrival_rise,
-        }) => debrisflow::gauges::cli(&run_dir, &measured, &gauges, arrival_rise),
+            plot,
+        }) => debrisflow::gauges::cli(&run_dir, &measured, &gauges, arrival_rise, plot.as_deref()),
         Some(Command::Info { scene }) => {
             say(format_args!("{}", debrisflow::info::kernel_info()));
             if let Some(p) = scene {

@@ -1,7 +1,8 @@
 //! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`]),
 //! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]) and the same grids as
-//! GeoTIFF ([`geotiff`]: [`geotiff::write_grid`] writes both), PNG pictures ([`png`]),
-//! and the completion protocol of an output directory.
+//! GeoTIFF ([`geotiff`]: [`geotiff::write_grid`] writes both), PNG pictures (maps in
+//! [`map`], charts in [`chart`], both drawn into a [`picture::Picture`]), and the
+//! completion protocol of an output directory.
 //!
 //! # Completion
 //! A run writes into its directory through [`OutputDir`]: opening it removes any
@@ -20,9 +21,11 @@
 //! full disk) removes its temporary file and leaves the destination as it was.
 
 pub mod asc;
+pub mod chart;
 pub mod csvfmt;
 pub mod geotiff;
-pub mod png;
+pub mod map;
+pub mod picture;
 pub mod tables;
 pub mod vtk;
 
