@@ -622,4 +622,10 @@ fn rating_outflow_resolves_and_checks_its_curve() {
         "boundary[1].rating",
         "discharge >= 0",
     );
+    // A scene image holds one scalar per boundary tag: the export refuses the curve
+    // rather than write a boundary the image cannot describe.
+    let Err(e) = debrisflow::export::image_bytes(&s, Precision::F64) else {
+        panic!("export wrote an image of a rating-curve outflow");
+    };
+    assert!(e.to_string().contains("rating-curve outflow"), "{e}");
 }
