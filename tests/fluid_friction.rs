@@ -6,7 +6,7 @@
 //! form (or by bisection for eq 5), independently of the kernel. The middle cross-section
 //! (x = 60 m) is measured at t = 20 s, before the waves from the closed ends reach it.
 //! The implicit friction update reproduces each law exactly in a steady state, so the
-//! normal depth is held to round-off (measured: ≤ 3e-15).
+//! normal depth is held to round-off (measured: ≤ 3e-14).
 //!
 //! | test | law, exact depth | norm | threshold |
 //! |---|---|---|---|
@@ -14,6 +14,14 @@
 //! | `normal_depths` | Chézy, h = (q²/(C² S))^(1/3) | same | 1e-12 |
 //! | `normal_depths` | Newtonian laminar, h = (3μq/(ρgS))^(1/3) | same | 1e-12 |
 //! | `normal_depths` | Bingham eq 5, τy + 3μq/h² = ρghS | same | 1e-12 |
+//! | `normal_depths` | Voellmy, h = (q²/(ξ(S − μ_C)))^(1/3) | same | 1e-12 |
+//! | `normal_depths` | Herschel–Bulkley sheet (n = 0.4 and 1.6), `hb_depth` | same | 1e-12 |
+//! | `voellmy_converges_from_rest` | Voellmy from rest at depth h: q → h √(ξ h (S − μ_C)) | |q − q_n|/q_n at t = 18 s | 1e-6 |
+//!
+//! The Herschel–Bulkley normal depth is the root in h of the exact sheet discharge
+//! `q(h) = h² δ^{1/n+1} (δ/(1/n+2) + τy/(1/n+1)) / (K^{1/n} τ_b²)`, `τ_b = ρghS`,
+//! `δ = τ_b − τy` (docs/numerics.md §4.5), found by bisection here, independently of the
+//! kernel's iteration in the stress.
 //!
 //! The frictionless fluid (`Rheology::manning(ρ, 0)`, scene `rheology = "none"`) is the
 //! fluid of the Ritter dam break in `tests/fluid_analytical.rs`; its factor is exactly 1
@@ -35,6 +43,20 @@ const G: f64 = 9.81;
 /// The worst relative error in depth and in discharge over the middle section after 20 s
 /// of the channel of slope `slope` started at depth `h_n` and discharge `q`, m²/s.
 fn hold(rheo: Rheology<f64>, slope: f64, h_n: f64, q: f64) -> (f64, f64) {
+    hold_until(rheo, slope, h_n, q, q, 20.0)
+}
+
+/// The worst relative error in depth (against `h0`) and in discharge (against `q_n`)
+/// over the middle section at `t_end` of the channel of slope `slope` started at depth
+/// `h0` and discharge `q0`.
+fn hold_until(
+    rheo: Rheology<f64>,
+    slope: f64,
+    h0: f64,
+    q0: f64,
+    q_n: f64,
+    t_end: f64,
+) -> (f64, f64) {
     let g = rect(
         [0.0, LENGTH_M, 0.0, 1.0],
         NX,
@@ -54,15 +76,15 @@ fn hold(rheo: Rheology<f64>, slope: f64, h_n: f64, q: f64) -> (f64, f64) {
     with_fluid(&g, &zb, params, |fl| {
         let (h, qx, _) = fl.state_mut();
         for i in 0..h.len() {
-            h[i] = h_n;
-            qx[i] = q;
+            h[i] = h0;
+            qx[i] = q0;
         }
-        run_to(fl, 0.0, 20.0, &Forcing::default(), |_, _| {}).expect("run");
+        run_to(fl, 0.0, t_end, &Forcing::default(), |_, _| {}).expect("run");
         let (mut eh, mut eq) = (0.0f64, 0.0f64);
         for j in 0..=NY {
             let k = g.id(NX / 2, j);
-            eh = eh.max((fl.depth()[k] - h_n).abs() / h_n);
-            eq = eq.max((fl.qx()[k] - q).abs() / q);
+            eh = eh.max((fl.depth()[k] - h0).abs() / h0);
+            eq = eq.max((fl.qx()[k] - q_n).abs() / q_n);
         }
         (eh, eq)
     })
@@ -76,6 +98,27 @@ fn bingham_depth(rho: f64, mu: f64, tau: f64, q: f64, slope: f64) -> f64 {
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
         if f(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Herschel–Bulkley normal depth for the unit discharge `q` on the slope `slope`: the root
+/// above the yield depth of the exact sheet discharge (module doc), by bisection.
+fn hb_depth(rho: f64, tau_y: f64, k: f64, n: f64, q: f64, slope: f64) -> f64 {
+    let m = 1.0 / n;
+    let flux = |h: f64| {
+        let tb = rho * G * h * slope;
+        let d = tb - tau_y;
+        h * h * d.powf(m + 1.0) * (d / (m + 2.0) + tau_y / (m + 1.0)) / (k.powf(m) * tb * tb)
+    };
+    let (mut lo, mut hi) = (tau_y / (rho * G * slope), 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if flux(mid) < q {
             lo = mid;
         } else {
             hi = mid;
@@ -117,6 +160,27 @@ fn normal_depths() {
             bingham_depth(1400.0, 0.5, 20.0, 0.02, 0.05),
             0.02,
         ),
+        (
+            "voellmy",
+            Rheology::voellmy(2000.0, 0.2, 400.0),
+            0.22,
+            (0.05f64 * 0.05 / (400.0 * (0.22 - 0.2))).cbrt(),
+            0.05,
+        ),
+        (
+            "herschel-bulkley n 0.4",
+            Rheology::herschel_bulkley(1800.0, 50.0, 20.0, 0.4, 0.0),
+            0.1,
+            hb_depth(1800.0, 50.0, 20.0, 0.4, 0.05, 0.1),
+            0.05,
+        ),
+        (
+            "herschel-bulkley n 1.6",
+            Rheology::herschel_bulkley(1800.0, 50.0, 20.0, 1.6, 0.0),
+            0.1,
+            hb_depth(1800.0, 50.0, 20.0, 1.6, 0.05, 0.1),
+            0.05,
+        ),
     ];
     for (name, r, slope, h_n, q) in cases {
         let (eh, eq) = hold(r, slope, h_n, q);
@@ -132,4 +196,18 @@ fn frictionless_factor_is_one() {
     for (h, s, dt) in [(1e-4, 1e-3, 1e-3), (0.1, 1.0, 0.1), (10.0, 50.0, 10.0)] {
         assert_eq!(r.friction_factor(h, s, dt), 1.0);
     }
+}
+
+/// Voellmy flow started from rest at the depth h = 0.05 m on S = 0.25, μ_C = 0.2,
+/// ξ = 200 m/s² accelerates to its normal discharge q_n = h √(ξ h (S − μ_C)) = 0.0354 m²/s
+/// (u relaxes as tanh(t g (S − μ_C)/u_n), time scale 1.44 s; the end waves, at most
+/// u_n + √(gh) = 1.4 m/s, stay 35 m away): at t = 18 s the middle section carries q_n to
+/// 1e-6 relative and keeps its depth to 1e-12.
+#[test]
+fn voellmy_converges_from_rest() {
+    let (h, slope, mu, xi) = (0.05f64, 0.25, 0.2, 200.0);
+    let q_n = h * (xi * h * (slope - mu)).sqrt();
+    let (eh, eq) = hold_until(Rheology::voellmy(2000.0, mu, xi), slope, h, 0.0, q_n, 18.0);
+    println!("voellmy from rest: q_n = {q_n} m^2/s: rel err q {eq:.3e}, h {eh:.3e}");
+    assert!(eq <= 1e-6 && eh <= 1e-12, "q {eq:e}, h {eh:e}");
 }

@@ -84,8 +84,10 @@ fn friction_slopes_hand_computed() {
     assert!(rel(c.cross_viscosity(30.0), 0.8607817589576547) <= 1e-12);
 }
 
-/// All five laws with the given mud parameters.
-fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 5] {
+/// All the laws with the given mud parameters: the five viscous and turbulent ones,
+/// Voellmy (Coulomb μ_C = n, ξ = 200 m/s²) and Herschel–Bulkley (τy, K = μ) shear-thinning
+/// (flow index 0.4) and shear-thickening (1.6).
+fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 8] {
     let (rho, mu, tau, n) = (
         R::from_f64(rho),
         R::from_f64(mu),
@@ -98,7 +100,22 @@ fn all_laws<R: Real>(rho: f64, mu: f64, tau: f64, n: f64) -> [Rheology<R>; 5] {
         Rheology::bingham(rho, mu, tau, n),
         Rheology::cross(rho, mu, tau, n),
         Rheology::bingham_sheet(rho, mu, tau, n),
+        Rheology::voellmy(rho, n, R::from_f64(200.0)),
+        Rheology::herschel_bulkley(rho, tau, mu, R::from_f64(0.4), n),
+        Rheology::herschel_bulkley(rho, tau, mu, R::from_f64(1.6), n),
     ]
+}
+
+/// The impulse per unit density, m²/s, that the law's yield stress removes in `dt` at
+/// depth `h`: Δt τy/ρ, or Δt μ_C g H for Voellmy's Coulomb part; 0 without yield.
+fn yield_impulse(r: &Rheology<f64>, h: f64, dt: f64) -> f64 {
+    if !r.has_yield() {
+        0.0
+    } else if r.kind == RheologyKind::Voellmy {
+        dt * r.coulomb_mu * r.gravity * h
+    } else {
+        dt * r.yield_stress / r.density
+    }
 }
 
 /// The invariants of the update: finite, in [0, 1] (never reverses, never accelerates).
@@ -195,9 +212,14 @@ fn update_properties_random() {
         }
         for r in all_laws::<f64>(rho, mu, tau, n) {
             let f = assert_factor_ok(&r, h, s, dt);
-            let yield_impulse = if r.has_yield() { dt * tau / rho } else { 0.0 };
+            let yield_impulse = yield_impulse(&r, h, dt);
             if s <= yield_impulse {
-                assert_eq!(f, 0.0, "Bingham must stop under the yield impulse");
+                assert_eq!(
+                    f,
+                    0.0,
+                    "{} must stop under the yield impulse",
+                    r.kind.name()
+                );
                 continue;
             }
             // Residual of the implicit equation, where it is numerically meaningful.
@@ -334,6 +356,62 @@ fn side_walls_uniform_flow() {
                 "{} dt={dt}: {q_new} vs {q}",
                 r.kind.name()
             );
+        }
+    }
+}
+
+/// Voellmy and Herschel–Bulkley against closed forms (docs/numerics.md §4.5). Norms, all
+/// relative, f64: Voellmy's slope is μ_C + V²/(ξH) to 1e-15; Herschel–Bulkley with n = 1,
+/// K = μ is the exact Bingham sheet (slope and implicit factor to 1e-12 over depths
+/// 1 mm…10 m and speeds 1e-9…30 m/s); without yield it is the power-law sheet
+/// τ_b = K ((1/n + 2) V/H)ⁿ to 1e-12; with yield its bed stress reproduces the sheet's
+/// mean speed V = H δ^{1/n+1} (δ/(1/n+2) + τy/(1/n+1)) / (K^{1/n} τ_b²) to 1e-12, evaluated
+/// here from the stress independently of the kernel's iteration.
+#[test]
+fn voellmy_and_herschel_bulkley_closed_forms() {
+    let v = Rheology::<f64>::voellmy(2000.0, 0.2, 500.0);
+    assert!(rel(v.friction_slope(0.5, 2.0), 0.2 + 4.0 / 250.0) <= 1e-15);
+    assert!(v.has_yield());
+    let (rho, mu, ty) = (1410.0, 0.0362, 25.34);
+    let sheet = Rheology::<f64>::bingham_sheet(rho, mu, ty, 0.0);
+    let hb1 = Rheology::<f64>::herschel_bulkley(rho, ty, mu, 1.0, 0.0);
+    let mut worst: f64 = 0.0;
+    for &h in &[1e-3, 1e-2, 0.1, 1.0, 10.0] {
+        for k in 0..=20 {
+            let speed = (1e-9 * 10f64.powf(k as f64 * 0.5)).min(30.0);
+            worst = worst.max(rel(
+                hb1.friction_slope(h, speed),
+                sheet.friction_slope(h, speed),
+            ));
+            let (a, b) = (
+                hb1.friction_factor(h, speed * h, 1e-3),
+                sheet.friction_factor(h, speed * h, 1e-3),
+            );
+            if b > 0.0 {
+                worst = worst.max(rel(a, b));
+            } else {
+                assert_eq!(a, 0.0);
+            }
+        }
+    }
+    println!("herschel-bulkley n = 1 vs bingham-sheet: worst {worst:.2e}");
+    assert!(worst <= 1e-12);
+    for n in [0.3, 0.5, 1.0, 1.6] {
+        let m = 1.0 / n;
+        let pl = Rheology::<f64>::herschel_bulkley(1800.0, 0.0, 8.0, n, 0.0);
+        let hb = Rheology::<f64>::herschel_bulkley(1800.0, 60.0, 8.0, n, 0.0);
+        for (h, speed) in [(0.05, 0.01), (0.3, 1.0), (2.0, 8.0)] {
+            let tau = pl.bed_stress(h, speed);
+            let exact = 8.0 * ((m + 2.0) * speed / h).powf(n);
+            assert!(
+                rel(tau, exact) <= 1e-12,
+                "power law n {n}: {tau} vs {exact}"
+            );
+            let tb = hb.bed_stress(h, speed);
+            let d = tb - 60.0;
+            let mean =
+                h * d.powf(m + 1.0) * (d / (m + 2.0) + 60.0 / (m + 1.0)) / (8f64.powf(m) * tb * tb);
+            assert!(rel(mean, speed) <= 1e-12, "hb n {n}: {mean} vs {speed}");
         }
     }
 }

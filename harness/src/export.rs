@@ -95,6 +95,18 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         Precision::F32 | Precision::Fast32 => 4,
     };
     let tags = TagMap::new(scene)?;
+    let kind = scene.fluid.rheology.kind;
+    if code::rheology_code(kind).is_none() {
+        return Err(InputError::key(
+            &scene.file,
+            "fluid.rheology",
+            format!(
+                "rheology = \"{}\" cannot be exported yet: the device image's fluid section \
+                 does not carry its parameters; run the scene with `debrisflow run`",
+                kind.name()
+            ),
+        ));
+    }
     let sz = scene.sizes();
     let dem = scene.dem.as_ref().filter(|_| sz.particle_capacity > 0);
     let forcing = forcing_section(scene, &tags, pb);
@@ -202,7 +214,8 @@ fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
     match fp.rheology {
         Some(r) => {
             f.u8(1);
-            f.u8(code::rheology_code(r.kind));
+            // `image_bytes` has refused the laws without a code.
+            f.u8(code::rheology_code(r.kind).unwrap_or(u8::MAX));
             for (name, v) in [
                 ("density", r.density),
                 ("viscosity", r.viscosity),

@@ -172,6 +172,10 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         gravity: f(r.gravity),
         side_wall_width: f(r.side_wall_width),
         chezy_c: f(r.chezy_c),
+        coulomb_mu: f(r.coulomb_mu),
+        voellmy_xi: f(r.voellmy_xi),
+        hb_consistency: f(r.hb_consistency),
+        hb_exponent: f(r.hb_exponent),
     };
     let wall = BoundaryKind::Wall {
         friction: f(fp.wall_friction),

@@ -565,3 +565,38 @@ fn keys_of_a_kind() {
         "unknown field `hydrograph` for kind = \"wall\", expected one of `kind`, `tag`, `slip`",
     );
 }
+
+/// The Voellmy and Herschel–Bulkley keys (RAMMS μ, ξ; τy, K, n) reach the kernel law, and
+/// a missing one is an error naming it.
+#[test]
+fn voellmy_and_herschel_bulkley_keys() {
+    let base = exp2_text();
+    let cv = "cv = 0.235                # mu = 0.0362 Pa s, tau_y = 25.34 Pa (paper Table 1)\n";
+    assert!(base.contains(cv));
+    let law = |keys: &str| base.replace("rheology = \"bingham\"", keys).replace(cv, "");
+    let v = law("rheology = \"voellmy\"\nmu = 0.2\nxi = 400.0");
+    let s = Scene::from_toml(&fixture("v.toml"), &v).unwrap();
+    let r = &s.fluid.rheology;
+    assert_eq!(r.kind, RheologyKind::Voellmy);
+    assert_eq!((r.coulomb_mu, r.voellmy_xi), (0.2, 400.0));
+    key_err(
+        &law("rheology = \"voellmy\"\nmu = 0.2"),
+        "fluid.xi",
+        "needs `xi`",
+    );
+    let hb = law(
+        "rheology = \"herschel-bulkley\"\nyield_stress = 50.0\nconsistency_k = 20.0\nflow_index_n = 0.4",
+    );
+    let s = Scene::from_toml(&fixture("hb.toml"), &hb).unwrap();
+    let r = &s.fluid.rheology;
+    assert_eq!(r.kind, RheologyKind::HerschelBulkley);
+    assert_eq!(
+        (r.yield_stress, r.hb_consistency, r.hb_exponent),
+        (50.0, 20.0, 0.4)
+    );
+    key_err(
+        &hb.replace("flow_index_n = 0.4", "flow_index_n = 0.0"),
+        "fluid.flow_index_n",
+        "",
+    );
+}

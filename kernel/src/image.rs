@@ -203,16 +203,19 @@ pub mod code {
         })
     }
 
-    /// The code of a rheology.
-    pub fn rheology_code(k: RheologyKind) -> u8 {
-        match k {
+    /// The code of a rheology; `None` for the laws whose parameters the image's fixed
+    /// fluid section does not carry ([`RheologyKind::Voellmy`],
+    /// [`RheologyKind::HerschelBulkley`]).
+    pub fn rheology_code(k: RheologyKind) -> Option<u8> {
+        Some(match k {
             RheologyKind::Manning => RHEOLOGY_MANNING,
             RheologyKind::Newtonian => RHEOLOGY_NEWTONIAN,
             RheologyKind::Bingham => RHEOLOGY_BINGHAM,
             RheologyKind::Cross => RHEOLOGY_CROSS,
             RheologyKind::BinghamSheet => RHEOLOGY_BINGHAM_SHEET,
             RheologyKind::Chezy => RHEOLOGY_CHEZY,
-        }
+            RheologyKind::Voellmy | RheologyKind::HerschelBulkley => return None,
+        })
     }
 
     /// The rheology of a code.
@@ -774,6 +777,10 @@ impl<'a> Image<'a> {
                 gravity: f(v[7]),
                 side_wall_width: f(v[8]),
                 chezy_c: f(v[9]),
+                coulomb_mu: R::ZERO,
+                voellmy_xi: R::ZERO,
+                hb_consistency: R::ZERO,
+                hb_exponent: R::ZERO,
             }),
             _ => return bad("rheology flag must be 0 or 1", at),
         };
@@ -1166,7 +1173,8 @@ mod tests {
             RheologyKind::Chezy,
         ];
         for k in kinds {
-            assert_eq!(code::rheology_kind(code::rheology_code(k)), Some(k));
+            let c = code::rheology_code(k);
+            assert_eq!(c.and_then(code::rheology_kind), Some(k));
         }
         for b in [
             BoundaryKind::Wall { friction: 0.25 },
@@ -1207,12 +1215,14 @@ mod tests {
         }
         let mut seen = [false; 256];
         for k in kinds {
-            let c = code::rheology_code(k) as usize;
+            let c = code::rheology_code(k).map_or(255, usize::from);
             assert!(!seen[c]);
             seen[c] = true;
         }
         assert_eq!(code::momentum_form(3), None);
         assert_eq!(code::rheology_kind(6), None);
+        assert_eq!(code::rheology_code(RheologyKind::Voellmy), None);
+        assert_eq!(code::rheology_code(RheologyKind::HerschelBulkley), None);
         assert_eq!(code::boundary_kind(5, 0.0), None);
         assert_eq!(code::drag_law(4, 0.0, 0.0), None);
         assert_eq!(code::stiffness(2, 0.0), None);

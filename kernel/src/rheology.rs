@@ -20,12 +20,26 @@
 //! | [`RheologyKind::Bingham`] | `τy / (ρ g H) + 3 μ V / (ρ g H²) + n² V² / H^{4/3}` | paper eq 5-6 (O'Brien & Julien 1985) |
 //! | [`RheologyKind::Cross`] | `μ_eff(γ̇) γ̇ / (ρ g H) + n² V² / H^{4/3}`, `γ̇ = 3V/H` | paper eqs 9-11 |
 //! | [`RheologyKind::BinghamSheet`] | `τ_b(H, V) / (ρ g H) + n² V² / H^{4/3}`, `2τ_b³ − (3τy + 6μV/H) τ_b² + τy³ = 0` | exact uniform laminar Bingham sheet (Buckingham-Reiner; docs/numerics.md §3.1) |
+//! | [`RheologyKind::Voellmy`] | `μ_C + V² / (ξ H)` | Voellmy: Coulomb μ plus turbulent ξ (the RAMMS parameters; docs/numerics.md §4.5) |
+//! | [`RheologyKind::HerschelBulkley`] | `τ_b(H, V) / (ρ g H) + n² V² / H^{4/3}`, `V = H δ^{1+1/n} (δ/(1/n+2) + τy/(1/n+1)) / (K^{1/n} τ_b²)`, `δ = τ_b − τy` | exact uniform Herschel–Bulkley sheet (τy, K, n; docs/numerics.md §4.5) |
 //!
 //! The paper's eq 5 is exact only at rest and without yield: for a flowing sheet the
 //! exact bed stress tends to `1.5 τy + 3μV/H`, so eq 5 under-resists by up to `τy/2`
 //! (docs/numerics.md §3.1). [`RheologyKind::BinghamSheet`] uses the exact stress, whose root
 //! `τ_b ≥ τy` gives the speed in closed form, `V = τ_b H (1 − ξ)² (2 + ξ) / (6μ)` with
 //! `ξ = τy/τ_b`; it stops the flow exactly like eq 5 (`τ_b = τy` at rest).
+//! [`RheologyKind::HerschelBulkley`] generalises it to the shear-thinning or -thickening
+//! sheet `τ = τy + K γ̇ⁿ` (n = 1, K = μ is the Bingham sheet) by the same route: the speed
+//! is explicit in the excess bed stress `δ`, which is found by a bracketed Newton
+//! iteration.
+//!
+//! The Voellmy law's Coulomb part `μ_C ρ g H` is a yield stress proportional to the depth:
+//! the friction update treats it exactly like τy (an impulse `Δt μ_C g H` per unit
+//! density that can cancel the momentum but never reverse it), and [`Rheology::has_yield`]
+//! reports it, so the solver's arrest of fully resting elements applies to it as to a
+//! Bingham deposit. The shallow-water equations of the kernel are the small-slope form
+//! (hydrostatic pressure ρ g H, bed source g H ∇z_b), so the Coulomb normal stress is
+//! ρ g H, i.e. `cos θ = 1` within that approximation (docs/numerics.md §4.5).
 //!
 //! with the Cross viscosity (paper eq 11, 11b)
 //! `μ_eff = (μ0 + μ∞ K_B γ̇) / (1 + K_B γ̇)`, `K_B = μ0/τy`, `μ∞ = μ`, `μ0 = 1000 μ`.
@@ -110,6 +124,11 @@ pub enum RheologyKind {
     /// Buckingham-Reiner cubic, docs/numerics.md §3.1) instead of eq 5's approximation,
     /// plus Manning.
     BinghamSheet,
+    /// Voellmy: Coulomb friction μ_C plus the turbulent term `V²/(ξ H)` (RAMMS μ, ξ).
+    Voellmy,
+    /// Herschel–Bulkley `τ = τy + K γ̇ⁿ` with the exact bed stress of a uniform sheet,
+    /// plus Manning.
+    HerschelBulkley,
 }
 
 impl RheologyKind {
@@ -122,6 +141,8 @@ impl RheologyKind {
             RheologyKind::Bingham => "bingham",
             RheologyKind::Cross => "cross",
             RheologyKind::BinghamSheet => "bingham-sheet",
+            RheologyKind::Voellmy => "voellmy",
+            RheologyKind::HerschelBulkley => "herschel-bulkley",
         }
     }
 }
@@ -153,6 +174,17 @@ pub struct Rheology<R> {
     /// (docs/numerics.md §2.7); 0 = no side walls. Newtonian, Bingham and Bingham-sheet
     /// laws only.
     pub side_wall_width: R,
+    /// Coulomb friction coefficient μ_C of [`RheologyKind::Voellmy`] (RAMMS μ),
+    /// dimensionless (0 for every other law).
+    pub coulomb_mu: R,
+    /// Turbulent friction coefficient ξ of [`RheologyKind::Voellmy`] (RAMMS ξ), m/s²
+    /// (0 for every other law).
+    pub voellmy_xi: R,
+    /// Consistency K of [`RheologyKind::HerschelBulkley`], Pa·sⁿ (0 for every other law).
+    pub hb_consistency: R,
+    /// Flow index n of [`RheologyKind::HerschelBulkley`], dimensionless (0 for every other
+    /// law).
+    pub hb_exponent: R,
 }
 
 /// Largest number of Newton iterations of the Cross friction update. The iteration is
@@ -180,7 +212,35 @@ impl<R: Real> Rheology<R> {
             cross_kb: kb,
             gravity: R::from_f64(GRAVITY),
             side_wall_width: R::ZERO,
+            coulomb_mu: R::ZERO,
+            voellmy_xi: R::ZERO,
+            hb_consistency: R::ZERO,
+            hb_exponent: R::ZERO,
         }
+    }
+
+    /// Voellmy friction of Coulomb coefficient `coulomb_mu` (dimensionless) and turbulent
+    /// coefficient `xi`, m/s²: bed stress `μ_C ρ g H + ρ g V²/ξ`.
+    pub fn voellmy(density: R, coulomb_mu: R, xi: R) -> Self {
+        let mut r = Self::base(RheologyKind::Voellmy, density, R::ZERO, R::ZERO, R::ZERO);
+        r.coulomb_mu = coulomb_mu;
+        r.voellmy_xi = xi;
+        r
+    }
+
+    /// Herschel–Bulkley `τ = τy + K γ̇ⁿ` (yield stress τy, Pa; consistency K, Pa·sⁿ; flow
+    /// index n) with the exact sheet bed stress, plus Manning.
+    pub fn herschel_bulkley(density: R, yield_stress: R, k: R, n: R, manning_n: R) -> Self {
+        let mut r = Self::base(
+            RheologyKind::HerschelBulkley,
+            density,
+            R::ZERO,
+            yield_stress,
+            manning_n,
+        );
+        r.hb_consistency = k;
+        r.hb_exponent = n;
+        r
     }
 
     /// Manning friction only; `density` only scales reported stresses.
@@ -254,6 +314,10 @@ impl<R: Real> Rheology<R> {
             (self.cross_kb, "cross_kb"),
             (self.gravity, "gravity"),
             (self.side_wall_width, "side_wall_width"),
+            (self.coulomb_mu, "coulomb_mu"),
+            (self.voellmy_xi, "voellmy_xi"),
+            (self.hb_consistency, "hb_consistency"),
+            (self.hb_exponent, "hb_exponent"),
         ];
         for (i, (v, name)) in fields.iter().enumerate() {
             if !v.is_finite() {
@@ -304,6 +368,26 @@ impl<R: Real> Rheology<R> {
                 expected: "side walls only with the newtonian, bingham or bingham-sheet law",
             });
         }
+        if (self.kind == RheologyKind::Voellmy) != (self.voellmy_xi > R::ZERO) {
+            return Err(Error::BadParameter {
+                what: "voellmy_xi",
+                expected: "a value > 0 m/s^2 for the voellmy law, 0 for every other law",
+            });
+        }
+        if self.kind != RheologyKind::Voellmy && self.coulomb_mu > R::ZERO {
+            return Err(Error::BadParameter {
+                what: "coulomb_mu",
+                expected: "0 except for the voellmy law",
+            });
+        }
+        if self.kind == RheologyKind::HerschelBulkley
+            && !(self.hb_consistency > R::ZERO && self.hb_exponent > R::ZERO)
+        {
+            return Err(Error::BadParameter {
+                what: "hb_consistency",
+                expected: "K > 0 Pa s^n and n > 0 for the herschel-bulkley law",
+            });
+        }
         if self.kind == RheologyKind::Cross && !(self.cross_mu0 > R::ZERO) {
             return Err(Error::BadParameter {
                 what: "cross_mu0",
@@ -315,10 +399,83 @@ impl<R: Real> Rheology<R> {
 
     /// Whether the law has a yield stress that can arrest the flow exactly.
     pub fn has_yield(&self) -> bool {
-        matches!(
-            self.kind,
-            RheologyKind::Bingham | RheologyKind::BinghamSheet
-        ) && self.yield_stress > R::ZERO
+        match self.kind {
+            RheologyKind::Bingham | RheologyKind::BinghamSheet | RheologyKind::HerschelBulkley => {
+                self.yield_stress > R::ZERO
+            }
+            RheologyKind::Voellmy => self.coulomb_mu > R::ZERO,
+            _ => false,
+        }
+    }
+
+    /// Speed of a uniform Herschel–Bulkley sheet of depth `h` under the bed stress
+    /// `τ = τy + δ`, m/s, and its derivative in δ (docs/numerics.md §4.5):
+    /// `V = h (δ/K)^{1/n} δ (δ/(1/n + 2) + τy/(1/n + 1)) / τ²`, `dV/dδ = (h (δ/K)^{1/n} −
+    /// 2V)/τ`. Explicit in δ, so slow flows (τ ≈ τy) keep full precision.
+    #[inline]
+    fn hb_speed(&self, h: R, delta: R) -> (R, R) {
+        let tau = self.yield_stress + delta;
+        if !(tau > R::ZERO) || !(delta > R::ZERO) {
+            return (R::ZERO, R::ZERO);
+        }
+        let m = R::ONE / self.hb_exponent;
+        let p = Self::power(delta / self.hb_consistency, m);
+        let bracket = delta / (m + R::from_f64(2.0)) + self.yield_stress / (m + R::ONE);
+        let v = h * p * delta * bracket / (tau * tau);
+        let dv = (h * p - R::from_f64(2.0) * v) / tau;
+        (v, dv)
+    }
+
+    /// `x^p` for `x ≥ 0`, saturated to 0 and `R::MAX` where the result leaves
+    /// `e^{±80}` (inside the `f32` range, so no backend's power overflows its exponent).
+    #[inline]
+    fn power(x: R, p: R) -> R {
+        if !(x > R::ZERO) {
+            return R::ZERO;
+        }
+        let l = p * x.ln();
+        let lim = R::from_f64(80.0);
+        if !(l < lim) {
+            R::MAX
+        } else if !(l > -lim) {
+            R::ZERO
+        } else {
+            x.powf(p)
+        }
+    }
+
+    /// Exact bed stress of a uniform Herschel–Bulkley sheet of depth `h` moving at
+    /// `speed`, Pa: τy plus the root δ of `V(δ) = speed` ([`Self::hb_speed`]), bracketed by
+    /// `[0, max(τy, K (4 (1/n + 2) V/h)ⁿ)]` (docs/numerics.md §4.5).
+    pub fn hb_stress(&self, h: R, speed: R) -> R {
+        let ty = self.yield_stress;
+        if !(speed > R::ZERO) || !(h > R::ZERO) {
+            return ty;
+        }
+        let (n, k) = (self.hb_exponent, self.hb_consistency);
+        let m = R::ONE / n;
+        let two = R::from_f64(2.0);
+        let fast = k * Self::power((m + two) * speed / h, n);
+        // 4ⁿ, doubled against a crude `powf` (the bound must hold in every backend).
+        let hi = (R::from_f64(2.0) * R::from_f64(4.0).powf(n) * fast).max(ty);
+        if !(hi > R::ZERO) || !hi.is_finite() {
+            return ty;
+        }
+        // First iterate: the larger of the two limits, fast flow (τy ≪ δ, the power-law
+        // sheet) and slow flow (δ ≪ τy, V ≈ H δ^{1/n+1} / ((1/n+1) K^{1/n} τy)); both
+        // over-estimate the speed of a given δ, so both are below the root and the larger
+        // is within a small factor of it. (Newton from far above the root of a power
+        // δ^{1/n+1} gains only a constant factor per step.)
+        let slow = if ty > R::ZERO {
+            k * Self::power((m + R::ONE) * ty * speed / (h * k), R::ONE / (m + R::ONE))
+        } else {
+            R::ZERO
+        };
+        let x0 = fast.max(slow).min(hi);
+        ty + Self::bracketed(R::ZERO, hi, x0, |delta| {
+            let (v, dv) = self.hb_speed(h, delta);
+            (v - speed, dv)
+        })
     }
 
     /// Speed of a uniform laminar Bingham sheet of depth `h` under the bed stress
@@ -416,6 +573,9 @@ impl<R: Real> Rheology<R> {
             }
             // The part of the exact sheet stress above the yield stress.
             RheologyKind::BinghamSheet => self.sheet_stress(h, speed) - self.yield_stress,
+            RheologyKind::HerschelBulkley => self.hb_stress(h, speed) - self.yield_stress,
+            // Voellmy's turbulent term is a slope of its own, its Coulomb term a yield.
+            RheologyKind::Voellmy => R::ZERO,
         }
     }
 
@@ -430,7 +590,9 @@ impl<R: Real> Rheology<R> {
     /// yield part τy/(ρgH), the largest slope the deposit can hold.
     pub fn friction_slope(&self, h: R, speed: R) -> R {
         let rg = self.density * self.gravity;
-        let yield_part = if self.has_yield() {
+        let yield_part = if self.kind == RheologyKind::Voellmy {
+            self.coulomb_mu
+        } else if self.has_yield() {
             self.yield_stress / (rg * h)
         } else {
             R::ZERO
@@ -438,6 +600,9 @@ impl<R: Real> Rheology<R> {
         let mut turbulent = self.manning_n * self.manning_n * speed * speed / Self::h43(h);
         if self.chezy_c > R::ZERO {
             turbulent += speed * speed / (self.chezy_c * self.chezy_c * h);
+        }
+        if self.voellmy_xi > R::ZERO {
+            turbulent += speed * speed / (self.voellmy_xi * h);
         }
         let slope = yield_part + self.viscous_stress(h, speed) / (rg * h) + turbulent;
         if self.side_wall_width > R::ZERO {
@@ -508,7 +673,10 @@ impl<R: Real> Rheology<R> {
             return R::ZERO;
         }
         // Yield stress: the impulse Δt τy/ρ can cancel the momentum but not reverse it.
-        let r = if self.has_yield() {
+        let r = if self.kind == RheologyKind::Voellmy {
+            // The Coulomb stress μ_C ρ g H acts as a yield stress of this depth.
+            s_star - dt * (self.coulomb_mu * self.gravity * h)
+        } else if self.has_yield() {
             let b = self.side_wall_width;
             let ty = if b > R::ZERO {
                 // The side walls' yield stress over the wetted height, 2Hτy/B (§2.7).
@@ -532,15 +700,23 @@ impl<R: Real> Rheology<R> {
             // g H S_f = g s² / (C² H²) for the unit discharge s.
             c2 += self.gravity / (self.chezy_c * self.chezy_c * h * h);
         }
+        if self.voellmy_xi > R::ZERO {
+            // g H S_f = g s² / (ξ H²) for the unit discharge s.
+            c2 += self.gravity / (self.voellmy_xi * h * h);
+        }
         if c_extra > R::ZERO {
             c2 += c_extra;
         }
         let s = match self.kind {
             RheologyKind::Manning
             | RheologyKind::Chezy
+            | RheologyKind::Voellmy
             | RheologyKind::Newtonian
             | RheologyKind::Bingham => {
-                let mut c1 = if matches!(self.kind, RheologyKind::Manning | RheologyKind::Chezy) {
+                let mut c1 = if matches!(
+                    self.kind,
+                    RheologyKind::Manning | RheologyKind::Chezy | RheologyKind::Voellmy
+                ) {
                     R::ZERO
                 } else {
                     R::from_f64(3.0) * self.viscosity / (self.density * h * h)
@@ -556,7 +732,26 @@ impl<R: Real> Rheology<R> {
                 two * r / (b + (b * b + R::from_f64(4.0) * a * r).sqrt())
             }
             RheologyKind::Cross => self.cross_root(h, r, dt, c2),
-            RheologyKind::BinghamSheet => self.sheet_root(h, r, dt, c2, self.side_wall_linear()),
+            RheologyKind::BinghamSheet => {
+                let hi = self.density * r / dt;
+                if !hi.is_finite() {
+                    return R::ZERO;
+                }
+                // Start from the explicit speed bound s = r (no friction), i.e. the excess
+                // stress that carries it, capped by the bracket.
+                let x0 = (self.sheet_stress(h, r / h) - self.yield_stress).min(hi);
+                self.excess_root(h, r, dt, (c2, self.side_wall_linear()), (hi, x0), |d| {
+                    self.sheet_speed(h, d)
+                })
+            }
+            RheologyKind::HerschelBulkley => {
+                let hi = self.density * r / dt;
+                if !hi.is_finite() {
+                    return R::ZERO;
+                }
+                let x0 = (self.hb_stress(h, r / h) - self.yield_stress).min(hi);
+                self.excess_root(h, r, dt, (c2, R::ZERO), (hi, x0), |d| self.hb_speed(h, d))
+            }
         };
         let f = s / s_star;
         if f.is_finite() {
@@ -566,27 +761,30 @@ impl<R: Real> Rheology<R> {
         }
     }
 
-    /// Root of `s + Δt D(s) = r` for the exact Bingham sheet, solved for the excess bed
-    /// stress δ = τ − τy (in which the discharge `s = H V(δ)` is explicit): `g(δ) = s(δ) +
-    /// Δt[δ/ρ + c2 s(δ)²] − r` increases from `−r` at `δ = 0` and is positive at `δ = ρ r/Δt`.
-    fn sheet_root(&self, h: R, r: R, dt: R, c2: R, c1: R) -> R {
+    /// Root of `s + Δt D(s) = r` for a sheet law whose speed `V(δ)` (with dV/dδ, from
+    /// `speed`) is explicit in the excess bed stress δ = τ − τy (the exact Bingham and
+    /// Herschel–Bulkley sheets), solved for δ: `g(δ) = s(δ) + Δt[δ/ρ + c1 s + c2 s(δ)²] − r`
+    /// with `s = H V(δ)` increases from `−r` at `δ = 0` and is positive at `δ = hi = ρ r/Δt`;
+    /// `x0` is the first iterate, `(c2, c1)` the quadratic and linear extra sinks.
+    fn excess_root<S: Fn(R) -> (R, R)>(
+        &self,
+        h: R,
+        r: R,
+        dt: R,
+        (c2, c1): (R, R),
+        (hi, x0): (R, R),
+        speed: S,
+    ) -> R {
         let rho = self.density;
-        let hi = rho * r / dt;
-        if !hi.is_finite() {
-            return R::ZERO;
-        }
-        // Start from the explicit speed bound s = r (no friction), i.e. the excess stress
-        // that carries it, capped by the bracket.
-        let x0 = (self.sheet_stress(h, r / h) - self.yield_stress).min(hi);
         let two = R::from_f64(2.0);
         let delta = Self::bracketed(R::ZERO, hi, x0, |delta| {
-            let (v, dv) = self.sheet_speed(h, delta);
+            let (v, dv) = speed(delta);
             let s = h * v;
             let g = s + dt * (delta / rho + c1 * s + c2 * s * s) - r;
             let dg = h * dv * (R::ONE + dt * c1 + two * dt * c2 * s) + dt / rho;
             (g, dg)
         });
-        let (v, _) = self.sheet_speed(h, delta);
+        let (v, _) = speed(delta);
         (h * v).clamp_to(R::ZERO, r)
     }
 
@@ -655,7 +853,9 @@ impl<R: Real> Rheology<R> {
     /// reproduce. Zero when the layer is below its yield depth. Computed in `f64`.
     pub fn uniform_speed(&self, h: f64, slope: f64) -> f64 {
         let rg = self.density.to_f64() * self.gravity.to_f64();
-        let tau_y = if self.has_yield() {
+        let tau_y = if self.kind == RheologyKind::Voellmy {
+            self.coulomb_mu.to_f64() * rg * h
+        } else if self.has_yield() {
             self.yield_stress.to_f64()
         } else {
             0.0
@@ -705,14 +905,27 @@ impl<R: Real> Rheology<R> {
             cross_kb: self.cross_kb.to_f64(),
             gravity: self.gravity.to_f64(),
             side_wall_width: self.side_wall_width.to_f64(),
+            coulomb_mu: self.coulomb_mu.to_f64(),
+            voellmy_xi: self.voellmy_xi.to_f64(),
+            hb_consistency: self.hb_consistency.to_f64(),
+            hb_exponent: self.hb_exponent.to_f64(),
         }
     }
 
     /// Yield depth on a slope, τy/(ρ g S), m: a uniform Bingham layer thinner than this
     /// never moves (docs/numerics.md §3.1). Infinite for a horizontal bed, zero without yield.
+    /// A Voellmy layer of any depth moves on a slope steeper than μ_C and none on a gentler
+    /// one (0 or infinite).
     pub fn yield_depth(&self, slope: R) -> R {
         if !self.has_yield() {
             return R::ZERO;
+        }
+        if self.kind == RheologyKind::Voellmy {
+            return if slope > self.coulomb_mu {
+                R::ZERO
+            } else {
+                R::MAX
+            };
         }
         if !(slope > R::ZERO) {
             return R::MAX;

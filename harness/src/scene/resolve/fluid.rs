@@ -77,6 +77,8 @@ pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) ->
             }
             Rheology::bingham_sheet(density, viscosity, yield_stress, manning_n)
         }
+        RheologyKind::Voellmy => voellmy(cx, &f.law, density)?,
+        RheologyKind::HerschelBulkley => herschel_bulkley(cx, &f.law, density, manning_n)?,
     };
     rheology.gravity = gravity;
     if let Some(sw) = &c.side_walls {
@@ -107,6 +109,72 @@ pub(super) fn resolve_fluid(cx: &Ctx<'_>, f: &FluidKeys, init: &InitialState) ->
         .map_err(|e| cx.err("fluid", format!("{e}")))?;
     let h_min = dry_threshold(cx, c, init)?;
     numerics(cx, c, rheology, f.law.viscous().and_then(|v| v.cv), h_min)
+}
+
+/// A required key of a law: present, or an error naming the law and the unit.
+fn required(cx: &Ctx<'_>, key: &str, v: Option<f64>, law: &str, unit: &str) -> Result<f64> {
+    v.ok_or_else(|| {
+        cx.err(
+            key,
+            format!("rheology = \"{law}\" needs `{}` ({unit})", &key[6..]),
+        )
+    })
+}
+
+/// The Voellmy law of `mu` (Coulomb, dimensionless) and `xi` (m/s²).
+fn voellmy(cx: &Ctx<'_>, law: &LawKeys, density: f64) -> Result<Rheology<f64>> {
+    let LawKeys::Voellmy(k) = law else {
+        return Err(cx.err("fluid.rheology", "not a voellmy law"));
+    };
+    let mu = required(
+        cx,
+        "fluid.mu",
+        k.mu,
+        "voellmy",
+        "Coulomb friction coefficient",
+    )?;
+    let xi = required(
+        cx,
+        "fluid.xi",
+        k.xi,
+        "voellmy",
+        "turbulent coefficient, m/s^2",
+    )?;
+    Ok(Rheology::voellmy(
+        density,
+        cx.range("fluid.mu", mu, 0.0, 10.0, false, true, "")?,
+        cx.range("fluid.xi", xi, 0.0, 1e6, true, true, "m/s^2")?,
+    ))
+}
+
+/// The Herschel–Bulkley law of `yield_stress` (Pa), `consistency_k` (Pa sⁿ) and
+/// `flow_index_n`.
+fn herschel_bulkley(
+    cx: &Ctx<'_>,
+    law: &LawKeys,
+    density: f64,
+    manning_n: f64,
+) -> Result<Rheology<f64>> {
+    let LawKeys::HerschelBulkley(k) = law else {
+        return Err(cx.err("fluid.rheology", "not a herschel-bulkley law"));
+    };
+    let name = "herschel-bulkley";
+    let ty = required(cx, "fluid.yield_stress", k.yield_stress, name, "Pa")?;
+    let kk = required(cx, "fluid.consistency_k", k.consistency_k, name, "Pa s^n")?;
+    let n = required(
+        cx,
+        "fluid.flow_index_n",
+        k.flow_index_n,
+        name,
+        "dimensionless",
+    )?;
+    Ok(Rheology::herschel_bulkley(
+        density,
+        cx.range("fluid.yield_stress", ty, 0.0, 1e7, false, true, "Pa")?,
+        cx.range("fluid.consistency_k", kk, 0.0, 1e7, true, true, "Pa s^n")?,
+        cx.range("fluid.flow_index_n", n, 0.05, 5.0, false, true, "")?,
+        manning_n,
+    ))
 }
 
 /// Viscosity μ (Pa s) and yield stress τy (Pa) of the law: given, or from `cv`.

@@ -280,6 +280,8 @@ pub enum LawKeys {
     Bingham(ViscousKeys, PlasticKeys),
     Cross(ViscousKeys, PlasticKeys, CrossKeys),
     BinghamSheet(ViscousKeys, PlasticKeys),
+    Voellmy(VoellmyKeys),
+    HerschelBulkley(HerschelBulkleyKeys),
 }
 
 #[derive(Deserialize)]
@@ -293,6 +295,28 @@ enum RheologyName {
     Cross,
     #[serde(rename = "bingham-sheet")]
     BinghamSheet,
+    Voellmy,
+    #[serde(rename = "herschel-bulkley")]
+    HerschelBulkley,
+}
+
+/// The Voellmy law's two parameters, named as in RAMMS: the Coulomb friction coefficient
+/// `mu` (dimensionless) and the turbulent coefficient `xi`, m/s².
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VoellmyKeys {
+    pub mu: Option<f64>,
+    pub xi: Option<f64>,
+}
+
+/// The Herschel–Bulkley law's parameters: yield stress τy (Pa), consistency K (Pa sⁿ) and
+/// flow index n.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HerschelBulkleyKeys {
+    pub yield_stress: Option<f64>,
+    pub consistency_k: Option<f64>,
+    pub flow_index_n: Option<f64>,
 }
 
 /// The viscosity of the viscous laws: given, or from the concentration (paper eq 7).
@@ -360,13 +384,19 @@ impl LawKeys {
             LawKeys::Bingham(..) => RheologyKind::Bingham,
             LawKeys::Cross(..) => RheologyKind::Cross,
             LawKeys::BinghamSheet(..) => RheologyKind::BinghamSheet,
+            LawKeys::Voellmy(_) => RheologyKind::Voellmy,
+            LawKeys::HerschelBulkley(_) => RheologyKind::HerschelBulkley,
         }
     }
 
     /// The viscosity keys (every law but Manning).
     pub fn viscous(&self) -> Option<&ViscousKeys> {
         match self {
-            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) => None,
+            LawKeys::None
+            | LawKeys::Manning
+            | LawKeys::Chezy(_)
+            | LawKeys::Voellmy(_)
+            | LawKeys::HerschelBulkley(_) => None,
             LawKeys::Newtonian(v)
             | LawKeys::Bingham(v, _)
             | LawKeys::Cross(v, ..)
@@ -377,7 +407,12 @@ impl LawKeys {
     /// The yield-stress keys (the plastic laws).
     pub fn plastic(&self) -> Option<&PlasticKeys> {
         match self {
-            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) | LawKeys::Newtonian(_) => None,
+            LawKeys::None
+            | LawKeys::Manning
+            | LawKeys::Chezy(_)
+            | LawKeys::Newtonian(_)
+            | LawKeys::Voellmy(_)
+            | LawKeys::HerschelBulkley(_) => None,
             LawKeys::Bingham(_, p) | LawKeys::Cross(_, p, _) | LawKeys::BinghamSheet(_, p) => {
                 Some(p)
             }
@@ -411,6 +446,8 @@ impl FluidKeys {
             RheologyName::Bingham => LawKeys::Bingham(t.take()?, t.rest()?),
             RheologyName::Cross => LawKeys::Cross(t.take()?, t.take()?, t.rest()?),
             RheologyName::BinghamSheet => LawKeys::BinghamSheet(t.take()?, t.rest()?),
+            RheologyName::Voellmy => LawKeys::Voellmy(t.rest()?),
+            RheologyName::HerschelBulkley => LawKeys::HerschelBulkley(t.rest()?),
         };
         Ok(FluidKeys { common, law })
     }
