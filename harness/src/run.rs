@@ -14,6 +14,7 @@
 use crate::error::InputError;
 use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
+use crate::output::hazard::{BoulderTracker, HazardTracker};
 use crate::output::tables::{self, MaxTracker, ProbeRecorder};
 use crate::output::{asc, png, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
@@ -324,6 +325,8 @@ struct Records {
     ledger: CsvTable,
     probes: ProbeRecorder,
     maxima: MaxTracker,
+    hazard: HazardTracker,
+    boulders: BoulderTracker,
     front: Vec<(f64, f64)>,
     pvd: vtk::PvdSeries,
     snapshot: usize,
@@ -355,6 +358,14 @@ impl Records {
                 scene.output.arrival_depth,
                 scene.output.speed_depth,
             ),
+            hazard: HazardTracker::new(
+                scene.sizes().nodes,
+                (scene.fluid.rheology.density, scene.fluid.rheology.gravity),
+                scene.output.speed_depth.max(scene.output.arrival_depth),
+                scene.output.duration_depth,
+                0.0,
+            ),
+            boulders: BoulderTracker::default(),
             front: Vec::new(),
             pvd: vtk::PvdSeries::new(),
             snapshot: 0,
@@ -726,6 +737,8 @@ impl<R: Real> Observer<R> for Watch<'_> {
         self.host.load(&sim.fluid);
         let h = &self.host;
         self.rec.maxima.update(now.t, &h.h, &h.u, &h.v);
+        self.rec.hazard.update(now.t, &h.h, &h.u, &h.v);
+        track_boulders(&mut self.rec.boulders, sim, &self.ids, now.t);
         self.progress
             .show(now.t, self.wall0.elapsed().as_secs_f64());
         Ok(())
@@ -868,6 +881,12 @@ fn write_tables<R: Real>(
         rec.maxima.table(hm).write(&out.file("max.csv"))?;
     }
     if gate.pass() {
+        rec.hazard.table(hm).write(&out.file("hazard.csv"))?;
+    }
+    if sim.dem.is_some() && gate.pass() {
+        rec.boulders.table().write(&out.file("boulders.csv"))?;
+    }
+    if gate.pass() {
         let ps = particle_snapshots(sim, &w.ids);
         tables::particles_table(&ps).write(&out.file("particles.csv"))?;
     }
@@ -966,6 +985,21 @@ fn record<R: Real>(
     Ok(())
 }
 
+/// Folds every particle's speed and kinetic energy at time `t` (s) into `b`.
+fn track_boulders<R: Real>(b: &mut BoulderTracker, sim: &Coupled<'_, R>, ids: &[u64], t: f64) {
+    let Some(dem) = sim.dem.as_ref() else {
+        return;
+    };
+    for i in 0..dem.len() {
+        let (Some(v), Some(r), Some(m)) = (dem.velocity(i), dem.radius(i), dem.mass(i)) else {
+            continue;
+        };
+        let id = ids.get(i).copied().unwrap_or(i as u64);
+        let vel = [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()];
+        b.update(i, id, 2.0 * r.to_f64(), m.to_f64(), vel, t);
+    }
+}
+
 fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::ParticleSnapshot> {
     let Some(dem) = sim.dem.as_ref() else {
         return Vec::new();
@@ -1001,6 +1035,11 @@ fn write_pictures<R: Real>(
     let hm = &scene.mesh;
     if scene.output.asc && gate.pass() {
         for (name, grid) in rec.maxima.grids(hm, scene.output.raster_cell) {
+            if gate.pass() {
+                asc::write_asc(&out.file(&format!("{name}.asc")), &grid)?;
+            }
+        }
+        for (name, grid) in rec.hazard.grids(hm, scene.output.raster_cell) {
             if gate.pass() {
                 asc::write_asc(&out.file(&format!("{name}.asc")), &grid)?;
             }

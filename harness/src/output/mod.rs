@@ -20,6 +20,7 @@
 
 pub mod asc;
 pub mod csvfmt;
+pub mod hazard;
 pub mod png;
 pub mod tables;
 pub mod vtk;

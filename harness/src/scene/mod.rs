@@ -284,6 +284,8 @@ pub struct OutputSpec {
     /// fronts carry the least accurate velocities of a depth-averaged model (|q|/H with
     /// H → 0), so a hazard map of speeds uses a larger threshold than arrival.
     pub speed_depth: f64,
+    /// Depth above which a node counts as inundated for `duration` in `hazard.csv`, m.
+    pub duration_depth: f64,
 }
 
 /// Sizes that the kernel's storage is allocated from.

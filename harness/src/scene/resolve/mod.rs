@@ -220,6 +220,10 @@ fn resolve_output(
             Some(c) => cx.positive("output.speed_depth", c, "m")?,
             None => 10.0 * arrival_depth,
         },
+        duration_depth: match o.and_then(|o| o.duration_depth) {
+            Some(c) => cx.positive("output.duration_depth", c, "m")?,
+            None => arrival_depth,
+        },
     })
 }
 

@@ -697,4 +697,5 @@ pub struct OutputKeys {
     pub raster_cell: Option<f64>,
     pub arrival_depth: Option<f64>,
     pub speed_depth: Option<f64>,
+    pub duration_depth: Option<f64>,
 }
