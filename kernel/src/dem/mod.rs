@@ -106,6 +106,7 @@ pub mod forces;
 pub mod geometry;
 pub mod grid;
 mod step;
+pub mod structures;
 
 pub use forces::DragLaw;
 pub use grid::{CellGrid, NeighbourList, PairSearch, ParticleView};
@@ -157,6 +158,33 @@ pub trait Terrain<R: Real> {
     /// infinite plane through the 2D points `a → b`, the domain lying on its left (a
     /// counter-clockwise boundary). Fixed order.
     fn for_each_wall<F: FnMut(u32, [R; 2], [R; 2])>(&self, elem: u32, x: R, y: R, reach: R, f: F);
+    /// Calls `f(face, normal, overlap)` for every structure face the sphere at `x` of
+    /// radius `r` touches ([`structures::Structures::for_each_contact`]); none by default.
+    /// [`structures::StructureTerrain`] adds structures to any terrain.
+    fn for_each_structure_contact<F: FnMut(u32, Vector3<R>, R)>(
+        &self,
+        _x: &Vector3<R>,
+        _r: R,
+        _f: F,
+    ) {
+    }
+    /// Books one sub-step's contact force on a structure face
+    /// ([`structures::Structures::book`]); nothing by default.
+    #[allow(clippy::too_many_arguments)]
+    fn book_structure_contact(
+        &self,
+        _particle: usize,
+        _face: u32,
+        _t_dt: (R, R),
+        _force: &Vector3<R>,
+        _normal: &Vector3<R>,
+        _x_r: (&Vector3<R>, R),
+        _v_m: (&Vector3<R>, R),
+    ) {
+    }
+    /// Ends the structure impacts of `particle` on the faces it no longer touches
+    /// ([`structures::Structures::close_ended`]); nothing by default.
+    fn close_structure_contacts<F: Fn(u32) -> bool>(&self, _particle: usize, _touching: F) {}
 }
 
 /// The fluid at a point, as the particles see it.
@@ -425,6 +453,7 @@ pub(crate) const STATE_RESTING: u32 = 3;
 const KIND_PARTICLE: u64 = 0;
 const KIND_BED: u64 = 1;
 const KIND_WALL: u64 = 2;
+const KIND_STRUCTURE: u64 = 3;
 
 /// One entry of a particle's contact history.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]

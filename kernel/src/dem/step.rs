@@ -6,8 +6,8 @@ use super::geometry;
 use super::{add3, set3, v3};
 use super::{
     Contact, DemParams, DemStepReport, Derived, FlowField, Locate, PairSearch, ParticleView,
-    Stiffness, Store, Terrain, KIND_BED, KIND_PARTICLE, KIND_WALL, STATE_DEPOSITED, STATE_EXITED,
-    STATE_MOVING, STATE_RESTING,
+    Stiffness, Store, Terrain, KIND_BED, KIND_PARTICLE, KIND_STRUCTURE, KIND_WALL, STATE_DEPOSITED,
+    STATE_EXITED, STATE_MOVING, STATE_RESTING,
 };
 use crate::error::{Error, Result};
 use crate::real::Real;
@@ -166,7 +166,8 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
             remaining / R::from_f64(nsteps as f64)
         };
         // 2. Contacts (eqs 16-21).
-        let (ncontacts, ovl) = contact_forces(params, derived, s, terrain, search, dt)?;
+        let (ncontacts, ovl) =
+            contact_forces(params, derived, s, terrain, search, (t + elapsed, dt))?;
         rep.contacts = rep.contacts.max(ncontacts);
         rep.max_overlap_ratio = rep.max_overlap_ratio.max(ovl);
         // 3. Integration and location.
@@ -295,7 +296,7 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     s: &mut Store<'_, R, C>,
     terrain: &T,
     search: &S,
-    dt: R,
+    (t, dt): (R, R),
 ) -> Result<(u32, R)> {
     let mut count: u32 = 0;
     let mut max_ovl = R::ZERO;
@@ -314,6 +315,9 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
             let partner = contact_partner(params, s, i, c);
             let f = contact_force(params, derived, c, &partner, &mut h.xi, dt);
             add3(s.force, i, &f);
+            if c.key >> 32 == KIND_STRUCTURE {
+                book_structure(terrain, s, i, c, &f, (t, dt));
+            }
             if let Some(j) = c.other {
                 add3(s.force, j, &(-f));
                 s.rest[j] |= FLAG_TOUCHED;
@@ -324,6 +328,10 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
         if !cands.is_empty() {
             s.rest[i] |= FLAG_TOUCHED;
         }
+        terrain.close_structure_contacts(i, |face| {
+            let key = (KIND_STRUCTURE << 32) | face as u64;
+            cands.iter().any(|c| c.key == key)
+        });
         // Copy only the live entries (assigning the whole list would copy its capacity).
         let list = &mut s.contacts[i];
         list.clear();
@@ -331,6 +339,21 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
         let _ = list.extend_from_slice(&hist);
     }
     Ok((count, max_ovl))
+}
+
+/// Books the force `f` of structure contact `c` on particle `i` over `[t, t + dt]`.
+fn book_structure<R: Real, const C: usize, T: Terrain<R>>(
+    terrain: &T,
+    s: &Store<'_, R, C>,
+    i: usize,
+    c: &Cand<R>,
+    f: &Vector3<R>,
+    t_dt: (R, R),
+) {
+    let face = (c.key & 0xffff_ffff) as u32;
+    let (x, v) = (v3(s.pos, i), v3(s.vel, i));
+    let xr = (&x, s.radius[i]);
+    terrain.book_structure_contact(i, face, t_dt, f, &c.normal, xr, (&v, s.mass[i]));
 }
 
 /// The contacts of awake particle `i` into `cands` (empty on entry): the bed triangles it
@@ -386,6 +409,15 @@ fn find_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
                 other: None,
             });
         }
+    });
+    // Structures (vertical faces, `structures`).
+    terrain.for_each_structure_contact(&x, r, |id, normal, overlap| {
+        push(Cand {
+            key: (KIND_STRUCTURE << 32) | id as u64,
+            normal,
+            overlap,
+            other: None,
+        });
     });
     // Particles j > i, in index order. A resting `j` cannot overlap: `wake_by_contact`
     // woke it.
