@@ -87,6 +87,7 @@ fn basin(
         fluid,
         dem: Some(dem),
         mode,
+        structures: None,
     };
     let p0 = {
         let p = particle_momentum(&c);

@@ -670,6 +670,7 @@ fn coupled_box<T>(
         fluid,
         dem: Some(dem),
         mode: CouplingMode::TwoWay,
+        structures: None,
     };
     let v0 = sim.fluid.volume();
     let fo = Forcing::default();

@@ -16,10 +16,11 @@ use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
 use crate::output::hazard::{BoulderTracker, HazardTracker};
 use crate::output::tables::{self, MaxTracker, ProbeRecorder};
-use crate::output::{asc, png, vtk, OutputDir};
+use crate::output::{asc, png, structures, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
 use debrisflow_kernel::coupling::CouplingMode;
+use debrisflow_kernel::dem::structures::{Face, Impact, Structures};
 use debrisflow_kernel::dem::{
     ContactList, Dem, DemLayout, DemParams, DemStepReport, DragLaw, NewParticle, ParticleState,
     Stiffness, DEFAULT_CONTACTS,
@@ -327,6 +328,10 @@ struct Records {
     maxima: MaxTracker,
     hazard: HazardTracker,
     boulders: BoulderTracker,
+    /// Finished (and, at the end, unfinished) boulder impacts on structures.
+    impacts: Vec<structures::ImpactRow>,
+    /// The fluid's force on each structure at the output times.
+    structure_forces: CsvTable,
     front: Vec<(f64, f64)>,
     pvd: vtk::PvdSeries,
     snapshot: usize,
@@ -366,6 +371,8 @@ impl Records {
                 0.0,
             ),
             boulders: BoulderTracker::default(),
+            impacts: Vec::new(),
+            structure_forces: structures::forces_table(&scene.structures),
             front: Vec::new(),
             pvd: vtk::PvdSeries::new(),
             snapshot: 0,
@@ -403,7 +410,25 @@ fn run_in<R: Real>(
         .dem
         .as_ref()
         .map_or(CouplingMode::TwoWay, |d| d.coupling);
-    let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
+    let faces = structure_faces::<R>(scene);
+    let cap = 8 * sizes.particle_capacity.max(1);
+    let (mut open, mut done) = (
+        vec![Impact::<R>::default(); cap],
+        vec![Impact::<R>::default(); cap],
+    );
+    let st = match (&dem, faces.is_empty()) {
+        (Some(_), false) => Some(
+            Structures::new(&faces, &mut open, &mut done)
+                .map_err(|e| InputError::key(&scene.file, "structures", format!("{e}")))?,
+        ),
+        _ => None,
+    };
+    let mut sim: Coupled<'_, R> = Coupled {
+        fluid,
+        dem,
+        mode,
+        structures: st.as_ref(),
+    };
     let mut releases = SceneReleases::<R>::new(scene, sim.dem.is_some())?;
     let t_end = opt.until.unwrap_or(scene.run.end_time);
     let schedule = Schedule {
@@ -739,6 +764,10 @@ impl<R: Real> Observer<R> for Watch<'_> {
         self.rec.maxima.update(now.t, &h.h, &h.u, &h.v);
         self.rec.hazard.update(now.t, &h.h, &h.u, &h.v);
         track_boulders(&mut self.rec.boulders, sim, &self.ids, now.t);
+        if let Some(st) = sim.structures {
+            let (scene, ids, rows) = (self.scene, &self.ids, &mut self.rec.impacts);
+            st.drain(|i| rows.push(impact_row(scene, ids, i, true)));
+        }
         self.progress
             .show(now.t, self.wall0.elapsed().as_secs_f64());
         Ok(())
@@ -886,6 +915,21 @@ fn write_tables<R: Real>(
     if sim.dem.is_some() && gate.pass() {
         rec.boulders.table().write(&out.file("boulders.csv"))?;
     }
+    if !scene.structures.is_empty() && gate.pass() {
+        let mut rows = rec.impacts.clone();
+        if let Some(st) = sim.structures {
+            st.for_each_open(|i| rows.push(impact_row(scene, &w.ids, i, false)));
+            if st.lost() > 0 {
+                eprintln!(
+                    "structures: {} impacts found the impact log full and are not in structure_impacts.csv",
+                    st.lost()
+                );
+            }
+        }
+        structures::impacts_table(&rows).write(&out.file("structure_impacts.csv"))?;
+        rec.structure_forces
+            .write(&out.file("structure_forces.csv"))?;
+    }
     if gate.pass() {
         let ps = particle_snapshots(sim, &w.ids);
         tables::particles_table(&ps).write(&out.file("particles.csv"))?;
@@ -969,6 +1013,15 @@ fn record<R: Real>(
     host.load(fl);
     rec.probes
         .record(t, &scene.mesh, &scene.probes, &host.h, &host.u, &host.v);
+    if !scene.structures.is_empty() {
+        let (rho, g) = (scene.fluid.rheology.density, scene.fluid.rheology.gravity);
+        let mut row = vec![Cell::F64(t)];
+        for s in &scene.structures {
+            let f = structures::fluid_force(s, &host.h, &host.u, &host.v, rho, g);
+            row.extend([Cell::F64(f[0]), Cell::F64(f[1])]);
+        }
+        rec.structure_forces.push(row);
+    }
     let front = tables::front_position(&scene.mesh, &host.h, scene.output.arrival_depth);
     rec.front.push((t, front.unwrap_or(f64::NAN)));
     if scene.output.vtk {
@@ -983,6 +1036,55 @@ fn record<R: Real>(
         rec.snapshot += 1;
     }
     Ok(())
+}
+
+/// The kernel faces of the scene's structures, each tagged with its structure's index.
+fn structure_faces<R: Real>(scene: &Scene) -> Vec<Face<R>> {
+    let f = R::from_f64;
+    let mut out = Vec::new();
+    for (k, s) in scene.structures.iter().enumerate() {
+        for fc in &s.faces {
+            out.push(Face {
+                structure: k as u32,
+                a: [f(fc.a[0]), f(fc.a[1])],
+                b: [f(fc.b[0]), f(fc.b[1])],
+                z_bottom: f(fc.z_bottom),
+                z_top: f(fc.z_top),
+            });
+        }
+    }
+    out
+}
+
+/// A logged impact in f64, named by its structure and particle scene id.
+fn impact_row<R: Real>(
+    scene: &Scene,
+    ids: &[u64],
+    i: &Impact<R>,
+    ended: bool,
+) -> structures::ImpactRow {
+    let d = |v: R| v.to_f64();
+    let p = i.particle as usize;
+    structures::ImpactRow {
+        structure: scene
+            .structures
+            .get(i.structure as usize)
+            .map_or_else(String::new, |s| s.name.clone()),
+        particle: ids.get(p).copied().unwrap_or(p as u64),
+        impact: Impact {
+            structure: i.structure,
+            face: i.face,
+            particle: i.particle,
+            t_start: d(i.t_start),
+            t_end: d(i.t_end),
+            point: i.point.map(d),
+            peak_normal_force: d(i.peak_normal_force),
+            impulse: i.impulse.map(d),
+            kinetic_energy: d(i.kinetic_energy),
+            normal_energy: d(i.normal_energy),
+        },
+        ended,
+    }
 }
 
 /// Folds every particle's speed and kinetic energy at time `t` (s) into `b`.

@@ -112,3 +112,92 @@ fn pressures_are_rho_u2_and_half_rho_g_h() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Runs `text` (a scene) in a fresh directory named `tag`; returns the directory.
+fn run_text(tag: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("df-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_debrisflow"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    dir.join("out")
+}
+
+/// A wall structure along the closed left edge of the dam-break strip: at t = 0 the
+/// column of depth h = 0.1 m at rest presses on it with F_x = −½ρg h² L (L = 0.2 m), to
+/// 1e-12 relative; a building in the middle of a mesh without a hole is refused with a
+/// message naming the segment and the remedy.
+#[test]
+fn structure_fluid_force_and_hole_check() {
+    let base =
+        std::fs::read_to_string(root().join("fixtures/regression/dam_break_fluid.toml")).unwrap();
+    let wall = "\n[[structures]]\nname = \"quay\"\nkind = \"wall\"\npoints = [[0.0, 0.2], [0.0, 0.0]]\nheight_m = 1.0\n";
+    let out = run_text("quay", &format!("{base}{wall}"));
+    let (head, rows) = table(&out.join("structure_forces.csv"));
+    assert_eq!(head, ["t_s", "quay_fx_n", "quay_fy_n"]);
+    assert_eq!(rows[0][0], 0.0);
+    let exact = -0.5 * 1410.0 * 9.81 * 0.1 * 0.1 * 0.2;
+    println!(
+        "quay at t = 0: F = ({}, {}) N, exact ({exact}, 0)",
+        rows[0][1], rows[0][2]
+    );
+    assert!(rel(rows[0][1], exact) <= 1e-12 && rows[0][2].abs() <= 1e-12 * exact.abs());
+    let house = "\n[[structures]]\nname = \"house\"\nkind = \"building\"\npoints = [[1.0, 0.05], [1.2, 0.05], [1.2, 0.15], [1.0, 0.15]]\nheight_m = 3.0\n";
+    let dir = std::env::temp_dir().join(format!("df-house-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("s.toml"), format!("{base}{house}")).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_debrisflow"))
+        .arg("run")
+        .arg(dir.join("s.toml"))
+        .arg("--out")
+        .arg(dir.join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("structures[0].points")
+            && err.contains("not on the mesh boundary")
+            && err.contains("hole"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Boulders sliding down the dry plane of `particles_dry` hit a barrier (boulders only)
+/// across the slope: `structure_impacts.csv` logs impacts on it, each ended, with a
+/// positive peak normal force and an impulse pointing back up the slope (−x).
+#[test]
+fn barrier_logs_boulder_impacts() {
+    let base =
+        std::fs::read_to_string(root().join("fixtures/regression/particles_dry.toml")).unwrap();
+    let barrier = "\n[[structures]]\nname = \"net\"\nkind = \"barrier\"\npoints = [[0.9, 0.0], [0.9, 0.5]]\nheight_m = 0.3\nacts_on_fluid = false\n";
+    let text = format!("{base}{barrier}").replace("end_time = 0.4", "end_time = 1.0");
+    let out = run_text("net", &text);
+    let t = std::fs::read_to_string(out.join("structure_impacts.csv")).unwrap();
+    let (head, _) = table(&out.join("structure_impacts.csv"));
+    let rows: Vec<Vec<&str>> = t.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    println!("{t}");
+    assert!(!rows.is_empty(), "no impact logged");
+    let (cf, cj, ce) = (
+        col(&head, "peak_normal_force_n"),
+        col(&head, "impulse_x_ns"),
+        col(&head, "ended"),
+    );
+    for r in &rows {
+        assert_eq!(r[0], "net");
+        assert!(r[cf].parse::<f64>().unwrap() > 0.0);
+        assert!(r[cj].parse::<f64>().unwrap() < 0.0);
+        assert!(r[ce] == "1" || r[ce] == "0");
+    }
+}

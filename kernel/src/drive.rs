@@ -464,6 +464,7 @@ mod tests {
             fluid,
             dem: Some(dem),
             mode,
+            structures: None,
         };
         let out = run(&mut sim, schedule, &Forcing::default(), releases, observer);
         (out, state_digest(&sim))

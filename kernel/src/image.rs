@@ -973,6 +973,7 @@ pub fn run<R: Real>(
         fluid,
         dem,
         mode: h.coupling(),
+        structures: None,
     };
     let schedule = Schedule {
         end_time: h.end_time,

@@ -13,6 +13,7 @@
 //! storage, no neighbour search, no sampling, not even a branch inside the fluid loops.
 
 use crate::coupling::{self, CouplingMode, FluidFlow, MeshTerrain};
+use crate::dem::structures::{StructureTerrain, Structures};
 use crate::dem::{Dem, DemStepReport, DEFAULT_CONTACTS};
 use crate::error::Result;
 use crate::fluid::{Fluid, ForcingSource, Ledger};
@@ -35,6 +36,8 @@ pub struct Coupled<'a, R: Real, const C: usize = DEFAULT_CONTACTS> {
     pub dem: Option<Dem<'a, R, C>>,
     /// Whether the fluid feels the drag reaction.
     pub mode: CouplingMode,
+    /// Structures the boulders hit (`dem::structures`), logging their impacts.
+    pub structures: Option<&'a Structures<'a, R>>,
 }
 
 impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
@@ -44,6 +47,7 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
             fluid,
             dem: None,
             mode: CouplingMode::OneWay,
+            structures: None,
         }
     }
 
@@ -81,7 +85,16 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
         }
         let terrain = MeshTerrain::new(self.fluid.mesh(), &self.fluid.params().boundary);
         let flow = FluidFlow::new(&self.fluid);
-        dem.advance(&terrain, &flow, t, dt).map(Some)
+        match self.structures {
+            Some(structures) => {
+                let with = StructureTerrain {
+                    terrain: &terrain,
+                    structures,
+                };
+                dem.advance(&with, &flow, t, dt).map(Some)
+            }
+            None => dem.advance(&terrain, &flow, t, dt).map(Some),
+        }
     }
 
     /// Step 3 alone: the drag impulses of the last [`Coupled::advance_dem`] returned to

@@ -22,6 +22,7 @@ pub mod asc;
 pub mod csvfmt;
 pub mod hazard;
 pub mod png;
+pub mod structures;
 pub mod tables;
 pub mod vtk;
 

@@ -332,6 +332,51 @@ pub struct Scene {
     pub run: RunSpec,
     /// Output settings.
     pub output: OutputSpec,
+    /// Structures (walls, buildings, barriers), in scene order.
+    pub structures: Vec<StructureSpec>,
+}
+
+/// One structure of `[[structures]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StructureSpec {
+    /// Name (unique).
+    pub name: String,
+    /// `wall`, `building` or `barrier`.
+    pub kind: String,
+    /// Height above the ground, m.
+    pub height_m: f64,
+    /// Its vertical faces, one per segment of its outline.
+    pub faces: Vec<StructureFace>,
+    /// The mesh boundary edges along it (empty with `acts_on_fluid = false`).
+    pub fluid_edges: Vec<FluidEdge>,
+}
+
+/// A vertical face over the segment a → b, m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StructureFace {
+    /// Start (x, y).
+    pub a: [f64; 2],
+    /// End (x, y).
+    pub b: [f64; 2],
+    /// Elevation of its foot: the lower ground of its two ends.
+    pub z_bottom: f64,
+    /// Elevation of its top: the higher ground of its ends plus the height.
+    pub z_top: f64,
+}
+
+/// A mesh boundary edge on a structure's outline.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidEdge {
+    /// First node.
+    pub a: u32,
+    /// Second node.
+    pub b: u32,
+    /// Length, m.
+    pub length: f64,
+    /// Unit normal from the fluid into the structure.
+    pub normal: [f64; 2],
+    /// The edge's boundary tag, if it has one.
+    pub tag: Option<u32>,
 }
 
 /// The embedded default scene: the paper's Experiment 2 (`fixtures/io/exp2.toml`),

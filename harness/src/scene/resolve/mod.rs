@@ -11,6 +11,7 @@ mod fluid;
 mod initial;
 mod mesh;
 mod particles;
+mod structures;
 
 pub use initial::point_in_polygon;
 
@@ -109,6 +110,7 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
     let probes = resolve_probes(&cx, &raw.probe, &locator)?;
     let run = resolve_run(&cx, &raw.run)?;
     let output = resolve_output(&cx, raw.output.as_ref(), &mesh, &fluid, &initial)?;
+    let structures = structures::resolve_structures(&cx, &raw.structures, &mesh, &boundaries)?;
     let name = raw.name.clone().unwrap_or_else(|| {
         path.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -128,6 +130,7 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
         probes,
         run,
         output,
+        structures,
     })
 }
 

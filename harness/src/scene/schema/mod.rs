@@ -39,6 +39,7 @@ pub struct SceneKeys {
     pub probe: Vec<ProbeKeys>,
     pub run: RunKeys,
     pub output: Option<OutputKeys>,
+    pub structures: Vec<StructureKeys>,
 }
 
 /// Reads the schema of the scene `text`; `path` names it in errors.
@@ -76,6 +77,7 @@ pub fn read(path: &Path, text: &str) -> Result<SceneKeys> {
         probe: f.probe,
         run: f.run,
         output: f.output,
+        structures: f.structures,
     })
 }
 
@@ -97,6 +99,40 @@ struct FileKeys {
     probe: Vec<ProbeKeys>,
     run: RunKeys,
     output: Option<OutputKeys>,
+    #[serde(default)]
+    structures: Vec<StructureKeys>,
+}
+
+/// `[[structures]]`: a wall or barrier (a polyline) or a building (a polygon, closed
+/// implicitly) of `height_m` above the ground.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StructureKeys {
+    pub name: String,
+    pub kind: StructureKind,
+    pub points: Vec<[f64; 2]>,
+    pub height_m: f64,
+    pub acts_on_fluid: Option<bool>,
+}
+
+/// What a structure is.
+#[derive(Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum StructureKind {
+    Wall,
+    Building,
+    Barrier,
+}
+
+impl StructureKind {
+    /// The scene name.
+    pub fn name(self) -> &'static str {
+        match self {
+            StructureKind::Wall => "wall",
+            StructureKind::Building => "building",
+            StructureKind::Barrier => "barrier",
+        }
+    }
 }
 
 /// A kind without keys of its own.
