@@ -107,6 +107,14 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
             ),
         ));
     }
+    if !scene.structures.is_empty() {
+        return Err(InputError::key(
+            &scene.file,
+            "structures",
+            "a scene with [[structures]] cannot be exported yet: the device image does not \
+             carry structures; run the scene with `debrisflow run`",
+        ));
+    }
     let sz = scene.sizes();
     let dem = scene.dem.as_ref().filter(|_| sz.particle_capacity > 0);
     let forcing = forcing_section(scene, &tags, pb);

@@ -161,7 +161,7 @@ fn on_segment(
         let (px, py) = (mesh.x[i as usize] - a[0], mesh.y[i as usize] - a[1]);
         let s = (px * ex + py * ey) / len2;
         let dist = (px * ey - py * ex).abs() / len2.sqrt();
-        dist <= tol && s >= -ON_TOL && s <= 1.0 + ON_TOL
+        dist <= tol && (-ON_TOL..=1.0 + ON_TOL).contains(&s)
     };
     let mut out = Vec::new();
     for &(p, q, c, tag) in edges {
