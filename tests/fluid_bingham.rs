@@ -8,6 +8,7 @@
 //! | `slump_arrests_on_flat_bed` | L1 of H vs √(2k(x_f − x)); max |u| at the end | ≤ 0.7 % (nx=100), ≤ 0.4 % (nx=200); ≤ 1e-3 m/s |
 //! | `layer_below_yield_depth_never_moves` | max |u|, max |ΔH|, 1000 steps | exactly 0 |
 //! | `layer_above_yield_depth_moves` | max |u| | > 1e-3 m/s |
+//! | `voellmy_layer_below_coulomb_slope_never_moves` | max |u|, max |ΔH|, 1000 steps (μ_C = 0.06 > S); max |u| with μ_C = 0.04 | exactly 0; > 1e-3 m/s |
 //! | `steady_uniform_flow_matches_law` | |V − uniform_speed| / uniform_speed | ≤ 1e-6 |
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
@@ -145,13 +146,18 @@ fn slump_arrests_on_flat_bed() {
 }
 
 fn slope_run(h_layer: f64, steps: usize) -> (f64, f64) {
+    slope_run_with(Rheology::bingham(RHO, 0.0362, 25.34, 0.0), h_layer, steps)
+}
+
+/// The uniform layer of depth `h_layer` on the 5 % slope in a closed box under `rheo`,
+/// `steps` steps: the largest speed seen and the largest depth change.
+fn slope_run_with(rheo: Rheology<f64>, h_layer: f64, steps: usize) -> (f64, f64) {
     let s = 0.05;
-    let tau = 25.34;
     let g = rect([0.0, 2.0, 0.0, 1.0], 40, 20, Diagonal::Alternating, [0; 4]);
     let zb: Vec<f64> = (0..g.nodes()).map(|i| s * (2.0 - g.x[i])).collect();
     let params = FluidParams {
         h_min: 1e-4,
-        rheology: Some(Rheology::bingham(RHO, 0.0362, tau, 0.0)),
+        rheology: Some(rheo),
         ..FluidParams::default()
     };
     with_fluid(&g, &zb, params, |fl| {
@@ -194,6 +200,20 @@ fn layer_above_yield_depth_moves() {
     let h0 = Rheology::bingham(RHO, 0.0362, 25.34, 0.0).yield_depth(0.05);
     let (umax, _) = slope_run(1.1 * h0, 200);
     println!("layer 1.1 h0: max|u| {umax:.3e}");
+    assert!(umax > 1e-3);
+}
+
+/// Voellmy's Coulomb part arrests like a yield stress (docs/numerics.md §4.5): a 5 cm
+/// layer on the 5 % slope with μ_C = 0.06 never moves in 1000 steps (max|u| = 0 and
+/// max|ΔH| = 0 exactly), with μ_C = 0.04 it moves.
+#[test]
+fn voellmy_layer_below_coulomb_slope_never_moves() {
+    let (umax, dh) = slope_run_with(Rheology::voellmy(RHO, 0.06, 400.0), 0.05, 1000);
+    println!("voellmy mu 0.06 on S 0.05: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+    assert_eq!(umax, 0.0);
+    assert_eq!(dh, 0.0);
+    let (umax, _) = slope_run_with(Rheology::voellmy(RHO, 0.04, 400.0), 0.05, 200);
+    println!("voellmy mu 0.04 on S 0.05: max|u| {umax:.3e}");
     assert!(umax > 1e-3);
 }
 
