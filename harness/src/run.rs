@@ -14,12 +14,14 @@
 use crate::error::InputError;
 use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
+use crate::output::hazard::{BoulderTracker, HazardTracker};
 use crate::output::picture::{ColourScale, Picture, Ramp};
 use crate::output::tables::{self, MaxTracker, ProbeRecorder};
-use crate::output::{chart, map, vtk, OutputDir};
+use crate::output::{chart, map, structures, vtk, OutputDir};
 use crate::scene::{self, BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
 use debrisflow_kernel::coupling::CouplingMode;
+use debrisflow_kernel::dem::structures::{Face, Impact, Structures};
 use debrisflow_kernel::dem::{
     ContactList, Dem, DemLayout, DemParams, DemStepReport, DragLaw, NewParticle, ParticleState,
     Stiffness, DEFAULT_CONTACTS,
@@ -173,6 +175,10 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         gravity: f(r.gravity),
         side_wall_width: f(r.side_wall_width),
         chezy_c: f(r.chezy_c),
+        coulomb_mu: f(r.coulomb_mu),
+        voellmy_xi: f(r.voellmy_xi),
+        hb_consistency: f(r.hb_consistency),
+        hb_exponent: f(r.hb_exponent),
     };
     let wall = BoundaryKind::Wall {
         friction: f(fp.wall_friction),
@@ -330,6 +336,12 @@ struct Records {
     ledger: CsvTable,
     probes: ProbeRecorder,
     maxima: MaxTracker,
+    hazard: HazardTracker,
+    boulders: BoulderTracker,
+    /// Finished (and, at the end, unfinished) boulder impacts on structures.
+    impacts: Vec<structures::ImpactRow>,
+    /// The fluid's force on each structure at the output times.
+    structure_forces: CsvTable,
     front: Vec<(f64, f64)>,
     pvd: vtk::PvdSeries,
     snapshot: usize,
@@ -361,6 +373,16 @@ impl Records {
                 scene.output.arrival_depth,
                 scene.output.speed_depth,
             ),
+            hazard: HazardTracker::new(
+                scene.sizes().nodes,
+                (scene.fluid.rheology.density, scene.fluid.rheology.gravity),
+                scene.output.speed_depth.max(scene.output.arrival_depth),
+                scene.output.duration_depth,
+                0.0,
+            ),
+            boulders: BoulderTracker::default(),
+            impacts: Vec::new(),
+            structure_forces: structures::forces_table(&scene.structures),
             front: Vec::new(),
             pvd: vtk::PvdSeries::new(),
             snapshot: 0,
@@ -398,7 +420,25 @@ fn run_in<R: Real>(
         .dem
         .as_ref()
         .map_or(CouplingMode::TwoWay, |d| d.coupling);
-    let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
+    let faces = structure_faces::<R>(scene);
+    let cap = 8 * sizes.particle_capacity.max(1);
+    let (mut open, mut done) = (
+        vec![Impact::<R>::default(); cap],
+        vec![Impact::<R>::default(); cap],
+    );
+    let st = match (&dem, faces.is_empty()) {
+        (Some(_), false) => Some(
+            Structures::new(&faces, &mut open, &mut done)
+                .map_err(|e| InputError::key(&scene.file, "structures", format!("{e}")))?,
+        ),
+        _ => None,
+    };
+    let mut sim: Coupled<'_, R> = Coupled {
+        fluid,
+        dem,
+        mode,
+        structures: st.as_ref(),
+    };
     let mut releases = SceneReleases::<R>::new(scene, sim.dem.is_some())?;
     let t_end = opt.until.unwrap_or(scene.run.end_time);
     let schedule = Schedule {
@@ -732,6 +772,12 @@ impl<R: Real> Observer<R> for Watch<'_> {
         self.host.load(&sim.fluid);
         let h = &self.host;
         self.rec.maxima.update(now.t, &h.h, &h.u, &h.v);
+        self.rec.hazard.update(now.t, &h.h, &h.u, &h.v);
+        track_boulders(&mut self.rec.boulders, sim, &self.ids, now.t);
+        if let Some(st) = sim.structures {
+            let (scene, ids, rows) = (self.scene, &self.ids, &mut self.rec.impacts);
+            st.drain(|i| rows.push(impact_row(scene, ids, i, true)));
+        }
         self.progress
             .show(now.t, self.wall0.elapsed().as_secs_f64());
         Ok(())
@@ -874,6 +920,27 @@ fn write_tables<R: Real>(
         rec.maxima.table(hm).write(&out.file("max.csv"))?;
     }
     if gate.pass() {
+        rec.hazard.table(hm).write(&out.file("hazard.csv"))?;
+    }
+    if sim.dem.is_some() && gate.pass() {
+        rec.boulders.table().write(&out.file("boulders.csv"))?;
+    }
+    if !scene.structures.is_empty() && gate.pass() {
+        let mut rows = rec.impacts.clone();
+        if let Some(st) = sim.structures {
+            st.for_each_open(|i| rows.push(impact_row(scene, &w.ids, i, false)));
+            if st.lost() > 0 {
+                eprintln!(
+                    "structures: {} impacts found the impact log full and are not in structure_impacts.csv",
+                    st.lost()
+                );
+            }
+        }
+        structures::impacts_table(&rows).write(&out.file("structure_impacts.csv"))?;
+        rec.structure_forces
+            .write(&out.file("structure_forces.csv"))?;
+    }
+    if gate.pass() {
         let ps = particle_snapshots(sim, &w.ids);
         tables::particles_table(&ps).write(&out.file("particles.csv"))?;
     }
@@ -956,6 +1023,15 @@ fn record<R: Real>(
     host.load(fl);
     rec.probes
         .record(t, &scene.mesh, &scene.probes, &host.h, &host.u, &host.v);
+    if !scene.structures.is_empty() {
+        let (rho, g) = (scene.fluid.rheology.density, scene.fluid.rheology.gravity);
+        let mut row = vec![Cell::F64(t)];
+        for s in &scene.structures {
+            let f = structures::fluid_force(s, &host.h, &host.u, &host.v, rho, g);
+            row.extend([Cell::F64(f[0]), Cell::F64(f[1])]);
+        }
+        rec.structure_forces.push(row);
+    }
     let front = tables::front_position(&scene.mesh, &host.h, scene.output.arrival_depth);
     rec.front.push((t, front.unwrap_or(f64::NAN)));
     if scene.output.vtk {
@@ -970,6 +1046,70 @@ fn record<R: Real>(
         rec.snapshot += 1;
     }
     Ok(())
+}
+
+/// The kernel faces of the scene's structures, each tagged with its structure's index.
+fn structure_faces<R: Real>(scene: &Scene) -> Vec<Face<R>> {
+    let f = R::from_f64;
+    let mut out = Vec::new();
+    for (k, s) in scene.structures.iter().enumerate() {
+        for fc in &s.faces {
+            out.push(Face {
+                structure: k as u32,
+                a: [f(fc.a[0]), f(fc.a[1])],
+                b: [f(fc.b[0]), f(fc.b[1])],
+                z_bottom: f(fc.z_bottom),
+                z_top: f(fc.z_top),
+            });
+        }
+    }
+    out
+}
+
+/// A logged impact in f64, named by its structure and particle scene id.
+fn impact_row<R: Real>(
+    scene: &Scene,
+    ids: &[u64],
+    i: &Impact<R>,
+    ended: bool,
+) -> structures::ImpactRow {
+    let d = |v: R| v.to_f64();
+    let p = i.particle as usize;
+    structures::ImpactRow {
+        structure: scene
+            .structures
+            .get(i.structure as usize)
+            .map_or_else(String::new, |s| s.name.clone()),
+        particle: ids.get(p).copied().unwrap_or(p as u64),
+        impact: Impact {
+            structure: i.structure,
+            face: i.face,
+            particle: i.particle,
+            t_start: d(i.t_start),
+            t_end: d(i.t_end),
+            point: i.point.map(d),
+            peak_normal_force: d(i.peak_normal_force),
+            impulse: i.impulse.map(d),
+            kinetic_energy: d(i.kinetic_energy),
+            normal_energy: d(i.normal_energy),
+        },
+        ended,
+    }
+}
+
+/// Folds every particle's speed and kinetic energy at time `t` (s) into `b`.
+fn track_boulders<R: Real>(b: &mut BoulderTracker, sim: &Coupled<'_, R>, ids: &[u64], t: f64) {
+    let Some(dem) = sim.dem.as_ref() else {
+        return;
+    };
+    for i in 0..dem.len() {
+        let (Some(v), Some(r), Some(m)) = (dem.velocity(i), dem.radius(i), dem.mass(i)) else {
+            continue;
+        };
+        let id = ids.get(i).copied().unwrap_or(i as u64);
+        let vel = [v[0].to_f64(), v[1].to_f64(), v[2].to_f64()];
+        b.update(i, id, 2.0 * r.to_f64(), m.to_f64(), vel, t);
+    }
 }
 
 fn particle_snapshots<R: Real>(sim: &Coupled<'_, R>, ids: &[u64]) -> Vec<vtk::ParticleSnapshot> {
@@ -1007,6 +1147,14 @@ fn write_pictures<R: Real>(
     let hm = &scene.mesh;
     if scene.output.asc && gate.pass() {
         for (name, grid) in rec.maxima.grids(hm, scene.output.raster_cell) {
+            if gate.pass() {
+                let crs = crate::geotiff::Crs {
+                    epsg: scene.output.epsg,
+                };
+                crate::output::geotiff::write_grid(out, name, &grid, crs)?;
+            }
+        }
+        for (name, grid) in rec.hazard.grids(hm, scene.output.raster_cell) {
             if gate.pass() {
                 let crs = crate::geotiff::Crs {
                     epsg: scene.output.epsg,

@@ -24,8 +24,10 @@ pub mod asc;
 pub mod chart;
 pub mod csvfmt;
 pub mod geotiff;
+pub mod hazard;
 pub mod map;
 pub mod picture;
+pub mod structures;
 pub mod tables;
 pub mod vtk;
 

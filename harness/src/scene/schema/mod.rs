@@ -39,6 +39,7 @@ pub struct SceneKeys {
     pub probe: Vec<ProbeKeys>,
     pub run: RunKeys,
     pub output: Option<OutputKeys>,
+    pub structures: Vec<StructureKeys>,
 }
 
 /// Reads the schema of the scene `text`; `path` names it in errors.
@@ -76,6 +77,7 @@ pub fn read(path: &Path, text: &str) -> Result<SceneKeys> {
         probe: f.probe,
         run: f.run,
         output: f.output,
+        structures: f.structures,
     })
 }
 
@@ -97,6 +99,40 @@ struct FileKeys {
     probe: Vec<ProbeKeys>,
     run: RunKeys,
     output: Option<OutputKeys>,
+    #[serde(default)]
+    structures: Vec<StructureKeys>,
+}
+
+/// `[[structures]]`: a wall or barrier (a polyline) or a building (a polygon, closed
+/// implicitly) of `height_m` above the ground.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StructureKeys {
+    pub name: String,
+    pub kind: StructureKind,
+    pub points: Vec<[f64; 2]>,
+    pub height_m: f64,
+    pub acts_on_fluid: Option<bool>,
+}
+
+/// What a structure is.
+#[derive(Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum StructureKind {
+    Wall,
+    Building,
+    Barrier,
+}
+
+impl StructureKind {
+    /// The scene name.
+    pub fn name(self) -> &'static str {
+        match self {
+            StructureKind::Wall => "wall",
+            StructureKind::Building => "building",
+            StructureKind::Barrier => "barrier",
+        }
+    }
 }
 
 /// A kind without keys of its own.
@@ -284,6 +320,8 @@ pub enum LawKeys {
     Bingham(ViscousKeys, PlasticKeys),
     Cross(ViscousKeys, PlasticKeys, CrossKeys),
     BinghamSheet(ViscousKeys, PlasticKeys),
+    Voellmy(VoellmyKeys),
+    HerschelBulkley(HerschelBulkleyKeys),
 }
 
 #[derive(Deserialize)]
@@ -297,6 +335,28 @@ enum RheologyName {
     Cross,
     #[serde(rename = "bingham-sheet")]
     BinghamSheet,
+    Voellmy,
+    #[serde(rename = "herschel-bulkley")]
+    HerschelBulkley,
+}
+
+/// The Voellmy law's two parameters, named as in RAMMS: the Coulomb friction coefficient
+/// `mu` (dimensionless) and the turbulent coefficient `xi`, m/s².
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VoellmyKeys {
+    pub mu: Option<f64>,
+    pub xi: Option<f64>,
+}
+
+/// The Herschel–Bulkley law's parameters: yield stress τy (Pa), consistency K (Pa sⁿ) and
+/// flow index n.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HerschelBulkleyKeys {
+    pub yield_stress: Option<f64>,
+    pub consistency_k: Option<f64>,
+    pub flow_index_n: Option<f64>,
 }
 
 /// The viscosity of the viscous laws: given, or from the concentration (paper eq 7).
@@ -364,13 +424,19 @@ impl LawKeys {
             LawKeys::Bingham(..) => RheologyKind::Bingham,
             LawKeys::Cross(..) => RheologyKind::Cross,
             LawKeys::BinghamSheet(..) => RheologyKind::BinghamSheet,
+            LawKeys::Voellmy(_) => RheologyKind::Voellmy,
+            LawKeys::HerschelBulkley(_) => RheologyKind::HerschelBulkley,
         }
     }
 
     /// The viscosity keys (every law but Manning).
     pub fn viscous(&self) -> Option<&ViscousKeys> {
         match self {
-            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) => None,
+            LawKeys::None
+            | LawKeys::Manning
+            | LawKeys::Chezy(_)
+            | LawKeys::Voellmy(_)
+            | LawKeys::HerschelBulkley(_) => None,
             LawKeys::Newtonian(v)
             | LawKeys::Bingham(v, _)
             | LawKeys::Cross(v, ..)
@@ -381,7 +447,12 @@ impl LawKeys {
     /// The yield-stress keys (the plastic laws).
     pub fn plastic(&self) -> Option<&PlasticKeys> {
         match self {
-            LawKeys::None | LawKeys::Manning | LawKeys::Chezy(_) | LawKeys::Newtonian(_) => None,
+            LawKeys::None
+            | LawKeys::Manning
+            | LawKeys::Chezy(_)
+            | LawKeys::Newtonian(_)
+            | LawKeys::Voellmy(_)
+            | LawKeys::HerschelBulkley(_) => None,
             LawKeys::Bingham(_, p) | LawKeys::Cross(_, p, _) | LawKeys::BinghamSheet(_, p) => {
                 Some(p)
             }
@@ -415,6 +486,8 @@ impl FluidKeys {
             RheologyName::Bingham => LawKeys::Bingham(t.take()?, t.rest()?),
             RheologyName::Cross => LawKeys::Cross(t.take()?, t.take()?, t.rest()?),
             RheologyName::BinghamSheet => LawKeys::BinghamSheet(t.take()?, t.rest()?),
+            RheologyName::Voellmy => LawKeys::Voellmy(t.rest()?),
+            RheologyName::HerschelBulkley => LawKeys::HerschelBulkley(t.rest()?),
         };
         Ok(FluidKeys { common, law })
     }
@@ -668,4 +741,5 @@ pub struct OutputKeys {
     pub epsg: Option<u16>,
     pub arrival_depth: Option<f64>,
     pub speed_depth: Option<f64>,
+    pub duration_depth: Option<f64>,
 }
