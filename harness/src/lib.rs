@@ -27,6 +27,7 @@
 //!
 //! # Running and measuring
 //! - [`run`]: `debrisflow run`, a scene through the kernel into an output directory.
+//! - [`checkpoint`]: the checkpoint files of `run --checkpoint-every` and `--resume`.
 //! - [`cases`]: measurements on a run directory (fronts, spreading, particle statistics).
 //! - [`report`]: `debrisflow report DIR`, the figures of `docs/validation.md` from the
 //!   full runs.
@@ -51,6 +52,7 @@ macro_rules! outln {
 }
 
 pub mod cases;
+pub mod checkpoint;
 pub mod error;
 pub mod exact;
 pub mod export;

@@ -58,6 +58,14 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Take a checkpoint (DIR/checkpoint.dfc, replaced atomically) whenever simulated
+        /// time passes a multiple of T s (finite, > 0), and when a signal stops the run.
+        #[arg(long, value_name = "T", allow_negative_numbers = true)]
+        checkpoint_every: Option<f64>,
+        /// Continue the run whose output directory is DIR from its last checkpoint
+        /// (the same SCENE; precision and end time default to the checkpoint's).
+        #[arg(long, value_name = "DIR", conflicts_with = "out")]
+        resume: Option<PathBuf>,
     },
     /// Run a scene and compare its CSV outputs with golden files (exit 1 on mismatch).
     Check {
@@ -241,10 +249,11 @@ fn load(scene: Option<&Path>) -> Result<Scene, ExitCode> {
 fn run_scene(
     scene: &Scene,
     opt: &RunOptions,
+    ck: &run::Checkpointing,
     it: &Interrupt,
     kept: bool,
 ) -> Result<run::RunSummary, ExitCode> {
-    run::run(scene, opt, &it.stop).map_err(|e| {
+    run::run_checkpointed(scene, opt, ck, &it.stop).map_err(|e| {
         let code = fail(format_args!("{e}"));
         if kept {
             let _ = writeln!(
@@ -257,14 +266,32 @@ fn run_scene(
     })
 }
 
+/// The options of `run` beyond those of a plain run.
+#[derive(Default)]
+struct RunExtras {
+    checkpoint_every: Option<f64>,
+    resume: Option<PathBuf>,
+}
+
 fn cmd_run(
     scene: Option<PathBuf>,
     out: Option<PathBuf>,
     precision: Option<Precision>,
     until: Option<f64>,
     quiet: bool,
+    extras: RunExtras,
     it: &Interrupt,
 ) -> ExitCode {
+    let ck = run::Checkpointing {
+        every: extras.checkpoint_every,
+        resume: extras.resume.is_some(),
+    };
+    let out = out.or(extras.resume);
+    if let Some(e) = ck.every {
+        if let Err(c) = check_number("--checkpoint-every", e, 0.0, true) {
+            return c;
+        }
+    }
     // The markers of the target directory go before anything can fail; without --out the
     // directory is known once the scene's name is.
     if let Some(dir) = &out {
@@ -298,7 +325,7 @@ fn cmd_run(
         until,
         quiet,
     };
-    match run_scene(&sc, &opt, it, true) {
+    match run_scene(&sc, &opt, &ck, it, true) {
         Ok(s) => {
             say(format_args!(
                 "{}: {} steps to t = {} s in {:.2} s wall (fluid {:.2} s, particles {:.2} s = DEM {:.2} s + coupling {:.2} s, output {:.2} s); digest {:016x}\n",
@@ -362,7 +389,7 @@ fn run_to_temp(
         until: None,
         quiet: true,
     };
-    let s = run_scene(&sc, &opt, it, false)?;
+    let s = run_scene(&sc, &opt, &run::Checkpointing::default(), it, false)?;
     if !s.complete {
         return Err(it.exit());
     }
@@ -489,14 +516,22 @@ fn main() -> ExitCode {
     // `info` and `trade` keep the default action of a signal.
     let it = Interrupt::install;
     match cli.command {
-        None => cmd_run(None, None, None, None, false, &it()),
+        None => cmd_run(None, None, None, None, false, RunExtras::default(), &it()),
         Some(Command::Run {
             scene,
             out,
             precision,
             until,
             quiet,
-        }) => cmd_run(scene, out, precision, until, quiet, &it()),
+            checkpoint_every,
+            resume,
+        }) => {
+            let extras = RunExtras {
+                checkpoint_every,
+                resume,
+            };
+            cmd_run(scene, out, precision, until, quiet, extras, &it())
+        }
         Some(Command::Check {
             scene,
             golden,

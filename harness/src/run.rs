@@ -282,10 +282,44 @@ pub fn state_bytes<R: Real>(scene: &Scene) -> (usize, usize, usize) {
 /// obeyed it, so that a further signal stops that writing too); either way its directory
 /// is marked `INCOMPLETE` and [`RunSummary::complete`] is false.
 pub fn run(scene: &Scene, opt: &RunOptions, stop: &AtomicBool) -> Result<RunSummary, RunError> {
-    match opt.precision.unwrap_or(scene.run.precision) {
-        Precision::F64 => run_in::<f64>(scene, opt, stop),
-        Precision::F32 => run_in::<f32>(scene, opt, stop),
-        Precision::Fast32 => run_in::<Fast32>(scene, opt, stop),
+    run_checkpointed(scene, opt, &Checkpointing::default(), stop)
+}
+
+/// Checkpoints of a run ([`crate::checkpoint`]).
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Checkpointing {
+    /// Take a checkpoint whenever simulated time passes a multiple of this, s (and when a
+    /// signal stops the run); `None`: on resume, the interval of the checkpoint; else none.
+    pub every: Option<f64>,
+    /// Resume from the checkpoint in the output directory instead of starting at t = 0.
+    pub resume: bool,
+}
+
+/// As [`run`], taking checkpoints and resuming from one as `ck` says. On resume the
+/// precision and end time default to the checkpoint's; given ones must match it, and the
+/// scene must be the one it was taken of. A resumed run's outputs and digest are those
+/// of the run left alone, bit for bit; the checkpoint is removed once the run completes.
+pub fn run_checkpointed(
+    scene: &Scene,
+    opt: &RunOptions,
+    ck: &Checkpointing,
+    stop: &AtomicBool,
+) -> Result<RunSummary, RunError> {
+    let from = if ck.resume {
+        Some(crate::checkpoint::Checkpoint::read(&opt.out)?)
+    } else {
+        None
+    };
+    let precision = match (&from, opt.precision) {
+        (_, Some(p)) => p,
+        (Some(c), None) => c.header.precision,
+        (None, None) => scene.run.precision,
+    };
+    let f = from.as_ref();
+    match precision {
+        Precision::F64 => run_in::<f64>(scene, opt, ck, f, stop),
+        Precision::F32 => run_in::<f32>(scene, opt, ck, f, stop),
+        Precision::Fast32 => run_in::<Fast32>(scene, opt, ck, f, stop),
     }
 }
 
@@ -362,6 +396,8 @@ impl Records {
 fn run_in<R: Real>(
     scene: &Scene,
     opt: &RunOptions,
+    ck: &Checkpointing,
+    from: Option<&crate::checkpoint::Checkpoint>,
     stop: &AtomicBool,
 ) -> Result<RunSummary, RunError> {
     let wall0 = Instant::now();
@@ -390,7 +426,10 @@ fn run_in<R: Real>(
         .map_or(CouplingMode::TwoWay, |d| d.coupling);
     let mut sim: Coupled<'_, R> = Coupled { fluid, dem, mode };
     let mut releases = SceneReleases::<R>::new(scene, sim.dem.is_some())?;
-    let t_end = opt.until.unwrap_or(scene.run.end_time);
+    let t_end = opt
+        .until
+        .or(from.map(|c| c.header.end_time))
+        .unwrap_or(scene.run.end_time);
     let schedule = Schedule {
         end_time: t_end,
         output_interval: scene.run.output_interval,
@@ -399,8 +438,53 @@ fn run_in<R: Real>(
     // (start, end and midpoint of the step, `Fluid::advance`).
     let fo = |tt: R| -> k::Result<Forcing<R>> { Ok(forcing::<R>(scene, &tags, tt.to_f64())) };
     let mut watch = Watch::new(scene, opt, stop, out, t_end, wall0);
-    let v0 = sim.fluid.volume();
-    let end = drive::run(&mut sim, schedule, &fo, &mut releases, &mut watch)?;
+    watch.ckpt.every = ck
+        .every
+        .or(from.map(|c| c.header.every))
+        .filter(|&e| e > 0.0 && e.is_finite());
+    let mut v0 = sim.fluid.volume();
+    let mut at = match from {
+        Some(c) => {
+            c.check_run(scene, precision_of::<R>(), t_end)?;
+            let mut at = drive::Outcome {
+                steps: 0,
+                t: 0.0,
+                complete: false,
+                released: 0,
+                next_output: 0.0,
+            };
+            c.restore_kernel(&mut RunState {
+                sim: &mut sim,
+                clock: &mut at,
+            })?;
+            let mut r = c.harness();
+            releases.restore(&mut r)?;
+            v0 = r.f64("initial volume")?;
+            watch.restore(&mut r)?;
+            r.finish()?;
+            at
+        }
+        None => drive::start(&mut sim, schedule, &mut releases, &mut watch)?,
+    };
+    let end = loop {
+        let end = drive::resume(&mut sim, schedule, at, &fo, &mut releases, &mut watch)?;
+        at = end;
+        if end.complete {
+            break end;
+        }
+        // Stopped for a checkpoint, or by a signal (which also takes one).
+        let signalled = stop.load(Ordering::SeqCst);
+        if watch.ckpt.every.is_some() {
+            let mut state = RunState {
+                sim: &mut sim,
+                clock: &mut at,
+            };
+            take_checkpoint::<R>(scene, &mut state, &releases, v0, &mut watch)?;
+        }
+        if signalled || watch.ckpt.every.is_none() {
+            break end;
+        }
+    };
     if !end.complete {
         // The signal that stopped the time loop has been obeyed.
         stop.store(false, Ordering::SeqCst);
@@ -414,7 +498,77 @@ fn run_in<R: Real>(
             watch.placed[2]
         );
     }
-    finish(scene, &sim, &end, watch, v0)
+    if !opt.quiet && watch.ckpt.taken > 0 {
+        let c = &watch.ckpt;
+        eprintln!(
+            "checkpoints: {} taken, last {} bytes, {:.3} s in all ({:.1} ms each)",
+            c.taken,
+            c.last_bytes,
+            c.seconds,
+            1e3 * c.seconds / c.taken as f64
+        );
+    }
+    let summary = finish(scene, &sim, &end, watch, v0)?;
+    if summary.complete {
+        crate::checkpoint::remove(&opt.out)?;
+    }
+    Ok(summary)
+}
+
+/// The precision whose backend is `R`.
+fn precision_of<R: Real>() -> Precision {
+    Precision::parse(R::NAME).unwrap_or_default()
+}
+
+/// What a checkpoint holds of the kernel: the coupled state, then the clock of the loop.
+struct RunState<'s, 'a, R: Real> {
+    sim: &'s mut Coupled<'a, R>,
+    clock: &'s mut drive::Outcome,
+}
+
+impl<R: Real> k::snapshot::State for RunState<'_, '_, R> {
+    fn state<A: k::snapshot::StateAccess>(&mut self, a: &mut A) -> k::Result<()> {
+        self.sim.state(a)?;
+        self.clock.state(a)
+    }
+}
+
+/// Writes the checkpoint of the run where it stands (see [`crate::checkpoint`]) and
+/// moves the watch's next checkpoint time past the present.
+fn take_checkpoint<R: Real>(
+    scene: &Scene,
+    state: &mut RunState<'_, '_, R>,
+    releases: &SceneReleases<R>,
+    v0: f64,
+    w: &mut Watch<'_>,
+) -> Result<(), RunError> {
+    let tw = Instant::now();
+    let t = state.clock.t;
+    let every = w.ckpt.every.unwrap_or(f64::INFINITY);
+    while (w.ckpt.next as f64 + 1.0) * every <= t {
+        w.ckpt.next += 1;
+    }
+    let mut h = crate::checkpoint::Writer::default();
+    releases.save(&mut h);
+    h.f64(v0);
+    w.save(&mut h);
+    let header = crate::checkpoint::Header {
+        precision: precision_of::<R>(),
+        fingerprint: crate::checkpoint::fingerprint(scene),
+        end_time: w.progress.t_end,
+        every,
+    };
+    let bytes = crate::checkpoint::encode(&header, state, &h.bytes);
+    let path = crate::checkpoint::path_in(w.out.path());
+    let staged = crate::output::Staged::new(&path, &bytes)?;
+    staged.sync()?;
+    staged.commit()?;
+    let s = tw.elapsed().as_secs_f64();
+    w.ckpt.taken += 1;
+    w.ckpt.last_bytes = bytes.len();
+    w.ckpt.seconds += s;
+    w.split[2] += s;
+    Ok(())
 }
 
 /// The mesh's input arrays in the run's precision and its storage, sized by the kernel.
@@ -610,6 +764,21 @@ impl<R: Real> SceneReleases<R> {
     }
 }
 
+impl<R: Real> SceneReleases<R> {
+    /// The cursor's position, in a checkpoint.
+    fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.u64(self.next as u64);
+    }
+    fn restore(&mut self, r: &mut crate::checkpoint::Reader<'_>) -> Result<(), InputError> {
+        let n = r.u64("release cursor")?;
+        if n > self.particles.len() as u64 {
+            return Err(r.bad("release cursor past the last particle"));
+        }
+        self.next = n as usize;
+        Ok(())
+    }
+}
+
 impl<R: Real> ReleaseCursor<R> for SceneReleases<R> {
     fn peek(&mut self) -> k::Result<Option<(f64, Release<R>)>> {
         Ok(self.particles.get(self.next).copied())
@@ -640,6 +809,30 @@ struct Watch<'s> {
     ids: Vec<u64>,
     /// Releases kept as drawn, moved sideways, raised.
     placed: [usize; 3],
+    /// Wall time of the sessions before a resume, s.
+    wall_before: f64,
+    /// When checkpoints fall and what they cost.
+    ckpt: CheckpointClock,
+}
+
+/// When a run takes its checkpoints: whenever simulated time reaches `(next + 1) · every`.
+#[derive(Default)]
+struct CheckpointClock {
+    /// Interval, s (`None`: no checkpoints).
+    every: Option<f64>,
+    /// Checkpoints due so far.
+    next: u64,
+    /// Taken in this session, the size of the last one (bytes) and their wall time, s.
+    taken: usize,
+    last_bytes: usize,
+    seconds: f64,
+}
+
+impl CheckpointClock {
+    fn due(&self, t: f64) -> bool {
+        self.every
+            .is_some_and(|e| t >= (self.next as f64 + 1.0) * e)
+    }
 }
 
 impl<'s> Watch<'s> {
@@ -665,7 +858,99 @@ impl<'s> Watch<'s> {
             vout: 0.0,
             ids: Vec::with_capacity(scene.particles.len()),
             placed: [0; 3],
+            wall_before: 0.0,
+            ckpt: CheckpointClock::default(),
         }
+    }
+
+    /// Wall time of the run so far, s (over every session of a resumed run).
+    fn wall(&self) -> f64 {
+        self.wall_before + self.wall0.elapsed().as_secs_f64()
+    }
+
+    /// The harness's records, in a checkpoint: the ledgers, the rows of every table, the
+    /// maxima, the VTK series, the particles' ids and placements, the timing split and the
+    /// checkpoint clock.
+    fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.f64(self.vin);
+        w.f64(self.vout);
+        w.u64(self.ids.len() as u64);
+        for &id in &self.ids {
+            w.u64(id);
+        }
+        for &p in &self.placed {
+            w.u64(p as u64);
+        }
+        for &s in &self.split {
+            w.f64(s);
+        }
+        w.f64(self.wall());
+        w.u64(self.ckpt.next);
+        let rec = &self.rec;
+        w.rows(&rec.ledger.rows);
+        w.rows(&rec.probes.table().rows);
+        w.f64s(&rec.maxima.max_depth);
+        w.f64s(&rec.maxima.max_speed);
+        w.f64s(&rec.maxima.arrival);
+        w.u64(rec.front.len() as u64);
+        for &(t, x) in &rec.front {
+            w.f64(t);
+            w.f64(x);
+        }
+        w.u64(rec.pvd.entries().len() as u64);
+        for (t, part, f) in rec.pvd.entries() {
+            w.f64(*t);
+            w.u64(u64::from(*part));
+            w.str(f);
+        }
+        w.u64(rec.snapshot as u64);
+        w.f64(rec.max_overlap);
+    }
+
+    /// Reads back what [`Watch::save`] wrote.
+    fn restore(&mut self, r: &mut crate::checkpoint::Reader<'_>) -> Result<(), InputError> {
+        self.vin = r.f64("volume in")?;
+        self.vout = r.f64("volume out")?;
+        let n = r.count("particle ids", 8, self.scene.particles.len())?;
+        self.ids = (0..n)
+            .map(|_| r.u64("particle id"))
+            .collect::<Result<_, _>>()?;
+        for p in &mut self.placed {
+            *p = r.count("placements", 0, n)?;
+        }
+        for s in &mut self.split {
+            *s = r.f64("timing split")?;
+        }
+        self.wall_before = r.f64("wall time")?;
+        self.ckpt.next = r.u64("checkpoint count")?;
+        let rec = &mut self.rec;
+        let width = rec.ledger.header.len();
+        rec.ledger.rows = r.rows("ledger rows", width)?;
+        let width = rec.probes.table().header.len();
+        *rec.probes.rows_mut() = r.rows("probe rows", width)?;
+        let nodes = rec.maxima.max_depth.len();
+        rec.maxima.max_depth = r.f64s("maximum depths", nodes)?;
+        rec.maxima.max_speed = r.f64s("maximum speeds", nodes)?;
+        rec.maxima.arrival = r.f64s("arrival times", nodes)?;
+        let n = r.count("front positions", 16, usize::MAX)?;
+        rec.front = (0..n)
+            .map(|_| Ok((r.f64("front time")?, r.f64("front position")?)))
+            .collect::<Result<_, InputError>>()?;
+        let n = r.count("VTK series", 24, usize::MAX)?;
+        let entries = rec.pvd.entries_mut();
+        entries.clear();
+        for _ in 0..n {
+            let t = r.f64("VTK series time")?;
+            let part = r.count("VTK series part", 0, 1)? as u32;
+            let f = r.str("VTK series file", 255)?;
+            if !f.ends_with(".vtu") || f.contains(['/', '\\']) || f.starts_with('.') {
+                return Err(r.bad("VTK series file name"));
+            }
+            entries.push((t, part, f));
+        }
+        rec.snapshot = r.count("VTK snapshot count", 0, usize::MAX)?;
+        rec.max_overlap = r.f64("largest overlap")?;
+        Ok(())
     }
 
     /// Seconds since the phase clock was last read; restarts it.
@@ -680,9 +965,9 @@ impl<'s> Watch<'s> {
 impl<R: Real> Observer<R> for Watch<'_> {
     type Error = RunError;
 
-    fn stop_requested(&mut self, _t: f64) -> bool {
+    fn stop_requested(&mut self, t: f64) -> bool {
         self.clock = Instant::now();
-        self.stop.load(Ordering::SeqCst)
+        self.stop.load(Ordering::SeqCst) || self.ckpt.due(t)
     }
 
     fn fluid_done(&mut self, ledger: &k::fluid::Ledger) {
@@ -770,7 +1055,7 @@ fn finish<R: Real>(
     // Relative to the largest volume the domain held or received, so that a dry start
     // (V0 = 0) still gives a meaningful ratio.
     let vol_err = (vol - v0 - w.vin + w.vout) / v0.abs().max(w.vin).max(f64::MIN_POSITIVE);
-    let wall_s = w.wall0.elapsed().as_secs_f64();
+    let wall_s = w.wall();
     let mut summary = CsvTable::new(&[
         "scene",
         "precision",

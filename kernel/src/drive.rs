@@ -220,7 +220,8 @@ pub enum DriveError<E> {
     Observer(E),
 }
 
-/// How a run ended.
+/// How a run ended, or where a stopped run stands: everything the time loop carries
+/// from one step to the next ([`resume`] continues from it).
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Outcome {
     /// Steps taken.
@@ -231,6 +232,25 @@ pub struct Outcome {
     pub complete: bool,
     /// Particles inserted.
     pub released: usize,
+    /// The next output time, s (accumulated `Δt_out + Δt_out + …`).
+    pub next_output: f64,
+}
+
+/// The clock of a run, in a snapshot: time, steps, releases and the next output time.
+impl crate::snapshot::State for Outcome {
+    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+        a.u64("steps", &mut self.steps)?;
+        a.f64("simulated time", &mut self.t)?;
+        a.flag("run complete", &mut self.complete)?;
+        let mut n = self.released as u64;
+        a.u64("particles released", &mut n)?;
+        self.released = usize::try_from(n).map_err(|_| a.refuse("particles released"))?;
+        a.f64("next output time", &mut self.next_output)?;
+        if a.restoring() && !(self.t.is_finite() && self.next_output.is_finite()) {
+            return Err(a.refuse("simulated time (finite)"));
+        }
+        Ok(())
+    }
 }
 
 fn kernel<E>(phase: Phase, t: f64) -> impl Fn(Error) -> DriveError<E> {
@@ -238,7 +258,8 @@ fn kernel<E>(phase: Phase, t: f64) -> impl Fn(Error) -> DriveError<E> {
 }
 
 /// Runs `sim` from `t = 0` to `schedule.end_time` (see the module doc), with boundary
-/// inputs from `forcing` and particles from `releases`, reporting to `observer`.
+/// inputs from `forcing` and particles from `releases`, reporting to `observer`:
+/// [`start`], then [`resume`].
 pub fn run<R, const C: usize, F, P, O>(
     sim: &mut Coupled<'_, R, C>,
     schedule: Schedule,
@@ -252,13 +273,29 @@ where
     P: ReleaseCursor<R>,
     O: Observer<R, C>,
 {
-    let (t_end, dt_out) = (schedule.end_time, schedule.output_interval);
-    let tol = schedule.tolerance();
+    let at = start(sim, schedule, releases, observer)?;
+    resume(sim, schedule, at, forcing, releases, observer)
+}
+
+/// The start of a run at `t = 0`: the particles due then, and the first output. Returns
+/// the clock for [`resume`] (incomplete, no step taken).
+pub fn start<R, const C: usize, P, O>(
+    sim: &mut Coupled<'_, R, C>,
+    schedule: Schedule,
+    releases: &mut P,
+    observer: &mut O,
+) -> core::result::Result<Outcome, DriveError<O::Error>>
+where
+    R: Real,
+    P: ReleaseCursor<R>,
+    O: Observer<R, C>,
+{
     let mut run = Outcome {
         steps: 0,
         t: 0.0,
-        complete: true,
+        complete: false,
         released: 0,
+        next_output: schedule.output_interval,
     };
     run.released += release_due(sim, releases, observer, run.t)?;
     let none = Ledger::default();
@@ -268,13 +305,39 @@ where
         ledger: &none,
     };
     observer.output(&start, sim).map_err(DriveError::Observer)?;
-    let mut next_out = dt_out;
+    Ok(run)
+}
+
+/// Steps `sim` from where `at` stands (after [`start`], or a run the observer stopped,
+/// possibly restored from a snapshot) to `schedule.end_time`, or until the observer stops
+/// it again. A run stopped and resumed, any number of times, takes the same steps to the
+/// same bits as one left alone: the returned clock is all the loop carries.
+pub fn resume<R, const C: usize, F, P, O>(
+    sim: &mut Coupled<'_, R, C>,
+    schedule: Schedule,
+    at: Outcome,
+    forcing: &F,
+    releases: &mut P,
+    observer: &mut O,
+) -> core::result::Result<Outcome, DriveError<O::Error>>
+where
+    R: Real,
+    F: ForcingSource<R> + ?Sized,
+    P: ReleaseCursor<R>,
+    O: Observer<R, C>,
+{
+    let (t_end, dt_out) = (schedule.end_time, schedule.output_interval);
+    let tol = schedule.tolerance();
+    let mut run = Outcome {
+        complete: true,
+        ..at
+    };
     while run.t < t_end - tol {
         if observer.stop_requested(run.t) {
             run.complete = false;
             break;
         }
-        let target = next_out.min(t_end);
+        let target = run.next_output.min(t_end);
         let ledger = step(sim, run.t, target, forcing, observer)?;
         run.t = snap::<R>(run.t + ledger.dt_s, target, tol);
         run.steps += 1;
@@ -284,9 +347,9 @@ where
             steps: run.steps,
             ledger: &ledger,
         };
-        if output_due(run.t, next_out, t_end, tol) {
+        if output_due(run.t, run.next_output, t_end, tol) {
             observer.output(&now, sim).map_err(DriveError::Observer)?;
-            next_out += dt_out;
+            run.next_output += dt_out;
         }
         observer
             .step_done(&now, sim)

@@ -75,6 +75,14 @@ pub enum Error {
         /// Byte offset.
         offset: usize,
     },
+    /// A state snapshot ([`crate::snapshot`]) is short, too long or holds a value outside
+    /// its field's range.
+    BadSnapshot {
+        /// The field that is wrong.
+        what: &'static str,
+        /// Byte offset in the snapshot.
+        offset: usize,
+    },
 }
 
 impl fmt::Display for Error {
@@ -101,6 +109,9 @@ impl fmt::Display for Error {
             Error::BadParticle { what, particle } => write!(f, "particle {particle}: {what}"),
             Error::BadImage { what, offset } => {
                 write!(f, "bad scene image: {what} at byte {offset}")
+            }
+            Error::BadSnapshot { what, offset } => {
+                write!(f, "bad state snapshot: {what} at byte {offset}")
             }
         }
     }

@@ -516,6 +516,28 @@ pub struct Fluid<'a, R: Real> {
     n_active: usize,
 }
 
+/// The fluid's state between steps: H, q, the next step's Courant limit and the activity
+/// of the last step. Everything else is rebuilt at construction (boundary roles and
+/// normals, rheology) or overwritten by each step before it is read (`h0`, `ux0`, `uy0`,
+/// stage velocities, caps, limiter sums, transfers, node marks). A restored state must
+/// pass [`Fluid::check_state`].
+impl<R: Real> crate::snapshot::State for Fluid<'_, R> {
+    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+        a.reals("fluid H", self.h)?;
+        a.reals("fluid qx", self.qx)?;
+        a.reals("fluid qy", self.qy)?;
+        a.opt_real("fluid next time step", &mut self.next_dt)?;
+        let ne = self.active.len();
+        a.count("fluid active element count", &mut self.n_active, ne)?;
+        a.words("fluid active elements", self.active, ne as u32)?;
+        if a.restoring() {
+            self.check_state()
+                .map_err(|_| a.refuse("fluid H, qx, qy (finite, H >= 0)"))?;
+        }
+        Ok(())
+    }
+}
+
 /// Number of real arrays per node in the fluid storage.
 const NODE_REALS: usize = 16;
 /// Reals per element: the three pair transfers of a stage and the three lumping

@@ -35,7 +35,8 @@
 //! - [`sim`]: one coupled step (fluid, particles, drag reaction);
 //! - [`drive`]: the run to completion, the one time loop of host and device (simulated
 //!   time, output schedule, releases, final-state digest);
-//! - [`image`]: binary scene images, run on host and device through [`drive`].
+//! - [`image`]: binary scene images, run on host and device through [`drive`];
+//! - [`snapshot`]: the whole mutable state as bytes, for checkpoint/restart.
 
 #![no_std]
 #![forbid(unsafe_code)]
@@ -55,6 +56,7 @@ pub mod real;
 pub mod release;
 pub mod rheology;
 pub mod sim;
+pub mod snapshot;
 pub mod storage;
 
 pub use error::{Error, Result};

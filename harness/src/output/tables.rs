@@ -169,6 +169,11 @@ impl ProbeRecorder {
     pub fn table(&self) -> &CsvTable {
         &self.table
     }
+
+    /// The rows so far, to restore them from a checkpoint.
+    pub fn rows_mut(&mut self) -> &mut Vec<Vec<Cell>> {
+        &mut self.table.rows
+    }
 }
 
 impl MaxTracker {

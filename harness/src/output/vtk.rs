@@ -164,6 +164,16 @@ impl PvdSeries {
         Self::default()
     }
 
+    /// The files so far: (time, s; part; path relative to the `.pvd`).
+    pub fn entries(&self) -> &[(f64, u32, String)] {
+        &self.entries
+    }
+
+    /// The files so far, to restore them from a checkpoint.
+    pub fn entries_mut(&mut self) -> &mut Vec<(f64, u32, String)> {
+        &mut self.entries
+    }
+
     /// Adds a file (path relative to the `.pvd`) at time `t` (s) as part `part`.
     pub fn push(&mut self, t: f64, part: u32, file: &str) {
         self.entries.push((t, part, file.to_string()));

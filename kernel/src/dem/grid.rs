@@ -344,6 +344,22 @@ impl<'a, R: Real> NeighbourList<'a, R> {
     }
 }
 
+/// The list's state between steps: the listed candidates, their counts, the reference
+/// positions and skin of the last rebuild, whether it is valid and the rebuild count. The
+/// cell grid is not saved: it is scratch of a rebuild, which builds it first.
+impl<R: Real> crate::snapshot::State for NeighbourList<'_, R> {
+    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+        let n = self.count.len();
+        a.words("neighbour list", self.list, n as u32)?;
+        a.words("neighbour counts", self.count, self.k as u32 + 1)?;
+        a.reals("neighbour list reference positions", self.x_ref)?;
+        a.real("neighbour list skin", &mut self.skin)?;
+        a.count("neighbour list length", &mut self.built_len, n)?;
+        a.flag("neighbour list valid", &mut self.valid)?;
+        a.u64("neighbour list rebuilds", &mut self.rebuilds)
+    }
+}
+
 impl<R: Real> PairSearch<R> for NeighbourList<'_, R> {
     fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()> {
         if self.still_valid(view) {

@@ -587,6 +587,77 @@ struct Store<'a, R, const C: usize> {
     contacts: &'a mut [ContactList<R, C>],
 }
 
+/// The solid phase's state between steps: every particle array (all `capacity` slots, so
+/// that the bits of slots not yet used are restored too), the contact histories and the
+/// neighbour list. The parameters and their derived constants are rebuilt at
+/// construction. Element indices are checked against the mesh by the caller
+/// ([`Dem::check_elements`]), who knows it.
+impl<R: Real, const C: usize> crate::snapshot::State for Dem<'_, R, C> {
+    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+        let s = &mut self.store;
+        a.count("particle count", &mut s.len, s.cap)?;
+        a.reals("particle positions", s.pos)?;
+        a.reals("particle velocities", s.vel)?;
+        a.reals("particle forces", s.force)?;
+        a.reals("fluid velocity at particles", s.uflow)?;
+        a.reals("drag coefficients", s.dcoef)?;
+        a.reals("particle radii", s.radius)?;
+        a.reals("particle masses", s.mass)?;
+        a.reals("particle densities", s.density)?;
+        a.reals("drag impulses", s.jdrag)?;
+        a.reals("drag positions", s.dpos)?;
+        a.reals("exit times", s.exit_t)?;
+        a.reals("calm times", s.calm_t)?;
+        a.reals("fluid forces at rest", s.fref)?;
+        a.words("particle states", s.state, STATE_RESTING + 1)?;
+        a.words("rest flags", s.rest, 16)?;
+        a.flag("pending wake-up", &mut s.wake_pending)?;
+        a.raw_words("particle elements", s.elem)?;
+        a.raw_words("drag elements", s.delem)?;
+        for list in s.contacts.iter_mut() {
+            contact_list_state(a, list)?;
+        }
+        crate::snapshot::State::state(&mut self.grid, a)
+    }
+}
+
+/// One contact history: its length (at most `C`), then each contact's key and ξ.
+fn contact_list_state<R: Real, const C: usize, A: crate::snapshot::StateAccess>(
+    a: &mut A,
+    list: &mut ContactList<R, C>,
+) -> Result<()> {
+    let mut n = list.len();
+    a.count("contact count", &mut n, C)?;
+    if a.restoring() {
+        list.clear();
+        while list.len() < n {
+            list.push(Contact::default())
+                .map_err(|_| a.refuse("contact count"))?;
+        }
+    }
+    for c in list.iter_mut() {
+        a.u64("contact key", &mut c.key)?;
+        a.reals("contact displacement", &mut c.xi)?;
+    }
+    Ok(())
+}
+
+impl<R: Real, const C: usize> Dem<'_, R, C> {
+    /// Fails unless every particle's element and drag element is below `elems` (a
+    /// restored state's indices into the mesh).
+    pub fn check_elements(&self, elems: usize) -> Result<()> {
+        let s = &self.store;
+        let bad = |v: &[u32]| v.iter().any(|&e| e as usize >= elems);
+        if bad(s.elem) || bad(s.delem) {
+            return Err(Error::BadSnapshot {
+                what: "particle elements (outside the mesh)",
+                offset: 0,
+            });
+        }
+        Ok(())
+    }
+}
+
 #[inline]
 fn v3<R: Real>(a: &[R], i: usize) -> Vector3<R> {
     Vector3::new(a[3 * i], a[3 * i + 1], a[3 * i + 2])
