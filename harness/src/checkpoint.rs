@@ -76,6 +76,22 @@ pub fn remove(dir: &Path) -> Result<()> {
     }
 }
 
+/// Removes the temporary files (`.NAME.XXXXXX.partial`, [`crate::output::Staged`]) that a
+/// process killed while writing left in output directory `dir`: a resumed run writes
+/// those files again.
+pub fn remove_stale_temporaries(dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(dir).map_err(|e| InputError::io(dir, &e))?;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        let stale = name.starts_with('.') && name.ends_with(".partial");
+        if stale && e.file_type().is_ok_and(|t| t.is_file()) {
+            std::fs::remove_file(e.path()).map_err(|err| InputError::io(&e.path(), &err))?;
+        }
+    }
+    Ok(())
+}
+
 fn precision_code(p: Precision) -> u32 {
     match p {
         Precision::F64 => 0,
@@ -178,11 +194,7 @@ pub struct Reader<'b> {
 impl<'b> Reader<'b> {
     /// A reader of `bytes`, from checkpoint `file`.
     pub fn new(file: &'b Path, bytes: &'b [u8]) -> Self {
-        Reader {
-            file,
-            bytes,
-            at: 0,
-        }
+        Reader { file, bytes, at: 0 }
     }
     /// The error for a bad field `what`.
     pub fn bad(&self, what: &str) -> InputError {
@@ -317,7 +329,9 @@ impl Checkpoint {
             ));
         }
         let bytes = crate::input_file::read_bounded_bytes(&file, MAX_CHECKPOINT_BYTES)?;
-        Checkpoint::parse(file, bytes)
+        let ck = Checkpoint::parse(file, bytes)?;
+        remove_stale_temporaries(dir)?;
+        Ok(ck)
     }
 
     /// Checks the framing of checkpoint `bytes` read from `file`.
@@ -330,7 +344,8 @@ impl Checkpoint {
                 "not a debrisflow checkpoint (wrong magic bytes)"
             }));
         }
-        let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let u32_at =
+            |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
         let u64_at = |o: usize| {
             let mut w = [0u8; 8];
             w.copy_from_slice(&bytes[o..o + 8]);

@@ -28,6 +28,8 @@
 //! # Running and measuring
 //! - [`run`]: `debrisflow run`, a scene through the kernel into an output directory.
 //! - [`checkpoint`]: the checkpoint files of `run --checkpoint-every` and `--resume`.
+//! - [`ensemble`]: `debrisflow ensemble SPEC`, members with uncertain inputs over a
+//!   thread pool or MPI ranks, and their probability maps.
 //! - [`cases`]: measurements on a run directory (fronts, spreading, particle statistics).
 //! - [`report`]: `debrisflow report DIR`, the figures of `docs/validation.md` from the
 //!   full runs.
@@ -53,6 +55,7 @@ macro_rules! outln {
 
 pub mod cases;
 pub mod checkpoint;
+pub mod ensemble;
 pub mod error;
 pub mod exact;
 pub mod export;

@@ -133,6 +133,22 @@ enum Command {
         #[arg(long, default_value_t = debrisflow::gauges::DEFAULT_ARRIVAL_RISE_M)]
         arrival_rise: f64,
     },
+    /// Run an ensemble of a scene with uncertain inputs and write its probability maps
+    /// (see docs/ensembles.md). Running it again resumes it.
+    Ensemble {
+        /// Ensemble file (TOML).
+        spec: PathBuf,
+        /// Output directory (default: out/<ensemble name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Hand the members out to the ranks of the MPI job this process belongs to
+        /// (under `mpirun`; needs a build with the `mpi` feature).
+        #[arg(long)]
+        mpi: bool,
+    },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
         /// The small variant that runs in the test suite.
@@ -511,6 +527,55 @@ fn cmd_export(
     }
 }
 
+fn cmd_ensemble(
+    spec: &Path,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    mpi: bool,
+    it: &Interrupt,
+) -> ExitCode {
+    use debrisflow::ensemble;
+    let sp = match ensemble::spec::Spec::load(spec) {
+        Ok(s) => s,
+        Err(e) => return fail(format_args!("{e}")),
+    };
+    let out = out.unwrap_or_else(|| Path::new("out").join(&sp.name));
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let r = if mpi {
+        ensemble::run_mpi(&sp, &out, &it.stop)
+    } else {
+        ensemble::run(&sp, &out, &ensemble::Threads(threads), &it.stop)
+    };
+    match r {
+        Ok(Some(s)) => {
+            say(format_args!(
+                "{}: {} members done, {} failed, {} interrupted; {:.1} members/hour\n",
+                sp.name, s.counts[0], s.counts[1], s.counts[2], s.members_per_hour
+            ));
+            match s.aggregate_digest {
+                Some(d) => {
+                    say(format_args!(
+                        "aggregates in {}; digest {d:016x}\n",
+                        out.display()
+                    ));
+                    ExitCode::SUCCESS
+                }
+                None => {
+                    say(format_args!(
+                        "interrupted: run the same command again to finish {}\n",
+                        out.display()
+                    ));
+                    it.exit()
+                }
+            }
+        }
+        Ok(None) => ExitCode::SUCCESS,
+        Err(e) => fail(format_args!("{e}")),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // `info` and `trade` keep the default action of a signal.
@@ -551,6 +616,12 @@ fn main() -> ExitCode {
         }) => cmd_export(scene, out, precision, &it()),
         Some(Command::Report { dir, scenes }) => debrisflow::report::main(&dir, &scenes),
         Some(Command::Trade { quick, out }) => debrisflow::trade::main(quick, out),
+        Some(Command::Ensemble {
+            spec,
+            out,
+            threads,
+            mpi,
+        }) => cmd_ensemble(&spec, out, threads, mpi, &it()),
         Some(Command::Gauges {
             run_dir,
             measured,
