@@ -3,6 +3,7 @@
 //!
 //! - [`spec`]: the ensemble file, the sampling of the inputs and the members' scenes;
 //! - [`sample`]: the seeded generator, Latin hypercube and inverse distributions;
+//! - `mpi_ranks` (feature `mpi`): the members across the ranks of an MPI job;
 //! - this module: running the members (over a thread pool, handed out one at a time in
 //!   member order to whichever worker is free), and the aggregation.
 //!
@@ -22,6 +23,8 @@
 //! number of threads or processes: each member's run is deterministic and the reduction
 //! order is fixed.
 
+#[cfg(feature = "mpi")]
+mod mpi_ranks;
 pub mod sample;
 pub mod spec;
 

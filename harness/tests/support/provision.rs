@@ -5,6 +5,10 @@
 //! - `qemu-system-arm`, from Debian's packages with `apt-get` (as root, or through
 //!   `sudo -n` when not root); apt's output goes to `apt-get.log` in the log directory.
 //!
+//! - Open MPI for the ensemble's MPI test ([`open_mpi`]): `mpirun` and `mpicc` from the
+//!   packages `openmpi-bin` and `libopenmpi-dev`, and `libclang-dev` for the `mpi` crate's
+//!   bindings, the same way.
+//!
 //! Each tool is looked for first and installed only when missing, at most once per test
 //! binary. When a tool cannot be had the caller fails, with a message naming the command to
 //! run by hand: nothing here skips a test.
@@ -112,20 +116,54 @@ fn as_root() -> Option<Vec<&'static str>> {
     }
 }
 
+/// Makes sure `mpirun`, `mpicc` and libclang are installed (see the module doc),
+/// installing what is missing; panics with the command to run by hand otherwise.
+#[allow(dead_code)]
+pub fn open_mpi(log_dir: &Path) {
+    static READY: OnceLock<Result<(), String>> = OnceLock::new();
+    let ready = READY.get_or_init(|| {
+        let clang = Path::new("/usr/lib").read_dir().is_ok_and(|d| {
+            d.flatten().any(|e| {
+                let n = e.file_name();
+                let n = n.to_string_lossy();
+                n.starts_with("llvm-") && e.path().join("lib/libclang.so").exists()
+            })
+        });
+        if find_on_path("mpirun").is_some() && find_on_path("mpicc").is_some() && clang {
+            return Ok(());
+        }
+        apt_install(
+            "mpirun",
+            &["openmpi-bin", "libopenmpi-dev", "libclang-dev"],
+            log_dir,
+        )
+    });
+    if let Err(e) = ready {
+        panic!("{e}");
+    }
+}
+
 fn qemu(log_dir: &Path) -> Result<(), String> {
     if find_on_path(QEMU).is_some() {
         return Ok(());
     }
-    let by_hand = format!("apt-get update && apt-get install -y {QEMU}");
+    apt_install(QEMU, &[QEMU], log_dir)
+}
+
+/// Installs Debian `packages` with apt-get (as root or through `sudo -n`), then checks
+/// that `exe` is on `PATH`.
+fn apt_install(exe: &str, packages: &[&str], log_dir: &Path) -> Result<(), String> {
+    let list = packages.join(" ");
+    let by_hand = format!("apt-get update && apt-get install -y {list}");
     if find_on_path("apt-get").is_none() {
         return Err(format!(
-            "{QEMU} is not installed and this system has no apt-get: install the \
-             {QEMU} package with its package manager"
+            "{exe} is not installed and this system has no apt-get: install the \
+             {list} packages with its package manager"
         ));
     }
     let Some(root) = as_root() else {
         return Err(format!(
-            "{QEMU} is not installed; installing it needs root, and this process is not \
+            "{exe} is not installed; installing it needs root, and this process is not \
              root and cannot use `sudo -n`: run `sudo sh -c '{by_hand}'`"
         ));
     };
@@ -135,7 +173,7 @@ fn qemu(log_dir: &Path) -> Result<(), String> {
         .unwrap_or_else(|_| log_dir.to_owned());
     let log_path = log_dir.join("apt-get.log");
     say(&format!(
-        "installing {QEMU} with apt-get{} (output in {})",
+        "installing {list} with apt-get{} (output in {})",
         if root.is_empty() {
             ""
         } else {
@@ -147,7 +185,11 @@ fn qemu(log_dir: &Path) -> Result<(), String> {
     let lock_wait = "DPkg::Lock::Timeout=600";
     for args in [
         vec!["-o", lock_wait, "update"],
-        vec!["-o", lock_wait, "install", "-y", QEMU],
+        [
+            vec!["-o", lock_wait, "install", "-y", "--no-install-recommends"],
+            packages.to_vec(),
+        ]
+        .concat(),
     ] {
         let log = File::options()
             .create(true)
@@ -173,14 +215,14 @@ fn qemu(log_dir: &Path) -> Result<(), String> {
             Err(e) => format!("could not start: {e}"),
         };
         return Err(format!(
-            "{QEMU} is not installed and `{shown}` {why} (its output is in {}); \
+            "{exe} is not installed and `{shown}` {why} (its output is in {}); \
              install it by hand, as root: {by_hand}",
             log_path.display()
         ));
     }
-    if find_on_path(QEMU).is_none() {
+    if find_on_path(exe).is_none() {
         return Err(format!(
-            "apt-get installed {QEMU} but it is not on PATH (see {})",
+            "apt-get installed {list} but {exe} is not on PATH (see {})",
             log_path.display()
         ));
     }
