@@ -442,6 +442,9 @@ fn run_in<R: Real>(
         .every
         .or(from.map(|c| c.header.every))
         .filter(|&e| e > 0.0 && e.is_finite());
+    if watch.ckpt.every.is_some() {
+        watch.ckpt.fingerprint = crate::checkpoint::fingerprint(scene);
+    }
     let mut v0 = sim.fluid.volume();
     let mut at = match from {
         Some(c) => {
@@ -479,7 +482,7 @@ fn run_in<R: Real>(
                 sim: &mut sim,
                 clock: &mut at,
             };
-            take_checkpoint::<R>(scene, &mut state, &releases, v0, &mut watch)?;
+            take_checkpoint::<R>(&mut state, &releases, v0, &mut watch)?;
         }
         if signalled || watch.ckpt.every.is_none() {
             break end;
@@ -536,7 +539,6 @@ impl<R: Real> k::snapshot::State for RunState<'_, '_, R> {
 /// Writes the checkpoint of the run where it stands (see [`crate::checkpoint`]) and
 /// moves the watch's next checkpoint time past the present.
 fn take_checkpoint<R: Real>(
-    scene: &Scene,
     state: &mut RunState<'_, '_, R>,
     releases: &SceneReleases<R>,
     v0: f64,
@@ -554,7 +556,7 @@ fn take_checkpoint<R: Real>(
     w.save(&mut h);
     let header = crate::checkpoint::Header {
         precision: precision_of::<R>(),
-        fingerprint: crate::checkpoint::fingerprint(scene),
+        fingerprint: w.ckpt.fingerprint,
         end_time: w.progress.t_end,
         every,
     };
@@ -822,6 +824,8 @@ struct CheckpointClock {
     every: Option<f64>,
     /// Checkpoints due so far.
     next: u64,
+    /// The scene's fingerprint ([`crate::checkpoint::fingerprint`]), computed once.
+    fingerprint: u64,
     /// Taken in this session, the size of the last one (bytes) and their wall time, s.
     taken: usize,
     last_bytes: usize,

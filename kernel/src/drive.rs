@@ -532,6 +532,91 @@ mod tests {
         (out, state_digest(&sim))
     }
 
+    /// Builds the two-way coupled dam break of [`coupled_dam_break`] (no run) and hands it
+    /// to `f`.
+    fn with_dam_break<T>(f: impl FnOnce(&mut Coupled<'_, f64>) -> T) -> T {
+        let b = box2();
+        let (nn, ne) = (b.x.len(), b.tri.len() / 3);
+        let ml = Mesh::<f64>::storage_len(nn, ne);
+        let (mut mr, mut mu) = (vec![0.0; ml.reals], vec![0u32; ml.indices]);
+        let mesh = Mesh::new_checked(&b.x, &b.y, &b.z, &b.tri, &[], &mut mr, &mut mu).unwrap();
+        let fl = Fluid::<f64>::storage_len(nn, ne);
+        let (mut fr, mut fu) = (vec![0.0; fl.reals], vec![0u32; fl.indices]);
+        let mut fluid = Fluid::new(&mesh, FluidParams::default(), &mut fr, &mut fu).unwrap();
+        let (h, _, _) = fluid.state_mut();
+        for (i, h) in h.iter_mut().enumerate() {
+            if b.x[i] < 0.75 {
+                *h = 0.1;
+            }
+        }
+        let layout = dem_layout(4);
+        let mut dr = vec![0.0; layout.reals()];
+        let mut dw = vec![0u32; layout.words()];
+        let mut dc = vec![ContactList::<f64, DEFAULT_CONTACTS>::new(); layout.contact_lists()];
+        let params = DemParams::new(Stiffness::ContactDuration { t_c: 0.01 }, 0.5);
+        let dem = Dem::new(params, layout, &mut dr, &mut dw, &mut dc).unwrap();
+        let mut sim: Coupled<'_, f64> = Coupled {
+            fluid,
+            dem: Some(dem),
+            mode: CouplingMode::TwoWay,
+        };
+        f(&mut sim)
+    }
+
+    /// Norm: exact bits. A run stopped after 7 steps, its state saved
+    /// ([`crate::snapshot`]) and restored into a freshly built simulation, then resumed,
+    /// ends with the digest of the run left alone; the particles were in contact with the
+    /// bed when it stopped, so their contact histories went through the snapshot.
+    #[test]
+    fn a_run_saved_and_restored_mid_way_ends_on_the_same_bits() {
+        use crate::snapshot::{Load, Save, State};
+        let times = [0.0, 0.0, 0.05, 0.2];
+        let whole = with_dam_break(|sim| {
+            let mut rel = Timed::<f64>::new(&times);
+            let out = run(
+                sim,
+                SCHEDULE,
+                &Forcing::default(),
+                &mut rel,
+                &mut Log::default(),
+            );
+            assert!(out.unwrap().complete);
+            state_digest(sim)
+        });
+        let mut rel = Timed::<f64>::new(&times);
+        let mut bytes = Vec::new();
+        let at = with_dam_break(|sim| {
+            let mut log = Log {
+                stop_after: Some(7),
+                ..Log::default()
+            };
+            let at = run(sim, SCHEDULE, &Forcing::default(), &mut rel, &mut log).unwrap();
+            assert!(!at.complete && at.steps == 7);
+            let dem = sim.dem.as_ref().unwrap();
+            let contacts: usize = (0..dem.len()).map(|i| dem.contacts(i).unwrap().len()).sum();
+            assert!(contacts > 0, "no contact to carry");
+            sim.state(&mut Save::new(|b: &[u8]| bytes.extend_from_slice(b)))
+                .unwrap();
+            at
+        });
+        let resumed = with_dam_break(|sim| {
+            let mut load = Load::new(&bytes);
+            sim.state(&mut load).unwrap();
+            load.finish().unwrap();
+            let end = resume(
+                sim,
+                SCHEDULE,
+                at,
+                &Forcing::default(),
+                &mut rel,
+                &mut Log::default(),
+            );
+            assert!(end.unwrap().complete);
+            state_digest(sim)
+        });
+        assert_eq!(whole, resumed);
+    }
+
     /// Records what the driver reports.
     #[derive(Default)]
     struct Log {

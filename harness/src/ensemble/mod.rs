@@ -441,7 +441,7 @@ fn aggregate(spec: &Spec, out: &Path, members: &mut [Member]) -> Result<u64> {
     for &d in &a.depth_m {
         fields.push(Field {
             name: format!("p_depth_gt_{d}"),
-            title: format!("P[max depth > {d} m]"),
+            title: format!("P(max depth over {d} m)"),
             values: frac(&|f, i| f[0][i] > d),
             top: Some(1.0),
         });
@@ -449,7 +449,7 @@ fn aggregate(spec: &Spec, out: &Path, members: &mut [Member]) -> Result<u64> {
     for &v in &a.speed_ms {
         fields.push(Field {
             name: format!("p_speed_gt_{v}"),
-            title: format!("P[max speed > {v} m/s]"),
+            title: format!("P(max speed over {v} m/s)"),
             values: frac(&|f, i| f[1][i] > v),
             top: Some(1.0),
         });
@@ -457,7 +457,7 @@ fn aggregate(spec: &Spec, out: &Path, members: &mut [Member]) -> Result<u64> {
     for &t in &a.arrival_s {
         fields.push(Field {
             name: format!("p_arrival_lt_{t}"),
-            title: format!("P[arrival < {t} s]"),
+            title: format!("P(arrival before {t} s)"),
             values: frac(&|f, i| f[2][i] < t),
             top: Some(1.0),
         });
