@@ -252,7 +252,8 @@ pub struct EnsembleSummary {
     /// Digest of the aggregates (FNV-1a over the bits of every aggregate field), `None`
     /// when interrupted.
     pub aggregate_digest: Option<u64>,
-    /// Members per hour of wall time in this session (members run now only).
+    /// Members run in this session per hour of its wall time (members kept from an
+    /// earlier session do not count).
     pub members_per_hour: f64,
 }
 
@@ -268,6 +269,9 @@ pub fn run(
     std::fs::create_dir_all(out.join("members")).map_err(|e| InputError::io(out, &e))?;
     let values = spec.sample();
     let t0 = std::time::Instant::now();
+    let fresh = (0..spec.members)
+        .filter(|&k| !crate::output::is_complete(&member_dir(out, k)))
+        .count();
     // Each member watches a flag of its own, set from `stop` by the watcher: a run that
     // obeys a stop clears its flag, which must not hide the signal from the others.
     let flags: Vec<AtomicBool> = (0..spec.members).map(|_| AtomicBool::new(false)).collect();
@@ -328,7 +332,7 @@ pub fn run(
     Ok(Some(EnsembleSummary {
         counts,
         aggregate_digest: digest,
-        members_per_hour: spec.members as f64 / wall * 3600.0,
+        members_per_hour: fresh as f64 / wall * 3600.0,
     }))
 }
 
