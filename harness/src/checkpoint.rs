@@ -32,7 +32,7 @@
 use crate::error::{InputError, Result};
 use crate::output::csvfmt::Cell;
 use crate::scene::{Precision, Scene};
-use debrisflow_kernel::snapshot::{Load, Save, State};
+use debrisflow_kernel::snapshot::{Load, Save, Snapshot};
 use std::path::{Path, PathBuf};
 
 /// Name of the checkpoint file in a run's output directory.
@@ -286,10 +286,10 @@ impl<'b> Reader<'b> {
 
 /// Frames a checkpoint: header, the kernel state `state` (saved now), the harness
 /// records, checksum.
-pub fn encode<S: State>(header: &Header, state: &mut S, harness: &[u8]) -> Vec<u8> {
+pub fn encode<S: Snapshot>(header: &Header, state: &mut S, harness: &[u8]) -> Vec<u8> {
     let mut kernel = Vec::new();
     // Saving reads the state and cannot fail.
-    let _ = state.state(&mut Save::new(|b: &[u8]| kernel.extend_from_slice(b)));
+    let _ = state.snapshot(&mut Save::new(|b: &[u8]| kernel.extend_from_slice(b)));
     let mut out = Vec::with_capacity(HEADER_BYTES + 8 + kernel.len() + harness.len() + 4);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -433,10 +433,10 @@ impl Checkpoint {
     }
 
     /// Restores the kernel state into `state` (freshly built for the same scene).
-    pub fn restore_kernel<S: State>(&self, state: &mut S) -> Result<()> {
+    pub fn restore_kernel<S: Snapshot>(&self, state: &mut S) -> Result<()> {
         let mut load = Load::new(&self.bytes[self.kernel.clone()]);
         state
-            .state(&mut load)
+            .snapshot(&mut load)
             .and_then(|()| load.finish())
             .map_err(|e| InputError::file(&self.file, format!("corrupt checkpoint: {e}")))
     }

@@ -529,10 +529,10 @@ struct RunState<'s, 'a, R: Real> {
     clock: &'s mut drive::Outcome,
 }
 
-impl<R: Real> k::snapshot::State for RunState<'_, '_, R> {
-    fn state<A: k::snapshot::StateAccess>(&mut self, a: &mut A) -> k::Result<()> {
-        self.sim.state(a)?;
-        self.clock.state(a)
+impl<R: Real> k::snapshot::Snapshot for RunState<'_, '_, R> {
+    fn snapshot<A: k::snapshot::StateAccess>(&mut self, a: &mut A) -> k::Result<()> {
+        self.sim.snapshot(a)?;
+        self.clock.snapshot(a)
     }
 }
 

@@ -237,8 +237,8 @@ pub struct Outcome {
 }
 
 /// The clock of a run, in a snapshot: time, steps, releases and the next output time.
-impl crate::snapshot::State for Outcome {
-    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+impl crate::snapshot::Snapshot for Outcome {
+    fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
         a.u64("steps", &mut self.steps)?;
         a.f64("simulated time", &mut self.t)?;
         a.flag("run complete", &mut self.complete)?;
@@ -569,7 +569,7 @@ mod tests {
     /// bed when it stopped, so their contact histories went through the snapshot.
     #[test]
     fn a_run_saved_and_restored_mid_way_ends_on_the_same_bits() {
-        use crate::snapshot::{Load, Save, State};
+        use crate::snapshot::{Load, Save, Snapshot};
         let times = [0.0, 0.0, 0.05, 0.2];
         let whole = with_dam_break(|sim| {
             let mut rel = Timed::<f64>::new(&times);
@@ -595,13 +595,13 @@ mod tests {
             let dem = sim.dem.as_ref().unwrap();
             let contacts: usize = (0..dem.len()).map(|i| dem.contacts(i).unwrap().len()).sum();
             assert!(contacts > 0, "no contact to carry");
-            sim.state(&mut Save::new(|b: &[u8]| bytes.extend_from_slice(b)))
+            sim.snapshot(&mut Save::new(|b: &[u8]| bytes.extend_from_slice(b)))
                 .unwrap();
             at
         });
         let resumed = with_dam_break(|sim| {
             let mut load = Load::new(&bytes);
-            sim.state(&mut load).unwrap();
+            sim.snapshot(&mut load).unwrap();
             load.finish().unwrap();
             let end = resume(
                 sim,

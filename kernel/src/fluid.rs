@@ -521,8 +521,8 @@ pub struct Fluid<'a, R: Real> {
 /// normals, rheology) or overwritten by each step before it is read (`h0`, `ux0`, `uy0`,
 /// stage velocities, caps, limiter sums, transfers, node marks). A restored state must
 /// pass [`Fluid::check_state`].
-impl<R: Real> crate::snapshot::State for Fluid<'_, R> {
-    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+impl<R: Real> crate::snapshot::Snapshot for Fluid<'_, R> {
+    fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
         a.reals("fluid H", self.h)?;
         a.reals("fluid qx", self.qx)?;
         a.reals("fluid qy", self.qy)?;

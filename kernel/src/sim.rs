@@ -101,10 +101,10 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
 
 /// The coupled state: the fluid's, then whether there is a solid phase (it must match the
 /// scene's) and its state. The coupling mode is a parameter, rebuilt from the scene.
-impl<R: Real, const C: usize> crate::snapshot::State for Coupled<'_, R, C> {
-    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
-        use crate::snapshot::State;
-        State::state(&mut self.fluid, a)?;
+impl<R: Real, const C: usize> crate::snapshot::Snapshot for Coupled<'_, R, C> {
+    fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+        use crate::snapshot::Snapshot;
+        Snapshot::snapshot(&mut self.fluid, a)?;
         let has = self.dem.is_some();
         let mut flag = has;
         a.flag("solid phase present", &mut flag)?;
@@ -112,7 +112,7 @@ impl<R: Real, const C: usize> crate::snapshot::State for Coupled<'_, R, C> {
             return Err(a.refuse("solid phase present (another scene)"));
         }
         if let Some(dem) = self.dem.as_mut() {
-            State::state(dem, a)?;
+            Snapshot::snapshot(dem, a)?;
             if a.restoring() {
                 dem.check_elements(self.fluid.mesh().elems())?;
             }

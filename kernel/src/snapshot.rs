@@ -1,11 +1,11 @@
 //! Snapshots of the kernel's mutable state, for checkpoint/restart.
 //!
-//! Each kernel struct that carries state from one step to the next implements [`State`]
-//! next to its definition: one method, [`State::state`], that hands every such field to
+//! Each kernel struct that carries state from one step to the next implements [`Snapshot`]
+//! next to its definition: one method, [`Snapshot::snapshot`], that hands every such field to
 //! a [`StateAccess`], one line per field. The same method saves ([`Save`] reads the
 //! fields and writes their bytes) and restores ([`Load`] reads the bytes and writes the
 //! fields), so the two directions cannot disagree on the order or the set of fields. A
-//! new field of a struct is one more line in its `state` method.
+//! new field of a struct is one more line in its `snapshot` method.
 //!
 //! What is *not* in a snapshot is what the struct rebuilds from its parameters and mesh
 //! at construction (a restore happens into a freshly built struct of the same scene), and
@@ -27,7 +27,7 @@
 use crate::error::{Error, Result};
 use crate::real::Real;
 
-/// Visits the fields of a [`State`]: saves them or restores them.
+/// Visits the fields of a [`Snapshot`]: saves them or restores them.
 pub trait StateAccess {
     /// Whether the access writes into the state (a restore).
     fn restoring(&self) -> bool;
@@ -96,9 +96,9 @@ pub trait StateAccess {
 }
 
 /// State carried from one step to the next, saved and restored field by field.
-pub trait State {
+pub trait Snapshot {
     /// Hands every field of the state to `a`, in a fixed order (see the module doc).
-    fn state<A: StateAccess>(&mut self, a: &mut A) -> Result<()>;
+    fn snapshot<A: StateAccess>(&mut self, a: &mut A) -> Result<()>;
 }
 
 /// The bytes of a real: its exact bits, `R::BYTES` of them used.
@@ -247,8 +247,8 @@ mod tests {
         next: Option<f64>,
     }
 
-    impl State for Sample {
-        fn state<A: StateAccess>(&mut self, a: &mut A) -> Result<()> {
+    impl Snapshot for Sample {
+        fn snapshot<A: StateAccess>(&mut self, a: &mut A) -> Result<()> {
             a.reals("a", &mut self.a)?;
             a.reals("b", &mut self.b)?;
             a.words("idx", &mut self.idx, 5)?;
@@ -282,7 +282,7 @@ mod tests {
 
     fn save(s: &mut Sample) -> Vec<u8> {
         let mut out = Vec::new();
-        s.state(&mut Save::new(|b: &[u8]| out.extend_from_slice(b)))
+        s.snapshot(&mut Save::new(|b: &[u8]| out.extend_from_slice(b)))
             .unwrap();
         out
     }
@@ -295,7 +295,7 @@ mod tests {
         assert_eq!(bytes.len(), 3 * 4 + 2 * 8 + 2 * 4 + 8 + 4 + 4 + 8);
         let mut back = zero();
         let mut load = Load::new(&bytes);
-        back.state(&mut load).unwrap();
+        back.snapshot(&mut load).unwrap();
         load.finish().unwrap();
         assert_eq!(save(&mut back), bytes);
         assert!(back.a[0].is_sign_negative() && back.b[0].is_sign_negative());
@@ -307,7 +307,7 @@ mod tests {
     #[test]
     fn hostile_streams_are_refused() {
         let bytes = save(&mut sample());
-        let what = |b: &[u8]| match zero().state(&mut Load::new(b)) {
+        let what = |b: &[u8]| match zero().snapshot(&mut Load::new(b)) {
             Err(Error::BadSnapshot { what, .. }) => what,
             other => panic!("{other:?}"),
         };
@@ -324,7 +324,7 @@ mod tests {
         let mut long = bytes.clone();
         long.push(0);
         let mut load = Load::new(&long);
-        zero().state(&mut load).unwrap();
+        zero().snapshot(&mut load).unwrap();
         assert!(load.finish().is_err());
     }
 }

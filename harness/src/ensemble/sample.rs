@@ -42,6 +42,8 @@ impl SplitMix64 {
 /// A Latin hypercube of `n` points in `dims` dimensions: for each dimension in turn, a
 /// Fisher-Yates permutation of the `n` strata, then one uniform offset per point inside
 /// its stratum. Returns `u[point][dim]` in (0, 1).
+// The draws go dimension by dimension, then point by point: `d` is the inner index.
+#[allow(clippy::needless_range_loop)]
 pub fn latin_hypercube(n: usize, dims: usize, rng: &mut SplitMix64) -> Vec<Vec<f64>> {
     let mut u = vec![vec![0.0; dims]; n];
     for d in 0..dims {

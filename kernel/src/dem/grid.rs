@@ -347,8 +347,8 @@ impl<'a, R: Real> NeighbourList<'a, R> {
 /// The list's state between steps: the listed candidates, their counts, the reference
 /// positions and skin of the last rebuild, whether it is valid and the rebuild count. The
 /// cell grid is not saved: it is scratch of a rebuild, which builds it first.
-impl<R: Real> crate::snapshot::State for NeighbourList<'_, R> {
-    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+impl<R: Real> crate::snapshot::Snapshot for NeighbourList<'_, R> {
+    fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
         let n = self.count.len();
         a.words("neighbour list", self.list, n as u32)?;
         a.words("neighbour counts", self.count, self.k as u32 + 1)?;

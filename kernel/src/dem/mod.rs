@@ -592,8 +592,8 @@ struct Store<'a, R, const C: usize> {
 /// neighbour list. The parameters and their derived constants are rebuilt at
 /// construction. Element indices are checked against the mesh by the caller
 /// ([`Dem::check_elements`]), who knows it.
-impl<R: Real, const C: usize> crate::snapshot::State for Dem<'_, R, C> {
-    fn state<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+impl<R: Real, const C: usize> crate::snapshot::Snapshot for Dem<'_, R, C> {
+    fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
         let s = &mut self.store;
         a.count("particle count", &mut s.len, s.cap)?;
         a.reals("particle positions", s.pos)?;
@@ -617,7 +617,7 @@ impl<R: Real, const C: usize> crate::snapshot::State for Dem<'_, R, C> {
         for list in s.contacts.iter_mut() {
             contact_list_state(a, list)?;
         }
-        crate::snapshot::State::state(&mut self.grid, a)
+        crate::snapshot::Snapshot::snapshot(&mut self.grid, a)
     }
 }
 
