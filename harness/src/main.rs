@@ -58,6 +58,14 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Take a checkpoint (DIR/checkpoint.dfc, replaced atomically) whenever simulated
+        /// time passes a multiple of T s (finite, > 0), and when a signal stops the run.
+        #[arg(long, value_name = "T", allow_negative_numbers = true)]
+        checkpoint_every: Option<f64>,
+        /// Continue the run whose output directory is DIR from its last checkpoint
+        /// (the same SCENE; precision and end time default to the checkpoint's).
+        #[arg(long, value_name = "DIR", conflicts_with = "out")]
+        resume: Option<PathBuf>,
     },
     /// Run a scene and compare its CSV outputs with golden files (exit 1 on mismatch).
     Check {
@@ -140,6 +148,22 @@ enum Command {
         /// Cell size, m (default: the scene's `[output] raster_cell`).
         #[arg(long)]
         cell: Option<f64>,
+    },
+    /// Run an ensemble of a scene with uncertain inputs and write its probability maps
+    /// (see docs/ensembles.md). Running it again resumes it.
+    Ensemble {
+        /// Ensemble file (TOML).
+        spec: PathBuf,
+        /// Output directory (default: out/<ensemble name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Hand the members out to the ranks of the MPI job this process belongs to
+        /// (under `mpirun`; needs a build with the `mpi` feature).
+        #[arg(long)]
+        mpi: bool,
     },
     /// Accuracy-cost trade study: CSV, PNG and trade.md (see docs/trade.md).
     Trade {
@@ -298,10 +322,11 @@ fn load(scene: Option<&Path>) -> Result<Scene, ExitCode> {
 fn run_scene(
     scene: &Scene,
     opt: &RunOptions,
+    ck: &run::Checkpointing,
     it: &Interrupt,
     kept: bool,
 ) -> Result<run::RunSummary, ExitCode> {
-    run::run(scene, opt, &it.stop).map_err(|e| {
+    run::run_checkpointed(scene, opt, ck, &it.stop).map_err(|e| {
         let code = fail(format_args!("{e}"));
         if kept {
             let _ = writeln!(
@@ -314,14 +339,32 @@ fn run_scene(
     })
 }
 
+/// The options of `run` beyond those of a plain run.
+#[derive(Default)]
+struct RunExtras {
+    checkpoint_every: Option<f64>,
+    resume: Option<PathBuf>,
+}
+
 fn cmd_run(
     scene: Option<PathBuf>,
     out: Option<PathBuf>,
     precision: Option<Precision>,
     until: Option<f64>,
     quiet: bool,
+    extras: RunExtras,
     it: &Interrupt,
 ) -> ExitCode {
+    let ck = run::Checkpointing {
+        every: extras.checkpoint_every,
+        resume: extras.resume.is_some(),
+    };
+    let out = out.or(extras.resume);
+    if let Some(e) = ck.every {
+        if let Err(c) = check_number("--checkpoint-every", e, 0.0, true) {
+            return c;
+        }
+    }
     // The markers of the target directory go before anything can fail; without --out the
     // directory is known once the scene's name is.
     if let Some(dir) = &out {
@@ -355,7 +398,7 @@ fn cmd_run(
         until,
         quiet,
     };
-    match run_scene(&sc, &opt, it, true) {
+    match run_scene(&sc, &opt, &ck, it, true) {
         Ok(s) => {
             say(format_args!(
                 "{}: {} steps to t = {} s in {:.2} s wall (fluid {:.2} s, particles {:.2} s = DEM {:.2} s + coupling {:.2} s, output {:.2} s); digest {:016x}\n",
@@ -419,7 +462,7 @@ fn run_to_temp(
         until: None,
         quiet: true,
     };
-    let s = run_scene(&sc, &opt, it, false)?;
+    let s = run_scene(&sc, &opt, &run::Checkpointing::default(), it, false)?;
     if !s.complete {
         return Err(it.exit());
     }
@@ -649,19 +692,76 @@ fn cmd_bed(scene: &Path, out: &Path, cell: Option<f64>) -> ExitCode {
     }
 }
 
+fn cmd_ensemble(
+    spec: &Path,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    mpi: bool,
+    it: &Interrupt,
+) -> ExitCode {
+    use debrisflow::ensemble;
+    let sp = match ensemble::spec::Spec::load(spec) {
+        Ok(s) => s,
+        Err(e) => return fail(format_args!("{e}")),
+    };
+    let out = out.unwrap_or_else(|| Path::new("out").join(&sp.name));
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let r = if mpi {
+        ensemble::run_mpi(&sp, &out, &it.stop)
+    } else {
+        ensemble::run(&sp, &out, &ensemble::Threads(threads), &it.stop)
+    };
+    match r {
+        Ok(Some(s)) => {
+            say(format_args!(
+                "{}: {} members done, {} failed, {} interrupted; {:.1} members/hour\n",
+                sp.name, s.counts[0], s.counts[1], s.counts[2], s.members_per_hour
+            ));
+            match s.aggregate_digest {
+                Some(d) => {
+                    say(format_args!(
+                        "aggregates in {}; digest {d:016x}\n",
+                        out.display()
+                    ));
+                    ExitCode::SUCCESS
+                }
+                None => {
+                    say(format_args!(
+                        "interrupted: run the same command again to finish {}\n",
+                        out.display()
+                    ));
+                    it.exit()
+                }
+            }
+        }
+        Ok(None) => ExitCode::SUCCESS,
+        Err(e) => fail(format_args!("{e}")),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // `info` and `trade` keep the default action of a signal.
     let it = Interrupt::install;
     match cli.command {
-        None => cmd_run(None, None, None, None, false, &it()),
+        None => cmd_run(None, None, None, None, false, RunExtras::default(), &it()),
         Some(Command::Run {
             scene,
             out,
             precision,
             until,
             quiet,
-        }) => cmd_run(scene, out, precision, until, quiet, &it()),
+            checkpoint_every,
+            resume,
+        }) => {
+            let extras = RunExtras {
+                checkpoint_every,
+                resume,
+            };
+            cmd_run(scene, out, precision, until, quiet, extras, &it())
+        }
         Some(Command::Check {
             scene,
             golden,
@@ -683,6 +783,12 @@ fn main() -> ExitCode {
         Some(Command::Mesh(a)) => cmd_mesh(a),
         Some(Command::Bed { scene, out, cell }) => cmd_bed(&scene, &out, cell),
         Some(Command::Trade { quick, out, replot }) => debrisflow::trade::main(quick, out, replot),
+        Some(Command::Ensemble {
+            spec,
+            out,
+            threads,
+            mpi,
+        }) => cmd_ensemble(&spec, out, threads, mpi, &it()),
         Some(Command::Gauges {
             run_dir,
             measured,
