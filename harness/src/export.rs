@@ -161,13 +161,15 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
 }
 
 /// Node coordinates and bed in the export precision, triangles, tagged boundary edges
-/// (tag slots of [`TagMap`]).
+/// (tag slots of [`TagMap`]), in the kernel's numbering as `run` hands them over
+/// ([`Scene::numbering`]; errors name the mesh's own node numbers).
 fn mesh_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
-    let hm = &scene.mesh;
+    let hm = &scene.numbering.kernel_mesh(&scene.mesh);
+    let node = |k: usize| scene.numbering.original_node(k as u32);
     let mut m = W::new(pb);
     for (name, a) in [("x", &hm.x), ("y", &hm.y), ("bed z", &hm.z)] {
-        for (i, &v) in a.iter().enumerate() {
-            m.real(v, || format!("node {i}: {name}"));
+        for (k, &v) in a.iter().enumerate() {
+            m.real(v, || format!("node {}: {name}", node(k)));
         }
     }
     for t in &hm.triangles {
@@ -290,20 +292,22 @@ fn forcing_section(scene: &Scene, tags: &TagMap, pb: u8) -> ForcingSection {
     fo
 }
 
-/// Initial state: q = H u computed in f64, then rounded, as `run` does.
+/// Initial state: q = H u computed in f64, then rounded, as `run` does, in the kernel's
+/// node order.
 fn initial_section(scene: &Scene, pb: u8) -> W {
     let mut ini = W::new(pb);
     let st = &scene.initial;
     let n = scene.sizes().nodes;
-    for i in 0..n {
+    let node = |k: usize| scene.numbering.original_node(k as u32) as usize;
+    for i in (0..n).map(node) {
         ini.real(st.h[i], || format!("node {i}: initial depth"));
     }
-    for i in 0..n {
+    for i in (0..n).map(node) {
         ini.real(st.h[i] * st.u[i], || {
             format!("node {i}: initial discharge qx")
         });
     }
-    for i in 0..n {
+    for i in (0..n).map(node) {
         ini.real(st.h[i] * st.v[i], || {
             format!("node {i}: initial discharge qy")
         });
@@ -364,7 +368,7 @@ fn dem_section(scene: &Scene, sd: &crate::scene::DemSpec, pb: u8) -> Result<W, I
             d.param(v, || format!("particle {}: {name}", p.id));
         }
         d.f64(image::release_mode(p.with_flow));
-        d.u32(loc.triangle);
+        d.u32(scene.numbering.elem(loc.triangle));
     }
     Ok(d)
 }

@@ -12,6 +12,7 @@
 //! allocated per step except the host-side output rows at output times.
 
 use crate::error::InputError;
+use crate::mesh_io::renumber::Numbering;
 use crate::mesh_io::HostMesh;
 use crate::output::csvfmt::{Cell, CsvTable};
 use crate::output::tables::{self, MaxTracker, ProbeRecorder};
@@ -304,11 +305,13 @@ impl HostState {
             v: vec![0.0; n],
         }
     }
-    /// Copies the fluid's depth and velocities (widened to f64, exactly).
-    fn load<R: Real>(&mut self, fl: &Fluid<'_, R>) {
-        for i in 0..self.h.len() {
-            self.h[i] = fl.depth()[i].to_f64();
-            let (a, b) = fl.velocity(i);
+    /// Copies the fluid's depth and velocities (widened to f64, exactly), from the
+    /// kernel's node order into the mesh's own.
+    fn load<R: Real>(&mut self, fl: &Fluid<'_, R>, numbering: &Numbering) {
+        for k in 0..self.h.len() {
+            let i = numbering.original_node(k as u32) as usize;
+            self.h[i] = fl.depth()[k].to_f64();
+            let (a, b) = fl.velocity(k);
             self.u[i] = a.to_f64();
             self.v[i] = b.to_f64();
         }
@@ -429,8 +432,9 @@ struct MeshBuffers<R> {
 }
 
 impl<R: Real> MeshBuffers<R> {
+    /// The scene's mesh in the kernel's numbering ([`Scene::numbering`]).
     fn new(scene: &Scene, tags: &TagMap) -> Self {
-        let hm = &scene.mesh;
+        let hm = &scene.numbering.kernel_mesh(&scene.mesh);
         let conv = |a: &[f64]| a.iter().map(|&v| R::from_f64(v)).collect::<Vec<R>>();
         let sz = scene.sizes();
         let ml = Mesh::<R>::storage_len(sz.nodes, sz.triangles);
@@ -477,6 +481,17 @@ fn mesh_error(scene: &Scene, e: RunError) -> RunError {
                 scene::MeshSource::File(p) => p.as_path(),
                 _ => scene.file.as_path(),
             };
+            // The kernel numbers its copy of the mesh (`Scene::numbering`); the error
+            // names the record of the mesh's own numbering.
+            let (n, sz) = (&scene.numbering, scene.sizes());
+            let per_element = what.contains("element") && !what.contains("too many");
+            let index = if per_element && index < sz.triangles {
+                n.original_elem(index as u32) as usize
+            } else if what == "unused node" && index < sz.nodes {
+                n.original_node(index as u32) as usize
+            } else {
+                index
+            };
             RunError::Input(InputError::item(
                 file,
                 format!("mesh record {index} (0-based)"),
@@ -518,10 +533,11 @@ fn initial_fluid<'a, R: Real>(
         Fluid::new(mesh, params, reals, indices).map_err(kerr("setting up the fluid", 0.0))?;
     let st = &scene.initial;
     let (h, qx, qy) = fluid.state_mut();
-    for i in 0..h.len() {
-        h[i] = R::from_f64(st.h[i]);
-        qx[i] = R::from_f64(st.h[i] * st.u[i]);
-        qy[i] = R::from_f64(st.h[i] * st.v[i]);
+    for k in 0..h.len() {
+        let i = scene.numbering.original_node(k as u32) as usize;
+        h[k] = R::from_f64(st.h[i]);
+        qx[k] = R::from_f64(st.h[i] * st.u[i]);
+        qy[k] = R::from_f64(st.h[i] * st.v[i]);
     }
     fluid
         .check_state()
@@ -597,7 +613,7 @@ impl<R: Real> SceneReleases<R> {
                 velocity: [f(p.v[0]), f(p.v[1]), f(p.v[2])],
                 radius: f(0.5 * p.d),
                 density: f(p.density),
-                element_hint: loc.triangle,
+                element_hint: scene.numbering.elem(loc.triangle),
             };
             let r = Release {
                 particle,
@@ -719,7 +735,7 @@ impl<R: Real> Observer<R> for Watch<'_> {
     }
 
     fn step_done(&mut self, now: &Progress<'_>, sim: &Coupled<'_, R>) -> Result<(), RunError> {
-        self.host.load(&sim.fluid);
+        self.host.load(&sim.fluid, &self.scene.numbering);
         let h = &self.host;
         self.rec.maxima.update(now.t, &h.h, &h.u, &h.v);
         self.progress
@@ -855,7 +871,7 @@ fn write_tables<R: Real>(
     if gate.pass() {
         rec.probes.table().write(&out.file("probes.csv"))?;
     }
-    w.host.load(&sim.fluid);
+    w.host.load(&sim.fluid, &scene.numbering);
     let host = &w.host;
     if gate.pass() {
         tables::nodes_table(hm, &host.h, &host.u, &host.v).write(&out.file("nodes.csv"))?;
@@ -943,7 +959,7 @@ fn record<R: Real>(
         rec.max_overlap.into(),
     ]);
     rec.max_overlap = 0.0;
-    host.load(fl);
+    host.load(fl, &scene.numbering);
     rec.probes
         .record(t, &scene.mesh, &scene.probes, &host.h, &host.u, &host.v);
     let front = tables::front_position(&scene.mesh, &host.h, scene.output.arrival_depth);

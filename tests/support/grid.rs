@@ -99,3 +99,96 @@ pub fn rect(
         ny,
     }
 }
+
+/// A rectangular cross mesh of `[x0, x1, y0, y1]`: `nx × ny` rectangles, each cut by its
+/// diagonals into four triangles around a centre node (4·nx·ny triangles), numbered as
+/// ANUGA's `rectangular_cross` numbers them: the corner nodes first (node `i·(ny+1) + j`
+/// at grid point (i, j), so [`Grid::id`] holds for them), then the centre nodes in
+/// rectangle order (i, then j), and per rectangle its left, bottom, right and top
+/// triangles. Boundary tags `[left, right, bottom, top]` as in [`rect`].
+pub fn cross([x0, x1, y0, y1]: [f64; 4], nx: usize, ny: usize, side_tags: [u32; 4]) -> Grid {
+    let mut g = rect([x0, x1, y0, y1], nx, ny, Diagonal::Slash, side_tags);
+    g.tri.clear();
+    let id = |i: usize, j: usize| (i * (ny + 1) + j) as u32;
+    for i in 0..nx {
+        for j in 0..ny {
+            let (v1, v2, v3, v4) = (id(i, j + 1), id(i, j), id(i + 1, j + 1), id(i + 1, j));
+            let xc =
+                0.25 * (g.x[v1 as usize] + g.x[v2 as usize] + g.x[v3 as usize] + g.x[v4 as usize]);
+            let yc =
+                0.25 * (g.y[v1 as usize] + g.y[v2 as usize] + g.y[v3 as usize] + g.y[v4 as usize]);
+            let v5 = g.x.len() as u32;
+            g.x.push(xc);
+            g.y.push(yc);
+            g.tri
+                .extend_from_slice(&[v2, v5, v1, v4, v5, v2, v3, v5, v4, v1, v5, v3]);
+        }
+    }
+    g
+}
+
+/// A seeded permutation of `0..n` (a 64-bit linear congruential generator driving
+/// Fisher–Yates).
+pub fn permutation(n: usize, seed: u64) -> Vec<u32> {
+    let mut p: Vec<u32> = (0..n as u32).collect();
+    let mut s = seed;
+    for i in (1..n).rev() {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let j = ((s >> 33) % (i as u64 + 1)) as usize;
+        p.swap(i, j);
+    }
+    p
+}
+
+/// `g` with its nodes and triangles in a seeded random order (the same triangles and
+/// boundary edges; [`Grid::id`] no longer holds).
+pub fn shuffled(g: &Grid, seed: u64) -> Grid {
+    let order = permutation(g.nodes(), seed);
+    let mut new = vec![0u32; order.len()];
+    for (k, &i) in order.iter().enumerate() {
+        new[i as usize] = k as u32;
+    }
+    let mut tri = Vec::with_capacity(g.tri.len());
+    for e in permutation(g.elems(), seed ^ 0x9e37_79b9) {
+        let e = e as usize;
+        tri.extend(g.tri[3 * e..3 * e + 3].iter().map(|&v| new[v as usize]));
+    }
+    Grid {
+        x: order.iter().map(|&i| g.x[i as usize]).collect(),
+        y: order.iter().map(|&i| g.y[i as usize]).collect(),
+        tri,
+        tags: g
+            .tags
+            .iter()
+            .map(|&[a, b, t]| [new[a as usize], new[b as usize], t])
+            .collect(),
+        nx: g.nx,
+        ny: g.ny,
+    }
+}
+
+/// `g` in the order the harness gives the kernel a mesh read from a file
+/// (`debrisflow::mesh_io::renumber`, the scene key `[mesh] renumber`).
+pub fn renumbered(g: &Grid, how: debrisflow::mesh_io::renumber::Renumbering) -> Grid {
+    use debrisflow::mesh_io::renumber::Numbering;
+    use debrisflow::mesh_io::HostMesh;
+    let host = HostMesh {
+        x: g.x.clone(),
+        y: g.y.clone(),
+        z: vec![0.0; g.nodes()],
+        triangles: g.tri.chunks(3).map(|t| [t[0], t[1], t[2]]).collect(),
+        boundary: g.tags.iter().map(|&[a, b, t]| (a, b, t)).collect(),
+        tag_names: Default::default(),
+    };
+    let k = Numbering::of(&host, how).kernel_mesh(&host);
+    Grid {
+        x: k.x,
+        y: k.y,
+        tri: k.triangles.into_iter().flatten().collect(),
+        tags: k.boundary.into_iter().map(|(a, b, t)| [a, b, t]).collect(),
+        nx: g.nx,
+        ny: g.ny,
+    }
+}

@@ -1,5 +1,6 @@
 //! The host mesh: nodes, 3-node triangles and tagged boundary edges, with its readers
-//! ([`gmsh`], [`triangle`]) and generators ([`generate`]).
+//! ([`gmsh`], [`triangle`]), generators ([`generate`]) and the order the kernel stores
+//! them in ([`renumber`]).
 //!
 //! Coordinates are metres in a horizontal plane (x, y) with the bed elevation z (m).
 //! Triangles are stored counter-clockwise (readers reorient clockwise ones). A boundary
@@ -8,6 +9,7 @@
 
 pub mod generate;
 pub mod gmsh;
+pub mod renumber;
 pub mod triangle;
 pub mod validity;
 

@@ -33,6 +33,7 @@ pub use resolve::point_in_polygon;
 use crate::error::Result;
 use crate::inputs::HydrographTable;
 use crate::mesh_io::generate::{FanParams, FlumeParams, ReleaseLevel, StripParams};
+use crate::mesh_io::renumber::Numbering;
 use crate::mesh_io::{HostMesh, Located};
 use debrisflow_kernel::coupling::CouplingMode;
 use debrisflow_kernel::dem::Stiffness;
@@ -312,8 +313,12 @@ pub struct Scene {
     pub description: String,
     /// Where the mesh came from.
     pub mesh_source: MeshSource,
-    /// The mesh with the topography applied and the tag names.
+    /// The mesh with the topography applied and the tag names, in the numbering of its
+    /// source (every node and triangle index a user sees is one of these).
     pub mesh: HostMesh,
+    /// The order the kernel stores the mesh in (`[mesh] renumber`): `run` and `export`
+    /// hand the kernel `numbering.kernel_mesh(&mesh)` and map its nodal state back.
+    pub numbering: Numbering,
     /// Fluid.
     pub fluid: FluidSpec,
     /// Initial state.

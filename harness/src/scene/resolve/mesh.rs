@@ -6,6 +6,7 @@ use crate::error::Result;
 use crate::mesh_io::generate::{
     self, FanParams, FlumeParams, PlatformEdges, SideTags, StripParams,
 };
+use crate::mesh_io::renumber::{Numbering, Renumbering};
 use crate::mesh_io::{read_mesh, HostMesh};
 use crate::scene::schema::{EdgesName, FanKeys, FlumeKeys, MeshKeys, StripKeys, TopographyKeys};
 use crate::scene::MeshSource;
@@ -69,6 +70,17 @@ pub(super) fn resolve_mesh(cx: &Ctx<'_>, m: &MeshKeys) -> Result<(MeshSource, Ho
         mesh.name_tags(names);
     }
     Ok((src, mesh))
+}
+
+/// The kernel's numbering of the mesh: `[mesh] renumber`, by default reverse
+/// Cuthill–McKee for a mesh read from a file and the generator's own (already
+/// structured) numbering for a generated one.
+pub(super) fn resolve_numbering(m: &MeshKeys, src: &MeshSource, mesh: &HostMesh) -> Numbering {
+    let how = m.renumber.unwrap_or(match src {
+        MeshSource::File(_) => Renumbering::Rcm,
+        _ => Renumbering::None,
+    });
+    Numbering::of(mesh, how)
 }
 
 fn strip_params(s: &StripKeys) -> StripParams {

@@ -87,6 +87,7 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
     };
     let (mesh_source, mut mesh) = mesh::resolve_mesh(&cx, &raw.mesh)?;
     mesh::resolve_topography(&cx, raw.topography.as_ref(), &mesh_source, &mut mesh)?;
+    let numbering = mesh::resolve_numbering(&raw.mesh, &mesh_source, &mesh);
     let locator = PointLocator::new(&mesh);
 
     let initial = initial::resolve_initial(&cx, raw.initial.as_ref(), &mesh_source, &mesh)?;
@@ -120,6 +121,7 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
         description: raw.description.clone().unwrap_or_default(),
         mesh_source,
         mesh,
+        numbering,
         fluid,
         initial,
         boundaries,

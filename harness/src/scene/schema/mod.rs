@@ -115,6 +115,7 @@ pub struct MeshKeys {
     pub flume: Option<FlumeKeys>,
     pub caraballeda: Option<FanKeys>,
     pub tag_names: Option<BTreeMap<String, u32>>,
+    pub renumber: Option<crate::mesh_io::renumber::Renumbering>,
 }
 
 /// `[mesh.strip]`.
