@@ -410,6 +410,7 @@ fn describe_mentions_the_physics() {
     );
     let d = Scene::load(&fixture("strip_file.toml")).unwrap().describe();
     assert!(d.contains("fluid-only path"), "{d}");
+    assert!(d.contains("solver order: renumber = \"rcm\""), "{d}");
 }
 
 #[test]

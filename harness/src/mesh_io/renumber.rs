@@ -68,6 +68,7 @@ impl Renumbering {
 /// original node and element and its inverse.
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
 pub struct Numbering {
+    how: Renumbering,
     perm: Option<Permutation>,
 }
 
@@ -86,7 +87,10 @@ struct Permutation {
 impl Numbering {
     /// The identity: the kernel uses the mesh's own numbers.
     pub fn identity() -> Numbering {
-        Numbering { perm: None }
+        Numbering {
+            how: Renumbering::None,
+            perm: None,
+        }
     }
 
     /// The numbering `how` gives `mesh` (the identity for [`Renumbering::None`]).
@@ -96,7 +100,10 @@ impl Numbering {
             Renumbering::Rcm => rcm_order(mesh),
             Renumbering::Hilbert => hilbert_order(mesh),
         };
-        Numbering::from_node_order(mesh, node_old)
+        Numbering {
+            how,
+            ..Numbering::from_node_order(mesh, node_old)
+        }
     }
 
     /// The numbering whose kernel node `k` is original node `node_old[k]` (a permutation
@@ -119,6 +126,7 @@ impl Numbering {
             elem_new[e as usize] = k as u32;
         }
         Numbering {
+            how: Renumbering::None,
             perm: Some(Permutation {
                 node_new,
                 node_old,
@@ -126,6 +134,12 @@ impl Numbering {
                 elem_old,
             }),
         }
+    }
+
+    /// The method that made this numbering ([`Renumbering::None`] for the identity and a
+    /// caller's [`Numbering::from_node_order`]).
+    pub fn method(&self) -> Renumbering {
+        self.how
     }
 
     /// Whether the kernel uses the mesh's own numbers.

@@ -1,6 +1,7 @@
 //! The human-readable account of a resolved scene (for `debrisflow info SCENE`).
 
 use super::{BoundaryCondition, MeshSource, Scene};
+use crate::mesh_io::renumber::bandwidth;
 use std::fmt::Write as _;
 
 impl Scene {
@@ -54,6 +55,15 @@ impl Scene {
             "  angles {:.2}..{:.2} deg, edges {:.4e}..{:.4e} m (mean {:.4e} m)",
             q.min_angle_deg, q.max_angle_deg, q.min_edge, q.max_edge, q.mean_edge
         );
+        if !self.numbering.is_identity() {
+            let before = bandwidth(&self.mesh);
+            let after = bandwidth(&self.numbering.kernel_mesh(&self.mesh));
+            let _ = writeln!(
+                s,
+                "  solver order: renumber = \"{}\", bandwidth {before} -> {after} (outputs keep the source's numbering)",
+                self.numbering.method().name()
+            );
+        }
         for (tag, n) in self.mesh.tag_counts() {
             let name = self.mesh.tag_names.get(&tag).map_or("", |s| s.as_str());
             let bc = self.boundaries.iter().find(|b| b.tag == tag).map_or(
