@@ -1,6 +1,7 @@
 //! The host mesh: nodes, 3-node triangles and tagged boundary edges, with its readers
-//! ([`gmsh`], [`triangle`]), generators ([`generate`]) and the mesher of outlines over
-//! terrain rasters ([`mesher`], outlines in [`outline`]).
+//! ([`gmsh`], [`triangle`]), generators ([`generate`]), the mesher of outlines over
+//! terrain rasters ([`mesher`], outlines in [`outline`]) and the order the kernel
+//! stores meshes in ([`renumber`]).
 //!
 //! Coordinates are metres in a horizontal plane (x, y) with the bed elevation z (m).
 //! Triangles are stored counter-clockwise (readers reorient clockwise ones). A boundary
@@ -11,6 +12,7 @@ pub mod generate;
 pub mod gmsh;
 pub mod mesher;
 pub mod outline;
+pub mod renumber;
 pub mod triangle;
 pub mod validity;
 
