@@ -1,6 +1,8 @@
-//! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`]),
-//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]), PNG pictures
-//! ([`png`]), and the completion protocol of an output directory.
+//! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`], the
+//! impact pressures, depth × speed, duration and boulder extremes in [`hazard`], the
+//! boulder impacts on structures and the fluid's force on them in [`structures`]), VTK for
+//! ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]), PNG pictures ([`png`]), and the
+//! completion protocol of an output directory.
 //!
 //! # Completion
 //! A run writes into its directory through [`OutputDir`]: opening it removes any
