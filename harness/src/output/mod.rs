@@ -1,7 +1,9 @@
-//! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`]),
-//! VTK for ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]) and the same grids as
-//! GeoTIFF ([`geotiff`]: [`geotiff::write_grid`] writes both), PNG pictures (maps in
-//! [`map`], charts in [`chart`], both drawn into a [`picture::Picture`]), and the
+//! Outputs: CSV ([`csvfmt`]; the standard tables and per-node maxima in [`tables`], the
+//! impact pressures, depth × speed, duration and boulder extremes in [`hazard`], the
+//! boulder impacts on structures and the fluid's force on them in [`structures`]), VTK for
+//! ParaView ([`vtk`]), ESRI ASCII hazard grids ([`asc`]) and the same grids as GeoTIFF
+//! ([`geotiff`]: [`geotiff::write_grid`] writes both), PNG pictures (maps in [`map`],
+//! charts in [`chart`], both drawn into a [`picture::Picture`]), and the
 //! completion protocol of an output directory.
 //!
 //! # Completion
