@@ -499,3 +499,17 @@ fn scene_keys_of_the_terrain_path() {
     let s = load(scene("", "[output]\nepsg = 32619\n")).expect("epsg");
     assert_eq!(s.output.epsg, Some(32619));
 }
+
+/// A GeoTIFF written by GDAL (`fixtures/io/tiny.tif`, `gdal_translate -ot Float32` of
+/// `tiny.asc`: f32 samples, tie point at the upper-left corner) reads as the same grid as
+/// the ESRI file: values, no-data and lower-left corner bit for bit.
+#[test]
+fn gdal_written_geotiff_equals_its_esri_grid() {
+    let io = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/io");
+    let a = debrisflow::topo::read_asc(&io.join("tiny.asc")).unwrap();
+    let t = debrisflow::geotiff::read_geotiff(&io.join("tiny.tif")).unwrap();
+    assert_same_grid(&a, &t);
+    assert_eq!(t.y_center.to_bits(), a.y_center.to_bits());
+    let r = debrisflow::topo::read_raster(&io.join("tiny.tif")).unwrap();
+    assert_eq!(r.data, t.data);
+}
