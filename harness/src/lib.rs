@@ -18,7 +18,7 @@
 //! - [`inputs`]: hydrograph and particle CSV readers.
 //! - [`output`]: round-trip CSV ([`output::csvfmt`]), the standard tables and per-node
 //!   maxima ([`output::tables`]), VTK ([`output::vtk`]), hazard grids ([`output::asc`]),
-//!   PNG ([`output::png`]), and [`output::OutputDir`] with its `COMPLETE` marker.
+//!   PNG maps and charts ([`output::map`], [`output::chart`]), and [`output::OutputDir`] with its `COMPLETE` marker.
 //! - [`golden`]: bit-exact or tolerant CSV comparison, and `bless`.
 //! - [`error`]: [`error::InputError`], the one error of all of the above: file, line or
 //!   key, and what was expected.
