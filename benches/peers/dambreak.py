@@ -154,6 +154,7 @@ h_min = {h_min}
 wall_slip = 1.0
 courant = {courant}
 gravity = {g}
+{fluid_extra}
 
 [[initial.region]]
 polygon = [[-1.0, -1.0], [{dam}, -1.0], [{dam}, 21.0], [-1.0, 21.0]]
@@ -362,6 +363,13 @@ def main():
     ap.add_argument("--h-min", type=float, default=1e-3, help="debrisflow h_min, m")
     ap.add_argument("--precision", default="f64")
     ap.add_argument(
+        "--fluid",
+        action="append",
+        default=[],
+        help="an extra `key = value` line of debrisflow's [fluid] table, e.g. "
+        "'scheme = \"high-resolution\"' (repeatable)",
+    )
+    ap.add_argument(
         "--dam-line-depth",
         type=float,
         default=0.5 * DEPTH_L_M,
@@ -399,6 +407,7 @@ def main():
                                 dam=DAM_X_M, depth=DEPTH_L_M, end=END_S, precision=a.precision,
                                 g=G, dam_lo=DAM_X_M - 0.25 * dx, dam_hi=DAM_X_M + 0.25 * dx,
                                 dam_line_depth=a.dam_line_depth,
+                                fluid_extra="\n".join(a.fluid),
                             )
                         )
                     out = os.path.join(a.work, f"df_{level}")

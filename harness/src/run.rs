@@ -203,6 +203,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         h_min: f(fp.h_min),
         lapidus: f(fp.lapidus),
         momentum: fp.momentum,
+        scheme: fp.scheme,
         rheology: Some(rheology),
         boundary,
         ..FluidParams::default()

@@ -117,6 +117,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod boundary;
+mod flux_correction;
 mod momentum;
 mod step;
 mod transfers;
@@ -166,6 +167,19 @@ pub enum MomentumForm {
     ConservativeDonor,
 }
 
+/// The spatial scheme: how much of the lumping diffusion `(1−e)(M_C − M_L)ηⁿ` acts.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum FluidScheme {
+    /// Every lumping transfer at full strength: the bound-preserving low-order scheme,
+    /// first order on smooth flow (docs/numerics.md §1.2).
+    LowOrder,
+    /// Each lumping transfer scaled by a smoothness indicator of ηⁿ at its two nodes
+    /// (`fluid/flux_correction.rs`, docs/numerics.md §1.5): full strength at extrema,
+    /// bores and wet/dry edges, vanishing as h² on smooth flow. Mass, H ≥ 0, the lake at
+    /// rest and the Bingham arrest are kept exactly as in the low-order scheme.
+    HighResolution,
+}
+
 /// Boundary condition of one tag.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum BoundaryKind<R> {
@@ -213,6 +227,8 @@ pub struct FluidParams<R> {
     pub lapidus: R,
     /// Momentum equation.
     pub momentum: MomentumForm,
+    /// Spatial scheme.
+    pub scheme: FluidScheme,
     /// Bed friction law; `None` = frictionless.
     pub rheology: Option<Rheology<R>>,
     /// Boundary condition of each tag.
@@ -232,6 +248,7 @@ impl<R: Real> Default for FluidParams<R> {
             h_min: R::from_f64(1e-3),
             lapidus: R::ZERO,
             momentum: MomentumForm::Conservative,
+            scheme: FluidScheme::LowOrder,
             rheology: None,
             boundary: [BoundaryKind::Wall { friction: R::ZERO }; MAX_TAGS],
             dt_min: R::from_f64(1e-9),

@@ -36,7 +36,7 @@ use crate::mesh_io::generate::{FanParams, FlumeParams, ReleaseLevel, StripParams
 use crate::mesh_io::{HostMesh, Located};
 use debrisflow_kernel::coupling::CouplingMode;
 use debrisflow_kernel::dem::Stiffness;
-use debrisflow_kernel::fluid::MomentumForm;
+use debrisflow_kernel::fluid::{FluidScheme, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -136,6 +136,8 @@ pub struct FluidSpec {
     pub courant: f64,
     /// Momentum form (default [`MomentumForm::Conservative`]).
     pub momentum: MomentumForm,
+    /// Spatial scheme (default [`FluidScheme::LowOrder`]).
+    pub scheme: FluidScheme,
 }
 
 /// Nodal initial state.

@@ -22,7 +22,7 @@ use super::boundary::{
     kind, tag, ROLE_INFLOW, ROLE_OUTFLOW, ROLE_OUTFLOW_CRITICAL, ROLE_STAGE, ROLE_WALL,
 };
 use super::momentum::{MomentumTransfer, NodeLaw};
-use super::{desing, Fluid, Forcing, Ledger, ALPHAS, THIN_FACTOR};
+use super::{desing, Fluid, FluidScheme, Forcing, Ledger, ALPHAS, THIN_FACTOR};
 use crate::error::{Error, Result};
 use crate::real::Real;
 
@@ -43,6 +43,9 @@ impl<R: Real> Fluid<'_, R> {
         };
         let (n_recv0, na) = self.mark_active(forcing, &mut ledger);
         self.start_velocities(n_recv0, na);
+        if self.p.scheme == FluidScheme::HighResolution {
+            self.smoothness(na);
+        }
         self.lumping_transfers::<M>(dt, na);
         for (k, &alpha) in ALPHAS.iter().enumerate() {
             let last = k == ALPHAS.len() - 1;

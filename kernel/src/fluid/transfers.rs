@@ -17,8 +17,9 @@
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
+use super::flux_correction::lumping_scale;
 use super::momentum::{self, MomentumTransfer};
-use super::{Fluid, THIN_FACTOR};
+use super::{Fluid, FluidScheme, THIN_FACTOR};
 use crate::real::Real;
 
 /// One element's nodal values and P1 geometry in a stage.
@@ -158,7 +159,9 @@ impl<R: Real> Fluid<'_, R> {
     /// are arrested by a yield stress (the point-implicit yield law then keeps u = 0
     /// exactly), and in the donor form at most the wave sweep
     /// ([`momentum::sweep_limited`]). Same pass: the thin-node cap, max |uⁿ| over each
-    /// node and its neighbours. Over the first `na` active elements.
+    /// node and its neighbours. Over the first `na` active elements. In the
+    /// high-resolution scheme each transfer is first scaled by the smoothness indicator
+    /// in `dqx` (`flux_correction.rs`), which is zero again on return.
     #[inline]
     pub(super) fn lumping_transfers<M: MomentumTransfer>(&mut self, dt: R, na: usize) {
         let mesh = self.mesh;
@@ -168,7 +171,9 @@ impl<R: Real> Fluid<'_, R> {
         let has_yield = self.has_yield;
         let one_e = R::ONE - self.p.lumping;
         let twelfth = R::ONE / R::from_f64(12.0);
+        let high = self.p.scheme == FluidScheme::HighResolution;
         let (ux, uy, h0, ux0, uy0) = (&*self.ux, &*self.uy, &*self.h0, &*self.ux0, &*self.uy0);
+        let psi = &mut *self.dqx;
         let (cap, pout, dm, lump) = (
             &mut *self.cap,
             &mut *self.pout,
@@ -209,6 +214,9 @@ impl<R: Real> Fluid<'_, R> {
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
                 let mut tw = d * ((zb[ni] + h0[ni]) - (zb[nj] + h0[nj]));
+                if high {
+                    tw *= lumping_scale(psi[ni], psi[nj]);
+                }
                 if (tw > R::ZERO && !(h0[ni] > hmin)) || (tw < R::ZERO && !(h0[nj] > hmin)) {
                     tw = R::ZERO;
                 }
@@ -221,6 +229,9 @@ impl<R: Real> Fluid<'_, R> {
         pout.fill(R::ZERO);
         if M::SWEEP {
             dm.fill(R::ZERO);
+        }
+        if high {
+            psi.fill(R::ZERO);
         }
     }
 

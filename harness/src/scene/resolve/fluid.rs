@@ -5,7 +5,7 @@ use super::Ctx;
 use crate::error::Result;
 use crate::scene::schema::{CrossKeys, FluidCommonKeys, FluidKeys, LawKeys};
 use crate::scene::{FluidSpec, InitialState};
-use debrisflow_kernel::fluid::MomentumForm;
+use debrisflow_kernel::fluid::{FluidScheme, MomentumForm};
 use debrisflow_kernel::rheology::{ConcentrationLaw, Rheology, RheologyKind, GRAVITY};
 
 /// The fluid of the scene; `init` gives the mean depth `h_min_relative` refers to.
@@ -311,6 +311,7 @@ fn numerics(
             "(linear stability limit 2.85)",
         )?,
         momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
+        scheme: c.scheme.map_or(FluidScheme::LowOrder, |s| s.scheme()),
     })
 }
 

@@ -18,7 +18,7 @@ use super::diagnostics::toml_error;
 use super::{DragSpec, Precision, ReleaseFit};
 use crate::error::Result;
 use debrisflow_kernel::coupling::CouplingMode;
-use debrisflow_kernel::fluid::MomentumForm;
+use debrisflow_kernel::fluid::{FluidScheme, MomentumForm};
 use debrisflow_kernel::rheology::RheologyKind;
 use keyed::{KeyedTable, TableReader};
 use serde::Deserialize;
@@ -261,6 +261,7 @@ pub struct FluidCommonKeys {
     pub lapidus: Option<f64>,
     pub courant: Option<f64>,
     pub momentum: Option<MomentumName>,
+    pub scheme: Option<SchemeName>,
 }
 
 /// `side_walls = { width_m = … }`: the side-wall resistance of a narrow channel.
@@ -346,6 +347,23 @@ impl MomentumName {
             MomentumName::Conservative => MomentumForm::Conservative,
             MomentumName::Velocity => MomentumForm::Velocity,
             MomentumName::ConservativeDonor => MomentumForm::ConservativeDonor,
+        }
+    }
+}
+
+/// `scheme`: the kernel's [`FluidScheme`] by its scene name.
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "kebab-case")]
+pub enum SchemeName {
+    LowOrder,
+    HighResolution,
+}
+
+impl SchemeName {
+    pub fn scheme(self) -> FluidScheme {
+        match self {
+            SchemeName::LowOrder => FluidScheme::LowOrder,
+            SchemeName::HighResolution => FluidScheme::HighResolution,
         }
     }
 }
