@@ -1,17 +1,25 @@
 //! Fluid verification of the high-resolution scheme (`FluidScheme::HighResolution`,
-//! docs/numerics.md §1.5) against the low-order scheme: the Ritter dam break (L1 and the
+//! docs/numerics.md §1.10) against the low-order scheme: the Ritter dam break (L1 and the
 //! observed order on its smooth part), positivity at the wet/dry front, mass, the lake at
 //! rest with an emerged island, the Bingham arrest, and f32.
 //!
-//! Norm: relative L1 of the depth, Σ M_L |H − H_ex| / Σ M_L H_ex over all nodes or over
-//! the nodes of the smooth part; each test states its threshold.
+//! | test | norm | threshold |
+//! |---|---|---|
+//! | `smooth_wave_second_order` | mean \|H − H_ref\| along the strip, t = 0.08 s, nx = 100/200/400 against nx = 1600 | order ≥ 1.8; high-resolution ≤ 0.5 × low-order at nx = 400 |
+//! | `ritter_high_resolution` | relative L1 of H (all nodes; smooth part), nx = 100/200/400; volume; min H | L1 ≤ 0.95 × low-order at nx = 400, order ≥ 0.9 (all), ≥ 0.85 (smooth part); 1e-12; H ≥ 0 |
+//! | `lake_at_rest_island_high_resolution` | max \|u\|, max \|η − η0\| (wet), max H (dry), 300 steps | 1e-12 each |
+//! | `arrested_profile_high_resolution` | max \|u\|, max \|ΔH\| over 2 s | exactly 0 |
+//! | `ritter_f32_high_resolution` | finite; relative volume change; L1 against f64 | ≤ 2e-6; within 5 % |
+//!
+//! Relative L1: Σ M_L |H − H_ex| / Σ M_L H_ex.
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
 use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
+use debrisflow_kernel::rheology::Rheology;
 use debrisflow_kernel::Real;
-use debrisflow_suite::exact::ritter;
+use debrisflow_suite::exact::{bingham_flat, ritter};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 
@@ -28,8 +36,6 @@ struct RitterRun {
     mass: f64,
     /// Smallest depth seen at the end of any step, m.
     min_depth: f64,
-    /// Steps.
-    steps: usize,
 }
 
 /// Ritter dry-bed dam break on a strip [0, 1] × [0, 4/nx] (4 cells across), h_l = 1 m,
@@ -55,11 +61,20 @@ fn ritter_run<R: Real>(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
         for i in 0..h.len() {
-            h[i] = R::from_f64(if g.x[i] <= 0.5 { 1.0 } else { 0.0 });
+            // The nodes on the dam line at the mean depth: the lumped volume is exact.
+            let x = g.x[i];
+            let d = if (x - 0.5).abs() < 1e-9 {
+                0.5
+            } else if x < 0.5 {
+                1.0
+            } else {
+                0.0
+            };
+            h[i] = R::from_f64(d);
         }
         let v0 = fl.volume();
         let mut min_depth = f64::MAX;
-        let (t, steps) = run_to(fl, 0.0, 0.05, &Forcing::default(), |_, l| {
+        let (t, _) = run_to(fl, 0.0, 0.05, &Forcing::default(), |_, l| {
             min_depth = min_depth.min(l.min_depth_m);
         })
         .unwrap();
@@ -86,29 +101,213 @@ fn ritter_run<R: Real>(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f
             l1_smooth: num_s / den_s,
             mass: (fl.volume() - v0) / v0,
             min_depth,
-            steps,
         }
     })
 }
 
-#[test]
-fn explore() {
-    for (name, scheme, form) in [
-        ("low conservative", FluidScheme::LowOrder, MomentumForm::Conservative),
-        ("low donor", FluidScheme::LowOrder, MomentumForm::ConservativeDonor),
-        ("high conservative", FluidScheme::HighResolution, MomentumForm::Conservative),
-        ("high donor", FluidScheme::HighResolution, MomentumForm::ConservativeDonor),
-    ] {
-        for cr in [0.5, 1.0] {
-            let mut e = Vec::new();
-            let mut es = Vec::new();
-            for nx in [100usize, 200, 400, 800] {
-                let r = ritter_run::<f64>(nx, scheme, form, cr);
-                println!("{name} cr {cr} nx {nx}: {r:?}");
-                e.push(r.l1);
-                es.push(r.l1_smooth);
-            }
-            println!("{name} cr {cr}: orders {:?} smooth {:?}", orders(&e), orders(&es));
+/// A smooth wave on a strip [0, 1] × [0, 4/nx]: η = 1 + 0.1 exp(−((x − 0.5)/0.08)²) at
+/// rest, t = 0.08 s; the depth along the strip's y = 0 line (nx + 1 values).
+fn hump_run(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f64) -> Vec<f64> {
+    let g = rect(
+        [0.0, 1.0, 0.0, 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Slash,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        momentum: form,
+        scheme,
+        courant: cr,
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            let s = (g.x[i] - 0.5) / 0.08;
+            h[i] = 1.0 + 0.1 * (-s * s).exp();
         }
+        run_to(fl, 0.0, 0.08, &Forcing::default(), |_, _| {}).unwrap();
+        let mut line = vec![0.0; nx + 1];
+        for i in 0..g.nodes() {
+            if g.y[i] == 0.0 {
+                line[(g.x[i] * nx as f64).round() as usize] = fl.depth()[i];
+            }
+        }
+        line
+    })
+}
+
+
+/// Mean |H − H_ref| along the strip's y = 0 line of [`hump_run`] at `nx` against the
+/// nested nodes of `fine` (nx = 1600).
+fn hump_error(nx: usize, scheme: FluidScheme, fine: &[f64]) -> f64 {
+    let l = hump_run(nx, scheme, MomentumForm::Conservative, 0.5);
+    let k = 1600 / nx;
+    (0..=nx).map(|i| (l[i] - fine[i * k]).abs()).sum::<f64>() / nx as f64
+}
+
+/// A smooth wave, no front, no shock: the high-resolution scheme converges at second
+/// order (measured 2.03 and 2.05; threshold 1.8) where the low-order scheme's lumping
+/// diffusion holds it near first (1.31, 1.30), and at nx = 400 its error is at most half
+/// the low-order one (measured 2.97e-5 against 9.91e-5).
+#[test]
+fn smooth_wave_second_order() {
+    let fine = hump_run(1600, FluidScheme::HighResolution, MomentumForm::Conservative, 0.5);
+    let mut e = Vec::new();
+    for nx in [100usize, 200, 400] {
+        let err = hump_error(nx, FluidScheme::HighResolution, &fine);
+        println!("smooth wave, high resolution, nx = {nx}: error {err:.3e}");
+        e.push(err);
     }
+    let low = hump_error(400, FluidScheme::LowOrder, &fine);
+    let o = orders(&e);
+    println!("orders {o:?}; low order at nx = 400: {low:.3e}");
+    assert!(o.iter().all(|&v| v >= 1.8), "orders {o:?}");
+    assert!(e[2] <= 0.5 * low, "high {:e} against low {low:e}", e[2]);
+}
+
+/// Ritter with the dam-line nodes at the mean depth (conservative momentum, Cr = 0.5):
+/// the high-resolution scheme at nx = 400 is at most 0.95 × the low-order L1 (measured
+/// 3.25e-3 against 3.62e-3), converges at order ≥ 0.9 (0.94, 0.98; the low-order scheme
+/// 0.80, 0.86), and ≥ 0.85 on the smooth part of the rarefaction (1.13, 0.94: the fan
+/// issues from the dam's discontinuity, whose O(h) smearing in the first steps shifts
+/// it, so no scheme gets much above first order there); volume exact to 1e-12 and
+/// H ≥ 0 at every step.
+#[test]
+fn ritter_high_resolution() {
+    let (mut e, mut es) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for nx in [100usize, 200, 400] {
+        let r = ritter_run::<f64>(
+            nx,
+            FluidScheme::HighResolution,
+            MomentumForm::Conservative,
+            0.5,
+        );
+        println!("ritter high resolution nx = {nx}: {r:?}");
+        assert!(r.mass.abs() <= 1e-12, "volume change {:e}", r.mass);
+        assert!(r.min_depth >= 0.0, "min depth {:e}", r.min_depth);
+        e.push(r.l1);
+        es.push(r.l1_smooth);
+        last = Some(r);
+    }
+    let low = ritter_run::<f64>(400, FluidScheme::LowOrder, MomentumForm::Conservative, 0.5);
+    let (o, os) = (orders(&e), orders(&es));
+    println!("orders {o:?}, smooth part {os:?}; low order nx = 400: {low:?}");
+    let high = last.map_or(f64::MAX, |r| r.l1);
+    assert!(high <= 0.95 * low.l1, "L1 {high:e} against low order {:e}", low.l1);
+    assert!(o.iter().all(|&v| v >= 0.9), "orders {o:?}");
+    assert!(os.iter().all(|&v| v >= 0.85), "smooth-part orders {os:?}");
+}
+
+fn lake_bed(x: f64, y: f64) -> f64 {
+    0.3 * (-((x - 0.3).powi(2) + (y - 0.3).powi(2)) / 0.01).exp()
+        + 0.8 * (-((x - 0.65).powi(2) + (y - 0.6).powi(2)) / 0.02).exp()
+}
+
+/// Lake at rest over a submerged bump and an emerged island, high-resolution scheme, both
+/// q forms: 300 steps, |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at wet nodes, dry nodes stay
+/// dry (≤ 1e-12 m).
+#[test]
+fn lake_at_rest_island_high_resolution() {
+    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
+        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
+        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
+        let eta0 = 0.5;
+        let params = FluidParams::<f64> {
+            h_min: 1e-3,
+            momentum: form,
+            scheme: FluidScheme::HighResolution,
+            ..FluidParams::default()
+        };
+        with_fluid(&g, &zb, params, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = (eta0 - zb[i]).max(0.0);
+            }
+            let h0: Vec<f64> = fl.depth().to_vec();
+            let dry = h0.iter().filter(|&&v| v <= 0.0).count();
+            assert!(dry > 20, "island must emerge ({dry} dry nodes)");
+            let f = Forcing::default();
+            let (mut t, mut umax) = (0.0, 0.0f64);
+            for _ in 0..300 {
+                let dt = fl.stable_dt();
+                let l = fl.step(t, dt, &f).unwrap();
+                t += l.dt_s;
+                umax = umax.max(l.max_speed_ms);
+            }
+            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
+            for i in 0..h0.len() {
+                let hn = fl.depth()[i];
+                if h0[i] > 0.0 {
+                    deta = deta.max((zb[i] + hn - eta0).abs());
+                } else {
+                    ddry = ddry.max(hn.abs());
+                }
+            }
+            println!("lake {form:?}: dry nodes {dry}, max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
+            assert!(umax <= 1e-12, "max |u| = {umax:e}");
+            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
+            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
+        });
+    }
+}
+
+/// The arrested Bingham deposit h = √(2k(x_f − x)) (k = 5 mm, x_f = 0.448 m, yield 5 %
+/// above the profile's as in `tests/fluid_bingham.rs`) stays exactly still for 2 s with
+/// the high-resolution scheme: u ≡ 0 and H unchanged, nx = 100.
+#[test]
+fn arrested_profile_high_resolution() {
+    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
+    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
+    let g = rect(
+        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Alternating,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams::<f64> {
+        h_min: 1e-4,
+        scheme: FluidScheme::HighResolution,
+        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (hh, _, _) = fl.state_mut();
+        for i in 0..hh.len() {
+            hh[i] = bingham_flat(g.x[i], xf, k);
+        }
+        let h0 = fl.depth().to_vec();
+        let mut umax = 0.0f64;
+        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
+            umax = umax.max(l.max_speed_ms);
+        })
+        .unwrap();
+        let dh = h0
+            .iter()
+            .zip(fl.depth())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!("arrested profile, high resolution: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+        assert_eq!(umax, 0.0);
+        assert_eq!(dh, 0.0);
+    });
+}
+
+/// Ritter (nx = 100) in f32 with the high-resolution scheme: finite, H ≥ 0, volume to f32
+/// round-off (≤ 2e-6 relative) and the f64 accuracy (L1 within 5 %).
+#[test]
+fn ritter_f32_high_resolution() {
+    let s = FluidScheme::HighResolution;
+    let r32 = ritter_run::<f32>(100, s, MomentumForm::Conservative, 0.5);
+    let r64 = ritter_run::<f64>(100, s, MomentumForm::Conservative, 0.5);
+    println!("ritter high resolution f32 {r32:?}, f64 {r64:?}");
+    assert!(r32.l1.is_finite() && r32.min_depth >= 0.0);
+    assert!(r32.mass.abs() <= 2e-6, "volume change {:e}", r32.mass);
+    assert!((r32.l1 / r64.l1 - 1.0).abs() <= 0.05, "f32 {:e}, f64 {:e}", r32.l1, r64.l1);
 }
