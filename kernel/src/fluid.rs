@@ -174,7 +174,7 @@ pub enum FluidScheme {
     /// first order on smooth flow (docs/numerics.md §1.2).
     LowOrder,
     /// Each lumping transfer scaled by a smoothness indicator of ηⁿ at its two nodes
-    /// (`fluid/flux_correction.rs`, docs/numerics.md §1.5): full strength at extrema,
+    /// (`fluid/flux_correction.rs`, docs/numerics.md §1.10): full strength at extrema,
     /// bores and wet/dry edges, vanishing as h² on smooth flow. Mass, H ≥ 0, the lake at
     /// rest and the Bingham arrest are kept exactly as in the low-order scheme.
     HighResolution,
