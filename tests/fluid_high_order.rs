@@ -19,9 +19,9 @@
 use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_kernel::Real;
-use debrisflow_suite::exact::{bingham_flat, ritter};
+use debrisflow_suite::exact::{bingham_flat, ritter, stoker, stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
-use debrisflow_suite::run::{orders, run_to, with_fluid};
+use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
 
 const G: f64 = 9.81;
 
@@ -310,4 +310,55 @@ fn ritter_f32_high_resolution() {
     assert!(r32.l1.is_finite() && r32.min_depth >= 0.0);
     assert!(r32.mass.abs() <= 2e-6, "volume change {:e}", r32.mass);
     assert!((r32.l1 / r64.l1 - 1.0).abs() <= 0.05, "f32 {:e}, f64 {:e}", r32.l1, r64.l1);
+}
+
+/// Stoker wet-bed dam break (h_r/h_l = 0.1, t = 0.1 s) on the Ritter strip, conservative
+/// momentum, scheme `scheme`: (L1, plateau depth m, overshoot behind the shock as a
+/// fraction of the jump).
+fn stoker_run(nx: usize, scheme: FluidScheme) -> (f64, f64, f64) {
+    let g = rect(
+        [0.0, 1.0, 0.0, 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Slash,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        scheme,
+        ..FluidParams::default()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (h, _, _) = fl.state_mut();
+        for i in 0..h.len() {
+            h[i] = if g.x[i] <= 0.5 { 1.0 } else { 0.1 };
+        }
+        let (t, _) = run_to(fl, 0.0, 0.1, &Forcing::default(), |_, _| {}).unwrap();
+        let sys = StokerSystem::ShallowWater;
+        let l1 = rel_l1(fl, |x, _| stoker(x, t, 1.0, 0.1, 0.5, G, sys).0);
+        let (_, _, s, cm) = stoker_states(1.0, 0.1, G, sys);
+        let (xb, xc) = (0.5 + (2.0 * G.sqrt() - 3.0 * cm) * t, 0.5 + s * t);
+        let mut v: Vec<f64> = (0..g.nodes())
+            .filter(|&i| g.x[i] > xb + 0.3 * (xc - xb) && g.x[i] < xb + 0.7 * (xc - xb))
+            .map(|i| fl.depth()[i])
+            .collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        let plateau = v[v.len() / 2];
+        let hmax = (0..g.nodes())
+            .filter(|&i| g.x[i] > xb + 0.3 * (xc - xb))
+            .map(|i| fl.depth()[i])
+            .fold(0.0, f64::max);
+        (l1, plateau, (hmax - plateau) / (plateau - 0.1))
+    })
+}
+
+#[test]
+fn stoker_high_resolution() {
+    let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
+    for nx in [200usize, 400, 800] {
+        let lo = stoker_run(nx, FluidScheme::LowOrder);
+        let hi = stoker_run(nx, FluidScheme::HighResolution);
+        println!("stoker nx = {nx}: low {lo:?}, high {hi:?}, exact plateau {hm:.4}");
+    }
 }

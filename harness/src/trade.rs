@@ -5,6 +5,8 @@
 //! - **Courant number** (0.3 up to and past the stability limit; past it the kernel refuses
 //!   the parameters, the point is listed as failed with that message), f64, one mesh;
 //! - **lumping e** (0.8, 0.9, 1.0), f64, one mesh;
+//! - **high-resolution scheme** (`FluidScheme::HighResolution`), f64, the three meshes at
+//!   Courant 0.5 and 1.0 (the other sweeps run the low-order scheme);
 //! - **DEM sub-step factor** (Δt_DEM = factor × t_c) on the DEM cases and Exp 2.
 //!
 //! Cases and norms:
@@ -46,6 +48,7 @@ use crate::output::png::{line_plot, Series};
 use crate::run::{self, RunOptions, RunSummary};
 use crate::scene::{Precision, Scene};
 use debrisflow_kernel::dem::forces::contact_duration;
+use debrisflow_kernel::fluid::FluidScheme;
 use debrisflow_kernel::rheology::Rheology;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -61,8 +64,8 @@ pub struct Point {
     /// Case name (`ritter`, `stoker`, `thacker`, `bingham`, `dem-impact`, `dem-incline`,
     /// `exp2`).
     pub case: &'static str,
-    /// Which sweep it belongs to (`precision-mesh`, `courant`, `lumping`, `substep`,
-    /// `combination`).
+    /// Which sweep it belongs to (`precision-mesh`, `courant`, `lumping`,
+    /// `high-resolution`, `substep`, `combination`).
     pub sweep: &'static str,
     /// Scalar backend.
     pub precision: Precision,
@@ -373,10 +376,17 @@ fn bingham(nx: usize) -> Result<FluidCase, String> {
     })
 }
 
-/// Runs a fluid case at Courant number `cr` and lumping `e`; the error is the relative
-/// L1 of the final depth against the exact one at the time reached.
-fn fluid_point(case: &FluidCase, prec: Precision, cr: f64, e: f64, dir: &Path) -> Outcome {
+/// Runs a fluid case with the spatial scheme `scheme` at Courant number `cr` and lumping
+/// `e`; the error is the relative L1 of the final depth against the exact one at the time
+/// reached.
+fn fluid_point(
+    case: &FluidCase,
+    prec: Precision,
+    (scheme, cr, e): (FluidScheme, f64, f64),
+    dir: &Path,
+) -> Outcome {
     let mut sc = case.scene.clone();
+    sc.fluid.scheme = scheme;
     sc.fluid.courant = cr;
     sc.fluid.lumping = e;
     let ml = lumped_areas(&sc.mesh);
@@ -794,10 +804,11 @@ struct Job {
     courant: f64,
     lumping: f64,
     substep: f64,
+    scheme: FluidScheme,
 }
 
 /// The fluid jobs of one case: precision × mesh, then (f64, mesh `base`) the Courant
-/// and lumping sweeps.
+/// and lumping sweeps, then (f64) the high-resolution scheme on the three meshes.
 fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> Vec<Job> {
     let job = |sweep, precision, n, courant, lumping| Job {
         case,
@@ -807,6 +818,7 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
         courant,
         lumping,
         substep: f64::NAN,
+        scheme: FluidScheme::LowOrder,
     };
     let mut v = Vec::new();
     for p in PRECISIONS {
@@ -818,6 +830,12 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
             .map(|&cr| job("courant", Precision::F64, base, cr, 0.8)),
     );
     v.extend([0.8, 0.9, 1.0].map(|e| job("lumping", Precision::F64, base, 0.5, e)));
+    for cr in [0.5, 1.0] {
+        v.extend(levels.map(|n| Job {
+            scheme: FluidScheme::HighResolution,
+            ..job("high-resolution", Precision::F64, n, cr, 0.8)
+        }));
+    }
     v
 }
 
@@ -872,6 +890,7 @@ fn jobs(quick: bool) -> Vec<Job> {
                 courant: f64::NAN,
                 lumping: f64::NAN,
                 substep: f,
+                scheme: FluidScheme::LowOrder,
             }));
         }
     }
@@ -884,7 +903,7 @@ fn run_job(j: &Job, dir: &Path) -> Point {
         Case::Fluid(name, build) => {
             let lbl = if name == "thacker" { "N" } else { "nx" };
             let out = match build(j.n) {
-                Ok(c) => fluid_point(&c, j.precision, j.courant, j.lumping, dir),
+                Ok(c) => fluid_point(&c, j.precision, (j.scheme, j.courant, j.lumping), dir),
                 Err(m) => Outcome::failed(m),
             };
             (name, out, format!("{lbl}={}", j.n), j.n as f64)

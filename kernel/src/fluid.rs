@@ -175,7 +175,7 @@ pub enum FluidScheme {
     LowOrder,
     /// Each lumping transfer scaled by a smoothness indicator of ηⁿ at its two nodes
     /// (`fluid/flux_correction.rs`, docs/numerics.md §1.10): full strength at extrema,
-    /// bores and wet/dry edges, vanishing as h² on smooth flow. Mass, H ≥ 0, the lake at
+    /// bores and wet/dry edges, vanishing as h on smooth flow. Mass, H ≥ 0, the lake at
     /// rest and the Bingham arrest are kept exactly as in the low-order scheme.
     HighResolution,
 }

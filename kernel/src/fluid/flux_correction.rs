@@ -17,8 +17,11 @@
 //! every interior node (and at a wall node where ∂η/∂n = 0): ψ_i = O(h) where η is
 //! smooth and not stationary, and 1 at a local extremum of η. ψ_i = 1 at every node of an
 //! element with a dry node (H ≤ h_min), so wet/dry edges keep the low-order diffusion.
-//! Each lumping transfer between i and j is multiplied by `max(ψ_i, ψ_j)²`: the squared
-//! indicator makes the remaining diffusion O(h³) per unit time on smooth flow.
+//! Each lumping transfer between i and j is multiplied by `max(ψ_i, ψ_j)`: the lumping
+//! diffusivity, (1−e) h²/(12 Δt) = O(h) in the low-order scheme, becomes O(h²) on smooth
+//! flow, the size of the Galerkin scheme's own truncation error. (The squared indicator
+//! was measured too: the same order on smooth flow, but a larger Ritter error and a
+//! larger overshoot behind the Stoker bore.)
 //!
 //! # What is kept
 //! Only the size of a lumping transfer changes, never its direction, its blocking out
@@ -111,9 +114,8 @@ impl<R: Real> Fluid<'_, R> {
 }
 
 /// The scale of a lumping transfer between two nodes of indicators `psi_i`, `psi_j`:
-/// `max(ψ_i, ψ_j)²`, in [0, 1].
+/// `max(ψ_i, ψ_j)`, in [0, 1].
 #[inline]
 pub(super) fn lumping_scale<R: Real>(psi_i: R, psi_j: R) -> R {
-    let s = psi_i.max(psi_j).min(R::ONE);
-    s * s
+    psi_i.max(psi_j).min(R::ONE)
 }
