@@ -30,6 +30,10 @@
 //!   lumping transfer at most `(A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e)`); gravity is Galerkin
 //!   weighted, `g (A/12)(H_i + ΣH) ∇η*`, with `η*_dry = min(η_dry, mean wet η)` in partly
 //!   dry elements.
+//! - **High-resolution scheme** ([`FluidScheme::HighResolution`]): each lumping transfer
+//!   is multiplied by `max(ψ_i, ψ_j)`, a smoothness indicator of ηⁿ that is O(h) where η
+//!   is smooth and 1 at its extrema and at wet/dry edges (docs/numerics.md §1.10): second
+//!   order on smooth flow, the low-order diffusion at bores and fronts.
 //! - **Friction** per node and stage through [`Rheology::friction_factor`] with the stage
 //!   length `α_k Δt` (implicit: stops a flow, never reverses it).
 //! - **Thin and dry nodes.** Where H < 10 h_min, |u| ≤ the largest |uⁿ| of the node and its
@@ -106,6 +110,8 @@
 //!   characteristic states of the inflow, stage and critical outflow;
 //! - `fluid/momentum.rs`: the rules in which the three momentum forms differ, one
 //!   zero-sized implementor of one trait per form;
+//! - `fluid/flux_correction.rs`: the smoothness indicator of the high-resolution scheme
+//!   and the scale of its lumping transfers;
 //! - `fluid/transfers.rs`: the element passes — lumping transfers, median-dual fluxes,
 //!   gravity, Lapidus, the limited scatter of mass and momentum;
 //! - `fluid/step.rs`: the step's phases in order — start of step, per stage the limiter
