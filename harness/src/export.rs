@@ -94,6 +94,15 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         Precision::F64 => 8,
         Precision::F32 | Precision::Fast32 => 4,
     };
+    if scene.fluid.scheme != debrisflow_kernel::fluid::FluidScheme::LowOrder {
+        // The image's fluid section has no field for the scheme: a device would run the
+        // kernel's default one.
+        return Err(InputError::key(
+            &scene.file,
+            "fluid.scheme",
+            "the image format carries no fluid scheme; export scenes with scheme = \"low-order\"",
+        ));
+    }
     let tags = TagMap::new(scene)?;
     let sz = scene.sizes();
     let dem = scene.dem.as_ref().filter(|_| sz.particle_capacity > 0);
