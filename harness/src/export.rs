@@ -109,6 +109,15 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
             ),
         ));
     }
+    if scene.fluid.scheme != debrisflow_kernel::fluid::FluidScheme::LowOrder {
+        // The image's fluid section has no field for the scheme: a device would run the
+        // kernel's default one.
+        return Err(InputError::key(
+            &scene.file,
+            "fluid.scheme",
+            "the image format carries no fluid scheme; export scenes with scheme = \"low-order\"",
+        ));
+    }
     let tags = TagMap::new(scene)?;
     let kind = scene.fluid.rheology.kind;
     if code::rheology_code(kind).is_none() {

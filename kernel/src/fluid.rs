@@ -30,6 +30,10 @@
 //!   lumping transfer at most `(A/6) Hⁿ_donor min(1, Δt s_e/ℓ_e)`); gravity is Galerkin
 //!   weighted, `g (A/12)(H_i + ΣH) ∇η*`, with `η*_dry = min(η_dry, mean wet η)` in partly
 //!   dry elements.
+//! - **High-resolution scheme** ([`FluidScheme::HighResolution`]): each lumping transfer
+//!   is multiplied by `max(ψ_i, ψ_j)`, a smoothness indicator of ηⁿ that is O(h) where η
+//!   is smooth and 1 at its extrema and at wet/dry edges (docs/numerics.md §1.10): second
+//!   order on smooth flow, the low-order diffusion at bores and fronts.
 //! - **Friction** per node and stage through [`Rheology::friction_factor`] with the stage
 //!   length `α_k Δt` (implicit: stops a flow, never reverses it). With a yield stress, a
 //!   node at rest whose Galerkin gravity the yield stress on the same weight balances is
@@ -114,6 +118,8 @@
 //!   characteristic states of the inflow, stage and critical outflow;
 //! - `fluid/momentum.rs`: the rules in which the three momentum forms differ, one
 //!   zero-sized implementor of one trait per form;
+//! - `fluid/flux_correction.rs`: the smoothness indicator of the high-resolution scheme
+//!   and the scale of its lumping transfers;
 //! - `fluid/transfers.rs`: the element passes — lumping transfers, median-dual fluxes,
 //!   gravity, Lapidus, the limited scatter of mass and momentum;
 //! - `fluid/step.rs`: the step's phases in order — start of step, per stage the limiter
@@ -126,6 +132,7 @@
 
 mod arrest;
 mod boundary;
+mod flux_correction;
 mod momentum;
 mod step;
 mod transfers;
@@ -173,6 +180,19 @@ pub enum MomentumForm {
     /// the element's speed sweeps out of the donor in Δt, so thin films move per second,
     /// not per step (finding 3 there).
     ConservativeDonor,
+}
+
+/// The spatial scheme: how much of the lumping diffusion `(1−e)(M_C − M_L)ηⁿ` acts.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum FluidScheme {
+    /// Every lumping transfer at full strength: the bound-preserving low-order scheme,
+    /// first order on smooth flow (docs/numerics.md §1.2).
+    LowOrder,
+    /// Each lumping transfer scaled by a smoothness indicator of ηⁿ at its two nodes
+    /// (`fluid/flux_correction.rs`, docs/numerics.md §1.10): full strength at extrema,
+    /// bores and wet/dry edges, vanishing as h on smooth flow. Mass, H ≥ 0, the lake at
+    /// rest and the Bingham arrest are kept exactly as in the low-order scheme.
+    HighResolution,
 }
 
 /// Boundary condition of one tag.
@@ -297,6 +317,8 @@ pub struct FluidParams<R> {
     pub lapidus: R,
     /// Momentum equation.
     pub momentum: MomentumForm,
+    /// Spatial scheme.
+    pub scheme: FluidScheme,
     /// Bed friction law; `None` = frictionless.
     pub rheology: Option<Rheology<R>>,
     /// Boundary condition of each tag.
@@ -316,6 +338,7 @@ impl<R: Real> Default for FluidParams<R> {
             h_min: R::from_f64(1e-3),
             lapidus: R::ZERO,
             momentum: MomentumForm::Conservative,
+            scheme: FluidScheme::LowOrder,
             rheology: None,
             boundary: [BoundaryKind::Wall { friction: R::ZERO }; MAX_TAGS],
             dt_min: R::from_f64(1e-9),
