@@ -1,6 +1,6 @@
 //! From a terrain raster and an outline to a mesh and hazard GeoTIFFs: the mesher
 //! (area, angles, tags, read-back and a short run) and GeoTIFF (round trip, hostile
-//! files, compressed files, and `gdalinfo` when installed).
+//! files, compressed files, and GDAL's `gdalinfo`, installed when missing).
 
 use debrisflow::geotiff::{parse_geotiff, to_geotiff, Crs};
 use debrisflow::mesh_io::mesher::{mesh_outline, MesherParams, SizeField};
@@ -8,6 +8,10 @@ use debrisflow::mesh_io::outline::{parse_outline, Outline};
 use debrisflow::mesh_io::{gmsh, HostMesh};
 use debrisflow::topo::{parse_asc, AscGrid};
 use std::path::{Path, PathBuf};
+
+#[allow(dead_code)]
+#[path = "support/provision.rs"]
+mod provision;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("debrisflow-terrain-{}", std::process::id()));
@@ -398,22 +402,11 @@ fn patch_tag(b: &mut [u8], tag: u16, value: u32) {
 }
 
 /// `gdalinfo` (Debian gdal-bin) reads a written GeoTIFF's size, extent and pixel size,
-/// and `gdallocationinfo` a value, exactly. Skipped with a note when GDAL is absent,
-/// except under CI (CI=true), where .ci/run installs it.
+/// and `gdallocationinfo` a value, exactly. GDAL is installed first when missing
+/// (`support/provision.rs`, as the parity test installs qemu).
 #[test]
 fn gdal_reads_written_geotiff() {
-    let have = std::process::Command::new("gdalinfo")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "gdalinfo is missing under CI (.ci/run installs gdal-bin)"
-        );
-        println!("note: gdalinfo not installed (apt-get install gdal-bin): GDAL check skipped");
-        return;
-    }
+    provision::gdal(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/provision"));
     let mut g = AscGrid::new(500_000.0, 1_170_000.0, 2.5, 8, 4);
     for (k, v) in g.data.iter_mut().enumerate() {
         *v = k as f64 + 0.25;

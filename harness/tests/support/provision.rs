@@ -8,6 +8,8 @@
 //! - Open MPI for the ensemble's MPI test ([`open_mpi`]): `mpirun` and `mpicc` from the
 //!   packages `openmpi-bin` and `libopenmpi-dev`, and `libclang-dev` for the `mpi` crate's
 //!   bindings, the same way.
+//! - GDAL's command-line tools for the terrain test's GeoTIFF check ([`gdal`]):
+//!   `gdalinfo` and `gdallocationinfo` from the package `gdal-bin`, the same way.
 //!
 //! Each tool is looked for first and installed only when missing, at most once per test
 //! binary. When a tool cannot be had the caller fails, with a message naming the command to
@@ -137,6 +139,22 @@ pub fn open_mpi(log_dir: &Path) {
             &["openmpi-bin", "libopenmpi-dev", "libclang-dev"],
             log_dir,
         )
+    });
+    if let Err(e) = ready {
+        panic!("{e}");
+    }
+}
+
+/// Makes sure `gdalinfo` and `gdallocationinfo` are installed (see the module doc),
+/// installing `gdal-bin` when missing; panics with the command to run by hand otherwise.
+#[allow(dead_code)]
+pub fn gdal(log_dir: &Path) {
+    static READY: OnceLock<Result<(), String>> = OnceLock::new();
+    let ready = READY.get_or_init(|| {
+        if find_on_path("gdalinfo").is_some() && find_on_path("gdallocationinfo").is_some() {
+            return Ok(());
+        }
+        apt_install("gdalinfo", &["gdal-bin"], log_dir)
     });
     if let Err(e) = ready {
         panic!("{e}");
