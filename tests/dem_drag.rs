@@ -3,7 +3,9 @@
 //! and **conservation** (the drag impulse handed to the coupling is exactly the one
 //! applied).
 
-use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
+use debrisflow_kernel::dem::{
+    Dem, DemLayout, DemParams, DragLaw, NewParticle, Stepping, Stiffness,
+};
 use debrisflow_suite::dem_scenes::{still_sphere, DemBuffers, FlatPlane, UniformFlow};
 use std::f64::consts::PI;
 
@@ -159,10 +161,19 @@ fn relaxation_to_uniform_flow() {
 /// `m Δv = J + F_B Δt` (F_B: the constant buoyant weight of a submerged particle) for
 /// three particles in a uniform flow, with the start-of-step element and position.
 /// Norm: `|m Δv − F_B Δt − J| / |m Δv|` per component below 1e-12 (f64 round-off of
-/// ~10³ sub-steps); a particle above the surface reports J = 0 exactly.
+/// ~10³ sub-steps); a particle above the surface reports J = 0 exactly. Both schemes: the
+/// uniform one sub-steps (more than one sub-step per fluid step), the multirate one takes
+/// the exponential step.
 #[test]
 fn drag_impulse_is_exact() {
-    let p = params(DragLaw::SchillerNaumann { viscosity: 1e-3 }, G);
+    for stepping in [Stepping::Uniform, Stepping::Multirate] {
+        drag_impulse_is_exact_in(stepping);
+    }
+}
+
+fn drag_impulse_is_exact_in(stepping: Stepping) {
+    let mut p = params(DragLaw::SchillerNaumann { viscosity: 1e-3 }, G);
+    p.stepping = stepping;
     let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(4, 64));
     let mut dem: Dem<'_, f64, 16> = buf.dem(p).unwrap();
     let plane = FlatPlane::new(0.0, 1e4);
@@ -210,10 +221,46 @@ fn drag_impulse_is_exact() {
         }
         let (j3, _, _) = dem.drag_impulse(3).unwrap();
         assert_eq!(j3, [0.0; 3]);
-        assert!(rep.substeps > 1);
+        assert!(rep.substeps > 1 || stepping == Stepping::Multirate);
     }
-    println!("drag impulse: worst relative mismatch {worst:.2e}");
+    println!("drag impulse ({stepping:?}): worst relative mismatch {worst:.2e}");
     assert!(worst < 1e-12);
+}
+
+/// An isolated particle in a uniform flow, neutrally buoyant (no net body force), Stokes
+/// drag (linear, `τ = m/(3πμd)`), released at rest: with the multirate stepping it takes
+/// one step per fluid step and its velocity equals the exact `u (1 − e^(−t/τ))` at every
+/// fluid step, for steps of 0.1 τ, τ and 10 τ. Norm: `|v − v_exact| / u` per component
+/// (y and z exactly 0) below 1e-12, and one particle step per fluid step.
+#[test]
+fn isolated_particle_reaches_the_exact_drag_velocity_in_one_step() {
+    let mu = 1.0;
+    let u = 1.5;
+    for ratio in [0.1, 1.0, 10.0] {
+        let mut p = params(DragLaw::Stokes { viscosity: mu }, G);
+        p.stepping = Stepping::Multirate;
+        let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
+        let mut dem: Dem<'_, f64, 16> = buf.dem(p).unwrap();
+        let plane = FlatPlane::new(0.0, 1e4);
+        let flow = UniformFlow::new(1000.0, 1000.0, u, 0.0);
+        let pos = [0.0, 0.0, 500.0];
+        dem.insert(&plane, still_sphere(pos, R, RHO)).unwrap();
+        let m = dem.mass(0).unwrap();
+        let tau = m / (3.0 * PI * mu * 2.0 * R);
+        let dt = ratio * tau;
+        let (mut t, mut worst) = (0.0, 0.0f64);
+        for _ in 0..30 {
+            let rep = dem.advance(&plane, &flow, t, dt).unwrap();
+            t += dt;
+            assert_eq!(rep.particle_steps, 1, "one step per fluid step");
+            let v = dem.velocity(0).unwrap();
+            let exact = u * -(-t / tau).exp_m1();
+            worst = worst.max((v[0] - exact).abs() / u);
+            assert_eq!([v[1], v[2]], [0.0, 0.0]);
+        }
+        println!("dt = {ratio} tau: worst |v - v_exact| / u = {worst:.2e}");
+        assert!(worst < 1e-12, "dt = {ratio} tau: {worst:e}");
+    }
 }
 
 /// The field case's boulder mobility: in the 2.2 h channel flow of the synthetic fan

@@ -377,14 +377,23 @@ fn test4_oblique_impact() {
 
 /// Mass-scaled stiffness (`Stiffness::ContactDuration`, the field-case option): spheres of
 /// very different masses (R = 0.5 m and 3 m boulders of 2600 kg/m³, head-on at 5 m/s
-/// each) all rebound with e and last the requested t_c = 2 ms.
-/// Norms: rebound within 0.5 %, duration within 1 %.
+/// each) all rebound with e; without the stiffness floor they last the requested
+/// t_c = 2 ms, with it (`K_N = ½ m_max (π² + ln²e)/t_c²`) `t_c √(2 m*/m_max)` (equal
+/// spheres: t_c). Norms: rebound within 0.5 %, duration within 1 %.
 #[test]
 fn contact_duration_stiffness() {
     let tc = 2e-3;
-    for e in [0.3, 0.8] {
+    for (floor, e) in [(false, 0.3), (false, 0.8), (true, 0.3), (true, 0.8)] {
         for (r1, r2) in [(0.5, 0.5), (0.5, 3.0), (3.0, 3.0)] {
+            let (m1, m2): (f64, f64) = (r1 * r1 * r1, r2 * r2 * r2);
+            let m_star = m1 * m2 / (m1 + m2);
+            let te = if floor {
+                tc * (2.0 * m_star / m1.max(m2)).sqrt()
+            } else {
+                tc
+            };
             let mut params = DemParams::new(Stiffness::ContactDuration { t_c: tc }, e);
+            params.stiffness_floor = floor;
             params.gravity = 0.0;
             params.steps_per_contact = STEPS_PER_CONTACT;
             let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 64));
@@ -410,13 +419,13 @@ fn contact_duration_stiffness() {
                 &mut dem,
                 &plane,
                 &dry,
-                tc,
+                te,
                 |d| d.position(1).unwrap()[0] - d.position(0).unwrap()[0] - r1 - r2,
                 |d| d.velocity(1).unwrap()[0] - d.velocity(0).unwrap()[0],
                 |_| 0.0,
                 2.0 * v,
             );
-            check(&format!("t_c mode R {r1}/{r2}"), e, &imp, tc);
+            check(&format!("t_c mode R {r1}/{r2}, floor {floor}"), e, &imp, te);
         }
     }
 }

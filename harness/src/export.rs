@@ -20,6 +20,7 @@ use crate::run::{dem_params, fluid_params, TagMap};
 use crate::scene::{BoundaryCondition, Precision, Scene};
 use debrisflow_kernel as k;
 use debrisflow_kernel::coupling::CouplingMode;
+use debrisflow_kernel::dem::Stepping;
 use debrisflow_kernel::dem::{ContactList, DEFAULT_CONTACTS};
 use debrisflow_kernel::image::{self, code, forcing_kind, section, Image, RunResult};
 use debrisflow_kernel::Real;
@@ -131,6 +132,9 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     }
     if dem.is_none_or(|d| d.coupling != CouplingMode::OneWay) {
         flags |= image::FLAG_TWO_WAY;
+    }
+    if dem.is_some_and(|d| d.stepping == Stepping::Uniform) {
+        flags |= image::FLAG_UNIFORM_DEM;
     }
     out.u8(flags);
     out.u16(0);

@@ -258,6 +258,7 @@ pub fn dem_params<R: Real>(scene: &Scene, d: &scene::DemSpec) -> DemParams<R> {
     // DEM sub-steps per contact duration, in the scene as in the kernel.
     p.steps_per_contact = f(d.steps_per_contact);
     p.rest_speed = f(d.rest_speed);
+    p.stepping = d.stepping;
     p
 }
 
@@ -640,6 +641,9 @@ struct Watch<'s> {
     ids: Vec<u64>,
     /// Releases kept as drawn, moved sideways, raised.
     placed: [usize; 3],
+    /// DEM work: particle steps, the largest sub-step count of one fluid step, and the
+    /// sub-stepped clusters, summed over the run.
+    dem_work: [u64; 5],
 }
 
 impl<'s> Watch<'s> {
@@ -665,6 +669,7 @@ impl<'s> Watch<'s> {
             vout: 0.0,
             ids: Vec::with_capacity(scene.particles.len()),
             placed: [0; 3],
+            dem_work: [0; 5],
         }
     }
 
@@ -695,6 +700,11 @@ impl<R: Real> Observer<R> for Watch<'_> {
         self.split[1] += self.lap();
         if let Some(r) = report {
             self.rec.max_overlap = self.rec.max_overlap.max(r.max_overlap_ratio.to_f64());
+            self.dem_work[0] += r.particle_steps as u64;
+            self.dem_work[1] = self.dem_work[1].max(r.substeps as u64);
+            self.dem_work[2] += r.clusters as u64;
+            self.dem_work[3] += r.clustered as u64;
+            self.dem_work[4] += r.impacts as u64;
         }
     }
 
@@ -798,12 +808,17 @@ fn finish<R: Real>(
     write_tables(scene, sim, &mut w, &mut gate)?;
     let split = &mut w.split;
     let timing = format!(
-        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s\n{wall_s},{},{},{},{steps},{t},{},{}\n",
+        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s,particle_steps,max_substeps,clusters,clustered,impacts\n{wall_s},{},{},{},{steps},{t},{},{},{},{},{},{},{}\n",
         split[0],
         split[1] + split[3],
         split[2],
         split[1],
-        split[3]
+        split[3],
+        w.dem_work[0],
+        w.dem_work[1],
+        w.dem_work[2],
+        w.dem_work[3],
+        w.dem_work[4]
     );
     if gate.pass() {
         w.out.write("timing.txt", timing.as_bytes())?;

@@ -45,7 +45,9 @@
 //! kernel's own parameter/mesh error when it builds the state), never a panic.
 
 use crate::coupling::CouplingMode;
-use crate::dem::{ContactList, Dem, DemParams, DragLaw, NewParticle, Stiffness, DEFAULT_CONTACTS};
+use crate::dem::{
+    ContactList, Dem, DemParams, DragLaw, NewParticle, Stepping, Stiffness, DEFAULT_CONTACTS,
+};
 use crate::digest::Digest;
 use crate::drive::{self, DriveError, Release, ReleaseCursor, Schedule};
 use crate::error::{Error, Result};
@@ -81,6 +83,9 @@ pub mod section {
 pub const FLAG_DEM: u8 = 1;
 /// Header flag: two-way coupling.
 pub const FLAG_TWO_WAY: u8 = 2;
+/// Header flag: the particles take the uniform sub-step ([`Stepping::Uniform`]); without
+/// it they take the default multirate stepping.
+pub const FLAG_UNIFORM_DEM: u8 = 4;
 
 /// Bytes of the fluid section (fixed).
 pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 10 * 8 + MAX_TAGS * (1 + 8);
@@ -313,7 +318,7 @@ pub struct Header {
     pub version: u32,
     /// Bytes per state real: 4 (exported for f32) or 8 (f64).
     pub precision: u8,
-    /// [`FLAG_DEM`], [`FLAG_TWO_WAY`].
+    /// [`FLAG_DEM`], [`FLAG_TWO_WAY`], [`FLAG_UNIFORM_DEM`].
     pub flags: u8,
     /// Mesh nodes.
     pub nodes: usize,
@@ -403,7 +408,7 @@ impl Header {
             return bad("precision must be 4 (f32) or 8 (f64) bytes", 12);
         }
         let flags = r.u8()?;
-        if flags & !(FLAG_DEM | FLAG_TWO_WAY) != 0 {
+        if flags & !(FLAG_DEM | FLAG_TWO_WAY | FLAG_UNIFORM_DEM) != 0 {
             return bad("unknown header flags", 13);
         }
         if r.u16()? != 0 {
@@ -831,6 +836,9 @@ impl<'a> Image<'a> {
         p.rest_speed = f(r.f64()?);
         p.rest_time = f(r.f64()?);
         p.rest_force_ratio = f(r.f64()?);
+        if self.header.flags & FLAG_UNIFORM_DEM != 0 {
+            p.stepping = Stepping::Uniform;
+        }
         let at = r.pos;
         if r.u32()? != 0 {
             return bad("reserved DEM word must be 0", at);

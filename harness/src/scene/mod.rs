@@ -35,7 +35,7 @@ use crate::inputs::HydrographTable;
 use crate::mesh_io::generate::{FanParams, FlumeParams, ReleaseLevel, StripParams};
 use crate::mesh_io::{HostMesh, Located};
 use debrisflow_kernel::coupling::CouplingMode;
-use debrisflow_kernel::dem::Stiffness;
+use debrisflow_kernel::dem::{Stepping, Stiffness};
 use debrisflow_kernel::fluid::MomentumForm;
 use debrisflow_kernel::rheology::Rheology;
 use serde::Deserialize;
@@ -237,6 +237,9 @@ pub struct DemSpec {
     pub steps_per_contact: f64,
     /// Whether the drag reaction goes back into the fluid (default two-way).
     pub coupling: CouplingMode,
+    /// How the particles are stepped (kernel `Stepping`; scene key `stepping`, default
+    /// `"multirate"`, `"uniform"` for the global sub-step).
+    pub stepping: Stepping,
     /// Rest (sleep) speed, m/s: a boulder drifting less than this on average, in contact,
     /// in fluid slower than this (or dry), for 0.5 s is frozen until woken (kernel
     /// `DemParams::rest_speed`); 0 disables resting. Default 0.01.

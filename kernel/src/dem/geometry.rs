@@ -90,6 +90,10 @@ pub struct BedHit<R: Real> {
     pub feature: Feature,
     /// Endpoints of that feature (for a vertex both are the vertex; unused for a face).
     pub ends: [Vector3<R>; 2],
+    /// Whether the normal is the triangle's own (a face, or an edge or vertex right
+    /// below the centre: within 0.1° of it), so a gap to it closes along the plane's
+    /// normal.
+    pub flat: bool,
 }
 
 /// Contact of a sphere (centre `p`, radius `r`, m) with bed triangle `tri`, if any.
@@ -138,6 +142,7 @@ pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) ->
                 dist: s.abs(),
                 feature,
                 ends: [q, q],
+                flat: true,
             })
         }
         Feature::Edge(k) | Feature::Vertex(k) => {
@@ -150,6 +155,8 @@ pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) ->
                 return None;
             }
             let dist = dist2.sqrt();
+            let along = d.dot(&nt);
+            let flat = along * along >= R::from_f64(1.0 - 3e-6) * dist2;
             let ends = match feature {
                 Feature::Edge(_) => [v(k as usize), v((k as usize + 1) % 3)],
                 _ => [v(k as usize), v(k as usize)],
@@ -161,6 +168,7 @@ pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) ->
                 dist,
                 feature,
                 ends,
+                flat,
             })
         }
     }

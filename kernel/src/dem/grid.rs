@@ -47,6 +47,21 @@ pub trait PairSearch<R: Real> {
     fn build(&mut self, view: &ParticleView<'_, R>) -> Result<()>;
     /// Reports the candidates `j > i` of particle `i`.
     fn candidates<F: FnMut(usize)>(&self, i: usize, f: F);
+    /// Prepares so that `candidates(i, f)` reports every active `j > i` closer than
+    /// `r_i + r_j + reach` (m), not only the overlapping ones (the multirate stepping's
+    /// near-contact graph). The default calls [`PairSearch::build`], which is right for a
+    /// search that reports every pair (an all-pairs oracle).
+    fn build_within(&mut self, view: &ParticleView<'_, R>, reach: R) -> Result<()> {
+        let _ = reach;
+        self.build(view)
+    }
+    /// Whether the last build still reports every contact of particle `i` at its current
+    /// position, whatever the others did (they are assumed not to have moved further
+    /// than `i` may). The default, for a search that reports every pair, is `true`.
+    fn covers(&self, view: &ParticleView<'_, R>, i: usize) -> bool {
+        let _ = (view, i);
+        true
+    }
 }
 
 /// Marker in `cell_of` for a particle that is not in the grid.
@@ -219,6 +234,15 @@ impl<R: Real> PairSearch<R> for CellGrid<'_, R> {
         self.build_with_reach(view, R::ZERO)
     }
 
+    fn build_within(&mut self, view: &ParticleView<'_, R>, reach: R) -> Result<()> {
+        self.build_with_reach(view, reach)
+    }
+
+    fn covers(&self, _view: &ParticleView<'_, R>, _i: usize) -> bool {
+        // No reference positions are kept: only a fresh build is known to cover.
+        false
+    }
+
     fn candidates<F: FnMut(usize)>(&self, i: usize, mut f: F) {
         let Some(&c) = self.cell_of.get(i) else {
             return;
@@ -319,6 +343,47 @@ impl<'a, R: Real> NeighbourList<'a, R> {
         self.rebuilds
     }
 
+    /// The largest displacement (m) of an awake particle since the last rebuild, or
+    /// `None` when the list must be rebuilt anyway (never built, particles added).
+    fn largest_move(&self, view: &ParticleView<'_, R>) -> Option<R> {
+        if !self.valid || view.len != self.built_len {
+            return None;
+        }
+        let mut d2max = R::ZERO;
+        for i in 0..view.len {
+            if !view.is_active(i) || view.active[i] == super::STATE_RESTING {
+                continue;
+            }
+            let mut d2 = R::ZERO;
+            for k in 0..3 {
+                let d = view.position[3 * i + k] - self.x_ref[3 * i + k];
+                d2 += d * d;
+            }
+            d2max = d2max.max(d2);
+        }
+        Some(d2max.sqrt())
+    }
+
+    /// Lists every pair within `reach` (m): the list is rebuilt, with the skin
+    /// `max(skin_ratio r_max, 2 reach)`, only when `2 d + reach` exceeds the skin it was
+    /// built with, `d` the largest displacement since (a pair now closer than `reach` was
+    /// closer than `reach + 2 d` then).
+    fn build_reaching(&mut self, view: &ParticleView<'_, R>, reach: R) -> Result<()> {
+        if let Some(d) = self.largest_move(view) {
+            if d + d + reach < self.skin {
+                return Ok(());
+            }
+        }
+        let n = view.len.min(self.count.len());
+        let mut rmax = R::ZERO;
+        for i in 0..n {
+            if view.is_active(i) {
+                rmax = rmax.max(view.radius[i]);
+            }
+        }
+        self.rebuild(view, (self.skin_ratio * rmax).max(reach + reach))
+    }
+
     fn still_valid(&self, view: &ParticleView<'_, R>) -> bool {
         if !self.valid || view.len != self.built_len || self.skin <= R::ZERO {
             return false;
@@ -356,8 +421,42 @@ impl<R: Real> PairSearch<R> for NeighbourList<'_, R> {
                 rmax = rmax.max(view.radius[i]);
             }
         }
-        self.skin = self.skin_ratio * rmax;
-        let skin = self.skin;
+        self.rebuild(view, self.skin_ratio * rmax)
+    }
+
+    fn build_within(&mut self, view: &ParticleView<'_, R>, reach: R) -> Result<()> {
+        self.build_reaching(view, reach)
+    }
+
+    fn covers(&self, view: &ParticleView<'_, R>, i: usize) -> bool {
+        if !self.valid || view.len != self.built_len || i >= view.len {
+            return false;
+        }
+        let mut d2 = R::ZERO;
+        for k in 0..3 {
+            let d = view.position[3 * i + k] - self.x_ref[3 * i + k];
+            d2 += d * d;
+        }
+        let half = self.skin * R::from_f64(0.5);
+        d2 < half * half
+    }
+
+    fn candidates<F: FnMut(usize)>(&self, i: usize, mut f: F) {
+        let Some(&m) = self.count.get(i) else {
+            return;
+        };
+        let base = i * self.k;
+        for &j in &self.list[base..base + m as usize] {
+            f(j as usize);
+        }
+    }
+}
+
+impl<R: Real> NeighbourList<'_, R> {
+    /// Rebuilds the grid and the list with skin `skin` (m).
+    fn rebuild(&mut self, view: &ParticleView<'_, R>, skin: R) -> Result<()> {
+        let n = view.len.min(self.count.len());
+        self.skin = skin;
         self.grid.build_with_reach(view, skin)?;
         for i in 0..n {
             for k in 0..3 {
@@ -400,15 +499,5 @@ impl<R: Real> PairSearch<R> for NeighbourList<'_, R> {
         self.valid = true;
         self.rebuilds += 1;
         Ok(())
-    }
-
-    fn candidates<F: FnMut(usize)>(&self, i: usize, mut f: F) {
-        let Some(&m) = self.count.get(i) else {
-            return;
-        };
-        let base = i * self.k;
-        for &j in &self.list[base..base + m as usize] {
-            f(j as usize);
-        }
     }
 }

@@ -105,6 +105,7 @@
 pub mod forces;
 pub mod geometry;
 pub mod grid;
+pub mod multirate;
 mod step;
 
 pub use forces::DragLaw;
@@ -196,6 +197,19 @@ pub enum Stiffness<R> {
     },
 }
 
+/// How [`Dem::advance`] steps the particles over one fluid step (docs/numerics.md §5).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Stepping {
+    /// One global sub-step for every awake particle, `min(t_c, τ_drag)/n`, trapezoidal
+    /// drag, every contact a resolved spring-dashpot (the scheme of the paper).
+    Uniform,
+    /// Multirate ([`multirate`]): exact (exponential) drag; a particle with no partner
+    /// within its near-contact margin takes the fluid step (split only by its own
+    /// travel), its enduring bed and wall contacts solved implicitly; contact clusters
+    /// and impacts sub-step at their own contact duration with the spring-dashpot.
+    Multirate,
+}
+
 /// Parameters of the solid phase.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct DemParams<R> {
@@ -232,6 +246,18 @@ pub struct DemParams<R> {
     pub steps_per_contact: R,
     /// Largest number of sub-steps one [`Dem::advance`] may take before it fails.
     pub max_substeps: u32,
+    /// How the particles are stepped inside a fluid step ([`Stepping`]).
+    pub stepping: Stepping,
+    /// Normal speed (m/s, ≥ 0) above which a particle approaching (or rebounding from)
+    /// the bed or a wall is an impact, resolved by sub-steps with the spring-dashpot of
+    /// eqs 16-21; below it the contact is enduring and solved implicitly over the step
+    /// ([`Stepping::Multirate`] only), and a rebound slower than it is not resolved.
+    /// Default 0.01 m/s: a rebound at that speed rises 5 µm.
+    pub impact_speed: R,
+    /// Stiffness floor of [`Stiffness::ContactDuration`] pairs ([`Stepping::Multirate`]
+    /// only; default on): the spring of the heavier particle against its equal, so a
+    /// large boulder does not sink into a small one ([`multirate`]).
+    pub stiffness_floor: bool,
     /// Speed (m/s) below which a particle touching the bed is labelled deposited.
     pub deposit_speed: R,
     /// Verlet skin of the neighbour list over the largest radius (≥ 0): pairs closer than
@@ -280,6 +306,9 @@ impl<R: Real> DemParams<R> {
             mu_wall: f(0.5),
             steps_per_contact: f(20.0),
             max_substeps: 1_000_000,
+            stepping: Stepping::Multirate,
+            impact_speed: f(0.01),
+            stiffness_floor: true,
             deposit_speed: f(1e-3),
             skin_ratio: f(0.2),
             rest_speed: f(0.01),
@@ -360,6 +389,9 @@ impl<R: Real> DemParams<R> {
         }
         if self.max_substeps == 0 {
             return bad("max_substeps", ">= 1");
+        }
+        if !(fin(self.impact_speed) && self.impact_speed >= R::ZERO) {
+            return bad("impact_speed", "finite, >= 0 m/s");
         }
         if !(fin(self.deposit_speed) && self.deposit_speed >= R::ZERO) {
             return bad("deposit_speed", "finite, >= 0 m/s");
@@ -455,8 +487,9 @@ pub type ContactList<R, const C: usize> = heapless::Vec<Contact<R>, C>;
 pub const REALS_PER_PARTICLE: usize = 30;
 /// Default neighbour-list slots per particle (partners of higher index within reach).
 pub const DEFAULT_NEIGHBOURS: usize = 32;
-/// `u32` words per particle outside the grid: state, element, drag element, rest flags.
-pub const WORDS_PER_PARTICLE: usize = 4;
+/// `u32` words per particle outside the grid: state, element, drag element, rest flags,
+/// and the multirate cluster root, link, tail and mark.
+pub const WORDS_PER_PARTICLE: usize = 8;
 
 /// Buffer sizes for a particle capacity and a grid cell capacity.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -536,6 +569,15 @@ pub struct DemStepReport<R> {
     pub resting: u32,
     /// Wake-ups during the step (a particle woken twice counts twice).
     pub woken: u32,
+    /// Steps taken by the particles, summed over the particles (a uniform sub-step counts
+    /// once per awake particle).
+    pub particle_steps: u32,
+    /// Multirate: contact clusters (and impacts) sub-stepped during the step.
+    pub clusters: u32,
+    /// Multirate: particles in those clusters.
+    pub clustered: u32,
+    /// Multirate: particles with an impact on the bed or a wall at the step's start.
+    pub impacts: u32,
 }
 
 /// Constants derived once from [`DemParams`].
@@ -584,6 +626,14 @@ struct Store<'a, R, const C: usize> {
     wake_pending: bool,
     elem: &'a mut [u32],
     delem: &'a mut [u32],
+    /// Multirate: the lowest particle index of each particle's contact cluster.
+    group: &'a mut [u32],
+    /// Multirate: the next member of the cluster, in index order (`u32::MAX` ends it).
+    next: &'a mut [u32],
+    /// Multirate: the last member of the cluster a root heads (while it is built).
+    tail: &'a mut [u32],
+    /// Multirate: per-particle marks (`multirate::MARK_*`).
+    mark: &'a mut [u32],
     contacts: &'a mut [ContactList<R, C>],
 }
 
@@ -650,6 +700,10 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         let elem = cw.take(n, "particle elements")?;
         let delem = cw.take(n, "drag elements")?;
         let rest = cw.take(n, "rest flags")?;
+        let group = cw.take(n, "cluster roots")?;
+        let next = cw.take(n, "cluster links")?;
+        let tail = cw.take(n, "cluster tails")?;
+        let mark = cw.take(n, "cluster marks")?;
         if layout.neighbours == 0 {
             return Err(Error::BadParameter {
                 what: "neighbours per particle",
@@ -710,6 +764,10 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
                 wake_pending: false,
                 elem,
                 delem,
+                group,
+                next,
+                tail,
+                mark,
                 contacts,
             },
             grid,
@@ -946,7 +1004,11 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         t: R,
         dt_fluid: R,
     ) -> Result<DemStepReport<R>> {
-        step(
+        let stepper = match self.params.stepping {
+            Stepping::Uniform => step::<R, C, T, F, NeighbourList<'a, R>>,
+            Stepping::Multirate => multirate::step::<R, C, T, F, NeighbourList<'a, R>>,
+        };
+        stepper(
             &self.params,
             &self.derived,
             &mut self.store,
@@ -967,7 +1029,11 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
         dt_fluid: R,
         search: &mut S,
     ) -> Result<DemStepReport<R>> {
-        step(
+        let stepper = match self.params.stepping {
+            Stepping::Uniform => step::<R, C, T, F, S>,
+            Stepping::Multirate => multirate::step::<R, C, T, F, S>,
+        };
+        stepper(
             &self.params,
             &self.derived,
             &mut self.store,

@@ -14,13 +14,13 @@ use crate::real::Real;
 use nalgebra::Vector3;
 
 /// Rest flag: the particle touched something in the last contact evaluation.
-const FLAG_TOUCHED: u32 = 1;
+pub(super) const FLAG_TOUCHED: u32 = 1;
 /// Rest flag: the particle is a candidate to be put to rest at the end of this step.
-const FLAG_CAND: u32 = 2;
+pub(super) const FLAG_CAND: u32 = 2;
 /// Rest flag: the particle was wet in the last body-force evaluation.
 const FLAG_WET: u32 = 4;
 /// Rest flag: an awake particle overlaps this resting one.
-const FLAG_WAKE: u32 = 8;
+pub(super) const FLAG_WAKE: u32 = 8;
 
 /// A calm particle may vibrate up to this many times `rest_speed` (a deposit's undamped
 /// tangential springs ring at a few cm/s) as long as its net displacement over the calm
@@ -32,7 +32,7 @@ const REST_CHECK: u32 = 64;
 
 /// Whether particle `i` is awake: in the domain and not resting.
 #[inline]
-fn awake(state: u32) -> bool {
+pub(super) fn awake(state: u32) -> bool {
     state != STATE_EXITED && state != STATE_RESTING
 }
 
@@ -64,13 +64,17 @@ pub(super) fn contact_dt<R: Real, const C: usize>(
 
 /// One contact found for particle `i` in a sub-step.
 #[derive(Copy, Clone, Debug)]
-struct Cand<R: Real> {
-    key: u64,
+pub(super) struct Cand<R: Real> {
+    pub(super) key: u64,
     /// Unit normal pointing towards particle `i`.
-    normal: Vector3<R>,
-    overlap: R,
+    pub(super) normal: Vector3<R>,
+    /// Overlap δ, m (negative: a gap).
+    pub(super) overlap: R,
     /// The other particle, for a particle–particle contact.
-    other: Option<usize>,
+    pub(super) other: Option<usize>,
+    /// Whether the normal is that of a plane (a bed face or a wall), not the direction
+    /// to an edge, a vertex or another particle.
+    pub(super) flat: bool,
 }
 
 /// A bed hit with its triangle, kept until shadowed features are removed.
@@ -117,6 +121,10 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
         max_overlap_ratio: R::ZERO,
         resting: 0,
         woken: 0,
+        particle_steps: 0,
+        clusters: 0,
+        clustered: 0,
+        impacts: 0,
     };
     let Some(dt_c) = contact_dt(params, derived, s) else {
         rep.dt_min = R::ZERO;
@@ -174,6 +182,7 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
         rep.exited += integrate(s, terrain, dt, t + elapsed)?;
         remaining = if nsteps <= 1 { R::ZERO } else { remaining - dt };
         rep.substeps += 1;
+        rep.particle_steps += (0..n).filter(|&i| awake(s.state[i])).count() as u32;
         // Rest decisions every `REST_CHECK` sub-steps too, so that a long fluid step
         // (a dry start) is not stepped in full once everything has settled; with nothing
         // left awake the rest of the fluid step is skipped (nothing would change).
@@ -196,10 +205,20 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     if rest_on {
         put_to_rest(params, s, flow);
     }
-    // Deposited: slow and touching the bed (resting particles stay resting).
-    for i in 0..n {
+    rep.resting = label_deposits(params, s);
+    Ok(rep)
+}
+
+/// End of a fluid step: an awake particle is deposited when slow and touching the bed
+/// (resting particles stay resting). Returns the number at rest.
+pub(super) fn label_deposits<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+) -> u32 {
+    let mut resting = 0;
+    for i in 0..s.len {
         if !awake(s.state[i]) {
-            rep.resting += (s.state[i] == STATE_RESTING) as u32;
+            resting += (s.state[i] == STATE_RESTING) as u32;
             continue;
         }
         let v = v3(s.vel, i);
@@ -211,7 +230,7 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
             STATE_MOVING
         };
     }
-    Ok(rep)
+    resting
 }
 
 /// Gravity, buoyancy and the drag coefficient of every particle; returns the shortest
@@ -223,13 +242,33 @@ fn body_forces<R: Real, const C: usize, F: FlowField<R>>(
 ) -> Option<R> {
     let mut tau_min: Option<R> = None;
     for i in 0..s.len {
-        s.force[3 * i] = R::ZERO;
-        s.force[3 * i + 1] = R::ZERO;
-        s.force[3 * i + 2] = R::ZERO;
-        s.dcoef[i] = R::ZERO;
-        if !awake(s.state[i]) {
-            continue;
+        if let Some(tau) = body_force(params, s, flow, i) {
+            tau_min = Some(match tau_min {
+                Some(t0) => t0.min(tau),
+                None => tau,
+            });
         }
+    }
+    tau_min
+}
+
+/// Gravity and buoyancy (eq 14) into the force of particle `i`, its drag coefficient
+/// (eq 15 as `F = D (u − v)`) and the fluid velocity at it; returns its drag relaxation
+/// time `m/(dF/d|w|)` (s), if wet. A particle that is not awake gets zero force and drag.
+pub(super) fn body_force<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    flow: &F,
+    i: usize,
+) -> Option<R> {
+    s.force[3 * i] = R::ZERO;
+    s.force[3 * i + 1] = R::ZERO;
+    s.force[3 * i + 2] = R::ZERO;
+    s.dcoef[i] = R::ZERO;
+    if !awake(s.state[i]) {
+        return None;
+    }
+    {
         let x = v3(s.pos, i);
         let r = s.radius[i];
         let m = s.mass[i];
@@ -258,20 +297,20 @@ fn body_forces<R: Real, const C: usize, F: FlowField<R>>(
             let dc = forces::drag_coefficient(&params.drag, area, r + r, params.fluid_density, wn);
             s.dcoef[i] = dc.d;
             if dc.slope > R::ZERO {
-                let tau = m / dc.slope;
-                tau_min = Some(match tau_min {
-                    Some(t0) => t0.min(tau),
-                    None => tau,
-                });
+                return Some(m / dc.slope);
             }
         }
     }
-    tau_min
+    None
 }
 
 /// Normal stiffness and damping of a contact with reduced mass `m_star`.
 #[inline]
-fn normal_model<R: Real>(params: &DemParams<R>, derived: &Derived<R>, m_star: R) -> NormalModel<R> {
+pub(super) fn normal_model<R: Real>(
+    params: &DemParams<R>,
+    derived: &Derived<R>,
+    m_star: R,
+) -> NormalModel<R> {
     match params.stiffness {
         Stiffness::Constant { k_n } => NormalModel {
             k_n,
@@ -304,7 +343,7 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
             continue;
         }
         let mut cands: heapless::Vec<Cand<R>, C> = heapless::Vec::new();
-        find_contacts(s, terrain, search, i, &mut cands)?;
+        find_contacts(s, terrain, search, i, |_| true, &mut cands)?;
         if cands.is_empty() && s.contacts[i].is_empty() {
             continue;
         }
@@ -337,60 +376,27 @@ fn contact_forces<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
 /// touches that no other touched triangle shadows, the walls, then the awake particles
 /// `j > i` it overlaps, sorted by `j`. Errors: [`Error::TooManyContacts`] if they do not
 /// fit the capacity `C`.
-fn find_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
+pub(super) fn find_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     s: &Store<'_, R, C>,
     terrain: &T,
     search: &S,
     i: usize,
+    admit: impl Fn(usize) -> bool,
     cands: &mut heapless::Vec<Cand<R>, C>,
 ) -> Result<()> {
     let x = v3(s.pos, i);
     let r = s.radius[i];
     let mut full = false;
+    let bed_full = fixed_contacts(terrain, s.elem[i], &x, r, R::ZERO, cands);
     let mut push = |c: Cand<R>| {
         if cands.push(c).is_err() {
             full = true;
         }
     };
-    // Bed triangles.
-    let mut bed: BedCands<R, C> = heapless::Vec::new();
-    let mut bed_full = false;
-    terrain.for_each_bed_triangle(s.elem[i], x.x, x.y, r, |id, tri| {
-        if let Some(hit) = geometry::bed_contact(id, &x, r, &tri) {
-            if bed.push((hit, tri)).is_err() {
-                bed_full = true;
-            }
-        }
-    });
-    for (a, (hit, _)) in bed.iter().enumerate() {
-        let shadowed = bed
-            .iter()
-            .enumerate()
-            .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, o.id, o.dist, tri));
-        if !shadowed {
-            push(Cand {
-                key: (KIND_BED << 32) | hit.id as u64,
-                normal: hit.normal,
-                overlap: hit.overlap,
-                other: None,
-            });
-        }
-    }
-    // Walls.
-    terrain.for_each_wall(s.elem[i], x.x, x.y, r, |id, a, b| {
-        if let Some((normal, overlap)) = geometry::wall_contact(&x, r, a, b) {
-            push(Cand {
-                key: (KIND_WALL << 32) | id as u64,
-                normal,
-                overlap,
-                other: None,
-            });
-        }
-    });
     // Particles j > i, in index order. A resting `j` cannot overlap: `wake_by_contact`
     // woke it.
     search.candidates(i, |j| {
-        if j >= s.len || j <= i || !awake(s.state[j]) {
+        if j >= s.len || j <= i || !awake(s.state[j]) || !admit(j) {
             return;
         }
         if let Some(c) = pair_contact(&x, r, v3(s.pos, j), s.radius[j], j) {
@@ -409,6 +415,70 @@ fn find_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
         .unwrap_or(cands.len());
     sort_by_key_from(cands, first_pair);
     Ok(())
+}
+
+/// The contacts of a sphere (centre `x`, radius `r`, m, in element `elem`) with the fixed
+/// surfaces, appended to `cands`: the bed triangles it touches that no other touched
+/// triangle shadows, then the walls. This is the one place where fixed-surface contacts
+/// are gathered: a new kind of fixed surface is one more source here. With `margin > 0`
+/// (m) the sphere is grown by it, and each candidate's overlap is the true one (negative:
+/// a gap below `margin`). Returns whether some contact did not fit.
+pub(super) fn fixed_contacts<R: Real, const C: usize, T: Terrain<R>>(
+    terrain: &T,
+    elem: u32,
+    x: &Vector3<R>,
+    r: R,
+    margin: R,
+    cands: &mut heapless::Vec<Cand<R>, C>,
+) -> bool {
+    let mut bed_full = false;
+    let reach = if margin > R::ZERO { r + margin } else { r };
+    // Bed triangles.
+    let mut bed: BedCands<R, C> = heapless::Vec::new();
+    terrain.for_each_bed_triangle(elem, x.x, x.y, reach, |id, tri| {
+        if let Some(hit) = geometry::bed_contact(id, x, reach, &tri) {
+            if bed.push((hit, tri)).is_err() {
+                bed_full = true;
+            }
+        }
+    });
+    let mut full = bed_full;
+    let mut push = |mut c: Cand<R>| {
+        if margin > R::ZERO {
+            c.overlap -= margin;
+        }
+        if cands.push(c).is_err() {
+            full = true;
+        }
+    };
+    for (a, (hit, _)) in bed.iter().enumerate() {
+        let shadowed = bed
+            .iter()
+            .enumerate()
+            .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, o.id, o.dist, tri));
+        if !shadowed {
+            push(Cand {
+                key: (KIND_BED << 32) | hit.id as u64,
+                normal: hit.normal,
+                overlap: hit.overlap,
+                other: None,
+                flat: hit.flat,
+            });
+        }
+    }
+    // Walls.
+    terrain.for_each_wall(elem, x.x, x.y, reach, |id, a, b| {
+        if let Some((normal, overlap)) = geometry::wall_contact(x, reach, a, b) {
+            push(Cand {
+                key: (KIND_WALL << 32) | id as u64,
+                normal,
+                overlap,
+                other: None,
+                flat: true,
+            });
+        }
+    });
+    full
 }
 
 /// The contact of a sphere at `xi` of radius `ri` with particle `j` at `xj` of radius
@@ -439,6 +509,7 @@ fn pair_contact<R: Real>(
         normal,
         overlap: rs - dist,
         other: Some(j),
+        flat: false,
     })
 }
 
@@ -457,7 +528,7 @@ fn sort_by_key_from<R: Real, const C: usize>(cands: &mut heapless::Vec<Cand<R>, 
 /// `hist` (empty on entry), one entry per candidate: the spring ξ of the old contact with
 /// the same key; else, for a new bed contact, the ξ of an ended bed contact (a particle
 /// sliding across a triangle edge keeps its spring); else 0.
-fn match_history<R: Real, const C: usize>(
+pub(super) fn match_history<R: Real, const C: usize>(
     old: &[Contact<R>],
     cands: &[Cand<R>],
     hist: &mut heapless::Vec<Contact<R>, C>,
@@ -484,20 +555,20 @@ fn match_history<R: Real, const C: usize>(
 }
 
 /// What particle `i` meets in contact `c`.
-struct Partner<R: Real> {
+pub(super) struct Partner<R: Real> {
     /// Velocity of `i` relative to the partner, m/s.
-    v_rel: Vector3<R>,
+    pub(super) v_rel: Vector3<R>,
     /// Reduced mass m* = m_i m_j/(m_i + m_j), or m_i against the bed or a wall, kg.
-    m_star: R,
+    pub(super) m_star: R,
     /// Friction coefficient μ of the pair.
-    mu: R,
+    pub(super) mu: R,
     /// The smaller diameter of the two, m (the overlap's scale).
-    d_min: R,
+    pub(super) d_min: R,
 }
 
 /// The partner of particle `i` in contact `c`: another particle, the bed or a wall.
 #[inline]
-fn contact_partner<R: Real, const C: usize>(
+pub(super) fn contact_partner<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &Store<'_, R, C>,
     i: usize,
@@ -539,14 +610,33 @@ fn contact_force<R: Real>(
     xi: &mut [R; 3],
     dt: R,
 ) -> Vector3<R> {
-    let model = normal_model(params, derived, p.m_star);
+    resolved_force(
+        params,
+        &normal_model(params, derived, p.m_star),
+        c,
+        p,
+        xi,
+        dt,
+    )
+}
+
+/// [`contact_force`] with a given normal spring-dashpot `model`.
+#[inline]
+pub(super) fn resolved_force<R: Real>(
+    params: &DemParams<R>,
+    model: &NormalModel<R>,
+    c: &Cand<R>,
+    p: &Partner<R>,
+    xi: &mut [R; 3],
+    dt: R,
+) -> Vector3<R> {
     // Overlap rate for the dashpot, limited to `δ/Δt`: a contact that began during
     // the last sub-step (or ends during this one) was active for only part of it,
     // and a full-step dashpot impulse there is an erratic error in e (e = 0.2 at
     // Δt = t_c/20: 3.6 % without the limit, 1.7 % with it; tests/dem_impact.rs).
     let lim = c.overlap / dt;
     let rate = (-p.v_rel.dot(&c.normal)).clamp_to(-lim, lim);
-    let (f_nc, f_n) = forces::normal_force(&model, c.overlap, rate);
+    let (f_nc, f_n) = forces::normal_force(model, c.overlap, rate);
     let mut x = Vector3::new(xi[0], xi[1], xi[2]);
     let f_t = forces::tangential_force(
         &mut x,
@@ -617,7 +707,7 @@ fn integrate<R: Real, const C: usize, T: Terrain<R>>(
 
 /// Wakes particle `i` (velocity already 0: it was frozen).
 #[inline]
-fn wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>, i: usize) {
+pub(super) fn wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>, i: usize) {
     s.state[i] = STATE_MOVING;
     s.calm_t[i] = R::ZERO;
     s.rest[i] = 0;
@@ -625,7 +715,7 @@ fn wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>, i: usize) {
 
 /// Buoyant weight (eq 14) plus the drag (eq 15) at zero particle velocity, N, on particle
 /// `i` in the current flow; with the squared fluid speed (m²/s², 0 when dry).
-fn fluid_force_at_rest<R: Real, const C: usize, F: FlowField<R>>(
+pub(super) fn fluid_force_at_rest<R: Real, const C: usize, F: FlowField<R>>(
     params: &DemParams<R>,
     s: &Store<'_, R, C>,
     i: usize,
@@ -653,6 +743,35 @@ fn fluid_force_at_rest<R: Real, const C: usize, F: FlowField<R>>(
         f += u * dc.d;
     }
     (f, u.dot(&u))
+}
+
+/// Puts awake particle `i` to rest on its own, as [`put_to_rest`] would, when it has
+/// been calm for `rest_time`, the fluid lets it rest, and none of its contacts is with
+/// another particle (so no group decision is needed). Returns whether it was.
+pub(super) fn rest_alone<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    flow: &F,
+    i: usize,
+) -> bool {
+    if !awake(s.state[i]) || s.calm_t[i] < params.rest_time {
+        return false;
+    }
+    if s.contacts[i].iter().any(|c| c.key >> 32 == KIND_PARTICLE) {
+        return false;
+    }
+    let rs2 = params.rest_speed * params.rest_speed;
+    let (f, u2) = fluid_force_at_rest(params, s, i, flow);
+    if !(u2 < rs2 || held_by_friction(params, s, i, &f)) {
+        return false;
+    }
+    s.rest[i] = 0;
+    s.state[i] = STATE_RESTING;
+    for k in 0..3 {
+        s.vel[3 * i + k] = R::ZERO;
+    }
+    set3(s.fref, i, &f);
+    true
 }
 
 /// Safety factor of [`held_by_friction`]: the fluid's horizontal push must stay below
@@ -685,7 +804,7 @@ fn held_by_friction<R: Real, const C: usize>(
 /// Start of a fluid step: wakes every resting particle whose fluid is faster than
 /// `rest_speed` or whose fluid force moved by more than `rest_force_ratio × m g` since it
 /// was put to rest, then their resting partners. Returns the number woken.
-fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
+pub(super) fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     flow: &F,
@@ -729,7 +848,7 @@ fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
 
 /// Wakes every resting particle in contact (by the histories) with an awake one, to a
 /// fixed point: a woken particle may have supported, or been supported by, the others.
-fn propagate_wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>) -> u32 {
+pub(super) fn propagate_wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>) -> u32 {
     let mut woke = 0;
     over_contacts_to_fixed_point(s, |s, i, j| {
         let (ri, rj) = (s.state[i] == STATE_RESTING, s.state[j] == STATE_RESTING);
@@ -865,14 +984,28 @@ fn calm_update<R: Real, const C: usize>(
     s: &mut Store<'_, R, C>,
     dt: R,
 ) -> bool {
+    let mut ready = false;
+    for i in 0..s.len {
+        ready |= calm_one(params, s, i, dt);
+    }
+    ready
+}
+
+/// [`calm_update`] for particle `i` alone; returns whether it has been calm for
+/// `rest_time`.
+pub(super) fn calm_one<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    i: usize,
+    dt: R,
+) -> bool {
     let rs2 = params.rest_speed * params.rest_speed;
     let vib = R::from_f64(VIBRATION) * params.rest_speed;
     let reach = params.rest_speed * params.rest_time;
-    let mut ready = false;
-    for i in 0..s.len {
-        if !awake(s.state[i]) {
-            continue;
-        }
+    if !awake(s.state[i]) {
+        return false;
+    }
+    {
         let flags = s.rest[i];
         s.rest[i] = flags & !FLAG_TOUCHED;
         let v = v3(s.vel, i);
@@ -884,7 +1017,7 @@ fn calm_update<R: Real, const C: usize>(
         let calm = flags & FLAG_TOUCHED != 0 && v.dot(&v) < vib * vib;
         if !calm {
             s.calm_t[i] = R::ZERO;
-            continue;
+            return false;
         }
         if s.calm_t[i] == R::ZERO {
             set3(s.fref, i, &x);
@@ -897,14 +1030,13 @@ fn calm_update<R: Real, const C: usize>(
             set3(s.fref, i, &x);
             s.calm_t[i] = dt;
         }
-        ready |= s.calm_t[i] >= params.rest_time;
+        s.calm_t[i] >= params.rest_time
     }
-    ready
 }
 
 /// End of a fluid step: puts to rest every particle calm for `rest_time` whose particle
 /// partners in contact are all resting or put to rest with it (fixed point).
-fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
+pub(super) fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     flow: &F,

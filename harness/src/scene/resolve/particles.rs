@@ -10,6 +10,7 @@ use crate::mesh_io::PointLocator;
 use crate::scene::schema::{DemKeys, ParticleKeys, ParticlesKeys, SourceKeys};
 use crate::scene::{DemSpec, ParticleInit};
 use debrisflow_kernel::coupling::CouplingMode;
+use debrisflow_kernel::dem::Stepping;
 use debrisflow_kernel::dem::Stiffness;
 use std::collections::BTreeSet;
 
@@ -298,6 +299,7 @@ pub(super) fn resolve_dem(cx: &Ctx<'_>, d: &DemKeys) -> Result<DemSpec> {
             "(DEM steps per contact duration)",
         )?,
         coupling: d.coupling.map_or(CouplingMode::TwoWay, |c| c.mode()),
+        stepping: d.stepping.map_or(Stepping::Multirate, |s| s.stepping()),
         rest_speed: cx.range(
             "dem.rest_speed",
             d.rest_speed.unwrap_or(0.01),

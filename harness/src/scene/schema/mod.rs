@@ -18,6 +18,7 @@ use super::diagnostics::toml_error;
 use super::{DragSpec, Precision, ReleaseFit};
 use crate::error::Result;
 use debrisflow_kernel::coupling::CouplingMode;
+use debrisflow_kernel::dem::Stepping;
 use debrisflow_kernel::fluid::MomentumForm;
 use debrisflow_kernel::rheology::RheologyKind;
 use keyed::{KeyedTable, TableReader};
@@ -600,6 +601,7 @@ pub struct DemKeys {
     pub steps_per_contact: Option<f64>,
     pub coupling: Option<CouplingName>,
     pub rest_speed: Option<f64>,
+    pub stepping: Option<SteppingName>,
 }
 
 impl DemKeys {
@@ -610,6 +612,23 @@ impl DemKeys {
             "DEM steps per contact duration, default 20",
         )?;
         t.rest()
+    }
+}
+
+/// `stepping`: the kernel's [`Stepping`] by its scene name.
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "kebab-case")]
+pub enum SteppingName {
+    Multirate,
+    Uniform,
+}
+
+impl SteppingName {
+    pub fn stepping(self) -> Stepping {
+        match self {
+            SteppingName::Multirate => Stepping::Multirate,
+            SteppingName::Uniform => Stepping::Uniform,
+        }
     }
 }
 
