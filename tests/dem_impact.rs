@@ -6,7 +6,7 @@
 //! `K_N = 16/15 √R* E* (15 m* V²/(16 √R* E*))^{1/5}` (docs/numerics.md §5), so the maximum overlap
 //! equals Hertz's; the pass criteria are the linear model's own closed forms.
 
-use debrisflow_kernel::dem::{DemLayout, DemParams, NewParticle, Stiffness};
+use debrisflow_kernel::dem::{DemLayout, DemParams, NewParticle, Stepping, Stiffness};
 use debrisflow_suite::dem_scenes::{BoxTerrain, DemBuffers, FlatPlane, UniformFlow};
 use std::f64::consts::PI;
 
@@ -110,8 +110,10 @@ fn run<T: debrisflow_kernel::dem::Terrain<f64>>(
     let mut t_in = None;
     let mut t_out = None;
     let mut max_overlap = 0.0f64;
+    let mut resolved = false;
     for _ in 0..(10.0 * SAMPLES_PER_TC) as usize {
-        dem.advance(terrain, flow, t, dt).unwrap();
+        let rep = dem.advance(terrain, flow, t, dt).unwrap();
+        resolved |= rep.clusters > 0 || dem.params().stepping == Stepping::Uniform;
         t += dt;
         let g = gap(dem);
         max_overlap = max_overlap.max(-g);
@@ -125,6 +127,8 @@ fn run<T: debrisflow_kernel::dem::Terrain<f64>>(
         g_prev = g;
     }
     let duration = t_out.expect("contact ended") - t_in.expect("contact began");
+    // The impact went through the resolved spring-dashpot (eqs 16-21) sub-steps.
+    assert!(resolved, "impact not sub-stepped");
     Impact {
         ratio: vn(dem) / vn0,
         duration,
@@ -428,4 +432,57 @@ fn contact_duration_stiffness() {
             check(&format!("t_c mode R {r1}/{r2}, floor {floor}"), e, &imp, te);
         }
     }
+}
+
+/// The stiffness floor: a 6 m boulder resting on a 1 m one resting on the bed (2600
+/// kg/m³, dry, the field case's t_c = 0.05 s, e = 0.3, 10 steps per contact), dropped
+/// into contact at rest, 4 s. With the floor (default) the pair's spring is that of two
+/// 6 m boulders, so the largest overlap is at most twice (the load suddenly applied)
+/// the static overlap of equal boulders, `2 g t_c²/(π² + ln²e)`, over the 1 m diameter
+/// (0.43 %); without it the pair's spring follows the 1 m boulder's mass and the
+/// overlap exceeds 10 % of its diameter. Norm: largest `overlap / d_min` reported.
+#[test]
+fn stiffness_floor_holds_a_large_boulder_on_a_small_one() {
+    let tc = 0.05;
+    let e: f64 = 0.3;
+    let ln_e = e.ln();
+    let d_eq = 2.0 * 9.81 * tc * tc / (PI * PI + ln_e * ln_e);
+    let mut worst = [0.0f64; 2];
+    for (k, floor) in [true, false].into_iter().enumerate() {
+        let mut params = DemParams::new(Stiffness::ContactDuration { t_c: tc }, e);
+        params.steps_per_contact = 10.0;
+        params.stiffness_floor = floor;
+        params.rest_speed = 0.0;
+        let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 64));
+        let mut dem = buf.dem(params).unwrap();
+        let plane = FlatPlane::new(0.0, 1e3);
+        let dry = UniformFlow::dry();
+        for (z, r) in [(0.5, 0.5), (1.0 + 3.0, 3.0)] {
+            dem.insert(
+                &plane,
+                NewParticle {
+                    position: [0.0, 0.0, z],
+                    velocity: [0.0; 3],
+                    radius: r,
+                    density: 2600.0,
+                    element_hint: 0,
+                },
+            )
+            .unwrap();
+        }
+        let mut t = 0.0;
+        for _ in 0..80 {
+            let rep = dem.advance(&plane, &dry, t, 0.05).unwrap();
+            t += 0.05;
+            worst[k] = worst[k].max(rep.max_overlap_ratio);
+        }
+    }
+    println!(
+        "6 m on 1 m: largest overlap / d_min {:.3} % with the floor (limit {:.3} %), {:.2} % without",
+        100.0 * worst[0],
+        200.0 * d_eq,
+        100.0 * worst[1]
+    );
+    assert!(worst[0] <= 2.0 * d_eq, "floor: {}", worst[0]);
+    assert!(worst[1] > 0.1, "no floor: {}", worst[1]);
 }

@@ -6,7 +6,7 @@
 //! spring carried across). Marble: R = 12.5 mm, ρ_p = 2500 kg/m³, K_N = 1e6 N/m (paper),
 //! e = 0.5, K_T = 2/7 K_N, μ_bed = 0.4, dry, g = 9.81 m/s².
 
-use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, Stiffness};
+use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, Stepping, Stiffness};
 use debrisflow_suite::dem_scenes::{still_sphere, DemBuffers, InclinedPlane, UniformFlow};
 use std::f64::consts::PI;
 
@@ -16,11 +16,18 @@ const K_N: f64 = 1e6;
 const MU: f64 = 0.4;
 const G: f64 = 9.81;
 
+/// Both ways of stepping a bed contact: resolved spring-dashpot sub-steps (uniform) and
+/// the implicit enduring contact of the multirate stepping, one step per 10 ms fluid step
+/// split only by travel (asserted: never sub-stepped as a cluster or an impact).
+const SCHEMES: [Stepping; 2] = [Stepping::Uniform, Stepping::Multirate];
+
 /// Places a sphere resting on the plane at `x0` (statically loaded normal overlap) and runs
-/// it for `t_end` s; returns (times, distance along the slope, speed along the slope).
-fn run(theta: f64, x0: f64, t_end: f64) -> Vec<(f64, f64, f64)> {
+/// it for `t_end` s with `stepping`; returns (times, distance along the slope, speed along
+/// the slope).
+fn run(stepping: Stepping, theta: f64, x0: f64, t_end: f64) -> Vec<(f64, f64, f64)> {
     let mut params = DemParams::new(Stiffness::Constant { k_n: K_N }, 0.5);
     params.mu_bed = MU;
+    params.stepping = stepping;
     let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(1, 16));
     let mut dem: Dem<'_, f64, 16> = buf.dem(params).unwrap();
     let plane = InclinedPlane::new(theta, 1.0, 20);
@@ -39,7 +46,10 @@ fn run(theta: f64, x0: f64, t_end: f64) -> Vec<(f64, f64, f64)> {
     let mut out = vec![(0.0, 0.0, 0.0)];
     let mut t = 0.0;
     while t < t_end - 1e-12 {
-        dem.advance(&plane, &dry, t, dt).unwrap();
+        let rep = dem.advance(&plane, &dry, t, dt).unwrap();
+        if stepping == Stepping::Multirate {
+            assert_eq!(rep.clusters, 0, "an enduring contact, not sub-stepped");
+        }
         t += dt;
         let x = dem.position(0).unwrap();
         let v = dem.velocity(0).unwrap();
@@ -50,7 +60,7 @@ fn run(theta: f64, x0: f64, t_end: f64) -> Vec<(f64, f64, f64)> {
     out
 }
 
-/// tan θ = μ/2 < μ_f: the sphere stays put. Norm: over 1 s, the largest displacement
+/// tan θ = μ/2 < μ_f: the sphere stays put, in both schemes. Norm: over 1 s, the largest displacement
 /// along the slope is at most twice the static spring deflection `m g sin θ / K_T` (the
 /// suddenly loaded, undamped tangential spring overshoots to twice its static value), with 1 % margin.
 #[test]
@@ -58,32 +68,37 @@ fn rests_when_tan_theta_below_mu() {
     let theta = (0.5 * MU).atan();
     let m = RHO * 4.0 / 3.0 * PI * R.powi(3);
     let xi_static = m * G * theta.sin() / (2.0 / 7.0 * K_N);
-    let out = run(theta, -0.55, 1.0);
-    let dmax = out.iter().map(|o| o.1.abs()).fold(0.0, f64::max);
-    println!(
-        "rest: max displacement {dmax:.3e} m, static deflection {xi_static:.3e} m, ratio {:.3}",
-        dmax / xi_static
-    );
-    assert!(dmax <= 2.0 * xi_static * 1.01, "moved {dmax} m");
+    for stepping in SCHEMES {
+        let out = run(stepping, theta, -0.55, 1.0);
+        let dmax = out.iter().map(|o| o.1.abs()).fold(0.0, f64::max);
+        println!(
+            "rest ({stepping:?}): max displacement {dmax:.3e} m, static deflection {xi_static:.3e} m, ratio {:.3}",
+            dmax / xi_static
+        );
+        assert!(dmax <= 2.0 * xi_static * 1.01, "moved {dmax} m");
+    }
 }
 
-/// tan θ = 2 μ_f: the sphere slides with `a = g (sin θ − μ_f cos θ)`. Norm: the mean
+/// tan θ = 2 μ_f: the sphere slides with `a = g (sin θ − μ_f cos θ)`, in both schemes.
+/// Norm: the mean
 /// acceleration along the slope between t = 0.2 s and 0.9 s (1.3 m of travel over
 /// ~13 squares of triangles) within 0.5 % of that value.
 #[test]
 fn slides_when_tan_theta_above_mu() {
     let theta = (2.0 * MU).atan();
     let a_exact = G * (theta.sin() - MU * theta.cos());
-    let out = run(theta, -0.9, 0.9);
-    let at = |t: f64| out.iter().find(|o| (o.0 - t).abs() < 1e-9).unwrap();
-    let (o1, o2) = (at(0.2), at(0.9));
-    let a = (o2.2 - o1.2) / (o2.0 - o1.0);
-    println!(
-        "slide: a = {a:.6} m/s^2, exact {a_exact:.6} (err {:.2e}), travelled {:.3} m",
-        (a / a_exact - 1.0).abs(),
-        o2.1
-    );
-    assert!((a / a_exact - 1.0).abs() < 5e-3);
+    for stepping in SCHEMES {
+        let out = run(stepping, theta, -0.9, 0.9);
+        let at = |t: f64| out.iter().find(|o| (o.0 - t).abs() < 1e-9).unwrap();
+        let (o1, o2) = (at(0.2), at(0.9));
+        let a = (o2.2 - o1.2) / (o2.0 - o1.0);
+        println!(
+            "slide ({stepping:?}): a = {a:.6} m/s^2, exact {a_exact:.6} (err {:.2e}), travelled {:.3} m",
+            (a / a_exact - 1.0).abs(),
+            o2.1
+        );
+        assert!((a / a_exact - 1.0).abs() < 5e-3);
+    }
 }
 
 /// A sphere resting on a flat triangulated bed over a node shared by six triangles, over

@@ -1,5 +1,5 @@
 //! Multirate stepping of the solid phase ([`super::Stepping::Multirate`], docs/numerics.md
-//! §5.4): each particle costs what its own physics requires.
+//! §5.5): each particle costs what its own physics requires.
 //!
 //! ## Exact drag
 //! Over a step `Δt` with the body force `F` (buoyant weight, contacts), the drag
@@ -47,8 +47,10 @@
 //! `K_N = ½ max(m_i, m_j) (π² + ln²e)/t_c²`, and the dashpot keeps the restitution for
 //! the actual reduced mass, `C_N = 2|ln e| √(m* K_N) / √(π² + ln²e)`. Equal particles
 //! are unchanged; a large boulder resting on a small one overlaps as little as on its
-//! equal (instead of `m_large/m_small` times more); the pair's contact is shorter, and the
-//! cluster sub-step follows it.
+//! equal (instead of `m_large/m_small` times more). Likewise a bed or wall contact of a
+//! cluster member has at least the spring of the cluster's heaviest member against the
+//! bed (`K_N = m_max (π² + ln²e)/t_c²`), since that one may rest on it. The floored
+//! contacts are shorter, and the cluster sub-step follows them (`t_c √(m_min/m_max)`).
 //!
 //! ## Enduring contacts
 //! A free particle's bed and wall contacts (gathered with the sphere grown by its margin,
@@ -740,6 +742,27 @@ fn pair_model<R: Real>(
     }
 }
 
+/// The normal spring-dashpot of a bed or wall contact of a particle of mass `mi` (kg) in
+/// a cluster whose heaviest member weighs `m_max` (kg): with the stiffness floor, the
+/// spring of the heaviest member (it may rest on this one); else as the uniform scheme.
+fn fixed_model<R: Real>(
+    params: &DemParams<R>,
+    derived: &Derived<R>,
+    mi: R,
+    m_max: R,
+) -> NormalModel<R> {
+    match params.stiffness {
+        Stiffness::ContactDuration { t_c } if params.stiffness_floor && m_max > mi => {
+            let k_n = m_max * derived.pi2_ln2 / (t_c * t_c);
+            NormalModel {
+                k_n,
+                c_n: derived.c_factor * (mi * k_n).sqrt(),
+            }
+        }
+        _ => step::normal_model(params, derived, mi),
+    }
+}
+
 /// The sub-step of a cluster with lightest and heaviest members `m_min`, `m_max` (kg)
 /// and `count` members, s: `t_c/n` of its shortest possible contact.
 fn cluster_dt<R: Real>(
@@ -754,8 +777,9 @@ fn cluster_dt<R: Real>(
             forces::contact_duration(k_n, m_min * R::from_f64(0.5), derived.ln_e)
         }
         Stiffness::ContactDuration { t_c } if count > 1 && params.stiffness_floor => {
-            // The floored pair (m_min, m_max): t_c √(m*/(½ m_max)).
-            t_c * (R::from_f64(2.0) * m_min / (m_min + m_max)).sqrt()
+            // The lightest member on the bed under the heaviest one's spring:
+            // t_c √(m_min/m_max) (the floored pair lasts √2 longer at least).
+            t_c * (m_min / m_max).sqrt()
         }
         Stiffness::ContactDuration { t_c } => t_c,
     };
@@ -805,7 +829,9 @@ fn step_cluster<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: Pair
         }
         let (mut i, mut count) = (g, 0);
         while i != NONE {
-            count += cluster_contacts(params, derived, s, terrain, search, i as usize, dt, rep)?;
+            count += cluster_contacts(
+                params, derived, s, terrain, search, i as usize, m_max, dt, rep,
+            )?;
             i = s.next[i as usize];
         }
         most = most.max(count);
@@ -869,6 +895,7 @@ fn cluster_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     terrain: &T,
     search: &S,
     i: usize,
+    m_max: R,
     dt: R,
     rep: &mut DemStepReport<R>,
 ) -> Result<u32> {
@@ -890,7 +917,7 @@ fn cluster_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
         let partner = step::contact_partner(params, s, i, c);
         let model = match c.other {
             Some(j) => pair_model(params, derived, s.mass[i], s.mass[j]),
-            None => step::normal_model(params, derived, partner.m_star),
+            None => fixed_model(params, derived, s.mass[i], m_max),
         };
         let f = step::resolved_force(params, &model, c, &partner, &mut h.xi, dt);
         add3(s.force, i, &f);
