@@ -18,11 +18,15 @@
 //!   the fluid step stands for.
 //!
 //! The first three run with resting disabled (`rest_speed = 0`), so they measure the
-//! stepping of moving particles.
+//! stepping of moving particles; all use the uniform stepping (`Stepping::Uniform`), so
+//! every awake particle takes every sub-step (the multirate stepping's saving is in how
+//! many sub-steps it takes: `docs/performance.md`).
 //! Also prints the bytes of state per particle. Run: `cargo bench --bench dem`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use debrisflow_kernel::dem::{Dem, DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
+use debrisflow_kernel::dem::{
+    Dem, DemLayout, DemParams, DragLaw, NewParticle, Stepping, Stiffness,
+};
 use debrisflow_kernel::Real;
 use debrisflow_suite::dem_scenes::{hash01, BoxTerrain, DemBuffers, UniformFlow};
 use std::hint::black_box;
@@ -48,6 +52,8 @@ fn params<T: Real>() -> DemParams<T> {
     };
     p.ct_ratio = T::ONE;
     p.rest_speed = T::ZERO;
+    // The throughput of the sub-step itself: the global sub-step, 10 per fluid step.
+    p.stepping = Stepping::Uniform;
     p
 }
 

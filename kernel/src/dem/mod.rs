@@ -24,7 +24,12 @@
 //! particle–wall (vertical planes through wall edges, [`Terrain::for_each_wall`]).
 //!
 //! ## Time integration (docs/numerics.md §5)
-//! Semi-implicit (symplectic) Euler, `v ← v + Δt F/m`, `x ← x + Δt v`, with the drag
+//! Two schemes, chosen by [`DemParams::stepping`]. The default, [`Stepping::Multirate`]
+//! ([`multirate`], docs/numerics.md §5.5): exact exponential drag, particles touching
+//! nothing or resting and sliding on the bed and walls (solved implicitly) take the fluid
+//! step, contact clusters and impacts sub-step at their own contact duration. The uniform
+//! scheme ([`Stepping::Uniform`]), described next, is kept bit for bit:
+//! semi-implicit (symplectic) Euler, `v ← v + Δt F/m`, `x ← x + Δt v`, with the drag
 //! linearised about the current relative velocity and taken at the mean of the old and
 //! new velocities (trapezoidal, A-stable): `F_FD = D (u − (vⁿ + vⁿ⁺¹)/2)`,
 //! `D = ½ A_w C_d ρ |uⁿ − vⁿ|`. The DEM sub-cycles inside each fluid step with the flow
