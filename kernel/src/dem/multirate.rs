@@ -87,15 +87,27 @@ const TRAVEL_FRACTION: f64 = 0.5;
 /// Projected Gauss–Seidel sweeps over a free particle's enduring contacts.
 const SWEEPS: usize = 8;
 
-/// `φ(a) = (1 − e^(−a))/a` for `a ≥ 0` (1 at 0), with its Taylor series below 0.01 where
-/// the difference would cancel.
+/// `φ(a) = (1 − e^(−a))/a` for `a ≥ 0` (1 at 0): below 0.1, where the difference would
+/// lose up to a tenth of the digits, its Taylor series `Σ (−a)^k/(k + 1)!` to `a⁹`
+/// (truncation below 3e-18 relative).
 pub fn exp_factor<R: Real>(a: R) -> R {
     let c = R::from_f64;
-    if a < c(1e-2) {
-        R::ONE
-            - a * (c(0.5)
-                - a * (c(1.0 / 6.0)
-                    - a * (c(1.0 / 24.0) - a * (c(1.0 / 120.0) - a * c(1.0 / 720.0)))))
+    if a < c(0.1) {
+        // Horner from the a⁹ term: 1/(k + 1)! for k = 9 down to 1.
+        let mut p = c(1.0 / 3_628_800.0);
+        for inv in [
+            1.0 / 362_880.0,
+            1.0 / 40_320.0,
+            1.0 / 5_040.0,
+            1.0 / 720.0,
+            1.0 / 120.0,
+            1.0 / 24.0,
+            1.0 / 6.0,
+            0.5,
+        ] {
+            p = c(inv) - a * p;
+        }
+        R::ONE - a * p
     } else {
         (R::ONE - (-a).exp()) / a
     }
