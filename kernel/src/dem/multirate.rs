@@ -28,7 +28,11 @@
 //!   [`super::DemParams::impact_speed`] (or, overlapping, left faster than it);
 //! - a resting particle near an awake one is woken first (with its resting partners).
 //!
-//! Clusters of two or more and impacts are **sub-stepped** over the fluid step at their
+//! The fluid step is first split into equal **macro steps**, as many as keep
+//! `4 v_max Δt + g Δt²` within half the largest radius (so the cap on the margins does not
+//! bite); the classification below and the stepping are repeated for each, the flow held.
+//!
+//! Clusters of two or more and impacts are **sub-stepped** over the macro step at their
 //! own contact duration, `t_c / n` (the lightest pair of the cluster, with the stiffness
 //! floor below), with the resolved spring-dashpot of eqs 16-21 for every contact. Any
 //! other particle is **free**: it takes the fluid step, split only so that it travels at
@@ -166,7 +170,20 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     if rest_on || s.wake_pending {
         rep.woken += step::wake_by_flow(params, s, flow, rest_on, dt_fluid);
     }
-    if (0..n).any(|i| awake(s.state[i])) && dt_fluid > R::ZERO {
+    // Macro steps short enough that every pair that may meet within one is near at its
+    // start: the near margin (≈ 4 v_max Δt) stays within half the largest radius.
+    let n_macro = if dt_fluid > R::ZERO {
+        macro_steps(params, s, dt_fluid)
+    } else {
+        0
+    };
+    let dt_m = dt_fluid / R::from_f64(n_macro.max(1) as f64);
+    for k in 0..n_macro {
+        if !(0..n).any(|i| awake(s.state[i])) {
+            break;
+        }
+        let t = t + R::from_f64(k as f64) * dt_m;
+        let dt_fluid = dt_m;
         let reach = near_reach(params, s, dt_fluid);
         search.build_within(
             &ParticleView {
@@ -209,6 +226,26 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     }
     rep.resting = step::label_deposits(params, s);
     Ok(rep)
+}
+
+/// Number of macro steps of a fluid step `dt` (s): `⌈(4 v_max Δt + g Δt²)/(½ r_max)⌉`, at
+/// least 1, at most `max_substeps`; 1 with fewer than two particles in the domain.
+fn macro_steps<R: Real, const C: usize>(params: &DemParams<R>, s: &Store<'_, R, C>, dt: R) -> u64 {
+    let (mut vmax, mut rmax, mut present) = (R::ZERO, R::ZERO, 0usize);
+    for i in 0..s.len {
+        present += (s.state[i] != STATE_EXITED) as usize;
+        if awake(s.state[i]) {
+            rmax = rmax.max(s.radius[i]);
+            vmax = vmax.max(forces::norm(&v3(s.vel, i)));
+        }
+    }
+    // A lone particle has no pair to meet.
+    if rmax <= R::ZERO || present < 2 {
+        return 1;
+    }
+    let f = R::from_f64;
+    let need = f(4.0) * vmax * dt + params.gravity * dt * dt;
+    steps_of(need, f(0.5) * rmax).min(params.max_substeps as u64)
 }
 
 /// The largest near-contact margin of the step, m: `0.1 r_max + 4 v_max Δt + g Δt²`,
