@@ -36,7 +36,7 @@ use crate::mesh_io::generate::{FanParams, FlumeParams, ReleaseLevel, StripParams
 use crate::mesh_io::renumber::Numbering;
 use crate::mesh_io::{HostMesh, Located};
 use debrisflow_kernel::coupling::CouplingMode;
-use debrisflow_kernel::dem::Stiffness;
+use debrisflow_kernel::dem::{Stepping, Stiffness};
 use debrisflow_kernel::fluid::{FluidScheme, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
 use serde::Deserialize;
@@ -245,6 +245,9 @@ pub struct DemSpec {
     pub steps_per_contact: f64,
     /// Whether the drag reaction goes back into the fluid (default two-way).
     pub coupling: CouplingMode,
+    /// How the particles are stepped (kernel `Stepping`; scene key `stepping`, default
+    /// `"multirate"`, `"uniform"` for the global sub-step).
+    pub stepping: Stepping,
     /// Rest (sleep) speed, m/s: a boulder drifting less than this on average, in contact,
     /// in fluid slower than this (or dry), for 0.5 s is frozen until woken (kernel
     /// `DemParams::rest_speed`); 0 disables resting. Default 0.01.
