@@ -5,9 +5,11 @@
 //! atomically (a temporary file, synced, then renamed) each time one is taken, so the
 //! directory always holds the last complete one. It holds the whole state of the run:
 //! the kernel's (fluid, particles with their contact histories and neighbour list, the
-//! clock and output schedule, [`debrisflow_kernel::snapshot`]) and the harness's (release
-//! cursor, inflow/outflow ledgers, maxima and arrival times, the rows of every table
-//! written at the end, the VTK series and snapshot counter, the wall time spent so far).
+//! clock and output schedule, the structures' impact log,
+//! [`debrisflow_kernel::snapshot`]) and the harness's (release cursor, inflow/outflow
+//! ledgers, maxima and arrival times, hazard fields and boulder extremes, the rows of
+//! every table written at the end, the finished structure impacts, the VTK series and
+//! snapshot counter, the wall time spent so far).
 //!
 //! # Layout (little-endian)
 //! | bytes | field |
@@ -39,7 +41,7 @@ use std::path::{Path, PathBuf};
 pub const CHECKPOINT_FILE: &str = "checkpoint.dfc";
 
 /// Version of the layout; a file of another version is refused.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Largest checkpoint read, bytes (4 GiB).
 pub const MAX_CHECKPOINT_BYTES: u64 = 4 << 30;

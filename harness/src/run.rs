@@ -940,7 +940,8 @@ impl<'s> Watch<'s> {
     }
 
     /// The harness's records, in a checkpoint: the ledgers, the rows of every table, the
-    /// maxima, the VTK series, the particles' ids and placements, the timing split and the
+    /// maxima, the VTK series, the finished structure impacts, the hazard fields and the
+    /// boulders' extremes, the particles' ids and placements, the timing split and the
     /// checkpoint clock.
     fn save(&self, w: &mut crate::checkpoint::Writer) {
         w.f64(self.vin);
@@ -976,6 +977,22 @@ impl<'s> Watch<'s> {
         }
         w.u64(rec.snapshot as u64);
         w.f64(rec.max_overlap);
+        w.u64(rec.impacts.len() as u64);
+        for row in &rec.impacts {
+            let i = &row.impact;
+            for v in [i.structure, i.face, i.particle] {
+                w.u64(u64::from(v));
+            }
+            let reals = [i.t_start, i.t_end, i.peak_normal_force];
+            for v in reals.iter().chain(&i.point).chain(&i.impulse) {
+                w.f64(*v);
+            }
+            w.f64(i.kinetic_energy);
+            w.f64(i.normal_energy);
+        }
+        w.rows(&rec.structure_forces.rows);
+        rec.hazard.save(w);
+        rec.boulders.save(w);
     }
 
     /// Reads back what [`Watch::save`] wrote.
@@ -1021,6 +1038,44 @@ impl<'s> Watch<'s> {
         }
         rec.snapshot = r.count("VTK snapshot count", 0, usize::MAX)?;
         rec.max_overlap = r.f64("largest overlap")?;
+        let n = r.count("structure impacts", 3 * 8 + 11 * 8, usize::MAX)?;
+        let n_structures = self.scene.structures.len();
+        rec.impacts = Vec::with_capacity(n);
+        for _ in 0..n {
+            let mut index = |what: &str, bound: u64| -> Result<u32, InputError> {
+                let v = r.u64(what)?;
+                u32::try_from(v)
+                    .ok()
+                    .filter(|_| v < bound)
+                    .ok_or_else(|| r.bad(what))
+            };
+            let structure = index("impact structure", n_structures as u64)?;
+            let face = index("impact face", u64::from(u32::MAX))?;
+            let particle = index("impact particle", u64::from(u32::MAX))?;
+            let mut f = [0.0; 11];
+            for v in &mut f {
+                *v = r.f64("impact")?;
+            }
+            let impact = Impact {
+                structure,
+                face,
+                particle,
+                t_start: f[0],
+                t_end: f[1],
+                peak_normal_force: f[2],
+                point: [f[3], f[4], f[5]],
+                impulse: [f[6], f[7], f[8]],
+                kinetic_energy: f[9],
+                normal_energy: f[10],
+            };
+            rec.impacts
+                .push(impact_row(self.scene, &self.ids, &impact, true));
+        }
+        let width = rec.structure_forces.header.len();
+        rec.structure_forces.rows = r.rows("structure force rows", width)?;
+        rec.hazard.restore(r)?;
+        let slots = self.scene.sizes().particle_capacity;
+        rec.boulders.restore(r, slots)?;
         Ok(())
     }
 

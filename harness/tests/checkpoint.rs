@@ -4,6 +4,7 @@
 //! |---|---|---|
 //! | `killed_fluid_run_resumes_bit_for_bit` | a fluid-only run killed with SIGKILL after its first checkpoint, then `--resume` | every output file byte-identical to the uninterrupted run's (`timing.txt` and the wall-time column of `summary.csv` excepted), same digest, checkpoint removed |
 //! | `killed_coupled_run_resumes_bit_for_bit` | the same with 5 spheres in bed contact in a mud dam break, two-way coupled | the same |
+//! | `killed_structure_run_resumes_bit_for_bit` | the coupled run with a barrier the spheres hit before the checkpoint | the same (`structure_impacts.csv`, `structure_forces.csv` included), with impacts logged |
 //! | `checkpointing_changes_nothing` | a run taking checkpoints, left alone | outputs as above identical to a run without |
 //! | `bad_checkpoints_are_refused` | a checkpoint flipped, truncated, of another version, forged with a NaN depth and a valid checksum, resumed with another scene or precision | exit 2, one error line naming `checkpoint.dfc` and the reason |
 
@@ -193,6 +194,27 @@ fn killed_coupled_run_resumes_bit_for_bit() {
     killed_run_resumes(&coupled_scene(dir.path()), dir.path(), "0.1");
 }
 
+/// The coupled scene with a barrier across the plane: the spheres hit it from t = 0.10 s
+/// on, and at every multiple of 0.2 s one of them is pressing on it, so a checkpoint taken
+/// every 0.2 s holds an impact in progress, finished ones and `structure_forces.csv` rows.
+fn structure_scene(dir: &Path) -> PathBuf {
+    let p = coupled_scene(dir);
+    let barrier = "\n[[structures]]\nname = \"net\"\nkind = \"barrier\"\npoints = [[0.735, 0.0], [0.735, 0.5]]\nheight_m = 0.3\nacts_on_fluid = false\n";
+    let mut text = std::fs::read_to_string(&p).unwrap();
+    text.push_str(barrier);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn killed_structure_run_resumes_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = structure_scene(dir.path());
+    killed_run_resumes(&sc, dir.path(), "0.2");
+    let impacts = std::fs::read_to_string(dir.path().join("ref/structure_impacts.csv")).unwrap();
+    assert!(impacts.lines().count() > 2, "too few impacts:\n{impacts}");
+}
+
 #[test]
 fn checkpointing_changes_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -287,9 +309,9 @@ fn bad_checkpoints_are_refused() {
         &[],
     );
     let mut v2 = good.clone();
-    v2[8] = 2;
+    v2[8] = 255;
     reseal(&mut v2);
-    refused(&sc, &out, &v2, "format version 2", &[]);
+    refused(&sc, &out, &v2, "format version 255", &[]);
     let mut nan = good.clone();
     nan[56..64].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
     reseal(&mut nan);

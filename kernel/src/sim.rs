@@ -113,7 +113,8 @@ impl<'a, R: Real, const C: usize> Coupled<'a, R, C> {
 }
 
 /// The coupled state: the fluid's, then whether there is a solid phase (it must match the
-/// scene's) and its state. The coupling mode is a parameter, rebuilt from the scene.
+/// scene's) and its state, then whether there are structures and their impact log. The
+/// coupling mode is a parameter, rebuilt from the scene.
 impl<R: Real, const C: usize> crate::snapshot::Snapshot for Coupled<'_, R, C> {
     fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
         use crate::snapshot::Snapshot;
@@ -129,6 +130,15 @@ impl<R: Real, const C: usize> crate::snapshot::Snapshot for Coupled<'_, R, C> {
             if a.restoring() {
                 dem.check_elements(self.fluid.mesh().elems())?;
             }
+        }
+        let has = self.structures.is_some();
+        let mut flag = has;
+        a.flag("structures present", &mut flag)?;
+        if flag != has {
+            return Err(a.refuse("structures present (another scene)"));
+        }
+        if let Some(mut st) = self.structures {
+            Snapshot::snapshot(&mut st, a)?;
         }
         Ok(())
     }

@@ -205,3 +205,70 @@ impl BoulderTracker {
         t
     }
 }
+
+impl HazardTracker {
+    /// The running fields and the time of the last step folded in, in a checkpoint (the
+    /// parameters are rebuilt from the scene).
+    pub fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.f64s(&self.dynamic_pressure);
+        w.f64s(&self.hydrostatic_pressure);
+        w.f64s(&self.depth_speed);
+        w.f64s(&self.duration);
+        w.f64(self.last_t);
+    }
+
+    /// Reads back what [`HazardTracker::save`] wrote.
+    pub fn restore(
+        &mut self,
+        r: &mut crate::checkpoint::Reader<'_>,
+    ) -> Result<(), crate::error::InputError> {
+        let n = self.duration.len();
+        self.dynamic_pressure = r.f64s("largest dynamic pressures", n)?;
+        self.hydrostatic_pressure = r.f64s("largest hydrostatic pressures", n)?;
+        self.depth_speed = r.f64s("largest depth-speed products", n)?;
+        self.duration = r.f64s("durations over depth", n)?;
+        self.last_t = r.f64("hazard time")?;
+        Ok(())
+    }
+}
+
+impl BoulderTracker {
+    /// Every boulder's extremes, in a checkpoint.
+    pub fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.u64(self.boulders.len() as u64);
+        for b in &self.boulders {
+            w.u64(b.id);
+            for v in [
+                b.diameter,
+                b.mass,
+                b.max_speed,
+                b.max_kinetic_energy,
+                b.time_of_max_kinetic_energy,
+            ] {
+                w.f64(v);
+            }
+        }
+    }
+
+    /// Reads back what [`BoulderTracker::save`] wrote, for at most `max` particle slots.
+    pub fn restore(
+        &mut self,
+        r: &mut crate::checkpoint::Reader<'_>,
+        max: usize,
+    ) -> Result<(), crate::error::InputError> {
+        let n = r.count("boulder extremes", 6 * 8, max)?;
+        self.boulders = (0..n)
+            .map(|_| {
+                Ok(BoulderExtremes {
+                    id: r.u64("boulder id")?,
+                    diameter: r.f64("boulder diameter")?,
+                    mass: r.f64("boulder mass")?,
+                    max_speed: r.f64("boulder largest speed")?,
+                    max_kinetic_energy: r.f64("boulder largest kinetic energy")?,
+                    time_of_max_kinetic_energy: r.f64("boulder time of largest energy")?,
+                })
+            })
+            .collect::<Result<_, crate::error::InputError>>()?;
+        Ok(())
+    }
+}

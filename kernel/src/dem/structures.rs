@@ -294,6 +294,59 @@ impl<'b, R: Real> Structures<'b, R> {
     }
 }
 
+/// The impact log between steps: the impacts in progress (in start order), the finished
+/// ones not yet drained, and the count of lost ones. The faces are rebuilt from the scene.
+/// The log sits behind a shared reference during a run (the coupled state holds
+/// `&Structures`), so the snapshot is of `&Structures` and reaches the log through its cell.
+impl<R: Real> crate::snapshot::Snapshot for &Structures<'_, R> {
+    fn snapshot<A: crate::snapshot::StateAccess>(&mut self, a: &mut A) -> Result<()> {
+        let Ok(mut log) = self.log.try_borrow_mut() else {
+            return Err(a.refuse("impact log (in use)"));
+        };
+        let log = &mut *log;
+        let faces = self.faces.len() as u32;
+        let structures = self
+            .faces
+            .iter()
+            .map(|f| f.structure + 1)
+            .max()
+            .unwrap_or(0);
+        a.count("open impact count", &mut log.n_open, log.open.len())?;
+        for o in log.open[..log.n_open].iter_mut() {
+            impact_state(a, o, structures, faces)?;
+        }
+        a.count("finished impact count", &mut log.n_done, log.done.len())?;
+        for o in log.done[..log.n_done].iter_mut() {
+            impact_state(a, o, structures, faces)?;
+        }
+        a.u64("lost impacts", &mut log.lost)
+    }
+}
+
+/// One logged impact: its structure, face and particle indices, then its reals.
+fn impact_state<R: Real, A: crate::snapshot::StateAccess>(
+    a: &mut A,
+    o: &mut Impact<R>,
+    structures: u32,
+    faces: u32,
+) -> Result<()> {
+    a.words(
+        "impact structure",
+        core::slice::from_mut(&mut o.structure),
+        structures,
+    )?;
+    a.words("impact face", core::slice::from_mut(&mut o.face), faces)?;
+    // A particle index is only compared with others, never used to index (any value is safe).
+    a.raw_words("impact particle", core::slice::from_mut(&mut o.particle))?;
+    a.real("impact start time", &mut o.t_start)?;
+    a.real("impact end time", &mut o.t_end)?;
+    a.reals("impact point", &mut o.point)?;
+    a.real("impact peak normal force", &mut o.peak_normal_force)?;
+    a.reals("impact impulse", &mut o.impulse)?;
+    a.real("impact kinetic energy", &mut o.kinetic_energy)?;
+    a.real("impact normal energy", &mut o.normal_energy)
+}
+
 /// A terrain with structures: the bed and walls of `terrain`, and the faces of
 /// `structures` as contact surfaces whose impacts are logged.
 pub struct StructureTerrain<'t, 's, 'b, T, R> {
