@@ -3,7 +3,7 @@
 //!
 //! | test | what | criterion |
 //! |---|---|---|
-//! | `threads_give_identical_aggregates` | 6 members of a fluid dam break with uncertain τy and depth, on 1 and 2 threads | every aggregate file (CSV, ASC, PNG) byte-identical; `members.csv` identical but for wall time |
+//! | `threads_give_identical_aggregates` | 6 members of a fluid dam break with uncertain τy and depth, on 1 and 2 threads | every aggregate file (CSV, ASC, TIF, PNG) byte-identical; each `.tif` holds its `.asc`'s values; `members.csv` identical but for wall time |
 //! | `failed_member_is_recorded` | one member of 4 with a negative yield stress | it is `failed` with the scene's error, the 3 others `done`, the aggregates over 3 |
 //! | `killed_ensemble_resumes` | an ensemble killed (SIGKILL) after its first member completed, run again | aggregates byte-identical to the uninterrupted ensemble's, the first member kept (its files untouched) |
 //! | `mpi_ranks_give_identical_aggregates` | the 6 members under `mpirun -np 1` and `-np 2` (Open MPI installed if missing, the binary built with `--features mpi`) | as on threads, and equal to the 1-thread run |
@@ -127,6 +127,36 @@ fn same_aggregates(a: &Path, b: &Path) {
     }
 }
 
+/// Norm: every aggregate `.asc` has a `.tif` beside it with the same shape and cell size,
+/// the lower-left cell centre within 1e-9 m, and every value equal (`==`: the ASCII text
+/// is the shortest round-trip form, so the values are the same f64s; NODATA on the same
+/// cells). Returns how many pairs it compared.
+fn tif_equals_asc(d: &Path) -> usize {
+    let mut pairs = 0;
+    for n in aggregate_files(d) {
+        let Some(stem) = n.strip_suffix(".asc") else {
+            continue;
+        };
+        let asc = debrisflow::topo::read_asc(&d.join(&n)).unwrap();
+        let tif_path = d.join(format!("{stem}.tif"));
+        assert!(tif_path.exists(), "no {stem}.tif beside {n}");
+        let tif = debrisflow::geotiff::read_geotiff(&tif_path).unwrap();
+        assert_eq!((tif.ncols, tif.nrows), (asc.ncols, asc.nrows), "{stem}");
+        assert_eq!(tif.cellsize, asc.cellsize, "{stem}");
+        assert!((tif.x_center - asc.x_center).abs() < 1e-9, "{stem}");
+        assert!((tif.y_center - asc.y_center).abs() < 1e-9, "{stem}");
+        for (k, (a, t)) in asc.data.iter().zip(&tif.data).enumerate() {
+            let gap = |v: f64, g: &debrisflow::topo::AscGrid| v == g.nodata;
+            assert!(
+                a == t || (gap(*a, &asc) && gap(*t, &tif)),
+                "{stem} cell {k}: asc {a}, tif {t}"
+            );
+        }
+        pairs += 1;
+    }
+    pairs
+}
+
 #[test]
 fn threads_give_identical_aggregates() {
     let dir = tempfile::tempdir().unwrap();
@@ -136,6 +166,8 @@ fn threads_give_identical_aggregates() {
     ok(&ensemble(&sp, &a, 1));
     ok(&ensemble(&sp, &b, 2));
     same_aggregates(&a, &b);
+    // 2 depths, 1 speed, 1 arrival time, 3 percentiles.
+    assert_eq!(tif_equals_asc(&a), 7);
     let m = members_without_wall(&a);
     assert_eq!(m.len(), 7);
     assert!(m[1..].iter().all(|r| r.contains(&"done".to_string())));

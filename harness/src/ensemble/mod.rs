@@ -19,9 +19,10 @@
 //! `max.csv` and `summary.csv` (so a member finished in an earlier session counts the
 //! same), in member order, over the members that completed: per node, the fraction of
 //! them with max depth > d, max speed > v and arrival time < t, and the percentiles of
-//! the max depth (linear between order statistics). The result does not depend on the
-//! number of threads or processes: each member's run is deterministic and the reduction
-//! order is fixed.
+//! the max depth (linear between order statistics), each written as an ESRI ASCII grid
+//! and a GeoTIFF of the same cells (in the base scene's `[output] epsg`). The result does
+//! not depend on the number of threads or processes: each member's run is deterministic
+//! and the reduction order is fixed.
 
 #[cfg(feature = "mpi")]
 mod mpi_ranks;
@@ -498,9 +499,13 @@ fn aggregate(spec: &Spec, out: &Path, members: &mut [Member]) -> Result<u64> {
     let cell = a.raster_cell.unwrap_or(scene.output.raster_cell);
     let g = asc::grid_for(mesh, cell);
     let map = asc::cell_map(mesh, &g);
+    let crs = crate::geotiff::Crs {
+        epsg: scene.output.epsg,
+    };
     for f in &fields {
         let grid = asc::rasterise_with(mesh, &g, &map, &f.values);
         asc::write_asc(&out.join(format!("{}.asc", f.name)), &grid)?;
+        crate::output::geotiff::write_geotiff(&out.join(format!("{}.tif", f.name)), &grid, crs)?;
         if a.png {
             // Probabilities on a fixed 0-1 scale, depths from 0 to the largest value.
             let (scale, quantity, units) = match f.top {
