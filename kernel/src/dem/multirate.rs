@@ -128,40 +128,8 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     dt_fluid: R,
     search: &mut S,
 ) -> Result<DemStepReport<R>> {
-    if !(dt_fluid.is_finite() && dt_fluid >= R::ZERO) {
-        return Err(Error::BadParameter {
-            what: "dt_fluid",
-            expected: "finite, >= 0 s",
-        });
-    }
-    if !t.is_finite() {
-        return Err(Error::BadParameter {
-            what: "t",
-            expected: "finite s",
-        });
-    }
+    let mut rep = step::begin_step(s, t, dt_fluid)?;
     let n = s.len;
-    for i in 0..n {
-        for k in 0..3 {
-            s.jdrag[3 * i + k] = R::ZERO;
-            s.dpos[3 * i + k] = s.pos[3 * i + k];
-        }
-        s.delem[i] = s.elem[i];
-    }
-    let mut rep = DemStepReport {
-        substeps: 0,
-        dt_min: R::MAX,
-        dt_max: R::ZERO,
-        exited: 0,
-        contacts: 0,
-        max_overlap_ratio: R::ZERO,
-        resting: 0,
-        woken: 0,
-        particle_steps: 0,
-        clusters: 0,
-        clustered: 0,
-        impacts: 0,
-    };
     if !(0..n).any(|i| s.state[i] != STATE_EXITED) {
         rep.dt_min = R::ZERO;
         return Ok(rep);

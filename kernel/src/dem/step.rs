@@ -91,41 +91,8 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     dt_fluid: R,
     search: &mut S,
 ) -> Result<DemStepReport<R>> {
-    if !(dt_fluid.is_finite() && dt_fluid >= R::ZERO) {
-        return Err(Error::BadParameter {
-            what: "dt_fluid",
-            expected: "finite, >= 0 s",
-        });
-    }
-    if !t.is_finite() {
-        return Err(Error::BadParameter {
-            what: "t",
-            expected: "finite s",
-        });
-    }
+    let mut rep = begin_step(s, t, dt_fluid)?;
     let n = s.len;
-    // Start of the fluid step: reset the coupling accumulators.
-    for i in 0..n {
-        for k in 0..3 {
-            s.jdrag[3 * i + k] = R::ZERO;
-            s.dpos[3 * i + k] = s.pos[3 * i + k];
-        }
-        s.delem[i] = s.elem[i];
-    }
-    let mut rep = DemStepReport {
-        substeps: 0,
-        dt_min: R::MAX,
-        dt_max: R::ZERO,
-        exited: 0,
-        contacts: 0,
-        max_overlap_ratio: R::ZERO,
-        resting: 0,
-        woken: 0,
-        particle_steps: 0,
-        clusters: 0,
-        clustered: 0,
-        impacts: 0,
-    };
     let Some(dt_c) = contact_dt(params, derived, s) else {
         rep.dt_min = R::ZERO;
         return Ok(rep);
@@ -208,6 +175,51 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
     }
     rep.resting = label_deposits(params, s);
     Ok(rep)
+}
+
+/// Start of a DEM step over a fluid step `dt_fluid` (s) from time `t` (s), shared by both
+/// steppings: checks both, resets the coupling accumulators (drag impulse, start
+/// positions and elements) and returns an empty report.
+pub(super) fn begin_step<R: Real, const C: usize>(
+    s: &mut Store<'_, R, C>,
+    t: R,
+    dt_fluid: R,
+) -> Result<DemStepReport<R>> {
+    if !(dt_fluid.is_finite() && dt_fluid >= R::ZERO) {
+        return Err(Error::BadParameter {
+            what: "dt_fluid",
+            expected: "finite, >= 0 s",
+        });
+    }
+    if !t.is_finite() {
+        return Err(Error::BadParameter {
+            what: "t",
+            expected: "finite s",
+        });
+    }
+    let n = s.len;
+    // Start of the fluid step: reset the coupling accumulators.
+    for i in 0..n {
+        for k in 0..3 {
+            s.jdrag[3 * i + k] = R::ZERO;
+            s.dpos[3 * i + k] = s.pos[3 * i + k];
+        }
+        s.delem[i] = s.elem[i];
+    }
+    Ok(DemStepReport {
+        substeps: 0,
+        dt_min: R::MAX,
+        dt_max: R::ZERO,
+        exited: 0,
+        contacts: 0,
+        max_overlap_ratio: R::ZERO,
+        resting: 0,
+        woken: 0,
+        particle_steps: 0,
+        clusters: 0,
+        clustered: 0,
+        impacts: 0,
+    })
 }
 
 /// End of a fluid step: an awake particle is deposited when slow and touching the bed
