@@ -221,6 +221,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         lapidus: f(fp.lapidus),
         momentum: fp.momentum,
         scheme: fp.scheme,
+        stages: fp.stages,
         rheology: Some(rheology),
         boundary,
         ..FluidParams::default()

@@ -164,6 +164,11 @@ pub const THIN_FACTOR: f64 = 10.0;
 /// whose Courant number measured on the end-of-step state exceeds it. (With e = 1,
 /// Cr ∈ (2.83, 2.85] is within 0.7 % past that e's linear limit.)
 pub const COURANT_MAX: f64 = 2.85;
+/// Largest admissible Courant number with three stages per step ([`FluidParams::stages`]
+/// = 3, the coefficients 1/3, 1/2, 1): √3, the 1D von Neumann limit of the lumped P1
+/// update at e = 1, the smallest over e ∈ [0, 1] (1.84 at e = 0.9, 2.07 at e = 0.5;
+/// docs/numerics.md §1.4).
+pub const COURANT_MAX_THREE_STAGES: f64 = 1.73;
 /// Halvings of the step [`Fluid::advance`] tries before it reports [`Error::Unstable`].
 pub const MAX_STEP_HALVINGS: usize = 4;
 
@@ -331,6 +336,12 @@ pub struct FluidParams<R> {
     pub momentum: MomentumForm,
     /// Spatial scheme.
     pub scheme: FluidScheme,
+    /// Stages per step s ∈ {3, 4}: the last s coefficients of [`ALPHAS`], whose restarted
+    /// stages reproduce the Taylor polynomial of degree s of a linear system
+    /// (docs/numerics.md §1.3). 4 (default): Cr ≤ [`COURANT_MAX`]; 3: Cr ≤
+    /// [`COURANT_MAX_THREE_STAGES`] (with [`FluidScheme::Fct`] at Cr 1.15, e = 0.4 the
+    /// cheapest at equal error measured, docs/performance.md).
+    pub stages: usize,
     /// Bed friction law; `None` = frictionless.
     pub rheology: Option<Rheology<R>>,
     /// Boundary condition of each tag.
@@ -351,6 +362,7 @@ impl<R: Real> Default for FluidParams<R> {
             lapidus: R::ZERO,
             momentum: MomentumForm::Conservative,
             scheme: FluidScheme::LowOrder,
+            stages: ALPHAS.len(),
             rheology: None,
             boundary: [BoundaryKind::Wall { friction: R::ZERO }; MAX_TAGS],
             dt_min: R::from_f64(1e-9),
@@ -360,6 +372,16 @@ impl<R: Real> Default for FluidParams<R> {
 }
 
 impl<R: Real> FluidParams<R> {
+    /// The largest admissible Courant number of the stage count: [`COURANT_MAX`], or
+    /// [`COURANT_MAX_THREE_STAGES`] with three stages.
+    pub fn courant_max(&self) -> f64 {
+        if self.stages == 3 {
+            COURANT_MAX_THREE_STAGES
+        } else {
+            COURANT_MAX
+        }
+    }
+
     /// Checks ranges and finiteness.
     pub fn validate(&self) -> Result<()> {
         let chk = |v: R, what: &'static str, expected: &'static str, ok: bool| {
@@ -378,6 +400,20 @@ impl<R: Real> FluidParams<R> {
             "e in [0, 1]",
             self.lumping >= R::ZERO && self.lumping <= R::ONE,
         )?;
+        if !(3..=ALPHAS.len()).contains(&self.stages) {
+            return Err(Error::BadParameter {
+                what: "stages",
+                expected: "3 or 4 stages per step",
+            });
+        }
+        if self.stages == 3 {
+            chk(
+                self.courant,
+                "courant",
+                "0 < Cr <= 1.73 with three stages (COURANT_MAX_THREE_STAGES, their linear stability limit)",
+                self.courant > R::ZERO && self.courant <= R::from_f64(COURANT_MAX_THREE_STAGES),
+            )?;
+        }
         chk(
             self.courant,
             "courant",
@@ -1038,7 +1074,7 @@ impl<'a, R: Real> Fluid<'a, R> {
     /// midpoint (exact inflow volume for a hydrograph linear over the step).
     ///
     /// Admissibility: after the step the Courant number is measured again on the new state,
-    /// `Δt · max_e s_e / ℓ_e`; if it exceeds [`COURANT_MAX`] the step is rolled back and
+    /// `Δt · max_e s_e / ℓ_e`; if it exceeds [`FluidParams::courant_max`] the step is rolled back and
     /// retried with Δt/2, up to [`MAX_STEP_HALVINGS`] times ([`Ledger::halvings`]).
     ///
     /// Errors ([`Error::Unstable`], state rolled back): the stable step collapsed below
@@ -1083,7 +1119,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             let fm = forcing.forcing_at(t + half * dt)?;
             let mut ledger = self.step_with(t, dt, &fm, false)?;
             let (d_end, worst) = self.courant_dt();
-            if dt * self.p.courant <= R::from_f64(COURANT_MAX) * d_end {
+            if dt * self.p.courant <= R::from_f64(self.p.courant_max()) * d_end {
                 self.next_dt = Some(d_end);
                 ledger.halvings = halvings;
                 return Ok(ledger);

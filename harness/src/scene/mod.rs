@@ -139,6 +139,8 @@ pub struct FluidSpec {
     pub momentum: MomentumForm,
     /// Spatial scheme (default [`FluidScheme::LowOrder`]).
     pub scheme: FluidScheme,
+    /// Stages per time step, 2 to 4 (default 4).
+    pub stages: usize,
 }
 
 /// Nodal initial state.

@@ -5,7 +5,7 @@
 //!    desingularised uⁿ, the activity, the dry-front velocity and the walls on uⁿ;
 //!    the nodes the yield stress holds at rest ([`Fluid::hold_arrested`], `arrest.rs`);
 //! 2. lumping ([`Fluid::lumping_transfers`], in `transfers.rs`);
-//! 3. four stages α_k = [`ALPHAS`]: the element pass and the scatter (`transfers.rs`)
+//! 3. four stages α_k = [`ALPHAS`] (or the last three, [`FluidParams::stages`]): the element pass and the scatter (`transfers.rs`)
 //!    around the limiter ([`Fluid::limit_outflow`]), then the node pass
 //!    ([`Fluid::node_pass`]: depth, momentum, boundaries, friction, velocity, caps) and the
 //!    dry-front velocity ([`Fluid::front_velocity`], [`dry_velocity`]);
@@ -58,8 +58,10 @@ impl<R: Real> Fluid<'_, R> {
             self.smoothness(na);
         }
         self.lumping_transfers::<M>(dt, na);
-        for (k, &alpha) in ALPHAS.iter().enumerate() {
-            let last = k == ALPHAS.len() - 1;
+        // The last `stages` coefficients (validated: 3 or 4).
+        let alphas = &ALPHAS[ALPHAS.len() - self.p.stages.clamp(3, ALPHAS.len())..];
+        for (k, &alpha) in alphas.iter().enumerate() {
+            let last = k == alphas.len() - 1;
             let adt = R::from_f64(alpha) * dt;
             self.element_pass::<M>(adt, na);
             self.limit_outflow(adt, forcing, last, &mut ledger);

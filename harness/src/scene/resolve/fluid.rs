@@ -338,6 +338,26 @@ fn numerics(
     cv: Option<f64>,
     h_min: f64,
 ) -> Result<FluidSpec> {
+    let stages = cx.range(
+        "fluid.stages",
+        f64::from(c.stages.unwrap_or(4)),
+        3.0,
+        4.0,
+        false,
+        false,
+        "stages per step",
+    )? as usize;
+    let (courant_max, limit) = if stages == 3 {
+        (
+            debrisflow_kernel::fluid::COURANT_MAX_THREE_STAGES,
+            "(linear stability limit of three stages 1.73)",
+        )
+    } else {
+        (
+            debrisflow_kernel::fluid::COURANT_MAX,
+            "(linear stability limit 2.85)",
+        )
+    };
     Ok(FluidSpec {
         rheology,
         cv,
@@ -373,13 +393,14 @@ fn numerics(
             "fluid.courant",
             c.courant.unwrap_or(0.5),
             0.0,
-            debrisflow_kernel::fluid::COURANT_MAX,
+            courant_max,
             true,
             false,
-            "(linear stability limit 2.85)",
+            limit,
         )?,
         momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
         scheme: c.scheme.map_or(FluidScheme::LowOrder, |s| s.scheme()),
+        stages,
     })
 }
 

@@ -304,6 +304,7 @@ pub struct FluidCommonKeys {
     pub courant: Option<f64>,
     pub momentum: Option<MomentumName>,
     pub scheme: Option<SchemeName>,
+    pub stages: Option<u32>,
 }
 
 /// `side_walls = { width_m = … }`: the side-wall resistance of a narrow channel.
