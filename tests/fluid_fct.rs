@@ -28,7 +28,10 @@ use debrisflow_kernel::rheology::Rheology;
 use debrisflow_suite::exact::{bingham_flat, stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
-use debrisflow_suite::schemes::{hump_error, hump_run, lake_bed, ritter_run, stoker_run};
+use debrisflow_suite::schemes::{
+    hump_error, hump_run, hump_run_with, lake_bed, line_error, ritter_run, ritter_run_with,
+    stoker_run, stoker_run_with,
+};
 
 const G: f64 = 9.81;
 
@@ -39,6 +42,16 @@ fn stoker_extremes(nx: usize) -> (f64, f64) {
 }
 
 fn stoker_extremes_with(nx: usize, scheme: FluidScheme, e: f64) -> (f64, f64) {
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        scheme,
+        lumping: e,
+        ..FluidParams::default()
+    };
+    stoker_extremes_params(nx, params)
+}
+
+fn stoker_extremes_params(nx: usize, params: FluidParams<f64>) -> (f64, f64) {
     let g = rect(
         [0.0, 1.0, 0.0, 4.0 / nx as f64],
         nx,
@@ -47,12 +60,6 @@ fn stoker_extremes_with(nx: usize, scheme: FluidScheme, e: f64) -> (f64, f64) {
         [0; 4],
     );
     let zb = vec![0.0; g.nodes()];
-    let params = FluidParams::<f64> {
-        h_min: 1e-3,
-        scheme,
-        lumping: e,
-        ..FluidParams::default()
-    };
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
         for i in 0..h.len() {
@@ -251,3 +258,192 @@ fn ritter_f32_fct() {
         r64.l1
     );
 }
+
+// ------------------------------------------------------------------ three stages
+
+/// The setting measured cheapest at equal error on the dam break against ANUGA
+/// (docs/performance.md) that also wins on these strips: flux-corrected, three stages
+/// per step, Cr 1.0, e = 0.4.
+fn three_stages() -> FluidParams<f64> {
+    FluidParams {
+        h_min: 1e-3,
+        scheme: FluidScheme::Fct,
+        stages: 3,
+        courant: 1.0,
+        lumping: 0.4,
+        ..FluidParams::default()
+    }
+}
+
+/// The smooth wave with three stages: at Cr 0.5, e = 0.8 (the four-stage test's
+/// setting) second order (threshold 1.8 at nx = 100/200/400 against the four-stage
+/// nx = 1600 reference) and within 1.1 × the four-stage error at nx = 400; at the
+/// recommended setting within 1.2 × the error of the four-stage scheme at Cr 1.0,
+/// e = 0.5 (at Cr ≥ 1 both stage counts lose order at nx = 400: the consistent-mass
+/// target is near its own stability limit, and the limiter clips its short waves).
+#[test]
+fn smooth_wave_three_stages_fct() {
+    let fine = hump_run(1600, FluidScheme::Fct, MomentumForm::Conservative, 0.5);
+    let half = FluidParams {
+        courant: 0.5,
+        lumping: 0.8,
+        ..three_stages()
+    };
+    let mut e = Vec::new();
+    for nx in [100usize, 200, 400] {
+        let err = line_error(&hump_run_with(nx, half), &fine);
+        println!("smooth wave, fct three stages Cr 0.5, nx = {nx}: error {err:.3e}");
+        e.push(err);
+    }
+    let four = hump_error(400, FluidScheme::Fct, &fine);
+    let rec = line_error(&hump_run_with(400, three_stages()), &fine);
+    let four_cr1 = line_error(
+        &hump_run_with(
+            400,
+            FluidParams {
+                stages: 4,
+                courant: 1.0,
+                lumping: 0.5,
+                ..three_stages()
+            },
+        ),
+        &fine,
+    );
+    let o = orders(&e);
+    println!("orders {o:?}; four stages Cr 0.5 nx = 400: {four:.3e}; recommended {rec:.3e}, four stages Cr 1 e 0.5 {four_cr1:.3e}");
+    assert!(o.iter().all(|&v| v >= 1.8), "orders {o:?}");
+    assert!(e[2] <= 1.1 * four, "three stages {:e} against four {four:e}", e[2]);
+    assert!(rec <= 1.2 * four_cr1, "recommended {rec:e} against four stages {four_cr1:e}");
+}
+
+/// Stoker (h_r/h_l = 0.1) with three stages at Cr 1.0: no new extremum of H over every
+/// node and step: min H ≥ h_r − 1e-12 m, max H ≤ h_l + 1e-10 m (the three-stage
+/// low-order predictor itself overshoots h_l by 3.4e-11 m here, which the limiter does not
+/// push further; at Cr 1.15 it overshot by 4.4e-6 m), and the plateau within 1 % of
+/// 0.3962 m, nx = 200/400.
+#[test]
+fn stoker_maximum_principle_three_stages_fct() {
+    let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
+    for nx in [200usize, 400] {
+        let (lo, hi) = stoker_extremes_params(nx, three_stages());
+        let r = stoker_run_with(nx, three_stages());
+        println!("stoker fct three stages nx = {nx}: min H {lo:.15}, max H {hi:.15}; {r:?}");
+        assert!(lo >= 0.1 - 1e-12, "min H {lo}");
+        assert!(hi <= 1.0 + 1e-10, "max H {hi}");
+        assert!((r.1 - hm).abs() <= 0.01 * hm, "plateau {}", r.1);
+    }
+}
+
+/// Ritter with three stages at Cr 1.0: volume to 1e-12, H ≥ 0 at every step, order
+/// ≥ 0.9, and at nx = 400 the L1 at most that of the four-stage scheme at Cr 1.0,
+/// e = 0.5 (the best four-stage setting) and 0.8 × the low-order one.
+#[test]
+fn ritter_three_stages_fct() {
+    let mut e = Vec::new();
+    for nx in [100usize, 200, 400] {
+        let r = ritter_run_with::<f64>(nx, three_stages());
+        println!("ritter fct three stages nx = {nx}: {r:?}");
+        assert!(r.mass.abs() <= 1e-12, "volume change {:e}", r.mass);
+        assert!(r.min_depth >= 0.0, "min depth {:e}", r.min_depth);
+        e.push(r.l1);
+    }
+    let four = ritter_run_with::<f64>(
+        400,
+        FluidParams {
+            courant: 1.0,
+            lumping: 0.5,
+            stages: 4,
+            ..three_stages()
+        },
+    );
+    let low = ritter_run::<f64>(400, FluidScheme::LowOrder, MomentumForm::Conservative, 0.5);
+    let o = orders(&e);
+    println!("orders {o:?}; four stages Cr 1 e 0.5: {four:?}; low order: {low:?}");
+    assert!(o.iter().all(|&v| v >= 0.9), "orders {o:?}");
+    assert!(e[2] <= four.l1, "L1 {:e} against four stages {:e}", e[2], four.l1);
+    assert!(e[2] <= 0.8 * low.l1, "L1 {:e} against low order {:e}", e[2], low.l1);
+}
+
+/// Lake at rest over the bump and the emerged island with three stages at Cr 1.0, both
+/// q forms, 300 steps: |u|, |η − η0| (wet) and H (dry) ≤ 1e-12.
+#[test]
+fn lake_at_rest_island_three_stages_fct() {
+    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
+        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
+        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
+        let eta0 = 0.5;
+        let params = FluidParams {
+            momentum: form,
+            ..three_stages()
+        };
+        with_fluid(&g, &zb, params, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = (eta0 - zb[i]).max(0.0);
+            }
+            let h0: Vec<f64> = fl.depth().to_vec();
+            let f = Forcing::default();
+            let (mut t, mut umax) = (0.0, 0.0f64);
+            for _ in 0..300 {
+                let l = fl.advance(t, t + 1.0, &f).unwrap();
+                t += l.dt_s;
+                umax = umax.max(l.max_speed_ms);
+            }
+            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
+            for i in 0..h0.len() {
+                let hn = fl.depth()[i];
+                if h0[i] > 0.0 {
+                    deta = deta.max((zb[i] + hn - eta0).abs());
+                } else {
+                    ddry = ddry.max(hn.abs());
+                }
+            }
+            println!("lake fct three stages {form:?}: max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
+            assert!(umax <= 1e-12, "max |u| = {umax:e}");
+            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
+            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
+        });
+    }
+}
+
+/// The arrested Bingham deposit of `arrested_profile_fct` with three stages at Cr 1.0:
+/// u ≡ 0 and H unchanged over 2 s, exactly.
+#[test]
+fn arrested_profile_three_stages_fct() {
+    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
+    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
+    let g = rect(
+        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Alternating,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams {
+        h_min: 1e-4,
+        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
+        ..three_stages()
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (hh, _, _) = fl.state_mut();
+        for i in 0..hh.len() {
+            hh[i] = bingham_flat(g.x[i], xf, k);
+        }
+        let h0 = fl.depth().to_vec();
+        let mut umax = 0.0f64;
+        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
+            umax = umax.max(l.max_speed_ms);
+        })
+        .unwrap();
+        let dh = h0
+            .iter()
+            .zip(fl.depth())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!("arrested profile, fct three stages: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+        assert_eq!(umax, 0.0);
+        assert_eq!(dh, 0.0);
+    });
+}
+

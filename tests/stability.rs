@@ -1052,3 +1052,72 @@ fn dry_start_rising_hydrograph() {
         assert!(front >= lo && front <= hi, "front {front} m");
     });
 }
+
+// ------------------------------------------------------------------ three stages
+
+/// Row "three stages per step at and past their limit". Parameters: `stages` 2 and 5
+/// are refused (`BadParameter { what: "stages" }`); with three stages Cr 1.74 is refused
+/// with a message naming 1.73 (`COURANT_MAX_THREE_STAGES`) and Cr 1.73 is admitted. At
+/// the limit, the linear case: a 1 mm Gaussian hump on 1 m of still water, [0, 1]²,
+/// 30 × 30 cells, 1000 steps at Cr 1.73, low-order e = 1 (no lumping dissipation: the
+/// worst e) and flux-corrected e = 0.4; criteria: finite, volume to 1e-12, every depth
+/// within 2e-3 m of rest.
+#[test]
+fn three_stages_at_their_limit() {
+    use debrisflow_kernel::fluid::{FluidScheme, COURANT_MAX_THREE_STAGES};
+    for s in [2usize, 5] {
+        let p = FluidParams::<f64> {
+            stages: s,
+            ..FluidParams::default()
+        };
+        let e = p.validate().expect_err("stage count refused");
+        assert!(
+            matches!(e, Error::BadParameter { what: "stages", .. }),
+            "{e}"
+        );
+    }
+    let past = FluidParams::<f64> {
+        stages: 3,
+        courant: 1.74,
+        ..FluidParams::default()
+    };
+    let e = past.validate().expect_err("past the three-stage limit");
+    println!("three stages, Cr 1.74: refused: {e}");
+    assert!(matches!(e, Error::BadParameter { what: "courant", .. }), "{e}");
+    assert!(e.to_string().contains("1.73"), "the message names the limit: {e}");
+    let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
+    let zb = vec![0.0; g.nodes()];
+    for (scheme, lumping) in [(FluidScheme::LowOrder, 1.0), (FluidScheme::Fct, 0.4)] {
+        let p = FluidParams::<f64> {
+            stages: 3,
+            courant: COURANT_MAX_THREE_STAGES,
+            scheme,
+            lumping,
+            ..FluidParams::default()
+        };
+        p.validate().unwrap();
+        with_fluid(&g, &zb, p, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                let r2 = (g.x[i] - 0.5).powi(2) + (g.y[i] - 0.5).powi(2);
+                h[i] = 1.0 + 1e-3 * (-r2 / 0.01).exp();
+            }
+            let v0 = fl.volume();
+            let f = Forcing::default();
+            let (mut t, mut dev) = (0.0, 0.0f64);
+            for _ in 0..1000 {
+                let dt = fl.stable_dt();
+                let l = fl.step(t, dt, &f).unwrap();
+                t += l.dt_s;
+                check(fl, "three stages");
+            }
+            for &v in fl.depth() {
+                dev = dev.max((v - 1.0).abs());
+            }
+            let dv = (fl.volume() - v0) / v0;
+            println!("three stages, Cr 1.73, {scheme:?} e {lumping}: t {t:.3} s, max |H - 1| {dev:.3e}, dV/V {dv:+.1e}");
+            assert!(dv.abs() <= 1e-12);
+            assert!(dev <= 2e-3, "{scheme:?}: max |H - 1| {dev:e}");
+        });
+    }
+}

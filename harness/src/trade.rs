@@ -8,7 +8,8 @@
 //! - **high-resolution scheme** (`FluidScheme::HighResolution`), f64, the three meshes at
 //!   Courant 0.5 and 1.0 (the other sweeps run the low-order scheme);
 //! - **flux-corrected scheme** (`FluidScheme::Fct`), f64, the three meshes at Courant 0.5
-//!   and 1.0;
+//!   and 1.0, and with three stages per step at Courant 1.15, e = 0.4 (sweep
+//!   `fct-3-stages`);
 //! - **DEM sub-step factor** (Δt_DEM = factor × t_c) on the DEM cases and Exp 2.
 //!
 //! Cases and norms:
@@ -68,7 +69,7 @@ pub struct Point {
     /// `exp2`).
     pub case: &'static str,
     /// Which sweep it belongs to (`precision-mesh`, `courant`, `lumping`,
-    /// `high-resolution`, `fct`, `substep`, `combination`).
+    /// `high-resolution`, `fct`, `fct-3-stages`, `substep`, `combination`).
     pub sweep: &'static str,
     /// Scalar backend.
     pub precision: Precision,
@@ -379,17 +380,18 @@ fn bingham(nx: usize) -> Result<FluidCase, String> {
     })
 }
 
-/// Runs a fluid case with the spatial scheme `scheme` at Courant number `cr` and lumping
-/// `e`; the error is the relative L1 of the final depth against the exact one at the time
+/// Runs a fluid case with the spatial scheme `scheme` at Courant number `cr`, lumping
+/// `e` and `stages` stages per step; the error is the relative L1 of the final depth against the exact one at the time
 /// reached.
 fn fluid_point(
     case: &FluidCase,
     prec: Precision,
-    (scheme, cr, e): (FluidScheme, f64, f64),
+    (scheme, cr, e, stages): (FluidScheme, f64, f64, usize),
     dir: &Path,
 ) -> Outcome {
     let mut sc = case.scene.clone();
     sc.fluid.scheme = scheme;
+    sc.fluid.stages = stages;
     sc.fluid.courant = cr;
     sc.fluid.lumping = e;
     let ml = lumped_areas(&sc.mesh);
@@ -808,6 +810,7 @@ struct Job {
     lumping: f64,
     substep: f64,
     scheme: FluidScheme,
+    stages: usize,
 }
 
 /// The fluid jobs of one case: precision × mesh, then (f64, mesh `base`) the Courant
@@ -823,6 +826,7 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
         lumping,
         substep: f64::NAN,
         scheme: FluidScheme::LowOrder,
+        stages: 4,
     };
     let mut v = Vec::new();
     for p in PRECISIONS {
@@ -846,6 +850,11 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
             ..job("fct", Precision::F64, n, cr, 0.8)
         }));
     }
+    v.extend(levels.map(|n| Job {
+        scheme: FluidScheme::Fct,
+        stages: 3,
+        ..job("fct-3-stages", Precision::F64, n, 1.15, 0.4)
+    }));
     v
 }
 
@@ -901,6 +910,7 @@ fn jobs(quick: bool) -> Vec<Job> {
                 lumping: f64::NAN,
                 substep: f,
                 scheme: FluidScheme::LowOrder,
+                stages: 4,
             }));
         }
     }
@@ -913,7 +923,12 @@ fn run_job(j: &Job, dir: &Path) -> Point {
         Case::Fluid(name, build) => {
             let lbl = if name == "thacker" { "N" } else { "nx" };
             let out = match build(j.n) {
-                Ok(c) => fluid_point(&c, j.precision, (j.scheme, j.courant, j.lumping), dir),
+                Ok(c) => fluid_point(
+                    &c,
+                    j.precision,
+                    (j.scheme, j.courant, j.lumping, j.stages),
+                    dir,
+                ),
                 Err(m) => Outcome::failed(m),
             };
             (name, out, format!("{lbl}={}", j.n), j.n as f64)

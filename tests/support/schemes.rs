@@ -36,6 +36,18 @@ pub fn ritter_run<R: Real>(
     form: MomentumForm,
     cr: f64,
 ) -> RitterRun {
+    let params = FluidParams::<R> {
+        h_min: R::from_f64(1e-3),
+        momentum: form,
+        scheme,
+        courant: R::from_f64(cr),
+        ..FluidParams::default()
+    };
+    ritter_run_with(nx, params)
+}
+
+/// [`ritter_run`] with the fluid parameters `params` (h_min 1e-3 m expected).
+pub fn ritter_run_with<R: Real>(nx: usize, params: FluidParams<R>) -> RitterRun {
     let g = rect(
         [0.0, 1.0, 0.0, 4.0 / nx as f64],
         nx,
@@ -44,13 +56,6 @@ pub fn ritter_run<R: Real>(
         [0; 4],
     );
     let zb = vec![0.0; g.nodes()];
-    let params = FluidParams::<R> {
-        h_min: R::from_f64(1e-3),
-        momentum: form,
-        scheme,
-        courant: R::from_f64(cr),
-        ..FluidParams::default()
-    };
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
         for i in 0..h.len() {
@@ -101,6 +106,18 @@ pub fn ritter_run<R: Real>(
 /// A smooth wave on a strip [0, 1] × [0, 4/nx]: η = 1 + 0.1 exp(−((x − 0.5)/0.08)²) at
 /// rest, t = 0.08 s; the depth along the strip's y = 0 line (nx + 1 values).
 pub fn hump_run(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f64) -> Vec<f64> {
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        momentum: form,
+        scheme,
+        courant: cr,
+        ..FluidParams::default()
+    };
+    hump_run_with(nx, params)
+}
+
+/// [`hump_run`] with the fluid parameters `params`.
+pub fn hump_run_with(nx: usize, params: FluidParams<f64>) -> Vec<f64> {
     let g = rect(
         [0.0, 1.0, 0.0, 4.0 / nx as f64],
         nx,
@@ -109,13 +126,6 @@ pub fn hump_run(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f64) -> 
         [0; 4],
     );
     let zb = vec![0.0; g.nodes()];
-    let params = FluidParams::<f64> {
-        h_min: 1e-3,
-        momentum: form,
-        scheme,
-        courant: cr,
-        ..FluidParams::default()
-    };
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
         for i in 0..h.len() {
@@ -137,6 +147,12 @@ pub fn hump_run(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f64) -> 
 /// nested nodes of `fine` (nx = 1600).
 pub fn hump_error(nx: usize, scheme: FluidScheme, fine: &[f64]) -> f64 {
     let l = hump_run(nx, scheme, MomentumForm::Conservative, 0.5);
+    line_error(&l, fine)
+}
+
+/// Mean |H − H_ref| of a [`hump_run`] line against the nested nodes of `fine` (nx = 1600).
+pub fn line_error(l: &[f64], fine: &[f64]) -> f64 {
+    let nx = l.len() - 1;
     let k = 1600 / nx;
     (0..=nx).map(|i| (l[i] - fine[i * k]).abs()).sum::<f64>() / nx as f64
 }
@@ -152,6 +168,16 @@ pub fn lake_bed(x: f64, y: f64) -> f64 {
 /// momentum, scheme `scheme`: (L1, plateau depth m, overshoot behind the shock as a
 /// fraction of the jump).
 pub fn stoker_run(nx: usize, scheme: FluidScheme) -> (f64, f64, f64) {
+    let params = FluidParams::<f64> {
+        h_min: 1e-3,
+        scheme,
+        ..FluidParams::default()
+    };
+    stoker_run_with(nx, params)
+}
+
+/// [`stoker_run`] with the fluid parameters `params`.
+pub fn stoker_run_with(nx: usize, params: FluidParams<f64>) -> (f64, f64, f64) {
     let g = rect(
         [0.0, 1.0, 0.0, 4.0 / nx as f64],
         nx,
@@ -160,11 +186,6 @@ pub fn stoker_run(nx: usize, scheme: FluidScheme) -> (f64, f64, f64) {
         [0; 4],
     );
     let zb = vec![0.0; g.nodes()];
-    let params = FluidParams::<f64> {
-        h_min: 1e-3,
-        scheme,
-        ..FluidParams::default()
-    };
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
         for i in 0..h.len() {
