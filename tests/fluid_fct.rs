@@ -312,8 +312,15 @@ fn smooth_wave_three_stages_fct() {
     let o = orders(&e);
     println!("orders {o:?}; four stages Cr 0.5 nx = 400: {four:.3e}; recommended {rec:.3e}, four stages Cr 1 e 0.5 {four_cr1:.3e}");
     assert!(o.iter().all(|&v| v >= 1.8), "orders {o:?}");
-    assert!(e[2] <= 1.1 * four, "three stages {:e} against four {four:e}", e[2]);
-    assert!(rec <= 1.2 * four_cr1, "recommended {rec:e} against four stages {four_cr1:e}");
+    assert!(
+        e[2] <= 1.1 * four,
+        "three stages {:e} against four {four:e}",
+        e[2]
+    );
+    assert!(
+        rec <= 1.2 * four_cr1,
+        "recommended {rec:e} against four stages {four_cr1:e}"
+    );
 }
 
 /// Stoker (h_r/h_l = 0.1) with three stages at Cr 1.0: no new extremum of H over every
@@ -360,8 +367,18 @@ fn ritter_three_stages_fct() {
     let o = orders(&e);
     println!("orders {o:?}; four stages Cr 1 e 0.5: {four:?}; low order: {low:?}");
     assert!(o.iter().all(|&v| v >= 0.9), "orders {o:?}");
-    assert!(e[2] <= four.l1, "L1 {:e} against four stages {:e}", e[2], four.l1);
-    assert!(e[2] <= 0.8 * low.l1, "L1 {:e} against low order {:e}", e[2], low.l1);
+    assert!(
+        e[2] <= four.l1,
+        "L1 {:e} against four stages {:e}",
+        e[2],
+        four.l1
+    );
+    assert!(
+        e[2] <= 0.8 * low.l1,
+        "L1 {:e} against low order {:e}",
+        e[2],
+        low.l1
+    );
 }
 
 /// Lake at rest over the bump and the emerged island with three stages at Cr 1.0, both
@@ -446,4 +463,3 @@ fn arrested_profile_three_stages_fct() {
         assert_eq!(dh, 0.0);
     });
 }
-

@@ -1083,8 +1083,20 @@ fn three_stages_at_their_limit() {
     };
     let e = past.validate().expect_err("past the three-stage limit");
     println!("three stages, Cr 1.74: refused: {e}");
-    assert!(matches!(e, Error::BadParameter { what: "courant", .. }), "{e}");
-    assert!(e.to_string().contains("1.73"), "the message names the limit: {e}");
+    assert!(
+        matches!(
+            e,
+            Error::BadParameter {
+                what: "courant",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("1.73"),
+        "the message names the limit: {e}"
+    );
     let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
     let zb = vec![0.0; g.nodes()];
     for (scheme, lumping) in [(FluidScheme::LowOrder, 1.0), (FluidScheme::Fct, 0.4)] {

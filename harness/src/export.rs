@@ -119,6 +119,14 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
             "the image format carries no fluid scheme; export scenes with scheme = \"low-order\"",
         ));
     }
+    if scene.fluid.stages != debrisflow_kernel::fluid::ALPHAS.len() {
+        // Nor for the stage count: a device would run four stages.
+        return Err(InputError::key(
+            &scene.file,
+            "fluid.stages",
+            "the image format carries no stage count; export scenes with stages = 4",
+        ));
+    }
     let tags = TagMap::new(scene)?;
     let kind = scene.fluid.rheology.kind;
     if code::rheology_code(kind).is_none() {

@@ -8,7 +8,7 @@
 //! - **high-resolution scheme** (`FluidScheme::HighResolution`), f64, the three meshes at
 //!   Courant 0.5 and 1.0 (the other sweeps run the low-order scheme);
 //! - **flux-corrected scheme** (`FluidScheme::Fct`), f64, the three meshes at Courant 0.5
-//!   and 1.0, and with three stages per step at Courant 1.15, e = 0.4 (sweep
+//!   and 1.0, and with three stages per step at Courant 1.0, e = 0.4 (sweep
 //!   `fct-3-stages`);
 //! - **DEM sub-step factor** (Δt_DEM = factor × t_c) on the DEM cases and Exp 2.
 //!
@@ -853,7 +853,7 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
     v.extend(levels.map(|n| Job {
         scheme: FluidScheme::Fct,
         stages: 3,
-        ..job("fct-3-stages", Precision::F64, n, 1.15, 0.4)
+        ..job("fct-3-stages", Precision::F64, n, 1.0, 0.4)
     }));
     v
 }

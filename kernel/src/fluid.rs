@@ -17,8 +17,9 @@
 //! `stoker_velocity_form_wrong_plateau` in `tests/fluid_analytical.rs` pins that.
 //!
 //! # Discretisation (docs/numerics.md §1.1-1.4)
-//! Four restarted stages α_k = 1/4, 1/3, 1/2, 1:
-//! `M_L U^(k) = M̃ Uⁿ − α_k Δt R(U^(k−1))`, `M̃ = e M_L + (1−e) M_C`.
+//! Four restarted stages α_k = 1/4, 1/3, 1/2, 1 (or the last three,
+//! [`FluidParams::stages`]): `M_L U^(k) = M̃ Uⁿ − α_k Δt R(U^(k−1))`,
+//! `M̃ = e M_L + (1−e) M_C`.
 //! - **Continuity as transfers.** Per element and pair (i, j) ∈ {(0,1), (1,2), (2,0)}:
 //!   `G_i = A q̄·∇N_i`, transfer rate `F_ij = (G_j − G_i)/3` from i to j (the median-dual
 //!   flux), plus the lumping transfer `(1−e)(A/12)(ηⁿ_i − ηⁿ_j)` (blocked out of dry nodes,
@@ -339,8 +340,9 @@ pub struct FluidParams<R> {
     /// Stages per step s ∈ {3, 4}: the last s coefficients of [`ALPHAS`], whose restarted
     /// stages reproduce the Taylor polynomial of degree s of a linear system
     /// (docs/numerics.md §1.3). 4 (default): Cr ≤ [`COURANT_MAX`]; 3: Cr ≤
-    /// [`COURANT_MAX_THREE_STAGES`] (with [`FluidScheme::Fct`] at Cr 1.15, e = 0.4 the
-    /// cheapest at equal error measured, docs/performance.md).
+    /// [`COURANT_MAX_THREE_STAGES`] (with [`FluidScheme::Fct`] at Cr 1.0, e = 0.4 the
+    /// recommended corrected setting: 0.56-0.76 × the CPU time of four stages at equal
+    /// error on the dam break, docs/performance.md).
     pub stages: usize,
     /// Bed friction law; `None` = frictionless.
     pub rheology: Option<Rheology<R>>,
