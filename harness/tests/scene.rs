@@ -178,6 +178,16 @@ fn schema_errors_name_the_key() {
         "(0, 2.85]",
     );
     key_err(
+        &base.replace("courant = 0.5", "courant = 0.5\nstages = 2"),
+        "fluid.stages",
+        "[3, 4]",
+    );
+    key_err(
+        &base.replace("courant = 0.5", "courant = 2.0\nstages = 3"),
+        "fluid.courant",
+        "(0, 1.73]",
+    );
+    key_err(
         &base.replace("cv = 0.235", "cv = 1.2"),
         "fluid.cv",
         "(0, 1)",
