@@ -154,6 +154,16 @@ fn order_schemes() -> Vec<(&'static str, FluidParams<f64>)> {
                 ..low
             },
         ),
+        (
+            "fct_3_stages",
+            FluidParams {
+                scheme: FluidScheme::Fct,
+                stages: 3,
+                courant: 1.0,
+                lumping: 0.4,
+                ..low
+            },
+        ),
     ]
 }
 
