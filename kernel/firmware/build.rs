@@ -25,13 +25,19 @@ fn main() {
         "{path}: not a debrisflow scene image"
     );
     // Header: magic 8, version 4, precision 1, flags 1, reserved 2, then the counts.
-    let real = match img[12] {
-        4 => "f32",
-        8 => "f64",
+    // f32 takes its square roots from the FPU (`src/fpu.rs`) unless DEBRISFLOW_LIBM_SQRT
+    // is set (then `libm::sqrtf`, the kernel's own: the same bits, for comparison).
+    println!("cargo:rerun-if-env-changed=DEBRISFLOW_LIBM_SQRT");
+    let libm_sqrt = env::var_os("DEBRISFLOW_LIBM_SQRT").is_some();
+    let (real, sqrt) = match img[12] {
+        4 if libm_sqrt => ("f32", "libm"),
+        4 => ("crate::fpu::Fpu32", "vsqrt"),
+        8 => ("f64", "libm"),
         p => panic!("{path}: precision byte {p}"),
     };
     let sizes = format!(
         "/// Scalar type the image was exported for.\npub type R = {real};\n\
+         /// Where its square roots come from.\npub const SQRT: &str = \"{sqrt}\";\n\
          /// Header counts.\npub const NODES: usize = {};\npub const TRIANGLES: usize = {};\n\
          pub const EDGES: usize = {};\npub const PARTICLES: usize = {};\n",
         u32_at(&img, 16),

@@ -124,11 +124,21 @@ pub fn p1_edge_lengths<R: Real>(v: [usize; 3], x: &[R], y: &[R]) -> [R; 3] {
 /// The element length `ℓ_e = 2A / (longest edge)` of the counter-clockwise triangle with
 /// nodes `v`, m (docs/numerics.md §1.4): derived where used, the same bits as the
 /// construction's quality figures.
+///
+/// One square root, of the largest squared edge length: a correctly rounded square root
+/// is monotone, so `√(max l_k²)` is bit for bit `max √(l_k²)`, the longest of
+/// [`p1_edge_lengths`] (ties round to the same value), at a third of the roots.
 #[inline]
 pub fn p1_element_length<R: Real>(v: [usize; 3], x: &[R], y: &[R]) -> R {
     let (b, c) = p1_coefficients(v, x, y);
-    let l = p1_edge_lengths(v, x, y);
-    p1_twice_area(b, c) / R::ZERO.max(l[0]).max(l[1]).max(l[2])
+    let xs = [x[v[0]], x[v[1]], x[v[2]]];
+    let ys = [y[v[0]], y[v[1]], y[v[2]]];
+    let mut l2 = R::ZERO;
+    for k in 0..3 {
+        let j = (k + 1) % 3;
+        l2 = l2.max((xs[j] - xs[k]).sq() + (ys[j] - ys[k]).sq());
+    }
+    p1_twice_area(b, c) / l2.sqrt()
 }
 
 /// Buffer lengths a structure needs: `reals` elements of `R`, `indices` of `u32`.

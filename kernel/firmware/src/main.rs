@@ -14,7 +14,11 @@ use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use debrisflow_kernel::dem::{ContactList, DEFAULT_CONTACTS};
 use debrisflow_kernel::image::{self, Image, RunStorage};
+use debrisflow_kernel::real::Real;
 
+// Unused for f64 images and with DEBRISFLOW_LIBM_SQRT.
+#[allow(dead_code)]
+mod fpu;
 mod sizes {
     include!(concat!(env!("OUT_DIR"), "/sizes.rs"));
 }
@@ -32,7 +36,7 @@ const S: RunStorage = image::storage(
 );
 
 // All kernel state lives in these statics (.bss), sized at compile time.
-static mut REALS: [R; S.reals] = [0.0; S.reals];
+static mut REALS: [R; S.reals] = [R::ZERO; S.reals];
 static mut WORDS: [u32; S.words] = [0; S.words];
 static mut CONTACTS: [ContactList<R, DEFAULT_CONTACTS>; S.contact_lists] =
     [const { ContactList::new() }; S.contact_lists];
@@ -132,7 +136,7 @@ fn main() -> ! {
     let statics = heap - 0x2000_0000;
     let flash = sym(unsafe { &__sidata }) + data;
 
-    hprintln!("precision {}", core::any::type_name::<R>());
+    hprintln!("precision {} sqrt {}", R::NAME, sizes::SQRT);
     hprintln!(
         "elements {} nodes {} particles {}",
         sizes::TRIANGLES,
