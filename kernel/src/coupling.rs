@@ -52,38 +52,40 @@ pub enum CouplingMode {
 type Near = heapless::Vec<u32, MAX_NEAR_ELEMENTS>;
 
 /// Walks kept by [`MeshTerrain`] for reuse: one per particle of a small contact cluster,
-/// whose members are visited in turn every sub-step.
-const WALKS: usize = 8;
+/// whose members are visited in turn every sub-step. A walk goes to the slot named by its
+/// start element and reach (a particle's radius), so that the members of a cluster larger
+/// than the slots do not evict each other in turn.
+const WALKS: usize = 7;
 
 /// Largest answer a kept walk holds, elements.
-const WALK_IDS: usize = 24;
+const WALK_IDS: usize = 10;
 
-/// The answer of one walk of [`MeshTerrain::near`], and where it stays the answer.
+/// The answer of one walk ([`MeshTerrain::walk`]), and where it stays the answer.
 ///
 /// The walk from element `s` answers the set `T`: `s` and the elements connected to it by
 /// edges through elements that pass the test (the point lies in
 /// the element's bounding box grown by the reach). Each test compares the point with four
 /// bounds ([`MeshTerrain::bounds`]), so its outcome is unchanged over a box of points:
-/// `pass` is where every element of `T` but `s` still passes, `start` where `s` passes,
-/// `fail` where every neighbour that the walk rejected still fails (for each, the bound
-/// it failed by the widest margin). A later query with the same reach from an element
-/// of `T`, at a point in `pass` and `fail` (and in `start` unless it starts from `s`),
-/// would walk exactly `T` again: it cannot leave `T` (every neighbour of `T` outside it
-/// fails), and every element of `T`, connected, passes. The answer is `T`, bit for bit,
-/// from a dozen comparisons instead of a walk.
+/// `pass` is where every element of `T` but `s` still passes, `fail` where every
+/// neighbour that the walk rejected still fails (for each, the bound it failed by the
+/// widest margin). A later query from `s` with the same reach, at a point in `pass` and
+/// `fail`, would walk exactly `T` again: it cannot leave `T` (every neighbour of `T`
+/// outside it fails), and every element of `T`, connected to `s` within `T`, passes. The
+/// answer is `T`, bit for bit, from a dozen comparisons instead of a walk.
 #[derive(Copy, Clone)]
 struct Walk<R> {
     /// The start element `s` and the reach, m.
     from: u32,
     reach: R,
-    /// `[x_lo, x_hi, y_lo, y_hi]`, m: inclusive for `pass` and `start`, exclusive for
-    /// `fail`.
+    /// `[x_lo, x_hi, y_lo, y_hi]`, m: inclusive for `pass`, exclusive for `fail`.
     pass: [R; 4],
-    start: [R; 4],
     fail: [R; 4],
     /// `T`, sorted; `len = 0` for an empty slot.
     ids: [u32; WALK_IDS],
     len: u8,
+    /// The last walk from `from` with `reach` did not fit: the next one walks into the
+    /// full buffer at once.
+    wide: bool,
 }
 
 /// No bound: the widest box.
@@ -103,10 +105,10 @@ impl<R: Real> Walk<R> {
             from: 0,
             reach: R::ZERO,
             pass: unbounded(),
-            start: unbounded(),
             fail: unbounded(),
             ids: [0; WALK_IDS],
             len: 0,
+            wide: false,
         }
     }
 
@@ -115,34 +117,49 @@ impl<R: Real> Walk<R> {
     fn answers(&self, elem: u32, x: R, y: R, reach: R) -> bool {
         let f = &self.fail;
         self.len > 0
+            && elem == self.from
             && reach == self.reach
             && in_closed(&self.pass, x, y)
             && x > f[0]
             && x < f[1]
             && y > f[2]
             && y < f[3]
-            && (elem == self.from || in_closed(&self.start, x, y))
-            && self.ids[..self.len as usize].contains(&elem)
+    }
+
+    /// The slot of a walk from `elem` with `reach`.
+    fn slot(elem: u32, reach: R) -> usize {
+        let h = (elem as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ reach.canonical_bits();
+        let h = h ^ (h >> 29) ^ (h >> 47);
+        (h % WALKS as u64) as usize
     }
 }
 
-/// The kept walks, the slot the next one replaces, and the last query with the slot
-/// that answered it (an equal query has the same answer: no test is needed).
+/// The kept walks, and the last query with the slot that answered it (an equal query has
+/// the same answer: no test is needed).
 struct Walks<R> {
     slot: [Walk<R>; WALKS],
-    next: usize,
     last: Option<(NearQuery<R>, usize)>,
 }
 
-/// A query of [`MeshTerrain::near`]: start element, point (m) and reach (m).
+/// A near-element query: start element, point (m) and reach (m).
 type NearQuery<R> = (u32, R, R, R);
+
+/// Where a walk into a buffer smaller than [`MAX_NEAR_ELEMENTS`] was cut: expanding
+/// element `out[at]`, at its local edge `edge`, whose neighbour `pending` passed but did
+/// not fit.
+#[derive(Copy, Clone)]
+struct Cut {
+    at: usize,
+    edge: usize,
+    pending: u32,
+}
 
 /// The mesh as terrain for the particles.
 pub struct MeshTerrain<'m, 'a, R> {
     mesh: &'m Mesh<'a, R>,
     /// Bit `t` set when boundary tag `t` is a wall.
     wall_tags: u32,
-    /// The last walks of [`MeshTerrain::near`], reused when they still answer a query
+    /// The last walks ([`MeshTerrain::walk`]), reused when they still answer a query
     /// exactly ([`Walk`]): a particle's bed and wall contacts are gathered one after the
     /// other over the same elements, and again at every sub-step of its cluster, moving
     /// little; the walk is the larger part of their cost.
@@ -163,102 +180,144 @@ impl<'m, 'a, R: Real> MeshTerrain<'m, 'a, R> {
             wall_tags,
             walks: RefCell::new(Walks {
                 slot: [Walk::empty(); WALKS],
-                next: 0,
                 last: None,
             }),
         }
     }
 
-    /// `f` of [`MeshTerrain::near`]`(elem, x, y, reach)`, from a kept walk that still
-    /// answers it exactly ([`Walk`]), else from a fresh walk (kept when it fits a slot).
+    /// `f` of the elements whose bounding box, grown by `reach`, contains `(x, y)`, walked
+    /// over edge neighbours from `elem` ([`MeshTerrain::walk`]), in increasing index
+    /// order: from a kept walk that still answers it exactly ([`Walk`]), else from a fresh walk (kept when it fits a slot).
     /// The answer is borrowed in place; a query from inside `f` (the walks then busy)
     /// walks afresh.
     fn with_near<T>(&self, elem: u32, x: R, y: R, reach: R, f: impl FnOnce(&[u32]) -> T) -> T {
         let Ok(mut walks) = self.walks.try_borrow_mut() else {
-            let mut near = Near::new();
-            self.near(elem, x, y, reach, &mut near);
-            return f(&near);
+            return self.wide_near(elem, x, y, reach, None, f);
         };
         let query = (elem, x, y, reach);
-        let k = match walks.last {
-            Some((q, k)) if q == query => Some(k),
-            _ => walks.slot.iter().position(|w| w.answers(elem, x, y, reach)),
+        let k = Walk::slot(elem, reach);
+        let hit = match walks.last {
+            Some((q, _)) if q == query => true,
+            _ => walks.slot[k].answers(elem, x, y, reach),
         };
-        let k = match k {
-            Some(k) => k,
-            None => {
-                let mut near = Near::new();
-                let fail = self.near(elem, x, y, reach, &mut near);
-                let kept = match fail {
-                    Some(fail) if near.len() <= WALK_IDS && near.len() < MAX_NEAR_ELEMENTS => {
-                        self.keep(&mut walks, &near, fail, query)
-                    }
-                    _ => None,
+        if !hit {
+            let w = &mut walks.slot[k];
+            // The last walk from here did not fit a slot: the full buffer at once.
+            if w.wide && w.from == elem && w.reach == reach || (elem as usize) >= self.mesh.elems()
+            {
+                walks.last = None;
+                drop(walks);
+                return self.wide_near(elem, x, y, reach, None, f);
+            }
+            let mut near = heapless::Vec::<u32, WALK_IDS>::new();
+            let _ = near.push(elem);
+            let mut boxes = (unbounded(), Some(unbounded()));
+            if let Some(cut) =
+                self.walk::<WALK_IDS, true>(x, y, reach, &mut near, (0, 0), &mut boxes)
+            {
+                // The slot's buffer is full: the walk goes on in the full one.
+                *w = Walk {
+                    from: elem,
+                    reach,
+                    wide: true,
+                    ..Walk::empty()
                 };
-                let Some(k) = kept else {
+                walks.last = None;
+                drop(walks);
+                return self.wide_near(elem, x, y, reach, Some((&near, cut)), f);
+            }
+            near.sort_unstable();
+            let (pass, fail) = boxes;
+            // The elements of the answer passed (but the start): `pass` holds the point.
+            match fail {
+                Some(fail) if in_closed(&pass, x, y) => {
+                    *w = Walk {
+                        from: elem,
+                        reach,
+                        pass,
+                        fail,
+                        ids: [0; WALK_IDS],
+                        len: near.len() as u8,
+                        wide: false,
+                    };
+                    w.ids[..near.len()].copy_from_slice(&near);
+                }
+                _ => {
                     walks.last = None;
                     drop(walks);
                     return f(&near);
-                };
-                k
+                }
             }
-        };
+        }
         walks.last = Some((query, k));
         let w = &walks.slot[k];
         f(&w.ids[..w.len as usize])
     }
 
-    /// Keeps the walk `near` of `query` (its `fail` box from [`MeshTerrain::near`]) in the
-    /// next slot; returns the slot.
-    fn keep(
+    /// `f` of that answer walked into a buffer of [`MAX_NEAR_ELEMENTS`], kept nowhere:
+    /// from the start, or on from where a walk into a smaller buffer was cut (its
+    /// elements so far and the cut). Its own frame: the buffer is on the stack only for
+    /// the walks that need it.
+    #[inline(never)]
+    fn wide_near<T>(
         &self,
-        walks: &mut Walks<R>,
-        near: &Near,
-        fail: [R; 4],
-        (elem, x, y, reach): NearQuery<R>,
-    ) -> Option<usize> {
-        let mut pass: [R; 4] = unbounded();
-        let mut start: [R; 4] = unbounded();
-        for &e in near.iter() {
-            let b = self.bounds(e as usize, reach);
-            let into = if e == elem { &mut start } else { &mut pass };
-            *into = [into[0].max(b[0]), into[1].min(b[1]), into[2].max(b[2]), into[3].min(b[3])];
+        elem: u32,
+        x: R,
+        y: R,
+        reach: R,
+        from: Option<(&[u32], Cut)>,
+        f: impl FnOnce(&[u32]) -> T,
+    ) -> T {
+        let mut near = Near::new();
+        let mut none = (unbounded(), None);
+        match from {
+            None => {
+                if (elem as usize) < self.mesh.elems() {
+                    let _ = near.push(elem);
+                    self.walk::<MAX_NEAR_ELEMENTS, false>(
+                        x,
+                        y,
+                        reach,
+                        &mut near,
+                        (0, 0),
+                        &mut none,
+                    );
+                }
+            }
+            Some((part, cut)) => {
+                // Both fit: `part` is shorter than the full buffer.
+                let _ = near.extend_from_slice(part);
+                let _ = near.push(cut.pending);
+                let at = (cut.at, cut.edge + 1);
+                self.walk::<MAX_NEAR_ELEMENTS, false>(x, y, reach, &mut near, at, &mut none);
+            }
         }
-        // The elements of the answer passed (but the start): the box holds the point.
-        if !in_closed(&pass, x, y) {
-            return None;
-        }
-        let k = walks.next;
-        let w = &mut walks.slot[k];
-        w.from = elem;
-        w.reach = reach;
-        w.pass = pass;
-        w.start = start;
-        w.fail = fail;
-        w.ids[..near.len()].copy_from_slice(near);
-        w.len = near.len() as u8;
-        walks.next = (k + 1) % WALKS;
-        Some(k)
+        near.sort_unstable();
+        f(&near)
     }
 
-    /// Elements whose bounding box, grown by `reach`, contains `(x, y)`, into `out`: a walk
-    /// over edge neighbours from `elem`, in increasing index order. Returns the box where
-    /// every neighbour the walk rejected still fails ([`Walk`]); `None` if some rejection
-    /// holds on no bound (a NaN point).
-    fn near(&self, elem: u32, x: R, y: R, reach: R, out: &mut Near) -> Option<[R; 4]> {
-        out.clear();
+    /// The walk over edge neighbours, breadth first, from element
+    /// `out[at.0]`'s local edge `at.1` on (`out` holds the start element and what the walk
+    /// found so far, in the order found). An element joins `out` when `(x, y)` passes its
+    /// test ([`MeshTerrain::bounds`]). With `TRACK`, `boxes` narrows to where every element
+    /// that joined still passes and where every rejected neighbour still fails ([`Walk`];
+    /// `None` if some rejection holds on no bound, a NaN point). A buffer of
+    /// [`MAX_NEAR_ELEMENTS`] that fills stops the answer there; a smaller one returns
+    /// where it was cut, to go on in a larger one.
+    fn walk<const N: usize, const TRACK: bool>(
+        &self,
+        x: R,
+        y: R,
+        reach: R,
+        out: &mut heapless::Vec<u32, N>,
+        (mut at, mut edge): (usize, usize),
+        boxes: &mut ([R; 4], Option<[R; 4]>),
+    ) -> Option<Cut> {
         let ne = self.mesh.elems();
-        if (elem as usize) >= ne {
-            return None;
-        }
-        let _ = out.push(elem);
         let neigh = self.mesh.neighbours();
-        let mut fail = Some(unbounded());
-        let mut head = 0;
-        while head < out.len() {
-            let e = out[head] as usize;
-            head += 1;
-            for k in 0..3 {
+        while at < out.len() {
+            let e = out[at] as usize;
+            for k in edge..3 {
                 let Some(&n) = neigh.get(3 * e + k) else {
                     continue;
                 };
@@ -270,16 +329,35 @@ impl<'m, 'a, R: Real> MeshTerrain<'m, 'a, R> {
                 }
                 let b = self.bounds(n as usize, reach);
                 if !in_closed(&b, x, y) {
-                    fail = fail.and_then(|f| narrow_to_failure(f, &b, x, y));
+                    if TRACK {
+                        boxes.1 = boxes.1.and_then(|f| narrow_to_failure(f, &b, x, y));
+                    }
                     continue;
                 }
+                if TRACK {
+                    let p = &mut boxes.0;
+                    *p = [
+                        p[0].max(b[0]),
+                        p[1].min(b[1]),
+                        p[2].max(b[2]),
+                        p[3].min(b[3]),
+                    ];
+                }
                 if out.push(n).is_err() {
+                    if N < MAX_NEAR_ELEMENTS {
+                        return Some(Cut {
+                            at,
+                            edge: k,
+                            pending: n,
+                        });
+                    }
                     break;
                 }
             }
+            at += 1;
+            edge = 0;
         }
-        out.sort_unstable();
-        fail
+        None
     }
 
     /// The bounds of element `e`'s test: its bounding box grown by `reach`, `[x_lo, x_hi,
@@ -387,7 +465,11 @@ fn narrow_to_failure<R: Real>(mut fail: [R; 4], b: &[R; 4], x: R, y: R) -> Optio
         }
     }
     let (_, k, v) = best?;
-    fail[k] = if k % 2 == 1 { fail[k].min(v) } else { fail[k].max(v) };
+    fail[k] = if k % 2 == 1 {
+        fail[k].min(v)
+    } else {
+        fail[k].max(v)
+    };
     Some(fail)
 }
 

@@ -86,10 +86,8 @@ pub struct BedHit<R: Real> {
     pub overlap: R,
     /// Distance from the centre to the closest point, m (used to rank shadowed features).
     pub dist: R,
-    /// Feature holding the closest point.
+    /// Feature holding the closest point (its endpoints: [`feature_ends`]).
     pub feature: Feature,
-    /// Endpoints of that feature (for a vertex both are the vertex; unused for a face).
-    pub ends: [Vector3<R>; 2],
     /// Whether the normal is the triangle's own (a face, or an edge or vertex right
     /// below the centre: within 0.1° of it), so a gap to it closes along the plane's
     /// normal.
@@ -141,11 +139,10 @@ pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) ->
                 overlap: r - s,
                 dist: s.abs(),
                 feature,
-                ends: [q, q],
                 flat: true,
             })
         }
-        Feature::Edge(k) | Feature::Vertex(k) => {
+        Feature::Edge(_) | Feature::Vertex(_) => {
             let d = p - q;
             if d.dot(&nt) <= R::ZERO {
                 return None;
@@ -157,46 +154,55 @@ pub fn bed_contact<R: Real>(id: u32, p: &Vector3<R>, r: R, tri: &[[R; 3]; 3]) ->
             let dist = dist2.sqrt();
             let along = d.dot(&nt);
             let flat = along * along >= R::from_f64(1.0 - 3e-6) * dist2;
-            let ends = match feature {
-                Feature::Edge(_) => [v(k as usize), v((k as usize + 1) % 3)],
-                _ => [v(k as usize), v(k as usize)],
-            };
             Some(BedHit {
                 id,
                 normal: d / dist,
                 overlap: r - dist,
                 dist,
                 feature,
-                ends,
                 flat,
             })
         }
     }
 }
 
-/// Whether triangle `tri` contains vertex `x` (bit-for-bit equal coordinates: shared mesh
-/// nodes give identical coordinates, so no tolerance is needed).
-fn has_vertex<R: Real>(tri: &[[R; 3]; 3], x: &Vector3<R>) -> bool {
-    tri.iter()
-        .any(|v| v[0] == x.x && v[1] == x.y && v[2] == x.z)
+/// The endpoints of an edge or vertex `feature` of triangle `tri` (for a vertex both are
+/// the vertex); `None` for the face.
+pub fn feature_ends<R: Real>(feature: Feature, tri: &[[R; 3]; 3]) -> Option<[[R; 3]; 2]> {
+    match feature {
+        Feature::Face => None,
+        Feature::Edge(k) => Some([tri[k as usize % 3], tri[(k as usize + 1) % 3]]),
+        Feature::Vertex(k) => Some([tri[k as usize % 3], tri[k as usize % 3]]),
+    }
 }
 
-/// Whether the edge or vertex contact `hit` is shadowed by triangle `other` (id `other_id`,
-/// contact distance `other_dist`): `other` contains the feature, and its own closest point
-/// is nearer (ties broken by the lower id). A sphere above a shared edge or vertex of a
-/// triangulated bed then feels one contact, not one per triangle, while a sphere in a
-/// concave valley keeps one face contact per side.
+/// Whether triangle `tri` contains vertex `x` (bit-for-bit equal coordinates: shared mesh
+/// nodes give identical coordinates, so no tolerance is needed).
+fn has_vertex<R: Real>(tri: &[[R; 3]; 3], x: &[R; 3]) -> bool {
+    tri.iter()
+        .any(|v| v[0] == x[0] && v[1] == x[1] && v[2] == x[2])
+}
+
+/// Whether the edge or vertex contact `hit` with triangle `tri` is shadowed by triangle
+/// `other` (id `other_id`, contact distance `other_dist`): `other` contains the feature,
+/// and its own closest point is nearer (ties broken by the lower id). A sphere above a
+/// shared edge or vertex of a triangulated bed then feels one contact, not one per
+/// triangle, while a sphere in a concave valley keeps one face contact per side.
 pub fn is_shadowed<R: Real>(
     hit: &BedHit<R>,
+    tri: &[[R; 3]; 3],
     other_id: u32,
     other_dist: R,
     other: &[[R; 3]; 3],
 ) -> bool {
-    if hit.feature == Feature::Face || other_id == hit.id {
+    if other_id == hit.id {
         return false;
     }
+    let Some(ends) = feature_ends(hit.feature, tri) else {
+        return false;
+    };
     let closer = other_dist < hit.dist || (other_dist == hit.dist && other_id < hit.id);
-    closer && has_vertex(other, &hit.ends[0]) && has_vertex(other, &hit.ends[1])
+    closer && has_vertex(other, &ends[0]) && has_vertex(other, &ends[1])
 }
 
 /// Contact of a sphere (centre `p`, radius `r`, m) with the vertical wall through the 2D

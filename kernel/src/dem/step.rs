@@ -487,11 +487,11 @@ pub(super) fn fixed_contacts<R: Real, const C: usize, T: Terrain<R>>(
             full = true;
         }
     };
-    for (a, (hit, _)) in bed.iter().enumerate() {
+    for (a, (hit, own)) in bed.iter().enumerate() {
         let shadowed = bed
             .iter()
             .enumerate()
-            .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, o.id, o.dist, tri));
+            .any(|(b, (o, tri))| a != b && geometry::is_shadowed(hit, own, o.id, o.dist, tri));
         if !shadowed {
             push(Cand {
                 key: (KIND_BED << 32) | hit.id as u64,
