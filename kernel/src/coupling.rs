@@ -55,10 +55,10 @@ type Near = heapless::Vec<u32, MAX_NEAR_ELEMENTS>;
 /// whose members are visited in turn every sub-step. A walk goes to the slot named by its
 /// start element and reach (a particle's radius), so that the members of a cluster larger
 /// than the slots do not evict each other in turn.
-const WALKS: usize = 7;
+const WALKS: usize = 6;
 
 /// Largest answer a kept walk holds, elements.
-const WALK_IDS: usize = 10;
+const WALK_IDS: usize = 12;
 
 /// The answer of one walk ([`MeshTerrain::walk`]), and where it stays the answer.
 ///
