@@ -377,3 +377,52 @@ fn unstable_step_is_an_error_and_rolls_back() {
         );
     });
 }
+
+/// `ℓ_e = 2A / (longest edge)` takes one square root, of the largest squared edge length
+/// (`p1_element_length`): bit for bit the quotient by the longest of `p1_edge_lengths`
+/// (a correctly rounded square root is monotone), in f64 and f32, over 20,000 triangles
+/// of random shape and size (1e-3 … 1e3 m, near-degenerate and equal-edge ones included).
+#[test]
+fn element_length_from_one_square_root_is_the_longest_edge_bit_for_bit() {
+    use debrisflow_kernel::mesh::{p1_coefficients, p1_edge_lengths, p1_element_length};
+    use debrisflow_kernel::real::Real;
+    fn check<R: Real>(x: [f64; 3], y: [f64; 3]) {
+        let (xs, ys) = (x.map(R::from_f64), y.map(R::from_f64));
+        let v = [0, 1, 2];
+        let (b, c) = p1_coefficients(v, &xs, &ys);
+        let l = p1_edge_lengths(v, &xs, &ys);
+        let twice_area = c[2] * b[1] - c[1] * b[2];
+        let want = twice_area / R::ZERO.max(l[0]).max(l[1]).max(l[2]);
+        let got = p1_element_length(v, &xs, &ys);
+        assert_eq!(
+            got.canonical_bits(),
+            want.canonical_bits(),
+            "{} {x:?} {y:?}",
+            R::NAME
+        );
+    }
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for k in 0..20_000 {
+        let scale = 10f64.powf(-3.0 + 6.0 * next());
+        let (x0, y0) = (1e3 * next(), 1e3 * next());
+        let mut x = [x0, x0 + scale * next(), x0 + scale * next()];
+        let mut y = [y0, y0 + scale * next(), y0 + scale * next()];
+        if k % 10 == 0 {
+            // An equilateral triangle: three equal edges, up to rounding.
+            x = [x0, x0 + scale, x0 + 0.5 * scale];
+            y = [y0, y0, y0 + 0.75f64.sqrt() * scale];
+        } else if k % 10 == 1 {
+            // Near-degenerate: the third node almost on the first edge.
+            x[2] = 0.5 * (x[0] + x[1]);
+            y[2] = 0.5 * (y[0] + y[1]) + 1e-9 * scale;
+        }
+        check::<f64>(x, y);
+        check::<f32>(x, y);
+    }
+}
