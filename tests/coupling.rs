@@ -4,6 +4,7 @@
 //! |---|---|---|
 //! | `two_way_exchange_conserves_momentum` | per step, |ΔP_total − ΔP_fluid,own| / P_0 (horizontal, both components) over 300 steps | 1e-12 |
 //! | `one_way_leaves_the_fluid_alone` | fluid momentum after 100 steps of a lake at rest | exactly 0 |
+//! | `kept_walks_answer_as_fresh_walks` | the bed elements and wall edges of 40,000 contact-gathering queries against a fresh walk's | equal lists |
 //!
 //! The basin is closed (walls), frictionless (no rheology) and horizontal; the particles
 //! are neutrally buoyant and submerged, so the only horizontal forces on them are the drag
@@ -142,4 +143,70 @@ fn one_way_leaves_the_fluid_alone() {
     basin(CouplingMode::OneWay, 100, |_, own, _, _| {
         assert_eq!(own, (0.0, 0.0));
     });
+}
+
+/// The terrain keeps its near-element walks between queries and answers from them while
+/// they still hold (`coupling::MeshTerrain`). Six "particles" of radii from 0.05 m (inside
+/// an element) to 1.5 m (more elements than a kept walk holds) move in small and large
+/// steps over a 10 m × 5 m mesh, visited in turn like the members of a cluster, each query
+/// sometimes from the element of the last step; every list of bed elements and wall edges
+/// must equal the one a terrain that has kept nothing walks.
+#[test]
+fn kept_walks_answer_as_fresh_walks() {
+    use debrisflow_kernel::coupling::MeshTerrain;
+    use debrisflow_kernel::dem::{Locate, Terrain};
+    let g = rect([0.0, 10.0, 0.0, 5.0], 40, 20, Diagonal::Alternating, [0; 4]);
+    let (x, y) = g.coords::<f64>();
+    let z = vec![0.0; g.nodes()];
+    let ml = Mesh::<f64>::storage_len(g.nodes(), g.elems());
+    let (mut mr, mut mu) = (vec![0.0; ml.reals], vec![0u32; ml.indices]);
+    let mesh = Mesh::new_checked(&x, &y, &z, &g.tri, &g.tags, &mut mr, &mut mu).unwrap();
+    let boundary = FluidParams::<f64>::default().boundary;
+    let kept = MeshTerrain::new(&mesh, &boundary);
+    let lists = |t: &MeshTerrain<'_, '_, f64>, e: u32, px: f64, py: f64, r: f64| {
+        let (mut bed, mut walls) = (Vec::new(), Vec::new());
+        t.for_each_bed_triangle(e, px, py, r, |id, _| bed.push(id));
+        t.for_each_wall(e, px, py, r, |id, _, _| walls.push(id));
+        (bed, walls)
+    };
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let radii = [0.05, 0.12, 0.3, 0.6, 1.0, 1.5];
+    let mut at: Vec<(f64, f64, u32)> = (0..radii.len())
+        .map(|k| (1.0 + 1.4 * k as f64, 2.5, 0))
+        .collect();
+    let (mut walls_seen, mut wide_seen) = (0, 0);
+    for q in 0..40_000 {
+        let k = q % radii.len();
+        let (px, py, last) = at[k];
+        let step = if q % 97 == 0 { 2.0 } else { 0.02 };
+        let nx = (px + step * (next() - 0.5)).clamp(0.01, 9.99);
+        let ny = (py + step * (next() - 0.5)).clamp(0.01, 4.99);
+        let e = match kept.locate(nx, ny, last) {
+            Locate::Inside(e) => e,
+            Locate::Outside { last } => last,
+        };
+        // Now and then the query starts from the element of the last step.
+        let from = if q % 5 == 0 { last } else { e };
+        let got = lists(&kept, from, nx, ny, radii[k]);
+        let want = lists(&MeshTerrain::new(&mesh, &boundary), from, nx, ny, radii[k]);
+        assert_eq!(
+            got, want,
+            "query {q}: from {from} at ({nx}, {ny}), reach {}",
+            radii[k]
+        );
+        walls_seen += !got.1.is_empty() as usize;
+        wide_seen += (got.0.len() > 12) as usize;
+        at[k] = (nx, ny, e);
+    }
+    // Both the wall edges and the walks too long to keep were met.
+    assert!(
+        walls_seen > 100 && wide_seen > 100,
+        "{walls_seen} {wide_seen}"
+    );
 }
