@@ -275,3 +275,46 @@ fn cortex_m4_digest_matches_the_host() {
         );
     }
 }
+
+/// Cycles per instruction assumed for the real-time budget of the device scene: the upper
+/// half of the 1.25-1.5 range estimated from the hot loops' instruction mix
+/// (`kernel/firmware/README.md`).
+const CYCLES_PER_INSTRUCTION: f64 = 1.5;
+/// Clock of the Cortex-M4F part the budget is for, Hz.
+const CLOCK_HZ: f64 = 168.0e6;
+/// RAM of that part, bytes: the kernel's statics plus the stack must fit.
+const RAM_BYTES: usize = 256 * 1024;
+
+/// The 2,000-element, 50-boulder f32 device scene on the emulated Cortex-M4F: the same
+/// digest as the host, its state plus measured stack within 256 KiB, and at least twice
+/// real time at 168 MHz by qemu's instruction count (one SysTick tick = 40 instructions
+/// under `-icount shift=0`) at 1.5 cycles per instruction.
+#[test]
+fn the_device_scene_fits_and_runs_twice_real_time() {
+    provision::cortex_m4_tools(
+        &root().join("kernel/firmware"),
+        &root().join("target/provision"),
+    );
+    let scene = fixture("m4_2000.toml");
+    let dir = root().join("target/firmware-images");
+    std::fs::create_dir_all(&dir).unwrap();
+    let img = export::image_bytes(&scene, Precision::F32).unwrap();
+    let path = dir.join("m4_2000-f32.img");
+    std::fs::write(&path, &img).unwrap();
+    let host = export::run_image_any(&img).unwrap();
+    let out = run_on_cortex_m4(&path);
+    eprintln!("--- m4_2000 f32 on Cortex-M4F (qemu mps2-an386):\n{out}");
+    assert_eq!(field(&out, "digest"), format!("{:016x}", host.digest));
+    let state: usize = field(&out, "state").parse().unwrap();
+    let stack: usize = field(&out, "stack_hw").parse().unwrap();
+    assert!(
+        state + stack <= RAM_BYTES,
+        "state {state} B + stack {stack} B > {RAM_BYTES} B"
+    );
+    let ticks: f64 = field(&out, "run_ticks").parse().unwrap();
+    let simulated_s: f64 = field(&out, "t").parse().unwrap();
+    let seconds = ticks * 40.0 * CYCLES_PER_INSTRUCTION / CLOCK_HZ;
+    let factor = simulated_s / seconds;
+    eprintln!("real-time factor {factor:.2} at {CYCLES_PER_INSTRUCTION} cycles per instruction");
+    assert!(factor >= 2.0, "real-time factor {factor:.2} < 2 at 168 MHz");
+}
