@@ -239,3 +239,26 @@ fn stoker_lapidus_reduces_overshoot() {
     assert!(over_lap < over_09, "overshoot {over_lap} vs {over_09}");
     assert!(l1_lap <= 1.1 * l1_08, "L1 {l1_lap} vs {l1_08}");
 }
+
+/// The central form with the lumping's diffusion on u in compressive elements
+/// (`MomentumForm::ConservativeCompression`) against the central form alone, nx = 200
+/// and 400: on Ritter (a rarefaction and a dry-bed front, almost nowhere compressive) its
+/// L1 stays within 1 % of the central form's (measured 7.832e-3 / 4.307e-3 against
+/// 7.831e-3 / 4.309e-3), on Stoker (a bore) it is at most 0.95 of it (measured 9.602e-3 /
+/// 4.999e-3 against 1.102e-2 / 5.735e-3, 0.87); volume exact to 1e-12 and the Stoker
+/// plateau within 1 % of 0.3962 m.
+#[test]
+fn compression_form_on_ritter_and_stoker() {
+    let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
+    for nx in [200usize, 400] {
+        let (r_c, _, _, _) = ritter_run(nx, MomentumForm::Conservative);
+        let (r_k, front, mass, _) = ritter_run(nx, MomentumForm::ConservativeCompression);
+        let (s_c, _, _) = stoker_run(nx, MomentumForm::Conservative);
+        let (s_k, _, plateau) = stoker_run(nx, MomentumForm::ConservativeCompression);
+        println!("nx={nx}: Ritter L1 {r_k:.4e} (central {r_c:.4e}, front {front:+.4} m), Stoker L1 {s_k:.4e} (central {s_c:.4e}, plateau {plateau:.4})");
+        assert!(mass.abs() <= 1e-12);
+        assert!(r_k <= 1.01 * r_c, "Ritter nx={nx}: {r_k} vs {r_c}");
+        assert!(s_k <= 0.95 * s_c, "Stoker nx={nx}: {s_k} vs {s_c}");
+        assert!((plateau - hm).abs() <= 0.01 * hm);
+    }
+}

@@ -187,6 +187,14 @@ pub enum MomentumForm {
     /// the element's speed sweeps out of the donor in Δt, so thin films move per second,
     /// not per step (finding 3 there).
     ConservativeDonor,
+    /// q = Hu with the central face velocity of [`MomentumForm::Conservative`], plus, in
+    /// each element whose start-of-step velocity converges (∇·uⁿ < 0), the diffusion of
+    /// the lumping applied to the velocity: per pair `(1−e)(A/12) min(Hⁿ_i, Hⁿ_j)(uⁿ_i −
+    /// uⁿ_j)` of momentum from i to j (docs/numerics.md §1.6). The lumping diffuses η
+    /// but, with the central face velocity, not u; this adds the missing part of
+    /// `(M̃ − M_L) q` where a bore compresses the flow and nowhere else, so rarefactions
+    /// and dry-bed fronts keep the central form's accuracy.
+    ConservativeCompression,
 }
 
 /// The spatial scheme: how much of the lumping diffusion `(1−e)(M_C − M_L)ηⁿ` acts.
@@ -1149,6 +1157,9 @@ impl<'a, R: Real> Fluid<'a, R> {
             MomentumForm::Conservative => self.step_inner::<momentum::Conservative>(t, dt, forcing),
             MomentumForm::ConservativeDonor => {
                 self.step_inner::<momentum::ConservativeDonor>(t, dt, forcing)
+            }
+            MomentumForm::ConservativeCompression => {
+                self.step_inner::<momentum::ConservativeCompression>(t, dt, forcing)
             }
         };
         if r.is_err() {

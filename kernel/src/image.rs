@@ -147,6 +147,8 @@ pub mod code {
     pub const MOMENTUM_VELOCITY: u8 = 1;
     /// [`MomentumForm::ConservativeDonor`].
     pub const MOMENTUM_CONSERVATIVE_DONOR: u8 = 2;
+    /// [`MomentumForm::ConservativeCompression`].
+    pub const MOMENTUM_CONSERVATIVE_COMPRESSION: u8 = 3;
 
     /// [`RheologyKind::Manning`].
     pub const RHEOLOGY_MANNING: u8 = 0;
@@ -195,6 +197,7 @@ pub mod code {
             MomentumForm::Conservative => MOMENTUM_CONSERVATIVE,
             MomentumForm::Velocity => MOMENTUM_VELOCITY,
             MomentumForm::ConservativeDonor => MOMENTUM_CONSERVATIVE_DONOR,
+            MomentumForm::ConservativeCompression => MOMENTUM_CONSERVATIVE_COMPRESSION,
         }
     }
 
@@ -204,6 +207,7 @@ pub mod code {
             MOMENTUM_CONSERVATIVE => MomentumForm::Conservative,
             MOMENTUM_VELOCITY => MomentumForm::Velocity,
             MOMENTUM_CONSERVATIVE_DONOR => MomentumForm::ConservativeDonor,
+            MOMENTUM_CONSERVATIVE_COMPRESSION => MomentumForm::ConservativeCompression,
             _ => return None,
         })
     }
@@ -1231,6 +1235,7 @@ mod tests {
             MomentumForm::Conservative,
             MomentumForm::Velocity,
             MomentumForm::ConservativeDonor,
+            MomentumForm::ConservativeCompression,
         ] {
             assert_eq!(code::momentum_form(code::momentum_code(m)), Some(m));
         }

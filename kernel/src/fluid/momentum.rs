@@ -11,6 +11,9 @@
 //! | lumping | η only | η, each transfer ≤ the wave sweep | η and uⁿ |
 //! | boundary momentum | outflow and inflow carry it | same | inflow node set to the inflow velocity |
 //! | velocity after friction | desingularised q/H, thin-node cap | same | u itself |
+//!
+//! [`ConservativeCompression`] is [`Conservative`] plus the lumping's diffusion on uⁿ in
+//! the elements where ∇·uⁿ < 0 ([`compression_diffusion`]).
 
 // `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -41,6 +44,9 @@ pub(super) trait MomentumTransfer {
     /// Each lumping transfer is limited to the wave sweep ([`sweep`], [`sweep_limited`]);
     /// the start of the step then computes the nodes' wave speeds.
     const SWEEP: bool;
+    /// The lumping's diffusion also acts on uⁿ, with the weight min(Hⁿ_i, Hⁿ_j), in the
+    /// elements where ∇·uⁿ < 0 ([`compression_diffusion`]).
+    const COMPRESSION: bool = false;
 
     /// Whether a node is arrested by the yield stress at the start of the step, from Hⁿ
     /// and uⁿ: qⁿ = 0 (q forms) or uⁿ = 0 (velocity form).
@@ -106,6 +112,59 @@ pub(super) struct ConservativeDonor;
 
 /// The paper's velocity form (eqs 2-3).
 pub(super) struct Velocity;
+
+/// q = Hu with the central face velocity, and the lumping's diffusion on uⁿ in
+/// compressive elements.
+pub(super) struct ConservativeCompression;
+
+/// The momentum diffusion of a compressive element (∇·uⁿ < 0) with lumping coefficient
+/// `d = (1−e)(A/12)`, m², between its local nodes `i`, `j` of start-of-step depths
+/// `h0_i`, `h0_j`, m, and velocities `u0_i`, `u0_j`, m/s: `d min(Hⁿ_i, Hⁿ_j)(uⁿ_i −
+/// uⁿ_j)`, m⁴/s per component, from i to j. The lumping `(M̃ − M_L) q` of q = Hu splits
+/// into `ū (H_i − H_j)`, which the central face velocity carries on the lumping transfer
+/// of η, and `H̄ (u_i − u_j)`, the part this adds (with min H for H̄, so a thin node
+/// receives at most its own depth times the velocity difference).
+#[inline]
+pub(super) fn compression_diffusion<R: Real>(
+    d: R,
+    (h0_i, h0_j): (R, R),
+    (u0_i, u0_j): ((R, R), (R, R)),
+) -> (R, R) {
+    let w = d * h0_i.min(h0_j);
+    (w * (u0_i.0 - u0_j.0), w * (u0_i.1 - u0_j.1))
+}
+
+/// Whether the start-of-step velocity `(u, v)` of element `el` converges: `∇·uⁿ < 0`
+/// (the sign of `Σ b_k u_k + c_k v_k = 2A ∇·u`).
+#[inline]
+pub(super) fn compressive<R: Real>(el: &StageElement<R>, u: &[R], v: &[R]) -> bool {
+    let (b, c, n) = (el.b, el.c, el.nodes);
+    let div = b[0] * u[n[0]]
+        + b[1] * u[n[1]]
+        + b[2] * u[n[2]]
+        + c[0] * v[n[0]]
+        + c[1] * v[n[1]]
+        + c[2] * v[n[2]];
+    div < R::ZERO
+}
+
+impl MomentumTransfer for ConservativeCompression {
+    const VELOCITY: bool = false;
+    const SWEEP: bool = false;
+    const COMPRESSION: bool = true;
+
+    /// Central, as [`Conservative`].
+    #[inline]
+    fn carried<R: Real>(
+        tp: R,
+        ni: usize,
+        nj: usize,
+        u: (&[R], &[R]),
+        un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        Conservative::carried(tp, ni, nj, u, un)
+    }
+}
 
 /// Gravity of the q forms, Galerkin weighted: node i of the element receives
 /// `g (A/12)(H_i + ΣH) ∇η*` (docs/numerics.md §1.1, consistent mass on H).

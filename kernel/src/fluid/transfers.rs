@@ -278,6 +278,15 @@ impl<R: Real> Fluid<'_, R> {
             } else {
                 R::ZERO
             };
+            // The compressive elements' lumping coefficient on uⁿ (`COMPRESSION` forms).
+            let dq = if M::COMPRESSION
+                && momentum::compressive(&el, ux0, uy0)
+                && !(has_yield && arrested::<M, R>(v, h0, ux0, uy0))
+            {
+                one_e * el.area * twelfth
+            } else {
+                R::ZERO
+            };
             let nu = lapidus_viscosity(&el, lap_c, thin);
             let (b, c, hh, uu, vv, eta, gg) = (el.b, el.c, el.h, el.u, el.v, el.eta, el.g_flux);
             let two_a = el.two_a;
@@ -299,6 +308,17 @@ impl<R: Real> Fluid<'_, R> {
                     dqx[nj] += fx;
                     dqy[ni] -= fy;
                     dqy[nj] += fy;
+                }
+                if M::COMPRESSION && dq > R::ZERO {
+                    let (lx, ly) = momentum::compression_diffusion(
+                        dq,
+                        (h0[ni], h0[nj]),
+                        ((ux0[ni], uy0[ni]), (ux0[nj], uy0[nj])),
+                    );
+                    dqx[ni] -= lx;
+                    dqx[nj] += lx;
+                    dqy[ni] -= ly;
+                    dqy[nj] += ly;
                 }
                 if M::VELOCITY {
                     // Lumping of uⁿ: (M̃ − M_L) uⁿ as transfers.

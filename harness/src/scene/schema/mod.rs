@@ -405,6 +405,8 @@ pub enum MomentumName {
     Velocity,
     #[serde(rename = "conservative-donor")]
     ConservativeDonor,
+    #[serde(rename = "conservative-compression")]
+    ConservativeCompression,
 }
 
 impl MomentumName {
@@ -413,6 +415,7 @@ impl MomentumName {
             MomentumName::Conservative => MomentumForm::Conservative,
             MomentumName::Velocity => MomentumForm::Velocity,
             MomentumName::ConservativeDonor => MomentumForm::ConservativeDonor,
+            MomentumName::ConservativeCompression => MomentumForm::ConservativeCompression,
         }
     }
 }
