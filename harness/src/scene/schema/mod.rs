@@ -406,6 +406,8 @@ pub enum MomentumName {
     Velocity,
     #[serde(rename = "conservative-donor")]
     ConservativeDonor,
+    #[serde(rename = "conservative-compression")]
+    ConservativeCompression,
 }
 
 impl MomentumName {
@@ -414,6 +416,7 @@ impl MomentumName {
             MomentumName::Conservative => MomentumForm::Conservative,
             MomentumName::Velocity => MomentumForm::Velocity,
             MomentumName::ConservativeDonor => MomentumForm::ConservativeDonor,
+            MomentumName::ConservativeCompression => MomentumForm::ConservativeCompression,
         }
     }
 }
