@@ -42,12 +42,11 @@ struct Stack {
     resting: bool,
 }
 
-/// A 2 m boulder resting on a 1 m one (mass ratio 8) on a flat dry bed, both released
+/// A boulder of radius `rl` (m) resting on one of radius `rs` on a flat dry bed, both released
 /// touching and at rest, vertically aligned (so the stack stays upright: the normals are exactly
 /// vertical), run for 6 s in fluid steps of 0.05 s.
-fn stack(impact_speed: f64) -> Stack {
+fn stack(rs: f64, rl: f64, impact_speed: f64) -> Stack {
     let resting = impact_speed > 0.0;
-    let (rs, rl) = (0.5, 1.0);
     let plane = FlatPlane::new(0.0, 50.0);
     let dry = UniformFlow::dry();
     let mut p = field_params();
@@ -90,11 +89,11 @@ fn stack(impact_speed: f64) -> Stack {
     out
 }
 
-/// Large on small at rest (the largest mass ratio the implicit treatment takes, 8; a
-/// larger one is resolved, `dem_impact.rs` has the 6 m on 1 m case). Exact statics of
+/// Large on small at rest, 2 m on 1 m (mass ratio 8) and 6 m on 1 m (216; the direct
+/// solve of the cluster's contacts does not depend on the mass ratio). Exact statics of
 /// the floored springs (multirate module doc): the pair's `K_N = ½ m_L (π² + ln²e)/t_c²`
 /// carries the large boulder's weight, so `δ_pair = 2 g t_c²/(π² + ln²e)` = 4.33 mm
-/// (0.43 % of the 1 m diameter, against 8 times that without the floor); the small one's bed contact has the spring of the
+/// (0.43 % of the 1 m diameter, against 8 or 216 times that without the floor); the small one's bed contact has the spring of the
 /// heavier member, `K_N = m_L (π² + ln²e)/t_c²`, and carries both weights,
 /// `δ_bed = (1 + m_s/m_L) g t_c²/(π² + ln²e)`. Norms: with the default treatment
 /// (implicit enduring contacts) both final overlaps within 1 % of these, the largest
@@ -102,14 +101,26 @@ fn stack(impact_speed: f64) -> Stack {
 /// settle does not overshoot like a ringing spring), the pair asleep at the end; the
 /// resolved treatment (`impact_speed = 0`, resting off so that its ringing damps out
 /// instead of freezing) settles to the same overlaps within 1 % and takes more than 5
-/// times the particle-steps.
+/// times the particle-steps, the implicit run resolving fewer than a tenth of its
+/// cluster-steps (the first steps after the release). The overlaps carry the weights: `K_N δ_pair = m_L g` and
+/// `K_N δ_bed = (m_L + m_s) g` within the same 1 %.
 #[test]
 fn large_boulder_resting_on_small_one() {
-    let ms_ml = (0.5f64 / 1.0).powi(3);
+    large_on_small(1.0);
+}
+
+#[test]
+fn six_m_boulder_resting_on_one_m_one() {
+    large_on_small(3.0);
+}
+
+fn large_on_small(rl: f64) {
+    let rs = 0.5;
+    let ms_ml = (rs / rl).powi(3);
     let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
     let bed_exact = (1.0 + ms_ml) * G * T_C * T_C / pi2_ln2();
-    let imp = stack(0.01);
-    let res = stack(0.0);
+    let imp = stack(rs, rl, 0.01);
+    let res = stack(rs, rl, 0.0);
     for (name, s) in [("implicit", &imp), ("resolved", &res)] {
         println!(
             "{name}: pair overlap {:.4e} m (exact {pair_exact:.4e}), bed {:.4e} m (exact {bed_exact:.4e}), \
@@ -125,11 +136,16 @@ fn large_boulder_resting_on_small_one() {
     }
     assert!(imp.resting, "implicit not at rest");
     assert!(
-        imp.worst < 1.5 * pair_exact / 1.0,
+        imp.worst < 1.5 * pair_exact / (2.0 * rs),
         "largest overlap {} d",
         imp.worst
     );
     assert!(imp.enduring > 0);
+    assert!(
+        10 * imp.resolved < res.resolved,
+        "implicit run resolved {} cluster-steps",
+        imp.resolved
+    );
     assert!(res.resolved > 0);
     assert!(res.particle_steps > 5 * imp.particle_steps);
 }
@@ -287,5 +303,95 @@ fn resting_deposit_wakes_when_flow_rises() {
     assert!(
         u > u_w && u - 0.2 * dt <= u_w,
         "woke at {u} m/s, u_w = {u_w}"
+    );
+}
+
+/// A mixed-size pile: a 6 m boulder (mass ratio 216) in the hollow of four 1 m ones
+/// touching in a square on a flat dry bed, all released at rest in contact, 6 s in fluid
+/// steps of 0.05 s. Returns the positions, the largest overlap over the run as a fraction
+/// of the smaller diameter in contact, and the enduring and resolved cluster-steps.
+fn mixed_pile(impact_speed: f64) -> (Vec<[f64; 3]>, f64, u64, u64) {
+    let (rs, rl) = (0.5, 3.0);
+    let plane = FlatPlane::new(0.0, 50.0);
+    let dry = UniformFlow::dry();
+    let mut p = field_params();
+    p.impact_speed = impact_speed;
+    if impact_speed == 0.0 {
+        p.rest_speed = 0.0;
+    }
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(5, 64));
+    let mut dem = buf.dem(p).unwrap();
+    for (x, y) in [(-rs, -rs), (rs, -rs), (-rs, rs), (rs, rs)] {
+        dem.insert(&plane, still_sphere([x, y, rs], rs, RHO))
+            .unwrap();
+    }
+    let zc = rs + ((rs + rl).powi(2) - 2.0 * rs * rs).sqrt();
+    dem.insert(&plane, still_sphere([0.0, 0.0, zc], rl, RHO))
+        .unwrap();
+    let (dt, mut t) = (0.05, 0.0);
+    let (mut worst, mut enduring, mut resolved) = (0.0f64, 0u64, 0u64);
+    for _ in 0..120 {
+        let rep = dem.advance(&plane, &dry, t, dt).unwrap();
+        t += dt;
+        worst = worst.max(rep.max_overlap_ratio);
+        enduring += rep.enduring_clusters as u64;
+        resolved += rep.clusters as u64;
+    }
+    let pos = (0..5).map(|i| dem.position(i).unwrap()).collect();
+    (pos, worst, enduring, resolved)
+}
+
+/// The mixed-size pile settled, implicit (direct solve, mass ratio 216) against resolved
+/// (`impact_speed = 0`, sub-steps of the floored contact duration). Norms: the bed
+/// overlaps carry the pile's weight, `Σ K_N (r_s − z_i) = (m_L + 4 m_s) g` within 1 %
+/// with the floored bed spring `K_N = m_L (π² + ln²e)/t_c²` (both runs); the largest
+/// overlap over the implicit run below 1.5 times the static pair overlap of a 6 m boulder
+/// carried alone, `2 g t_c²/(π² + ln²e)` over the 1 m diameter; every final centre of
+/// the two runs within 0.5 mm (0.05 % of the small diameter); the implicit run resolves
+/// fewer than a tenth of the resolved run's cluster-steps (the first steps after the
+/// release).
+#[test]
+fn mixed_pile_implicit_matches_resolved() {
+    let (rs, rl) = (0.5f64, 3.0f64);
+    let pi = std::f64::consts::PI;
+    let (ms, ml) = (
+        RHO * 4.0 / 3.0 * pi * rs.powi(3),
+        RHO * 4.0 / 3.0 * pi * rl.powi(3),
+    );
+    let k_bed = ml * pi2_ln2() / (T_C * T_C);
+    let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
+    let (a, worst, ea, ra) = mixed_pile(0.01);
+    let (b, worst_b, _, rb) = mixed_pile(0.0);
+    for (name, pos) in [("implicit", &a), ("resolved", &b)] {
+        let carried: f64 = pos[..4].iter().map(|q| k_bed * (rs - q[2])).sum();
+        let weight = (ml + 4.0 * ms) * G;
+        println!(
+            "{name}: bed forces {carried:.6e} N against the weight {weight:.6e} N ({:+.3e}); \
+             large boulder at z = {:.6} m",
+            carried / weight - 1.0,
+            pos[4][2]
+        );
+        assert!((carried / weight - 1.0).abs() < 0.01, "{name} balance");
+    }
+    let mut dmax = 0.0f64;
+    for (p, q) in a.iter().zip(b.iter()) {
+        for k in 0..3 {
+            dmax = dmax.max((p[k] - q[k]).abs());
+        }
+    }
+    println!(
+        "largest overlap {worst:.3e} d implicit, {worst_b:.3e} d resolved (static pair \
+         {:.3e} d); centres within {dmax:.3e} m; implicit enduring/resolved cluster-steps \
+         {ea}/{ra}, resolved run {rb} resolved",
+        pair_exact / (2.0 * rs)
+    );
+    assert!(
+        worst < 1.5 * pair_exact / (2.0 * rs),
+        "largest overlap {worst} d"
+    );
+    assert!(dmax < 5e-4, "centres differ by {dmax} m");
+    assert!(
+        ea > 0 && 10 * ra < rb,
+        "implicit: {ea} enduring, {ra} resolved"
     );
 }

@@ -42,30 +42,23 @@ use crate::error::{Error, Result};
 use crate::real::Real;
 use nalgebra::Vector3;
 
-/// Largest mass ratio `m_max/m_min` of a cluster treated implicitly. Gauss–Seidel on a
+/// Largest mass ratio `m_max/m_min` of a cluster whose contacts need more than one
+/// direct block ([`ROWS`]). Between blocks the solve is block Gauss–Seidel, which on a
 /// light particle pressed by a heavy one against the bed contracts the error by only
-/// `m_L/(m_L + m_s)` per sweep (8/9 at the limit, 0.023 over [`SWEEPS`] sweeps; 216/217
-/// for a 6 m boulder on a 1 m one, which would need thousands): a cluster with a larger
-/// ratio is resolved by sub-steps.
+/// `m_L/(m_L + m_s)` per pass (216/217 for a 6 m boulder on a 1 m one): such a cluster is
+/// resolved by sub-steps. Within one block the mass ratio does not matter.
 pub const MASS_RATIO_MAX: f64 = 8.0;
-
-/// Whether the cluster rooted at `root` may be stepped implicitly (its mass ratio).
-pub(super) fn admits<R: Real, const C: usize>(s: &Store<'_, R, C>, root: usize) -> bool {
-    let (mut lo, mut hi) = (R::MAX, R::ZERO);
-    let mut i = root as u32;
-    while i != NONE {
-        let m = s.mass[i as usize];
-        lo = lo.min(m);
-        hi = hi.max(m);
-        i = s.next[i as usize];
-    }
-    hi <= R::from_f64(MASS_RATIO_MAX) * lo
-}
 
 /// Capacity of the contact buffer of one implicit cluster step.
 pub const LINKS: usize = 128;
-/// Projected Gauss–Seidel sweeps over a cluster's contacts per step.
-pub const SWEEPS: usize = 32;
+/// Rows of one direct block of the contact solve: three per sticking contact, one per
+/// sliding one (16 sticking contacts).
+pub const ROWS: usize = 48;
+/// Entries of a block's packed lower triangle.
+const PACKED: usize = ROWS * (ROWS + 1) / 2;
+/// Passes of the contact solve per step: a direct solve of the blocks, then one projected
+/// Gauss–Seidel sweep.
+pub const PASSES: usize = 6;
 
 /// One enduring contact of the cluster step.
 #[derive(Copy, Clone)]
@@ -130,11 +123,12 @@ pub(super) fn step_cluster<
     dt_fluid: R,
     rep: &mut DemStepReport<R>,
 ) -> Result<Option<(R, R)>> {
-    let (mut m_max, mut nsteps) = (R::ZERO, 1u64);
+    let (mut m_max, mut m_min, mut nsteps) = (R::ZERO, R::MAX, 1u64);
     let mut i = root as u32;
     while i != NONE {
         let p = i as usize;
         m_max = m_max.max(s.mass[p]);
+        m_min = m_min.min(s.mass[p]);
         let r = s.radius[p];
         let speed = forces::norm(&v3(s.vel, p)).max((params.gravity * r).sqrt());
         let lim = R::from_f64(multirate::TRAVEL_FRACTION) * r / speed;
@@ -162,7 +156,8 @@ pub(super) fn step_cluster<
         let mut links: heapless::Vec<Link<R>, LINKS> = heapless::Vec::new();
         if !gather(
             params, derived, s, terrain, search, g, m_max, dt, &mut links,
-        )? {
+        )? || (3 * links.len() > ROWS && m_max > R::from_f64(MASS_RATIO_MAX) * m_min)
+        {
             return Ok(Some((t_k, dt * R::from_f64((nsteps - k) as f64))));
         }
         most = most.max(links.len() as u32);
@@ -350,7 +345,10 @@ fn relative<R: Real, const C: usize>(s: &Store<'_, R, C>, l: &Link<R>) -> Vector
     }
 }
 
-/// Projected Gauss–Seidel over the links (module doc): the forces into `s.force`.
+/// Solves the links (module doc): the forces into `s.force`. [`PASSES`] passes, each a
+/// direct solve of the loaded contacts in blocks of at most [`ROWS`] rows ([`direct`])
+/// followed by one projected Gauss–Seidel sweep ([`sweep`]), which activates closing
+/// gaps, releases contacts pulled apart and caps the friction.
 fn solve<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
@@ -363,34 +361,233 @@ fn solve<R: Real, const C: usize>(
             add3(s.force, l.j as usize, &(-l.force));
         }
     }
-    for _ in 0..SWEEPS {
-        for l in links.iter_mut() {
-            let v_o = relative(s, l) - l.force * l.w;
-            let n = l.normal;
-            let vn = n.dot(&v_o);
-            let kn = l.model.k_n * dt + l.model.c_n;
-            let f_n = ((l.model.k_n * l.overlap - kn * vn) / (R::ONE + kn * l.w)).max(R::ZERO);
-            let delta1 = l.overlap - dt * (vn + l.w * f_n);
-            let f_nc = l.model.k_n * delta1.max(R::ZERO);
-            let vt = v_o - n * vn;
-            let (k_t, c_t) = (params.kt_ratio * l.model.k_n, params.ct_ratio * l.model.c_n);
-            let kt = k_t * dt + c_t;
-            let mut f_t = (l.xi0 * (-k_t) - vt * kt) / (R::ONE + kt * l.w);
-            let cap = l.mu * f_nc;
-            let mag2 = f_t.dot(&f_t);
-            l.slip = mag2 > cap * cap;
-            if l.slip {
-                f_t *= cap / mag2.sqrt();
-            }
-            let f = n * f_n + f_t;
-            let df = f - l.force;
-            add3(s.force, l.i as usize, &df);
-            if l.j != NONE {
-                add3(s.force, l.j as usize, &(-df));
-            }
-            l.f_n = f_n;
-            l.force = f;
+    for _ in 0..PASSES {
+        let mut start = 0;
+        while start < links.len() {
+            start = direct(params, s, links, start, dt);
         }
+        sweep(params, s, links, dt);
+    }
+}
+
+/// The implicit gains of a link over a step `dt` (s): `k_n Δt + C_N` and
+/// `K_T Δt + C_T` (N·s/m), and `K_T` (N/m).
+#[inline]
+fn gains<R: Real>(params: &DemParams<R>, l: &Link<R>, dt: R) -> (R, R, R) {
+    let (k_t, c_t) = (params.kt_ratio * l.model.k_n, params.ct_ratio * l.model.c_n);
+    (l.model.k_n * dt + l.model.c_n, k_t * dt + c_t, k_t)
+}
+
+/// The velocity change of link `a`'s relative velocity per unit force of link `b`
+/// (s/kg): the mobilities of the particles the two links share, signed by the side.
+#[inline]
+fn coupling<R: Real>(a: &Link<R>, b: &Link<R>) -> R {
+    let mut c = R::ZERO;
+    if a.i == b.i {
+        c += a.bi;
+    }
+    if a.i == b.j {
+        c -= a.bi;
+    }
+    if a.j != NONE && a.j == b.i {
+        c -= a.bj;
+    }
+    if a.j != NONE && a.j == b.j {
+        c += a.bj;
+    }
+    c
+}
+
+/// Row direction `k` of link `l`: a world axis (`k` < 3) of a sticking contact, or its
+/// normal (`k` = 3) of a sliding one.
+#[inline]
+fn axis<R: Real>(l: &Link<R>, k: u8) -> Vector3<R> {
+    match k {
+        0 => Vector3::new(R::ONE, R::ZERO, R::ZERO),
+        1 => Vector3::new(R::ZERO, R::ONE, R::ZERO),
+        2 => Vector3::new(R::ZERO, R::ZERO, R::ONE),
+        _ => l.normal,
+    }
+}
+
+/// `D_l u`: the link's compliance `(1/k_t) u + (1/k_n − 1/k_t)(n·u) n` of a sticking
+/// contact, `(n·u)/k_n n` of a sliding one (gains of [`gains`]), m/(N·s)·N.
+#[inline]
+fn compliance<R: Real>(n: &Vector3<R>, kn: R, kt: Option<R>, u: &Vector3<R>) -> Vector3<R> {
+    match kt {
+        Some(kt) => *u / kt + *n * (n.dot(u) * (R::ONE / kn - R::ONE / kt)),
+        None => *n * (n.dot(u) / kn),
+    }
+}
+
+/// One direct block from link `start` (docs/numerics.md §5.5): the loaded links
+/// (`f_n > 0`) from `start` on, three rows (x, y, z) for each sticking one and its
+/// normal for each sliding one, while they fit [`ROWS`]; the linear contact law
+/// `D_a F_a + v_a(F) = E_a` of those rows, with the other links held, solved by a dense
+/// Cholesky factorisation for the force increments; a link whose normal force comes out
+/// negative is released (force 0). Returns the first link not in the block. A block
+/// whose matrix is not positive to round-off is left to the sweeps.
+fn direct<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    links: &mut [Link<R>],
+    start: usize,
+    dt: R,
+) -> usize {
+    let mut rows: heapless::Vec<(u16, u8), ROWS> = heapless::Vec::new();
+    let mut end = start;
+    while end < links.len() {
+        let l = &links[end];
+        if l.f_n > R::ZERO {
+            let sticking = !l.slip && gains(params, l, dt).1 > R::ZERO;
+            let need = if sticking { 3 } else { 1 };
+            if rows.len() + need > ROWS {
+                break;
+            }
+            let kinds: &[u8] = if sticking { &[0, 1, 2] } else { &[3] };
+            for &k in kinds {
+                let _ = rows.push((end as u16, k));
+            }
+        }
+        end += 1;
+    }
+    if end == start {
+        // A single link always fits: unreachable, but never loop.
+        return start + 1;
+    }
+    let m = rows.len();
+    if m == 0 {
+        return end;
+    }
+    let mut a = [R::ZERO; PACKED];
+    let mut x = [R::ZERO; ROWS];
+    for (r, &(la, ka)) in rows.iter().enumerate() {
+        let l = &links[la as usize];
+        let (kn, kt, k_t) = gains(params, l, dt);
+        let kt_opt = (ka < 3).then_some(kt);
+        let ua = axis(l, ka);
+        // Residual of the contact law with the current forces.
+        let e = l.normal * (l.model.k_n * l.overlap / kn)
+            - if ka < 3 {
+                l.xi0 * (k_t / kt)
+            } else {
+                Vector3::zeros()
+            };
+        let res = e - compliance(&l.normal, kn, kt_opt, &l.force) - relative(s, l);
+        x[r] = ua.dot(&res);
+        for (q, &(lb, kb)) in rows.iter().enumerate().take(r + 1) {
+            let other = &links[lb as usize];
+            let ub = axis(other, kb);
+            let mut v = coupling(l, other) * ua.dot(&ub);
+            if la == lb {
+                v += ua.dot(&compliance(&l.normal, kn, kt_opt, &ub));
+            }
+            a[r * (r + 1) / 2 + q] = v;
+        }
+    }
+    if !cholesky(&mut a, m) {
+        return end;
+    }
+    cholesky_solve(&a, m, &mut x);
+    let mut r = 0;
+    while r < m {
+        let la = rows[r].0 as usize;
+        let mut df = Vector3::zeros();
+        while r < m && rows[r].0 as usize == la {
+            df += axis(&links[la], rows[r].1) * x[r];
+            r += 1;
+        }
+        let l = &mut links[la];
+        let mut f = l.force + df;
+        if l.normal.dot(&f) <= R::ZERO {
+            f = Vector3::zeros();
+        }
+        let df = f - l.force;
+        add3(s.force, l.i as usize, &df);
+        if l.j != NONE {
+            add3(s.force, l.j as usize, &(-df));
+        }
+        l.f_n = l.normal.dot(&f);
+        l.force = f;
+    }
+    end
+}
+
+/// In-place Cholesky factorisation `A = L Lᵀ` of the leading `m` rows of the packed lower
+/// triangle `a` (row `r`, column `q ≤ r` at `r(r + 1)/2 + q`); `false` at a pivot that is
+/// not positive.
+fn cholesky<R: Real>(a: &mut [R; PACKED], m: usize) -> bool {
+    for r in 0..m {
+        let rr = r * (r + 1) / 2;
+        for q in 0..=r {
+            let qq = q * (q + 1) / 2;
+            let mut v = a[rr + q];
+            for k in 0..q {
+                v -= a[rr + k] * a[qq + k];
+            }
+            if q == r {
+                if v <= R::ZERO {
+                    return false;
+                }
+                a[rr + r] = v.sqrt();
+            } else {
+                a[rr + q] = v / a[qq + q];
+            }
+        }
+    }
+    true
+}
+
+/// Solves `L Lᵀ x = b` in place (`x` holds `b`) with the factor of [`cholesky`].
+fn cholesky_solve<R: Real>(a: &[R; PACKED], m: usize, x: &mut [R; ROWS]) {
+    for r in 0..m {
+        let rr = r * (r + 1) / 2;
+        let mut v = x[r];
+        for k in 0..r {
+            v -= a[rr + k] * x[k];
+        }
+        x[r] = v / a[rr + r];
+    }
+    for r in (0..m).rev() {
+        let mut v = x[r];
+        for k in r + 1..m {
+            v -= a[k * (k + 1) / 2 + r] * x[k];
+        }
+        x[r] = v / a[r * (r + 1) / 2 + r];
+    }
+}
+
+/// One projected Gauss–Seidel sweep over the links in their order (module doc).
+fn sweep<R: Real, const C: usize>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    links: &mut [Link<R>],
+    dt: R,
+) {
+    for l in links.iter_mut() {
+        let v_o = relative(s, l) - l.force * l.w;
+        let n = l.normal;
+        let vn = n.dot(&v_o);
+        let (kn, kt, k_t) = gains(params, l, dt);
+        let f_n = ((l.model.k_n * l.overlap - kn * vn) / (R::ONE + kn * l.w)).max(R::ZERO);
+        let delta1 = l.overlap - dt * (vn + l.w * f_n);
+        let f_nc = l.model.k_n * delta1.max(R::ZERO);
+        let vt = v_o - n * vn;
+        let mut f_t = (l.xi0 * (-k_t) - vt * kt) / (R::ONE + kt * l.w);
+        let cap = l.mu * f_nc;
+        let mag2 = f_t.dot(&f_t);
+        l.slip = mag2 > cap * cap;
+        if l.slip {
+            f_t *= cap / mag2.sqrt();
+        }
+        let f = n * f_n + f_t;
+        let df = f - l.force;
+        add3(s.force, l.i as usize, &df);
+        if l.j != NONE {
+            add3(s.force, l.j as usize, &(-df));
+        }
+        l.f_n = f_n;
+        l.force = f;
     }
 }
 

@@ -181,7 +181,7 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
                 continue;
             }
             let mut resolve_from = None;
-            if s.mark[i] & MARK_SUB != 0 && s.mark[i] & MARK_RESOLVE == 0 && deposit::admits(s, i) {
+            if s.mark[i] & MARK_SUB != 0 && s.mark[i] & MARK_RESOLVE == 0 {
                 rep.enduring_clusters += 1;
                 let mut k = i as u32;
                 while k != NONE {
