@@ -3,9 +3,8 @@
 //! implicitly (docs/numerics.md §5.5), so that its cost does not depend on the stiffness.
 //!
 //! A cluster of the multirate stepping ([`super::multirate`]) whose members have no
-//! impact on the bed or a wall, no pair meeting faster than
-//! [`super::DemParams::impact_speed`], and masses within a ratio of [`MASS_RATIO_MAX`]
-//! takes the steps of a free particle (each member
+//! impact on the bed or a wall and no pair meeting faster than
+//! [`super::DemParams::impact_speed`] takes the steps of a free particle (each member
 //! travels at most half its radius per step, `|v|` or `√(g r)`, whichever is larger), not
 //! the cluster's contact duration. In each step all its contacts — bed, walls and the
 //! pairs of members `j > i`, gathered with the sphere grown by the step's margin so that a
@@ -13,22 +12,39 @@
 //! with `v_i¹ = v_i,free + B_i Σ F_c` (`B_i = Δt φ(a_i)/m_i` of the exact drag), each
 //! contact's normal force is `F_n = max(0, K_N δ¹ − C_N v_n¹)`, `δ¹ = δ⁰ − Δt v_n¹` with
 //! `v_n` the normal relative velocity, and its tangential force the backward-Euler spring
-//! `−K_T (ξ⁰ + Δt v_t¹) − C_T v_t¹` capped by `μ K_N max(δ¹, 0)`. A contact changes the
-//! relative velocity of its pair by `(B_i + B_j) F`, so each contact is solved exactly
-//! with the others held (projected Gauss–Seidel, Moreau–Jean), [`SWEEPS`] sweeps over the
-//! contacts in a fixed order: members in index order, each member's bed and wall
-//! contacts in gathering order, then its pairs by increasing `j`, each contact starting
-//! from its elastic force at the step's start (`K_N δ⁰`, `−K_T ξ⁰` capped), which is the
-//! solution of a deposit at rest whatever its mass ratios (a heavy boulder on a light one
-//! slows Gauss–Seidel to a factor `m_L/(m_L + m_s)` per sweep). The force a pair
-//! contact adds to `i` it takes from `j`, so the cluster's momentum changes only by the
-//! external forces. Springs are those of the resolved path (the stiffness floor of
-//! [`super::multirate`]), and the contact histories are kept in the same lists, so a
-//! cluster passes between the two treatments without losing its springs.
+//! `−K_T (ξ⁰ + Δt v_t¹) − C_T v_t¹` capped by `μ K_N max(δ¹, 0)`.
 //!
-//! The contacts of one step are held in a fixed buffer of [`LINKS`] entries (no
-//! allocation); a cluster with more contacts is sub-stepped with the resolved
-//! spring-dashpot for the rest of the macro step instead.
+//! The solve. A loaded contact that sticks obeys the linear law
+//! `D_a F_a + v_a(F) = E_a`, with `D_a = (1/k_t) I + (1/k_n − 1/k_t) n nᵀ`,
+//! `k_n = K_N Δt + C_N`, `k_t = K_T Δt + C_T`, `E_a = (K_N δ⁰/k_n) n − (K_T/k_t) ξ⁰` and
+//! `v_a` the pair's relative velocity at the step's end; a sliding one the normal row of
+//! it. The particles do not rotate and their mobility `B_i` is a scalar, so contact `b`
+//! changes `v_a` by `c_ab F_b`, `c_ab` the signed sum of the mobilities the two contacts
+//! share ([`coupling`]): the matrix `D + c ⊗ I` is symmetric positive definite. Each of
+//! [`PASSES`] passes solves it directly, in blocks of the loaded contacts in link order
+//! of at most [`ROWS`] rows (three world axes per sticking contact, the normal per
+//! sliding one), with the other contacts held (dense Cholesky of a packed triangle on
+//! the stack; a contact whose normal force comes out negative is released), then takes
+//! one projected Gauss–Seidel sweep over all the contacts (each solved exactly with the
+//! others held, Moreau–Jean): the sweep activates a closing gap, releases a contact
+//! pulled apart and caps the friction (marking the contact sliding for the next pass).
+//! Within a block the solution does not depend on the mass ratios (a 6 m boulder on a
+//! 1 m one converges in the first pass, where Gauss–Seidel alone contracts the error by
+//! only `m_L/(m_L + m_s)` = 216/217 per sweep); a cluster whose contacts need more than
+//! one block and whose masses differ by more than [`MASS_RATIO_MAX`] is resolved
+//! instead. The link order is fixed: members in index order, each member's bed and
+//! wall contacts in gathering order, then its pairs by increasing `j`. Each contact
+//! starts from its elastic force at the step's start (`K_N δ⁰`, `−K_T ξ⁰` capped). The
+//! force a pair contact adds to `i` it takes from `j`, so the cluster's momentum
+//! changes only by the external forces. Springs are those of the resolved path (the
+//! stiffness floor of [`super::multirate`]), and the contact histories are kept in the
+//! same lists, so a cluster passes between the two treatments without losing its
+//! springs.
+//!
+//! The contacts of one step are held in a fixed buffer of [`LINKS`] entries and a block
+//! in one of [`ROWS`] rows (no allocation); a cluster with more contacts (or a
+//! mass-ratio limit it does not meet) is sub-stepped with the resolved spring-dashpot
+//! for the rest of the macro step instead, counted as an overflow.
 
 use super::forces::{self, NormalModel};
 use super::multirate::{self, NONE};
@@ -59,6 +75,9 @@ const PACKED: usize = ROWS * (ROWS + 1) / 2;
 /// Passes of the contact solve per step: a direct solve of the blocks, then one projected
 /// Gauss–Seidel sweep.
 pub const PASSES: usize = 6;
+/// Relative force change (of the largest contact force) below which a pass ends the
+/// solve.
+pub const SETTLED: f64 = 1e-6;
 
 /// One enduring contact of the cluster step.
 #[derive(Copy, Clone)]
@@ -345,10 +364,11 @@ fn relative<R: Real, const C: usize>(s: &Store<'_, R, C>, l: &Link<R>) -> Vector
     }
 }
 
-/// Solves the links (module doc): the forces into `s.force`. [`PASSES`] passes, each a
-/// direct solve of the loaded contacts in blocks of at most [`ROWS`] rows ([`direct`])
-/// followed by one projected Gauss–Seidel sweep ([`sweep`]), which activates closing
-/// gaps, releases contacts pulled apart and caps the friction.
+/// Solves the links (module doc): the forces into `s.force`. At most [`PASSES`] passes,
+/// each a direct solve of the loaded contacts in blocks of at most [`ROWS`] rows
+/// ([`direct`]) followed by one projected Gauss–Seidel sweep ([`sweep`]), which activates
+/// closing gaps, releases contacts pulled apart and caps the friction; the passes stop
+/// once a pass changed no contact force by more than [`SETTLED`] times the largest.
 fn solve<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
@@ -363,10 +383,17 @@ fn solve<R: Real, const C: usize>(
     }
     for _ in 0..PASSES {
         let mut start = 0;
+        let mut change = R::ZERO;
         while start < links.len() {
-            start = direct(params, s, links, start, dt);
+            start = direct(params, s, links, start, dt, &mut change);
         }
-        sweep(params, s, links, dt);
+        change = change.max(sweep(params, s, links, dt));
+        let largest = links
+            .iter()
+            .fold(R::ZERO, |a, l| a.max(forces::norm(&l.force)));
+        if change <= R::from_f64(SETTLED) * largest {
+            break;
+        }
     }
 }
 
@@ -433,6 +460,7 @@ fn direct<R: Real, const C: usize>(
     links: &mut [Link<R>],
     start: usize,
     dt: R,
+    change: &mut R,
 ) -> usize {
     let mut rows: heapless::Vec<(u16, u8), ROWS> = heapless::Vec::new();
     let mut end = start;
@@ -503,6 +531,7 @@ fn direct<R: Real, const C: usize>(
             f = Vector3::zeros();
         }
         let df = f - l.force;
+        *change = change.max(forces::norm(&df));
         add3(s.force, l.i as usize, &df);
         if l.j != NONE {
             add3(s.force, l.j as usize, &(-df));
@@ -557,13 +586,15 @@ fn cholesky_solve<R: Real>(a: &[R; PACKED], m: usize, x: &mut [R; ROWS]) {
     }
 }
 
-/// One projected Gauss–Seidel sweep over the links in their order (module doc).
+/// One projected Gauss–Seidel sweep over the links in their order (module doc); returns
+/// the largest change of a contact force, N.
 fn sweep<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
     dt: R,
-) {
+) -> R {
+    let mut change = R::ZERO;
     for l in links.iter_mut() {
         let v_o = relative(s, l) - l.force * l.w;
         let n = l.normal;
@@ -582,6 +613,7 @@ fn sweep<R: Real, const C: usize>(
         }
         let f = n * f_n + f_t;
         let df = f - l.force;
+        change = change.max(forces::norm(&df));
         add3(s.force, l.i as usize, &df);
         if l.j != NONE {
             add3(s.force, l.j as usize, &(-df));
@@ -589,6 +621,7 @@ fn sweep<R: Real, const C: usize>(
         l.f_n = f_n;
         l.force = f;
     }
+    change
 }
 
 /// After the solve: the members' contact histories (the loaded contacts, springs at the
