@@ -66,7 +66,7 @@ use nalgebra::Vector3;
 pub const MASS_RATIO_MAX: f64 = 8.0;
 
 /// Capacity of the contact buffer of one implicit cluster step.
-pub const LINKS: usize = 128;
+pub const LINKS: usize = 64;
 /// Rows of one direct block of the contact solve: three per sticking contact, one per
 /// sliding one (16 sticking contacts).
 pub const ROWS: usize = 48;
@@ -381,17 +381,21 @@ fn solve<R: Real, const C: usize>(
             add3(s.force, l.j as usize, &(-l.force));
         }
     }
+    let largest = |links: &[Link<R>]| {
+        links
+            .iter()
+            .fold(R::ZERO, |a, l| a.max(forces::norm(&l.force)))
+    };
+    let mut tol = R::from_f64(SETTLED) * largest(links);
     for _ in 0..PASSES {
         let mut start = 0;
         let mut change = R::ZERO;
         while start < links.len() {
-            start = direct(params, s, links, start, dt, &mut change);
+            start = direct(params, s, links, (start, tol), dt, &mut change);
         }
         change = change.max(sweep(params, s, links, dt));
-        let largest = links
-            .iter()
-            .fold(R::ZERO, |a, l| a.max(forces::norm(&l.force)));
-        if change <= R::from_f64(SETTLED) * largest {
+        tol = R::from_f64(SETTLED) * largest(links);
+        if change <= tol {
             break;
         }
     }
@@ -453,12 +457,14 @@ fn compliance<R: Real>(n: &Vector3<R>, kn: R, kt: Option<R>, u: &Vector3<R>) -> 
 /// `D_a F_a + v_a(F) = E_a` of those rows, with the other links held, solved by a dense
 /// Cholesky factorisation for the force increments; a link whose normal force comes out
 /// negative is released (force 0). Returns the first link not in the block. A block
-/// whose matrix is not positive to round-off is left to the sweeps.
+/// whose matrix is not positive to round-off is left to the sweeps, and so is one already
+/// solved: its increments bounded by `tol` (N), the largest gain times the residual's
+/// norm.
 fn direct<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
-    start: usize,
+    (start, tol): (usize, R),
     dt: R,
     change: &mut R,
 ) -> usize {
@@ -489,12 +495,13 @@ fn direct<R: Real, const C: usize>(
     }
     let mut a = [R::ZERO; PACKED];
     let mut x = [R::ZERO; ROWS];
+    let (mut res2, mut k_max) = (R::ZERO, R::ZERO);
     for (r, &(la, ka)) in rows.iter().enumerate() {
         let l = &links[la as usize];
         let (kn, kt, k_t) = gains(params, l, dt);
         let kt_opt = (ka < 3).then_some(kt);
         let ua = axis(l, ka);
-        // Residual of the contact law with the current forces.
+        // Residual of the contact law with the current forces, and the diagonal.
         let e = l.normal * (l.model.k_n * l.overlap / kn)
             - if ka < 3 {
                 l.xi0 * (k_t / kt)
@@ -503,12 +510,26 @@ fn direct<R: Real, const C: usize>(
             };
         let res = e - compliance(&l.normal, kn, kt_opt, &l.force) - relative(s, l);
         x[r] = ua.dot(&res);
-        for (q, &(lb, kb)) in rows.iter().enumerate().take(r + 1) {
+        a[r * (r + 1) / 2 + r] =
+            l.w * ua.dot(&ua) + ua.dot(&compliance(&l.normal, kn, kt_opt, &ua));
+        res2 += x[r] * x[r];
+        k_max = k_max.max(if ka < 3 { kn.max(kt) } else { kn });
+    }
+    // The matrix is at least D (c is positive semi-definite), whose largest inverse
+    // eigenvalue is k_max: the increments are at most k_max |residual|.
+    if res2 * k_max * k_max <= tol * tol {
+        return end;
+    }
+    for (r, &(la, ka)) in rows.iter().enumerate() {
+        let l = &links[la as usize];
+        let ua = axis(l, ka);
+        for (q, &(lb, kb)) in rows.iter().enumerate().take(r) {
             let other = &links[lb as usize];
             let ub = axis(other, kb);
             let mut v = coupling(l, other) * ua.dot(&ub);
             if la == lb {
-                v += ua.dot(&compliance(&l.normal, kn, kt_opt, &ub));
+                let (kn, kt, _) = gains(params, l, dt);
+                v += ua.dot(&compliance(&l.normal, kn, (ka < 3).then_some(kt), &ub));
             }
             a[r * (r + 1) / 2 + q] = v;
         }
