@@ -176,8 +176,8 @@ pub const MAX_STEP_HALVINGS: usize = 4;
 /// Which momentum equation is solved.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum MomentumForm {
-    /// q = Hu, advected on the limited mass transfers with the central face velocity
-    /// (converges to the shallow water weak solution).
+    /// q = Hu, advected on the limited mass transfers (default; converges to the shallow
+    /// water weak solution).
     Conservative,
     /// The paper's velocity form (eqs 2-3) with Galerkin group advection and lumping of u.
     /// Known to get shocks wrong (Stoker plateau 0.447 instead of 0.396).
@@ -199,9 +199,7 @@ pub enum MomentumForm {
     /// uⁿ_j)` of momentum from i to j (docs/numerics.md §1.6). The lumping diffuses η
     /// but, with the central face velocity, not u; this adds the missing part of
     /// `(M̃ − M_L) q` where a bore compresses the flow and nowhere else, so rarefactions
-    /// and dry-bed fronts keep the central form's accuracy. The default: it measured best
-    /// on both the dry dam break and the building case (docs/performance.md, "The
-    /// defaults, by measurement").
+    /// and dry-bed fronts keep the central form's accuracy.
     ConservativeCompression,
 }
 
@@ -372,7 +370,7 @@ impl<R: Real> Default for FluidParams<R> {
             courant: R::from_f64(0.5),
             h_min: R::from_f64(1e-3),
             lapidus: R::ZERO,
-            momentum: MomentumForm::ConservativeCompression,
+            momentum: MomentumForm::Conservative,
             scheme: FluidScheme::LowOrder,
             stages: ALPHAS.len(),
             rheology: None,

@@ -135,7 +135,7 @@ pub struct FluidSpec {
     pub lapidus: f64,
     /// Courant number of the fluid time step.
     pub courant: f64,
-    /// Momentum form (default [`MomentumForm::ConservativeCompression`]).
+    /// Momentum form (default [`MomentumForm::Conservative`]).
     pub momentum: MomentumForm,
     /// Spatial scheme (default [`FluidScheme::LowOrder`]).
     pub scheme: FluidScheme,

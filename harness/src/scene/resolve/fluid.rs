@@ -398,7 +398,7 @@ fn numerics(
             false,
             limit,
         )?,
-        momentum: c.momentum.map_or(MomentumForm::ConservativeCompression, |m| m.form()),
+        momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
         scheme: c.scheme.map_or(FluidScheme::LowOrder, |s| s.scheme()),
         stages,
     })
