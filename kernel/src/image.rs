@@ -1296,7 +1296,7 @@ mod tests {
             assert!(!seen[c]);
             seen[c] = true;
         }
-        assert_eq!(code::momentum_form(3), None);
+        assert_eq!(code::momentum_form(4), None);
         assert_eq!(code::rheology_kind(6), None);
         assert_eq!(code::rheology_code(RheologyKind::Voellmy), None);
         assert_eq!(code::rheology_code(RheologyKind::HerschelBulkley), None);
