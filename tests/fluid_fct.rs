@@ -155,15 +155,34 @@ fn ritter_fct() {
 /// |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at wet nodes, dry nodes stay dry (≤ 1e-12 m).
 #[test]
 fn lake_at_rest_island_fct() {
+    let base = FluidParams::<f64> {
+        h_min: 1e-3,
+        scheme: FluidScheme::Fct,
+        ..FluidParams::default()
+    };
+    lake_at_rest_island(base, Stepping::StableDt, "fct");
+}
+
+/// How the lake-at-rest runs take their 300 steps.
+#[derive(Clone, Copy)]
+enum Stepping {
+    /// `step` at `stable_dt`.
+    StableDt,
+    /// `advance` towards a target a second away (one step each, its Courant check).
+    Advance,
+}
+
+/// The lake at rest over the bump and the emerged island (η0 = 0.5 m, 30 × 30 cells) with
+/// `base` and each q form: after 300 steps |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at the wet
+/// nodes and H ≤ 1e-12 m at the dry ones.
+fn lake_at_rest_island(base: FluidParams<f64>, stepping: Stepping, label: &str) {
     for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
         let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
         let eta0 = 0.5;
-        let params = FluidParams::<f64> {
-            h_min: 1e-3,
+        let params = FluidParams {
             momentum: form,
-            scheme: FluidScheme::Fct,
-            ..FluidParams::default()
+            ..base
         };
         with_fluid(&g, &zb, params, |fl| {
             let (h, _, _) = fl.state_mut();
@@ -176,8 +195,13 @@ fn lake_at_rest_island_fct() {
             let f = Forcing::default();
             let (mut t, mut umax) = (0.0, 0.0f64);
             for _ in 0..300 {
-                let dt = fl.stable_dt();
-                let l = fl.step(t, dt, &f).unwrap();
+                let l = match stepping {
+                    Stepping::StableDt => {
+                        let dt = fl.stable_dt();
+                        fl.step(t, dt, &f).unwrap()
+                    }
+                    Stepping::Advance => fl.advance(t, t + 1.0, &f).unwrap(),
+                };
                 t += l.dt_s;
                 umax = umax.max(l.max_speed_ms);
             }
@@ -190,7 +214,7 @@ fn lake_at_rest_island_fct() {
                     ddry = ddry.max(hn.abs());
                 }
             }
-            println!("lake fct {form:?}: dry nodes {dry}, max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
+            println!("lake {label} {form:?}: dry nodes {dry}, max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
             assert!(umax <= 1e-12, "max |u| = {umax:e}");
             assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
             assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
@@ -203,6 +227,16 @@ fn lake_at_rest_island_fct() {
 /// flux-corrected scheme: u ≡ 0 and H unchanged, nx = 100.
 #[test]
 fn arrested_profile_fct() {
+    let base = FluidParams::<f64> {
+        scheme: FluidScheme::Fct,
+        ..FluidParams::default()
+    };
+    arrested_profile(base, "fct");
+}
+
+/// The arrested Bingham deposit (nx = 100, h_min 0.1 mm) run for 2 s with `base`'s
+/// numerics: max |u| and max |ΔH| exactly 0.
+fn arrested_profile(base: FluidParams<f64>, label: &str) {
     let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
     let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
     let g = rect(
@@ -213,11 +247,10 @@ fn arrested_profile_fct() {
         [0; 4],
     );
     let zb = vec![0.0; g.nodes()];
-    let params = FluidParams::<f64> {
+    let params = FluidParams {
         h_min: 1e-4,
-        scheme: FluidScheme::Fct,
         rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
-        ..FluidParams::default()
+        ..base
     };
     with_fluid(&g, &zb, params, |fl| {
         let (hh, _, _) = fl.state_mut();
@@ -235,7 +268,7 @@ fn arrested_profile_fct() {
             .zip(fl.depth())
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        println!("arrested profile, fct: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+        println!("arrested profile, {label}: max|u| {umax:.3e}, max|dH| {dh:.3e}");
         assert_eq!(umax, 0.0);
         assert_eq!(dh, 0.0);
     });
@@ -385,81 +418,12 @@ fn ritter_three_stages_fct() {
 /// q forms, 300 steps: |u|, |η − η0| (wet) and H (dry) ≤ 1e-12.
 #[test]
 fn lake_at_rest_island_three_stages_fct() {
-    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
-        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
-        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
-        let eta0 = 0.5;
-        let params = FluidParams {
-            momentum: form,
-            ..three_stages()
-        };
-        with_fluid(&g, &zb, params, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = (eta0 - zb[i]).max(0.0);
-            }
-            let h0: Vec<f64> = fl.depth().to_vec();
-            let f = Forcing::default();
-            let (mut t, mut umax) = (0.0, 0.0f64);
-            for _ in 0..300 {
-                let l = fl.advance(t, t + 1.0, &f).unwrap();
-                t += l.dt_s;
-                umax = umax.max(l.max_speed_ms);
-            }
-            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
-            for i in 0..h0.len() {
-                let hn = fl.depth()[i];
-                if h0[i] > 0.0 {
-                    deta = deta.max((zb[i] + hn - eta0).abs());
-                } else {
-                    ddry = ddry.max(hn.abs());
-                }
-            }
-            println!("lake fct three stages {form:?}: max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
-            assert!(umax <= 1e-12, "max |u| = {umax:e}");
-            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
-            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
-        });
-    }
+    lake_at_rest_island(three_stages(), Stepping::Advance, "fct three stages");
 }
 
 /// The arrested Bingham deposit of `arrested_profile_fct` with three stages at Cr 1.0:
 /// u ≡ 0 and H unchanged over 2 s, exactly.
 #[test]
 fn arrested_profile_three_stages_fct() {
-    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
-    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
-    let g = rect(
-        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Alternating,
-        [0; 4],
-    );
-    let zb = vec![0.0; g.nodes()];
-    let params = FluidParams {
-        h_min: 1e-4,
-        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
-        ..three_stages()
-    };
-    with_fluid(&g, &zb, params, |fl| {
-        let (hh, _, _) = fl.state_mut();
-        for i in 0..hh.len() {
-            hh[i] = bingham_flat(g.x[i], xf, k);
-        }
-        let h0 = fl.depth().to_vec();
-        let mut umax = 0.0f64;
-        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
-            umax = umax.max(l.max_speed_ms);
-        })
-        .unwrap();
-        let dh = h0
-            .iter()
-            .zip(fl.depth())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        println!("arrested profile, fct three stages: max|u| {umax:.3e}, max|dH| {dh:.3e}");
-        assert_eq!(umax, 0.0);
-        assert_eq!(dh, 0.0);
-    });
+    arrested_profile(three_stages(), "fct three stages");
 }
