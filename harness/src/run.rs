@@ -222,6 +222,7 @@ pub fn fluid_params<R: Real>(scene: &Scene, tags: &TagMap) -> FluidParams<R> {
         momentum: fp.momentum,
         scheme: fp.scheme,
         stages: fp.stages,
+        fct_momentum: fp.fct_momentum,
         rheology: Some(rheology),
         boundary,
         ..FluidParams::default()

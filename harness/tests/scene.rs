@@ -188,6 +188,11 @@ fn schema_errors_name_the_key() {
         "(0, 1.73]",
     );
     key_err(
+        &base.replace("courant = 0.5", "courant = 0.5\nfct_momentum = true"),
+        "fluid.fct_momentum",
+        "scheme = \"fct\"",
+    );
+    key_err(
         &base.replace("cv = 0.235", "cv = 1.2"),
         "fluid.cv",
         "(0, 1)",

@@ -140,6 +140,7 @@
 mod arrest;
 mod boundary;
 mod fct;
+mod fct_momentum;
 mod flux_correction;
 mod momentum;
 mod step;
@@ -352,6 +353,12 @@ pub struct FluidParams<R> {
     /// recommended corrected setting: 0.56-0.76 × the CPU time of four stages at equal
     /// error on the dam break, docs/performance.md).
     pub stages: usize,
+    /// With [`FluidScheme::Fct`]: also correct the momentum, adding back the
+    /// consistent-mass difference of q through a limiter that keeps each velocity
+    /// component within the local bounds of uⁿ (`fluid/fct_momentum.rs`, docs/numerics.md
+    /// §1.11). Off (default): the momentum is the low-order form's plus what the corrected
+    /// volumes carry.
+    pub fct_momentum: bool,
     /// Bed friction law; `None` = frictionless.
     pub rheology: Option<Rheology<R>>,
     /// Boundary condition of each tag.
@@ -373,6 +380,7 @@ impl<R: Real> Default for FluidParams<R> {
             momentum: MomentumForm::Conservative,
             scheme: FluidScheme::LowOrder,
             stages: ALPHAS.len(),
+            fct_momentum: false,
             rheology: None,
             boundary: [BoundaryKind::Wall { friction: R::ZERO }; MAX_TAGS],
             dt_min: R::from_f64(1e-9),
@@ -677,6 +685,12 @@ pub struct Fluid<'a, R: Real> {
     fct_min: &'a mut [R],
     fct_pp: &'a mut [R],
     fct_pm: &'a mut [R],
+    /// Momentum correction (`fluid/fct_momentum.rs`), per node and stage: the local
+    /// bounds of uⁿ and vⁿ, m/s, then the limited corrections of q, m⁴/s.
+    fct_umax: &'a mut [R],
+    fct_umin: &'a mut [R],
+    fct_vmax: &'a mut [R],
+    fct_vmin: &'a mut [R],
     /// Per node: touched by the step (see the module doc's activity).
     mark: &'a mut [u32],
     /// The active elements of the step, the first `n_active` entries.
@@ -712,8 +726,9 @@ impl<R: Real> crate::snapshot::Snapshot for Fluid<'_, R> {
 /// Number of real arrays per node in the fluid storage of every scheme.
 const NODE_REALS: usize = 16;
 /// Further real arrays per node that only the flux-corrected scheme uses (its bounds and
-/// the limiter's sums, [`FluidScheme::Fct`]).
-const FCT_NODE_REALS: usize = 4;
+/// the limiter's sums, [`FluidScheme::Fct`]; four more for the velocity bounds of the
+/// momentum correction).
+const FCT_NODE_REALS: usize = 8;
 /// Reals per element: the three pair transfers of a stage and the three lumping
 /// transfers of the step.
 const ELEM_REALS: usize = 6;
@@ -734,14 +749,14 @@ fn desing<R: Real>(q: R, h: R, hmin: R) -> R {
 
 impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid of any scheme on a mesh of `nodes` nodes and `elems` elements:
-    /// 20 reals and 2 indices per node, 6 reals and 1 index per element (the most any
+    /// 24 reals and 2 indices per node, 6 reals and 1 index per element (the most any
     /// scheme needs; [`Fluid::storage_len_for`] sizes it for one scheme).
     pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         Self::storage_len_for(nodes, elems, FluidScheme::Fct)
     }
 
     /// Storage for a fluid of `scheme` on a mesh of `nodes` nodes and `elems` elements:
-    /// 16 reals and 2 indices per node (20 reals for [`FluidScheme::Fct`]), 6 reals and 1
+    /// 16 reals and 2 indices per node (24 reals for [`FluidScheme::Fct`]), 6 reals and 1
     /// index per element.
     pub const fn storage_len_for(nodes: usize, elems: usize, scheme: FluidScheme) -> StorageLen {
         let fct = if matches!(scheme, FluidScheme::Fct) {
@@ -784,7 +799,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let bhalf = take("fluid boundary half lengths")?;
         let bnx = take("fluid boundary normal x")?;
         let bny = take("fluid boundary normal y")?;
-        // Only the flux-corrected scheme reads its four node arrays; the others get none.
+        // Only the flux-corrected scheme reads its eight node arrays; the others get none.
         let nf = if matches!(params.scheme, FluidScheme::Fct) {
             nn
         } else {
@@ -794,6 +809,10 @@ impl<'a, R: Real> Fluid<'a, R> {
         let fct_min = cr.take(nf, "fluid flux-correction lower bounds")?;
         let fct_pp = cr.take(nf, "fluid flux-correction inflow sums")?;
         let fct_pm = cr.take(nf, "fluid flux-correction outflow sums")?;
+        let fct_umax = cr.take(nf, "fluid flux-correction upper bounds of u")?;
+        let fct_umin = cr.take(nf, "fluid flux-correction lower bounds of u")?;
+        let fct_vmax = cr.take(nf, "fluid flux-correction upper bounds of v")?;
+        let fct_vmin = cr.take(nf, "fluid flux-correction lower bounds of v")?;
         let tr = cr.take(3 * ne, "fluid transfers")?;
         let lump = cr.take(3 * ne, "fluid lumping transfers")?;
         let role = cu.take(nn, "fluid node roles")?;
@@ -805,7 +824,16 @@ impl<'a, R: Real> Fluid<'a, R> {
         ] {
             s.fill(R::ZERO);
         }
-        for s in [&mut *fct_max, &mut *fct_min, &mut *fct_pp, &mut *fct_pm] {
+        for s in [
+            &mut *fct_max,
+            &mut *fct_min,
+            &mut *fct_pp,
+            &mut *fct_pm,
+            &mut *fct_umax,
+            &mut *fct_umin,
+            &mut *fct_vmax,
+            &mut *fct_vmin,
+        ] {
             s.fill(R::ZERO);
         }
         mark.fill(0);
@@ -842,6 +870,10 @@ impl<'a, R: Real> Fluid<'a, R> {
             fct_min,
             fct_pp,
             fct_pm,
+            fct_umax,
+            fct_umin,
+            fct_vmax,
+            fct_vmin,
             mark,
             active,
             next_dt: None,

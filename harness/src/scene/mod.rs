@@ -139,8 +139,11 @@ pub struct FluidSpec {
     pub momentum: MomentumForm,
     /// Spatial scheme (default [`FluidScheme::LowOrder`]).
     pub scheme: FluidScheme,
-    /// Stages per time step, 2 to 4 (default 4).
+    /// Stages per time step, 3 or 4 (default 4).
     pub stages: usize,
+    /// With the flux-corrected scheme, the velocity-bounded momentum correction too
+    /// (default false).
+    pub fct_momentum: bool,
 }
 
 /// Nodal initial state.

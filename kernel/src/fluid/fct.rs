@@ -80,6 +80,9 @@ impl<R: Real> Fluid<'_, R> {
         self.fct_fluxes::<M>(na);
         self.fct_ratios();
         self.fct_apply::<M>(na);
+        if self.p.fct_momentum {
+            self.momentum_antidiffusion::<M>(na);
+        }
     }
 
     /// Bounds (2) per node from ηⁿ, and the antidiffusive fluxes (1) with their sums

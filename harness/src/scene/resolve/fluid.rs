@@ -358,6 +358,14 @@ fn numerics(
             "(linear stability limit 2.85)",
         )
     };
+    let scheme = c.scheme.map_or(FluidScheme::LowOrder, |s| s.scheme());
+    let fct_momentum = c.fct_momentum.unwrap_or(false);
+    if fct_momentum && scheme != FluidScheme::Fct {
+        return Err(cx.err(
+            "fluid.fct_momentum",
+            "the momentum correction belongs to scheme = \"fct\"",
+        ));
+    }
     Ok(FluidSpec {
         rheology,
         cv,
@@ -399,8 +407,9 @@ fn numerics(
             limit,
         )?,
         momentum: c.momentum.map_or(MomentumForm::Conservative, |m| m.form()),
-        scheme: c.scheme.map_or(FluidScheme::LowOrder, |s| s.scheme()),
+        scheme,
         stages,
+        fct_momentum,
     })
 }
 

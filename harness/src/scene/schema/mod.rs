@@ -305,6 +305,7 @@ pub struct FluidCommonKeys {
     pub momentum: Option<MomentumName>,
     pub scheme: Option<SchemeName>,
     pub stages: Option<u32>,
+    pub fct_momentum: Option<bool>,
 }
 
 /// `side_walls = { width_m = … }`: the side-wall resistance of a narrow channel.
