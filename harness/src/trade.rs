@@ -9,7 +9,7 @@
 //!   Courant 0.5 and 1.0 (the other sweeps run the low-order scheme);
 //! - **flux-corrected scheme** (`FluidScheme::Fct`), f64, the three meshes at Courant 0.5
 //!   and 1.0, and with three stages per step at Courant 1.0, e = 0.4 (sweep
-//!   `fct-3-stages`);
+//!   `fct-3-stages`), also with the momentum correction (sweep `fct-momentum`);
 //! - **DEM sub-step factor** (Δt_DEM = factor × t_c) on the DEM cases and Exp 2.
 //!
 //! Cases and norms:
@@ -381,17 +381,19 @@ fn bingham(nx: usize) -> Result<FluidCase, String> {
 }
 
 /// Runs a fluid case with the spatial scheme `scheme` at Courant number `cr`, lumping
-/// `e` and `stages` stages per step; the error is the relative L1 of the final depth against the exact one at the time
+/// `e`, `stages` stages per step and, with the flux-corrected scheme, the momentum
+/// correction or not; the error is the relative L1 of the final depth against the exact one at the time
 /// reached.
 fn fluid_point(
     case: &FluidCase,
     prec: Precision,
-    (scheme, cr, e, stages): (FluidScheme, f64, f64, usize),
+    (scheme, cr, e, stages, fct_momentum): (FluidScheme, f64, f64, usize, bool),
     dir: &Path,
 ) -> Outcome {
     let mut sc = case.scene.clone();
     sc.fluid.scheme = scheme;
     sc.fluid.stages = stages;
+    sc.fluid.fct_momentum = fct_momentum;
     sc.fluid.courant = cr;
     sc.fluid.lumping = e;
     let ml = lumped_areas(&sc.mesh);
@@ -811,6 +813,8 @@ struct Job {
     substep: f64,
     scheme: FluidScheme,
     stages: usize,
+    /// The flux-corrected scheme's momentum correction (`fluid.fct_momentum`).
+    fct_momentum: bool,
 }
 
 /// The fluid jobs of one case: precision × mesh, then (f64, mesh `base`) the Courant
@@ -827,6 +831,7 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
         substep: f64::NAN,
         scheme: FluidScheme::LowOrder,
         stages: 4,
+        fct_momentum: false,
     };
     let mut v = Vec::new();
     for p in PRECISIONS {
@@ -854,6 +859,12 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
         scheme: FluidScheme::Fct,
         stages: 3,
         ..job("fct-3-stages", Precision::F64, n, 1.0, 0.4)
+    }));
+    v.extend(levels.map(|n| Job {
+        scheme: FluidScheme::Fct,
+        stages: 3,
+        fct_momentum: true,
+        ..job("fct-momentum", Precision::F64, n, 1.0, 0.4)
     }));
     v
 }
@@ -911,6 +922,7 @@ fn jobs(quick: bool) -> Vec<Job> {
                 substep: f,
                 scheme: FluidScheme::LowOrder,
                 stages: 4,
+                fct_momentum: false,
             }));
         }
     }
@@ -926,7 +938,7 @@ fn run_job(j: &Job, dir: &Path) -> Point {
                 Ok(c) => fluid_point(
                     &c,
                     j.precision,
-                    (j.scheme, j.courant, j.lumping, j.stages),
+                    (j.scheme, j.courant, j.lumping, j.stages, j.fct_momentum),
                     dir,
                 ),
                 Err(m) => Outcome::failed(m),
