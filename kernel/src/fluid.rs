@@ -138,7 +138,9 @@
 #![allow(clippy::needless_range_loop)]
 
 mod arrest;
+mod bore_sensor;
 mod boundary;
+pub use bore_sensor::{element_bore_sensor, BORE_COMPRESSION};
 mod fct;
 mod flux_correction;
 mod momentum;
@@ -201,6 +203,13 @@ pub enum MomentumForm {
     /// `(M̃ − M_L) q` where a bore compresses the flow and nowhere else, so rarefactions
     /// and dry-bed fronts keep the central form's accuracy.
     ConservativeCompression,
+    /// [`MomentumForm::ConservativeCompression`] with the velocity diffusion of each
+    /// element weighted by a bore sensor θ_e ∈ [0, 1] (`fluid/bore_sensor.rs`,
+    /// docs/numerics.md §1.6): θ_e = min(1, (r_e/κ)²), r_e = max(0, −ℓ_e ∇·uⁿ)/s_e the
+    /// velocity jump across the element in units of its wave speed, κ = 0.05. Full
+    /// strength at a bore; O(h²) where the flow compresses smoothly, so smooth flow keeps
+    /// the central form's order; continuous in uⁿ and Hⁿ.
+    ConservativeShock,
 }
 
 /// The spatial scheme: how much of the lumping diffusion `(1−e)(M_C − M_L)ηⁿ` acts.
@@ -1198,6 +1207,9 @@ impl<'a, R: Real> Fluid<'a, R> {
             }
             MomentumForm::ConservativeCompression => {
                 self.step_inner::<momentum::ConservativeCompression>(t, dt, forcing)
+            }
+            MomentumForm::ConservativeShock => {
+                self.step_inner::<momentum::ConservativeShock>(t, dt, forcing)
             }
         };
         if r.is_err() {

@@ -149,6 +149,8 @@ pub mod code {
     pub const MOMENTUM_CONSERVATIVE_DONOR: u8 = 2;
     /// [`MomentumForm::ConservativeCompression`].
     pub const MOMENTUM_CONSERVATIVE_COMPRESSION: u8 = 3;
+    /// [`MomentumForm::ConservativeShock`].
+    pub const MOMENTUM_CONSERVATIVE_SHOCK: u8 = 4;
 
     /// [`RheologyKind::Manning`].
     pub const RHEOLOGY_MANNING: u8 = 0;
@@ -198,6 +200,7 @@ pub mod code {
             MomentumForm::Velocity => MOMENTUM_VELOCITY,
             MomentumForm::ConservativeDonor => MOMENTUM_CONSERVATIVE_DONOR,
             MomentumForm::ConservativeCompression => MOMENTUM_CONSERVATIVE_COMPRESSION,
+            MomentumForm::ConservativeShock => MOMENTUM_CONSERVATIVE_SHOCK,
         }
     }
 
@@ -208,6 +211,7 @@ pub mod code {
             MOMENTUM_VELOCITY => MomentumForm::Velocity,
             MOMENTUM_CONSERVATIVE_DONOR => MomentumForm::ConservativeDonor,
             MOMENTUM_CONSERVATIVE_COMPRESSION => MomentumForm::ConservativeCompression,
+            MOMENTUM_CONSERVATIVE_SHOCK => MomentumForm::ConservativeShock,
             _ => return None,
         })
     }
@@ -1236,6 +1240,7 @@ mod tests {
             MomentumForm::Velocity,
             MomentumForm::ConservativeDonor,
             MomentumForm::ConservativeCompression,
+            MomentumForm::ConservativeShock,
         ] {
             assert_eq!(code::momentum_form(code::momentum_code(m)), Some(m));
         }

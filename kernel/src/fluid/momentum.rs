@@ -13,11 +13,14 @@
 //! | velocity after friction | desingularised q/H, thin-node cap | same | u itself |
 //!
 //! [`ConservativeCompression`] is [`Conservative`] plus the lumping's diffusion on uⁿ in
-//! the elements where ∇·uⁿ < 0 ([`compression_diffusion`]).
+//! the elements where ∇·uⁿ < 0 ([`compression_diffusion`]); [`ConservativeShock`] weights
+//! that diffusion by the bore sensor of `bore_sensor.rs`, 1 at a bore and O(h²) on
+//! smooth flow.
 
 // `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use super::bore_sensor::bore_sensor;
 use super::desing_factor;
 use super::transfers::StageElement;
 use crate::real::Real;
@@ -47,6 +50,18 @@ pub(super) trait MomentumTransfer {
     /// The lumping's diffusion also acts on uⁿ, with the weight min(Hⁿ_i, Hⁿ_j), in the
     /// elements where ∇·uⁿ < 0 ([`compression_diffusion`]).
     const COMPRESSION: bool = false;
+
+    /// The weight in [0, 1] of the lumping's diffusion on uⁿ in element `el`, from the
+    /// start-of-step depth `h0`, m, and velocity `u0`, m/s, with gravity `g`, m/s²
+    /// (read only where [`MomentumTransfer::COMPRESSION`]): 1 where ∇·uⁿ < 0, else 0.
+    #[inline]
+    fn compression_weight<R: Real>(el: &StageElement<R>, _h0: &[R], u0: (&[R], &[R]), _g: R) -> R {
+        if compressive(el, u0.0, u0.1) {
+            R::ONE
+        } else {
+            R::ZERO
+        }
+    }
 
     /// Whether a node is arrested by the yield stress at the start of the step, from Hⁿ
     /// and uⁿ: qⁿ = 0 (q forms) or uⁿ = 0 (velocity form).
@@ -117,6 +132,10 @@ pub(super) struct Velocity;
 /// compressive elements.
 pub(super) struct ConservativeCompression;
 
+/// q = Hu with the central face velocity, and the lumping's diffusion on uⁿ weighted by
+/// the bore sensor θ_e (`bore_sensor.rs`).
+pub(super) struct ConservativeShock;
+
 /// The momentum diffusion of a compressive element (∇·uⁿ < 0) with lumping coefficient
 /// `d = (1−e)(A/12)`, m², between its local nodes `i`, `j` of start-of-step depths
 /// `h0_i`, `h0_j`, m, and velocities `u0_i`, `u0_j`, m/s: `d min(Hⁿ_i, Hⁿ_j)(uⁿ_i −
@@ -152,6 +171,30 @@ impl MomentumTransfer for ConservativeCompression {
     const VELOCITY: bool = false;
     const SWEEP: bool = false;
     const COMPRESSION: bool = true;
+
+    /// Central, as [`Conservative`].
+    #[inline]
+    fn carried<R: Real>(
+        tp: R,
+        ni: usize,
+        nj: usize,
+        u: (&[R], &[R]),
+        un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        Conservative::carried(tp, ni, nj, u, un)
+    }
+}
+
+impl MomentumTransfer for ConservativeShock {
+    const VELOCITY: bool = false;
+    const SWEEP: bool = false;
+    const COMPRESSION: bool = true;
+
+    /// The bore sensor θ_e.
+    #[inline]
+    fn compression_weight<R: Real>(el: &StageElement<R>, h0: &[R], u0: (&[R], &[R]), g: R) -> R {
+        bore_sensor(el, h0, u0, g)
+    }
 
     /// Central, as [`Conservative`].
     #[inline]

@@ -278,12 +278,10 @@ impl<R: Real> Fluid<'_, R> {
             } else {
                 R::ZERO
             };
-            // The compressive elements' lumping coefficient on uⁿ (`COMPRESSION` forms).
-            let dq = if M::COMPRESSION
-                && momentum::compressive(&el, ux0, uy0)
-                && !(has_yield && arrested::<M, R>(v, h0, ux0, uy0))
-            {
-                one_e * el.area * twelfth
+            // The lumping coefficient on uⁿ of the `COMPRESSION` forms, times their weight.
+            let dq = if M::COMPRESSION && !(has_yield && arrested::<M, R>(v, h0, ux0, uy0)) {
+                let w = M::compression_weight(&el, h0, (ux0, uy0), g);
+                one_e * el.area * twelfth * w
             } else {
                 R::ZERO
             };

@@ -408,6 +408,8 @@ pub enum MomentumName {
     ConservativeDonor,
     #[serde(rename = "conservative-compression")]
     ConservativeCompression,
+    #[serde(rename = "conservative-shock")]
+    ConservativeShock,
 }
 
 impl MomentumName {
@@ -417,6 +419,7 @@ impl MomentumName {
             MomentumName::Velocity => MomentumForm::Velocity,
             MomentumName::ConservativeDonor => MomentumForm::ConservativeDonor,
             MomentumName::ConservativeCompression => MomentumForm::ConservativeCompression,
+            MomentumName::ConservativeShock => MomentumForm::ConservativeShock,
         }
     }
 }
