@@ -12,9 +12,11 @@
 //!
 //! Relative L1: Σ M_L |H − H_ex| / Σ M_L H_ex.
 //!
-//! Seen failing with the code broken: with the sensor's square dropped (θ_e = r_e/κ, O(h)
-//! on smooth flow) the smooth-wave bound of the sensor fails; with κ = 1 (θ_e ≪ 1 at the
-//! bore) the bore bound and the Stoker bound against the central form fail.
+//! Seen failing with the code broken: with the sensor's square dropped (θ_e = min(1,
+//! r_e/κ), O(h) on smooth flow) the sensor test fails (8e-9 ahead of the bore, 0.125
+//! behind it) and so does the smooth wave (1.033 × the central form's error at
+//! nx = 100); with κ = 1 (θ_e = 0.18 at the bore) the sensor test and the Stoker bound
+//! against the central form fail (0.994 × central at nx = 200).
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
