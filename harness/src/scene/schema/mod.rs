@@ -409,6 +409,8 @@ pub enum MomentumName {
     ConservativeDonor,
     #[serde(rename = "conservative-compression")]
     ConservativeCompression,
+    #[serde(rename = "conservative-shock")]
+    ConservativeShock,
 }
 
 impl MomentumName {
@@ -418,6 +420,7 @@ impl MomentumName {
             MomentumName::Velocity => MomentumForm::Velocity,
             MomentumName::ConservativeDonor => MomentumForm::ConservativeDonor,
             MomentumName::ConservativeCompression => MomentumForm::ConservativeCompression,
+            MomentumName::ConservativeShock => MomentumForm::ConservativeShock,
         }
     }
 }
