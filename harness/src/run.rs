@@ -297,7 +297,13 @@ fn dem_layout(scene: &Scene, capacity: usize) -> DemLayout {
 pub fn state_bytes<R: Real>(scene: &Scene) -> (usize, usize, usize) {
     let sz = scene.sizes();
     let m = Mesh::<R>::storage_len(sz.nodes, sz.triangles).bytes::<R>();
-    let fl = Fluid::<R>::storage_len_for(sz.nodes, sz.triangles, scene.fluid.scheme).bytes::<R>();
+    let fl = Fluid::<R>::storage_len_for(
+        sz.nodes,
+        sz.triangles,
+        scene.fluid.scheme,
+        scene.fluid.fct_momentum,
+    )
+    .bytes::<R>();
     let dem = if sz.particle_capacity > 0 {
         dem_layout(scene, sz.particle_capacity).bytes::<R, DEFAULT_CONTACTS>()
     } else {
@@ -459,7 +465,12 @@ fn run_in<R: Real>(
     if !opt.quiet {
         log_mesh(&mesh, &sizes);
     }
-    let fl = Fluid::<R>::storage_len_for(sizes.nodes, sizes.triangles, scene.fluid.scheme);
+    let fl = Fluid::<R>::storage_len_for(
+        sizes.nodes,
+        sizes.triangles,
+        scene.fluid.scheme,
+        scene.fluid.fct_momentum,
+    );
     let (mut fr, mut fu) = (vec![R::ZERO; fl.reals], vec![0u32; fl.indices]);
     let fluid = initial_fluid(
         scene,

@@ -735,9 +735,11 @@ impl<R: Real> crate::snapshot::Snapshot for Fluid<'_, R> {
 /// Number of real arrays per node in the fluid storage of every scheme.
 const NODE_REALS: usize = 16;
 /// Further real arrays per node that only the flux-corrected scheme uses (its bounds and
-/// the limiter's sums, [`FluidScheme::Fct`]; four more for the velocity bounds of the
-/// momentum correction).
-const FCT_NODE_REALS: usize = 8;
+/// the limiter's sums, [`FluidScheme::Fct`]).
+const FCT_NODE_REALS: usize = 4;
+/// Further real arrays per node that only the momentum correction of the flux-corrected
+/// scheme uses (the velocity bounds, [`FluidParams::fct_momentum`]).
+const FCT_MOMENTUM_NODE_REALS: usize = 4;
 /// Reals per element: the three pair transfers of a stage and the three lumping
 /// transfers of the step.
 const ELEM_REALS: usize = 6;
@@ -761,15 +763,26 @@ impl<'a, R: Real> Fluid<'a, R> {
     /// 24 reals and 2 indices per node, 6 reals and 1 index per element (the most any
     /// scheme needs; [`Fluid::storage_len_for`] sizes it for one scheme).
     pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
-        Self::storage_len_for(nodes, elems, FluidScheme::Fct)
+        Self::storage_len_for(nodes, elems, FluidScheme::Fct, true)
     }
 
-    /// Storage for a fluid of `scheme` on a mesh of `nodes` nodes and `elems` elements:
-    /// 16 reals and 2 indices per node (24 reals for [`FluidScheme::Fct`]), 6 reals and 1
-    /// index per element.
-    pub const fn storage_len_for(nodes: usize, elems: usize, scheme: FluidScheme) -> StorageLen {
+    /// Storage for a fluid of `scheme` (with or without the flux-corrected scheme's
+    /// momentum correction, `fct_momentum`) on a mesh of `nodes` nodes and `elems`
+    /// elements: 16 reals and 2 indices per node (20 reals for [`FluidScheme::Fct`], 24
+    /// with its momentum correction), 6 reals and 1 index per element.
+    pub const fn storage_len_for(
+        nodes: usize,
+        elems: usize,
+        scheme: FluidScheme,
+        fct_momentum: bool,
+    ) -> StorageLen {
         let fct = if matches!(scheme, FluidScheme::Fct) {
-            FCT_NODE_REALS * nodes
+            let momentum = if fct_momentum {
+                FCT_MOMENTUM_NODE_REALS
+            } else {
+                0
+            };
+            (FCT_NODE_REALS + momentum) * nodes
         } else {
             0
         };
@@ -808,20 +821,19 @@ impl<'a, R: Real> Fluid<'a, R> {
         let bhalf = take("fluid boundary half lengths")?;
         let bnx = take("fluid boundary normal x")?;
         let bny = take("fluid boundary normal y")?;
-        // Only the flux-corrected scheme reads its eight node arrays; the others get none.
-        let nf = if matches!(params.scheme, FluidScheme::Fct) {
-            nn
-        } else {
-            0
-        };
+        // Only the flux-corrected scheme reads its four node arrays, and its momentum
+        // correction four more; the others get none.
+        let fct = matches!(params.scheme, FluidScheme::Fct);
+        let nf = if fct { nn } else { 0 };
+        let nfm = if fct && params.fct_momentum { nn } else { 0 };
         let fct_max = cr.take(nf, "fluid flux-correction upper bounds")?;
         let fct_min = cr.take(nf, "fluid flux-correction lower bounds")?;
         let fct_pp = cr.take(nf, "fluid flux-correction inflow sums")?;
         let fct_pm = cr.take(nf, "fluid flux-correction outflow sums")?;
-        let fct_umax = cr.take(nf, "fluid flux-correction upper bounds of u")?;
-        let fct_umin = cr.take(nf, "fluid flux-correction lower bounds of u")?;
-        let fct_vmax = cr.take(nf, "fluid flux-correction upper bounds of v")?;
-        let fct_vmin = cr.take(nf, "fluid flux-correction lower bounds of v")?;
+        let fct_umax = cr.take(nfm, "fluid flux-correction upper bounds of u")?;
+        let fct_umin = cr.take(nfm, "fluid flux-correction lower bounds of u")?;
+        let fct_vmax = cr.take(nfm, "fluid flux-correction upper bounds of v")?;
+        let fct_vmin = cr.take(nfm, "fluid flux-correction lower bounds of v")?;
         let tr = cr.take(3 * ne, "fluid transfers")?;
         let lump = cr.take(3 * ne, "fluid lumping transfers")?;
         let role = cu.take(nn, "fluid node roles")?;
