@@ -398,3 +398,112 @@ fn mixed_pile_implicit_matches_resolved() {
         "implicit: {ea} enduring, {ra} resolved"
     );
 }
+
+/// Two mixed piles side by side and a light boulder between them: each 6 m boulder
+/// (mass ratio 216) in the hollow of four 1 m ones touching in a square, the two large
+/// ones 6.6 m apart, and a 1 m boulder wedged between them (touching both, above the
+/// bed), all on a flat dry bed, released at rest in contact, 6 s in fluid steps of
+/// 0.05 s. Eighteen loaded contacts (54 rows): more than one direct block. Returns the
+/// positions, the largest overlap over the run as a fraction of the smaller diameter in
+/// contact, and the enduring, resolved and overflowed cluster-steps.
+fn wedged_piles(impact_speed: f64) -> (Vec<[f64; 3]>, f64, u64, u64, u64) {
+    let (rs, rl, half) = (0.5f64, 3.0f64, 3.3f64);
+    let plane = FlatPlane::new(0.0, 50.0);
+    let dry = UniformFlow::dry();
+    let mut p = field_params();
+    p.impact_speed = impact_speed;
+    if impact_speed == 0.0 {
+        p.rest_speed = 0.0;
+    }
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(11, 64));
+    let mut dem = buf.dem(p).unwrap();
+    let zc = rs + ((rs + rl).powi(2) - 2.0 * rs * rs).sqrt();
+    for xc in [-half, half] {
+        for (x, y) in [(-rs, -rs), (rs, -rs), (-rs, rs), (rs, rs)] {
+            dem.insert(&plane, still_sphere([xc + x, y, rs], rs, RHO))
+                .unwrap();
+        }
+    }
+    for xc in [-half, half] {
+        dem.insert(&plane, still_sphere([xc, 0.0, zc], rl, RHO))
+            .unwrap();
+    }
+    let zw = zc + ((rs + rl).powi(2) - half * half).sqrt();
+    dem.insert(&plane, still_sphere([0.0, 0.0, zw], rs, RHO))
+        .unwrap();
+    let (dt, mut t) = (0.05, 0.0);
+    let (mut worst, mut enduring, mut resolved, mut overflows) = (0.0f64, 0u64, 0u64, 0u64);
+    for _ in 0..120 {
+        let rep = dem.advance(&plane, &dry, t, dt).unwrap();
+        t += dt;
+        worst = worst.max(rep.max_overlap_ratio);
+        enduring += rep.enduring_clusters as u64;
+        resolved += rep.clusters as u64;
+        overflows += rep.enduring_overflows as u64;
+    }
+    let pos = (0..11).map(|i| dem.position(i).unwrap()).collect();
+    (pos, worst, enduring, resolved, overflows)
+}
+
+/// The wedged piles settled, implicit against resolved. The implicit solve takes its
+/// blocks along the contact graph, each contact with its lighter body, lightest first,
+/// so that the coupling left between blocks goes through a heavy body and the block
+/// Gauss–Seidel converges whatever the mass ratio: the cluster (mass ratio 216, more
+/// than one block) is solved implicitly, overflowing to sub-steps at most once (the
+/// first enduring step after the release, whose loaded contacts are still being found;
+/// with blocks in link order and the mass-ratio limit every such step overflowed).
+/// Norms: at most one enduring overflow; the bed overlaps of the implicit run carry the whole weight,
+/// `Σ K_N (r_s − z_i) = (2 m_L + 9 m_s) g` within 1 % with the floored bed spring
+/// `K_N = m_L (π² + ln²e)/t_c²` (the resolved run's balance is printed); the largest
+/// overlap over the implicit run below 1.5 times the static pair overlap of a 6 m
+/// boulder carried alone, `2 g t_c²/(π² + ln²e)` over the 1 m diameter; every final
+/// centre of the two runs within 1 mm (0.1 % of the small diameter); the implicit run
+/// resolves fewer than a tenth of the resolved run's cluster-steps.
+#[test]
+fn wedged_mixed_piles_implicit_without_overflow() {
+    let (rs, rl) = (0.5f64, 3.0f64);
+    let pi = std::f64::consts::PI;
+    let (ms, ml) = (
+        RHO * 4.0 / 3.0 * pi * rs.powi(3),
+        RHO * 4.0 / 3.0 * pi * rl.powi(3),
+    );
+    let k_bed = ml * pi2_ln2() / (T_C * T_C);
+    let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
+    let (a, worst, ea, ra, oa) = wedged_piles(0.01);
+    let (b, worst_b, eb, rb, _) = wedged_piles(0.0);
+    let mut balance = Vec::new();
+    for (name, pos) in [("implicit", &a), ("resolved", &b)] {
+        let carried: f64 = pos[..8].iter().map(|q| k_bed * (rs - q[2])).sum();
+        let weight = (2.0 * ml + 9.0 * ms) * G;
+        println!(
+            "{name}: bed forces {carried:.6e} N against the weight {weight:.6e} N ({:+.3e}); \
+             wedge at z = {:.6} m",
+            carried / weight - 1.0,
+            pos[10][2]
+        );
+        balance.push((carried / weight - 1.0).abs());
+    }
+    let mut dmax = 0.0f64;
+    for (p, q) in a.iter().zip(b.iter()) {
+        for k in 0..3 {
+            dmax = dmax.max((p[k] - q[k]).abs());
+        }
+    }
+    println!(
+        "largest overlap {worst:.3e} d implicit, {worst_b:.3e} d resolved (static pair \
+         {:.3e} d); centres within {dmax:.3e} m; implicit enduring/resolved/overflowed \
+         cluster-steps {ea}/{ra}/{oa}, resolved run {eb}/{rb}",
+        pair_exact / (2.0 * rs)
+    );
+    assert!(oa <= 1, "{oa} enduring overflows");
+    assert!(balance[0] < 0.01, "implicit balance {}", balance[0]);
+    assert!(
+        worst < 1.5 * pair_exact / (2.0 * rs),
+        "largest overlap {worst} d"
+    );
+    assert!(dmax < 1e-3, "centres differ by {dmax} m");
+    assert!(
+        ea > 0 && 10 * ra < rb,
+        "implicit: {ea} enduring, {ra} resolved"
+    );
+}

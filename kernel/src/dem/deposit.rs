@@ -58,13 +58,6 @@ use crate::error::{Error, Result};
 use crate::real::Real;
 use nalgebra::Vector3;
 
-/// Largest mass ratio `m_max/m_min` of a cluster whose contacts need more than one
-/// direct block ([`ROWS`]). Between blocks the solve is block Gauss–Seidel, which on a
-/// light particle pressed by a heavy one against the bed contracts the error by only
-/// `m_L/(m_L + m_s)` per pass (216/217 for a 6 m boulder on a 1 m one): such a cluster is
-/// resolved by sub-steps. Within one block the mass ratio does not matter.
-pub const MASS_RATIO_MAX: f64 = 8.0;
-
 /// Capacity of the contact buffer of one implicit cluster step.
 pub const LINKS: usize = 64;
 /// Rows of one direct block of the contact solve: three per sticking contact, one per
@@ -75,6 +68,11 @@ const PACKED: usize = ROWS * (ROWS + 1) / 2;
 /// Passes of the contact solve per step: a direct solve of the blocks, then one projected
 /// Gauss–Seidel sweep.
 pub const PASSES: usize = 6;
+/// Passes of the contact solve per step when the loaded contacts need more than one
+/// direct block: the blocks then converge by block Gauss–Seidel, at a rate that does not
+/// depend on the mass ratios (module doc) but on the geometry (a light boulder wedged
+/// between two heavy ones: about 0.7 per pass).
+pub const PASSES_BLOCKS: usize = 24;
 /// Relative force change (of the largest contact force) below which a pass ends the
 /// solve.
 pub const SETTLED: f64 = 1e-6;
@@ -142,12 +140,11 @@ pub(super) fn step_cluster<
     dt_fluid: R,
     rep: &mut DemStepReport<R>,
 ) -> Result<Option<(R, R)>> {
-    let (mut m_max, mut m_min, mut nsteps) = (R::ZERO, R::MAX, 1u64);
+    let (mut m_max, mut nsteps) = (R::ZERO, 1u64);
     let mut i = root as u32;
     while i != NONE {
         let p = i as usize;
         m_max = m_max.max(s.mass[p]);
-        m_min = m_min.min(s.mass[p]);
         let r = s.radius[p];
         let speed = forces::norm(&v3(s.vel, p)).max((params.gravity * r).sqrt());
         let lim = R::from_f64(multirate::TRAVEL_FRACTION) * r / speed;
@@ -175,12 +172,11 @@ pub(super) fn step_cluster<
         let mut links: heapless::Vec<Link<R>, LINKS> = heapless::Vec::new();
         if !gather(
             params, derived, s, terrain, search, g, m_max, dt, &mut links,
-        )? || (3 * links.len() > ROWS && m_max > R::from_f64(MASS_RATIO_MAX) * m_min)
+        )? || !solve(params, s, &mut links, dt)
         {
             return Ok(Some((t_k, dt * R::from_f64((nsteps - k) as f64))));
         }
         most = most.max(links.len() as u32);
-        solve(params, s, &mut links, dt);
         keep(params, s, terrain, g, &links, (t_k, dt), rep);
         let t_end = t + R::from_f64((k + 1) as f64) * dt;
         let (mut i, mut live) = (g, 0u32);
@@ -364,41 +360,87 @@ fn relative<R: Real, const C: usize>(s: &Store<'_, R, C>, l: &Link<R>) -> Vector
     }
 }
 
+/// The order of the solve: the links grouped by their owner, the lighter of the two
+/// bodies a link joins (its particle for a bed or wall contact; the lower index of two
+/// equal masses), the owners by increasing mass, then index, each owner's links in link
+/// order. Entries `(link, owner)`. Masses and indices only: the order does not depend on
+/// how the cluster lies in memory.
+fn order<R: Real, const C: usize>(
+    s: &Store<'_, R, C>,
+    links: &[Link<R>],
+) -> heapless::Vec<(u8, u32), LINKS> {
+    let owner = |l: &Link<R>| {
+        if l.j != NONE && s.mass[l.j as usize] < s.mass[l.i as usize] {
+            l.j
+        } else {
+            l.i
+        }
+    };
+    let before = |a: (u8, u32), b: (u8, u32)| {
+        let (ma, mb) = (s.mass[a.1 as usize], s.mass[b.1 as usize]);
+        ma < mb || (ma == mb && (a.1, a.0) < (b.1, b.0))
+    };
+    let mut out: heapless::Vec<(u8, u32), LINKS> = heapless::Vec::new();
+    for (k, l) in links.iter().enumerate() {
+        // At most LINKS links: cannot fail.
+        let _ = out.push((k as u8, owner(l)));
+        let mut b = out.len() - 1;
+        while b > 0 && before(out[b], out[b - 1]) {
+            out.swap(b - 1, b);
+            b -= 1;
+        }
+    }
+    out
+}
+
 /// Solves the links (module doc): the forces into `s.force`. At most [`PASSES`] passes,
-/// each a direct solve of the loaded contacts in blocks of at most [`ROWS`] rows
-/// ([`direct`]) followed by one projected Gauss–Seidel sweep ([`sweep`]), which activates
-/// closing gaps, releases contacts pulled apart and caps the friction; the passes stop
-/// once a pass changed no contact force by more than [`SETTLED`] times the largest.
+/// each a direct solve of the loaded contacts in blocks of whole owners (the solve's
+/// [`order`]) of at most [`ROWS`] rows ([`direct`]) followed by one projected
+/// Gauss–Seidel sweep in the same order ([`sweep`]), which activates closing gaps,
+/// releases contacts pulled apart and caps the friction; the passes stop once a pass
+/// changed no contact force by more than [`SETTLED`] times the largest. `false` when the
+/// loaded contacts took more than one block in the last pass and the passes did not
+/// settle: the step is then to be resolved.
 fn solve<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
     dt: R,
-) {
+) -> bool {
     for l in links.iter() {
         add3(s.force, l.i as usize, &l.force);
         if l.j != NONE {
             add3(s.force, l.j as usize, &(-l.force));
         }
     }
+    let order = order(s, links);
     let largest = |links: &[Link<R>]| {
         links
             .iter()
             .fold(R::ZERO, |a, l| a.max(forces::norm(&l.force)))
     };
     let mut tol = R::from_f64(SETTLED) * largest(links);
-    for _ in 0..PASSES {
+    let (mut blocks, mut pass, mut passes) = (0, 0, PASSES);
+    while pass < passes {
+        pass += 1;
         let mut start = 0;
         let mut change = R::ZERO;
-        while start < links.len() {
-            start = direct(params, s, links, (start, tol), dt, &mut change);
+        blocks = 0;
+        while start < order.len() {
+            let (next, rows) = direct(params, s, links, &order, (start, tol), dt, &mut change);
+            blocks += (rows > 0) as u32;
+            start = next;
         }
-        change = change.max(sweep(params, s, links, dt));
+        if blocks > 1 {
+            passes = PASSES_BLOCKS;
+        }
+        change = change.max(sweep(params, s, links, &order, dt));
         tol = R::from_f64(SETTLED) * largest(links);
         if change <= tol {
-            break;
+            return true;
         }
     }
+    blocks <= 1
 }
 
 /// The implicit gains of a link over a step `dt` (s): `k_n Δt + C_N` and
@@ -451,47 +493,71 @@ fn compliance<R: Real>(n: &Vector3<R>, kn: R, kt: Option<R>, u: &Vector3<R>) -> 
     }
 }
 
-/// One direct block from link `start` (docs/numerics.md §5.5): the loaded links
-/// (`f_n > 0`) from `start` on, three rows (x, y, z) for each sticking one and its
-/// normal for each sliding one, while they fit [`ROWS`]; the linear contact law
+/// One direct block from entry `start` of the solve's `order` (docs/numerics.md §5.5):
+/// the loaded links (`f_n > 0`) of whole owners from `start` on while they fit [`ROWS`]
+/// rows (an owner with more is split where the rows run out), three rows (x, y, z) for
+/// each sticking link and its normal for each sliding one; the linear contact law
 /// `D_a F_a + v_a(F) = E_a` of those rows, with the other links held, solved by a dense
 /// Cholesky factorisation for the force increments; a link whose normal force comes out
-/// negative is released (force 0). Returns the first link not in the block. A block
-/// whose matrix is not positive to round-off is left to the sweeps, and so is one already
-/// solved: its increments bounded by `tol` (N), the largest gain times the residual's
-/// norm.
+/// negative is released (force 0). Returns the first entry not in the block and the
+/// block's rows. A block whose matrix is not positive to round-off is left to the
+/// sweeps, and so is one already solved: its increments bounded by `tol` (N), the
+/// largest gain times the residual's norm.
 fn direct<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
+    order: &[(u8, u32)],
     (start, tol): (usize, R),
     dt: R,
     change: &mut R,
-) -> usize {
+) -> (usize, usize) {
     let mut rows: heapless::Vec<(u16, u8), ROWS> = heapless::Vec::new();
-    let mut end = start;
-    while end < links.len() {
-        let l = &links[end];
-        if l.f_n > R::ZERO {
-            let sticking = !l.slip && gains(params, l, dt).1 > R::ZERO;
-            let need = if sticking { 3 } else { 1 };
-            if rows.len() + need > ROWS {
-                break;
-            }
-            let kinds: &[u8] = if sticking { &[0, 1, 2] } else { &[3] };
-            for &k in kinds {
-                let _ = rows.push((end as u16, k));
-            }
+    let need = |l: &Link<R>| {
+        if l.f_n <= R::ZERO {
+            0
+        } else if !l.slip && gains(params, l, dt).1 > R::ZERO {
+            3
+        } else {
+            1
         }
-        end += 1;
+    };
+    let mut end = start;
+    'owners: while end < order.len() {
+        let owner = order[end].1;
+        let mut last = end;
+        let mut more = 0;
+        while last < order.len() && order[last].1 == owner {
+            more += need(&links[order[last].0 as usize]);
+            last += 1;
+        }
+        if rows.len() + more > ROWS && !rows.is_empty() {
+            break;
+        }
+        while end < last {
+            let la = order[end].0;
+            let l = &links[la as usize];
+            let kinds: &[u8] = match need(l) {
+                0 => &[],
+                3 => &[0, 1, 2],
+                _ => &[3],
+            };
+            if rows.len() + kinds.len() > ROWS {
+                break 'owners;
+            }
+            for &k in kinds {
+                let _ = rows.push((la as u16, k));
+            }
+            end += 1;
+        }
     }
     if end == start {
         // A single link always fits: unreachable, but never loop.
-        return start + 1;
+        return (start + 1, 0);
     }
     let m = rows.len();
     if m == 0 {
-        return end;
+        return (end, 0);
     }
     let mut a = [R::ZERO; PACKED];
     let mut x = [R::ZERO; ROWS];
@@ -518,7 +584,7 @@ fn direct<R: Real, const C: usize>(
     // The matrix is at least D (c is positive semi-definite), whose largest inverse
     // eigenvalue is k_max: the increments are at most k_max |residual|.
     if res2 * k_max * k_max <= tol * tol {
-        return end;
+        return (end, m);
     }
     for (r, &(la, ka)) in rows.iter().enumerate() {
         let l = &links[la as usize];
@@ -535,7 +601,7 @@ fn direct<R: Real, const C: usize>(
         }
     }
     if !cholesky(&mut a, m) {
-        return end;
+        return (end, m);
     }
     cholesky_solve(&a, m, &mut x);
     let mut r = 0;
@@ -560,7 +626,7 @@ fn direct<R: Real, const C: usize>(
         l.f_n = l.normal.dot(&f);
         l.force = f;
     }
-    end
+    (end, m)
 }
 
 /// In-place Cholesky factorisation `A = L Lᵀ` of the leading `m` rows of the packed lower
@@ -607,16 +673,18 @@ fn cholesky_solve<R: Real>(a: &[R; PACKED], m: usize, x: &mut [R; ROWS]) {
     }
 }
 
-/// One projected Gauss–Seidel sweep over the links in their order (module doc); returns
+/// One projected Gauss–Seidel sweep over the links in the solve's `order` (module doc); returns
 /// the largest change of a contact force, N.
 fn sweep<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
+    order: &[(u8, u32)],
     dt: R,
 ) -> R {
     let mut change = R::ZERO;
-    for l in links.iter_mut() {
+    for &(k, _) in order {
+        let l = &mut links[k as usize];
         let v_o = relative(s, l) - l.force * l.w;
         let n = l.normal;
         let vn = n.dot(&v_o);
