@@ -20,21 +20,28 @@
 //! `v_a` the pair's relative velocity at the step's end; a sliding one the normal row of
 //! it. The particles do not rotate and their mobility `B_i` is a scalar, so contact `b`
 //! changes `v_a` by `c_ab F_b`, `c_ab` the signed sum of the mobilities the two contacts
-//! share ([`coupling`]): the matrix `D + c ⊗ I` is symmetric positive definite. Each of
-//! [`PASSES`] passes solves it directly, in blocks of the loaded contacts in link order
-//! of at most [`ROWS`] rows (three world axes per sticking contact, the normal per
-//! sliding one), with the other contacts held (dense Cholesky of a packed triangle on
-//! the stack; a contact whose normal force comes out negative is released), then takes
-//! one projected Gauss–Seidel sweep over all the contacts (each solved exactly with the
-//! others held, Moreau–Jean): the sweep activates a closing gap, releases a contact
-//! pulled apart and caps the friction (marking the contact sliding for the next pass).
-//! Within a block the solution does not depend on the mass ratios (a 6 m boulder on a
-//! 1 m one converges in the first pass, where Gauss–Seidel alone contracts the error by
-//! only `m_L/(m_L + m_s)` = 216/217 per sweep); a cluster whose contacts need more than
-//! one block and whose masses differ by more than [`MASS_RATIO_MAX`] is resolved
-//! instead. The link order is fixed: members in index order, each member's bed and
-//! wall contacts in gathering order, then its pairs by increasing `j`. Each contact
-//! starts from its elastic force at the step's start (`K_N δ⁰`, `−K_T ξ⁰` capped). The
+//! share ([`coupling`]): the matrix `D + c ⊗ I` is symmetric positive definite. The
+//! blocks follow the contact graph: each contact belongs to its lighter body (its
+//! particle for a bed or wall contact), so a body's contacts with the bed and with
+//! heavier neighbours are solved together; the bodies are taken lightest first (mass,
+//! then index) and packed whole into blocks of at most [`ROWS`] rows (three world axes
+//! per sticking contact, the normal per sliding one; a body with more is split). Each
+//! pass solves every block directly with the other contacts held (dense Cholesky of a
+//! packed triangle on the stack; a contact whose normal force comes out negative is
+//! released), then takes one projected Gauss–Seidel sweep over all the contacts in the
+//! same order (each solved exactly with the others held, Moreau–Jean): the sweep
+//! activates a closing gap, releases a contact pulled apart and caps the friction
+//! (marking the contact sliding for the next pass). Within a block the solution does
+//! not depend on the mass ratios (a 6 m boulder on a 1 m one converges in the first
+//! pass, where Gauss–Seidel alone contracts the error by only `m_L/(m_L + m_s)` =
+//! 216/217 per sweep); between blocks the coupling left goes through the heavier body
+//! of each contact, whose mobility is the smaller, so the block Gauss–Seidel does not
+//! slow down as the mass ratios grow. One block takes at most [`PASSES`] passes, more
+//! than one at most [`PASSES_BLOCKS`]; a multi-block solve that has not settled then
+//! is resolved by sub-steps instead (counted as an overflow). Bodies of equal mass keep
+//! the link order: members in index order, each member's bed and wall contacts in
+//! gathering order, then its pairs by increasing `j`. Each contact starts from its
+//! elastic force at the step's start (`K_N δ⁰`, `−K_T ξ⁰` capped). The
 //! force a pair contact adds to `i` it takes from `j`, so the cluster's momentum
 //! changes only by the external forces. Springs are those of the resolved path (the
 //! stiffness floor of [`super::multirate`]), and the contact histories are kept in the
@@ -43,8 +50,8 @@
 //!
 //! The contacts of one step are held in a fixed buffer of [`LINKS`] entries and a block
 //! in one of [`ROWS`] rows (no allocation); a cluster with more contacts (or a
-//! mass-ratio limit it does not meet) is sub-stepped with the resolved spring-dashpot
-//! for the rest of the macro step instead, counted as an overflow.
+//! multi-block solve that did not settle) is sub-stepped with the resolved
+//! spring-dashpot for the rest of the macro step instead, counted as an overflow.
 
 use super::forces::{self, NormalModel};
 use super::multirate::{self, NONE};
