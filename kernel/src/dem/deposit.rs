@@ -36,9 +36,10 @@
 //! pass, where Gauss–Seidel alone contracts the error by only `m_L/(m_L + m_s)` =
 //! 216/217 per sweep); between blocks the coupling left goes through the heavier body
 //! of each contact, whose mobility is the smaller, so the block Gauss–Seidel does not
-//! slow down as the mass ratios grow. One block takes at most [`PASSES`] passes, more
-//! than one at most [`PASSES_BLOCKS`]; a multi-block solve that has not settled then
-//! is resolved by sub-steps instead (counted as an overflow). Bodies of equal mass keep
+//! slow down as the mass ratios grow. A solve takes at most [`PASSES`] passes, one of
+//! a mixed cluster (masses differing by more than [`MIXED`]) needing more than one
+//! block at most [`PASSES_BLOCKS`]; such a solve that has not settled then is resolved
+//! by sub-steps instead (counted as an overflow). Bodies of equal mass keep
 //! the link order: members in index order, each member's bed and wall contacts in
 //! gathering order, then its pairs by increasing `j`. Each contact starts from its
 //! elastic force at the step's start (`K_N δ⁰`, `−K_T ξ⁰` capped). The
@@ -49,7 +50,7 @@
 //! springs.
 //!
 //! The contacts of one step are held in a fixed buffer of [`LINKS`] entries and a block
-//! in one of [`ROWS`] rows (no allocation); a cluster with more contacts (or a
+//! in one of [`ROWS`] rows (no allocation); a cluster with more contacts (or a mixed
 //! multi-block solve that did not settle) is sub-stepped with the resolved
 //! spring-dashpot for the rest of the macro step instead, counted as an overflow.
 
@@ -75,11 +76,15 @@ const PACKED: usize = ROWS * (ROWS + 1) / 2;
 /// Passes of the contact solve per step: a direct solve of the blocks, then one projected
 /// Gauss–Seidel sweep.
 pub const PASSES: usize = 6;
-/// Passes of the contact solve per step when the loaded contacts need more than one
-/// direct block: the blocks then converge by block Gauss–Seidel, at a rate that does not
-/// depend on the mass ratios (module doc) but on the geometry (a light boulder wedged
-/// between two heavy ones: about 0.7 per pass).
+/// Passes of the contact solve per step of a mixed cluster (masses differing by more
+/// than [`MIXED`]) whose loaded contacts need more than one direct block: the blocks
+/// then converge by block Gauss–Seidel, at a rate that does not depend on the mass ratios
+/// (module doc) but on the geometry (a light boulder wedged between two heavy ones:
+/// about 0.7 per pass). Such a solve that has not settled is resolved instead.
 pub const PASSES_BLOCKS: usize = 24;
+/// Mass ratio `m_max/m_min` above which a cluster is mixed ([`PASSES_BLOCKS`]); a
+/// cluster of closer masses takes at most [`PASSES`] passes whatever its blocks.
+pub const MIXED: f64 = 8.0;
 /// Relative force change (of the largest contact force) below which a pass ends the
 /// solve.
 pub const SETTLED: f64 = 1e-6;
@@ -147,11 +152,12 @@ pub(super) fn step_cluster<
     dt_fluid: R,
     rep: &mut DemStepReport<R>,
 ) -> Result<Option<(R, R)>> {
-    let (mut m_max, mut nsteps) = (R::ZERO, 1u64);
+    let (mut m_max, mut m_min, mut nsteps) = (R::ZERO, R::MAX, 1u64);
     let mut i = root as u32;
     while i != NONE {
         let p = i as usize;
         m_max = m_max.max(s.mass[p]);
+        m_min = m_min.min(s.mass[p]);
         let r = s.radius[p];
         let speed = forces::norm(&v3(s.vel, p)).max((params.gravity * r).sqrt());
         let lim = R::from_f64(multirate::TRAVEL_FRACTION) * r / speed;
@@ -179,7 +185,7 @@ pub(super) fn step_cluster<
         let mut links: heapless::Vec<Link<R>, LINKS> = heapless::Vec::new();
         if !gather(
             params, derived, s, terrain, search, g, m_max, dt, &mut links,
-        )? || !solve(params, s, &mut links, dt)
+        )? || !solve(params, s, &mut links, dt, m_max > R::from_f64(MIXED) * m_min)
         {
             return Ok(Some((t_k, dt * R::from_f64((nsteps - k) as f64))));
         }
@@ -406,13 +412,14 @@ fn order<R: Real, const C: usize>(
 /// Gauss–Seidel sweep in the same order ([`sweep`]), which activates closing gaps,
 /// releases contacts pulled apart and caps the friction; the passes stop once a pass
 /// changed no contact force by more than [`SETTLED`] times the largest. `false` when the
-/// loaded contacts took more than one block in the last pass and the passes did not
-/// settle: the step is then to be resolved.
+/// cluster is `mixed`, its loaded contacts took more than one block in the last pass and
+/// [`PASSES_BLOCKS`] passes did not settle: the step is then to be resolved.
 fn solve<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
     dt: R,
+    mixed: bool,
 ) -> bool {
     for l in links.iter() {
         add3(s.force, l.i as usize, &l.force);
@@ -438,7 +445,7 @@ fn solve<R: Real, const C: usize>(
             blocks += (rows > 0) as u32;
             start = next;
         }
-        if blocks > 1 {
+        if blocks > 1 && mixed {
             passes = PASSES_BLOCKS;
         }
         change = change.max(sweep(params, s, links, &order, dt));
@@ -447,7 +454,7 @@ fn solve<R: Real, const C: usize>(
             return true;
         }
     }
-    blocks <= 1
+    blocks <= 1 || !mixed
 }
 
 /// The implicit gains of a link over a step `dt` (s): `k_n Δt + C_N` and
