@@ -639,8 +639,9 @@ pub struct DemStepReport<R> {
     /// Multirate: particles in those clusters.
     pub enduring_clustered: u32,
     /// Multirate: enduring clusters whose contacts overflowed the implicit solver's
-    /// buffer (or needed more than one direct block and did not settle within
-    /// `dem::deposit::PASSES_BLOCKS` passes), resolved by sub-steps for the rest of their
+    /// buffer (or, masses differing by more than `dem::deposit::MIXED`, needed more than
+    /// one direct block and did not settle within `dem::deposit::PASSES_BLOCKS` passes),
+    /// resolved by sub-steps for the rest of their
     /// macro step instead.
     pub enduring_overflows: u32,
 }
