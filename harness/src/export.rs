@@ -482,10 +482,10 @@ pub fn cmd_export(
 
 /// Stack high-water marks measured by the firmware (painted stack) under qemu
 /// mps2-an386, bytes, the largest over the scenes of `kernel/firmware/README.md`
-/// (f32: `m4_2000.toml`, 18,288 B, whose enduring boulder clusters take the deepest
+/// (f32: `m4_2000.toml`, 18,836 B, whose enduring boulder clusters take the deepest
 /// frames, against 14,448 B for `coupled.toml`; f64: `coupled.toml`): the kernel's stack
 /// use does not grow with the mesh, but it does with the code paths a scene takes.
-pub const MEASURED_STACK: [(u8, usize); 2] = [(4, 18288), (8, 25340)];
+pub const MEASURED_STACK: [(u8, usize); 2] = [(4, 18836), (8, 25340)];
 
 /// The Cortex-M4 footprint of an image: static state (the kernel's storage functions),
 /// measured stack, flash for the image, and whether it fits a 256 KiB part.
