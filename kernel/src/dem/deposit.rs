@@ -185,8 +185,13 @@ pub(super) fn step_cluster<
         let mut links: heapless::Vec<Link<R>, LINKS> = heapless::Vec::new();
         if !gather(
             params, derived, s, terrain, search, g, m_max, dt, &mut links,
-        )? || !solve(params, s, &mut links, dt, m_max > R::from_f64(MIXED) * m_min)
-        {
+        )? || !solve(
+            params,
+            s,
+            &mut links,
+            dt,
+            m_max > R::from_f64(MIXED) * m_min,
+        ) {
             return Ok(Some((t_k, dt * R::from_f64((nsteps - k) as f64))));
         }
         most = most.max(links.len() as u32);
