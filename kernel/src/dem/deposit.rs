@@ -648,7 +648,7 @@ fn direct<R: Real, const C: usize>(
     (end, m)
 }
 
-/// In-place Cholesky factorisation `A = L Lᵀ` of the leading `m` rows of the packed lower
+/// In-place Cholesky factorisation `A = L Lᵀ` of the first `m` rows of the packed lower
 /// triangle `a` (row `r`, column `q ≤ r` at `r(r + 1)/2 + q`); `false` at a pivot that is
 /// not positive.
 fn cholesky<R: Real>(a: &mut [R; PACKED], m: usize) -> bool {
