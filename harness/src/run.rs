@@ -910,8 +910,9 @@ struct Watch<'s> {
     /// When checkpoints fall and what they cost.
     ckpt: CheckpointClock,
     /// DEM work: particle steps, the largest sub-step count of one fluid step, and the
-    /// sub-stepped clusters, summed over the run.
-    dem_work: [u64; 10],
+    /// sub-stepped clusters, summed over the run; last, the sub-steps summed over the
+    /// fluid steps (their mean per fluid step is this over `steps`).
+    dem_work: [u64; 11],
 }
 
 /// When a run takes its checkpoints: whenever simulated time reaches `(next + 1) · every`.
@@ -961,7 +962,7 @@ impl<'s> Watch<'s> {
             placed: [0; 3],
             wall_before: 0.0,
             ckpt: CheckpointClock::default(),
-            dem_work: [0; 10],
+            dem_work: [0; 11],
         }
     }
 
@@ -1147,6 +1148,7 @@ impl<R: Real> Observer<R> for Watch<'_> {
             self.dem_work[7] += r.enduring_overflows as u64;
             self.dem_work[8] += r.resting as u64;
             self.dem_work[9] += r.woken as u64;
+            self.dem_work[10] += r.substeps as u64;
         }
     }
 
@@ -1256,7 +1258,7 @@ fn finish<R: Real>(
     write_tables(scene, sim, &mut w, &mut gate)?;
     let split = &mut w.split;
     let timing = format!(
-        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s,particle_steps,max_substeps,clusters,clustered,impacts,enduring_clusters,enduring_clustered,enduring_overflows,resting_steps,woken\n{wall_s},{},{},{},{steps},{t},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+        "wall_time_s,fluid_s,particles_s,output_s,steps,simulated_s,dem_s,coupling_s,particle_steps,max_substeps,substeps,clusters,clustered,impacts,enduring_clusters,enduring_clustered,enduring_overflows,resting_steps,woken\n{wall_s},{},{},{},{steps},{t},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
         split[0],
         split[1] + split[3],
         split[2],
@@ -1264,6 +1266,7 @@ fn finish<R: Real>(
         split[3],
         w.dem_work[0],
         w.dem_work[1],
+        w.dem_work[10],
         w.dem_work[2],
         w.dem_work[3],
         w.dem_work[4],
