@@ -24,13 +24,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
-use debrisflow_kernel::rheology::Rheology;
-use debrisflow_suite::exact::{bingham_flat, stoker_states, StokerSystem};
+use debrisflow_suite::exact::{stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 use debrisflow_suite::schemes::{
-    hump_error, hump_run, hump_run_with, lake_bed, line_error, ritter_run, ritter_run_with,
-    stoker_run, stoker_run_with,
+    arrested_profile, hump_error, hump_run, hump_run_with, lake_at_rest_island, line_error,
+    ritter_f32_as_f64, ritter_run, ritter_run_with, stoker_run, stoker_run_with, Stepping,
 };
 
 const G: f64 = 9.81;
@@ -163,65 +162,6 @@ fn lake_at_rest_island_fct() {
     lake_at_rest_island(base, Stepping::StableDt, "fct");
 }
 
-/// How the lake-at-rest runs take their 300 steps.
-#[derive(Clone, Copy)]
-enum Stepping {
-    /// `step` at `stable_dt`.
-    StableDt,
-    /// `advance` towards a target a second away (one step each, its Courant check).
-    Advance,
-}
-
-/// The lake at rest over the bump and the emerged island (η0 = 0.5 m, 30 × 30 cells) with
-/// `base` and each q form: after 300 steps |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at the wet
-/// nodes and H ≤ 1e-12 m at the dry ones.
-fn lake_at_rest_island(base: FluidParams<f64>, stepping: Stepping, label: &str) {
-    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
-        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
-        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
-        let eta0 = 0.5;
-        let params = FluidParams {
-            momentum: form,
-            ..base
-        };
-        with_fluid(&g, &zb, params, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = (eta0 - zb[i]).max(0.0);
-            }
-            let h0: Vec<f64> = fl.depth().to_vec();
-            let dry = h0.iter().filter(|&&v| v <= 0.0).count();
-            assert!(dry > 20, "island must emerge ({dry} dry nodes)");
-            let f = Forcing::default();
-            let (mut t, mut umax) = (0.0, 0.0f64);
-            for _ in 0..300 {
-                let l = match stepping {
-                    Stepping::StableDt => {
-                        let dt = fl.stable_dt();
-                        fl.step(t, dt, &f).unwrap()
-                    }
-                    Stepping::Advance => fl.advance(t, t + 1.0, &f).unwrap(),
-                };
-                t += l.dt_s;
-                umax = umax.max(l.max_speed_ms);
-            }
-            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
-            for i in 0..h0.len() {
-                let hn = fl.depth()[i];
-                if h0[i] > 0.0 {
-                    deta = deta.max((zb[i] + hn - eta0).abs());
-                } else {
-                    ddry = ddry.max(hn.abs());
-                }
-            }
-            println!("lake {label} {form:?}: dry nodes {dry}, max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
-            assert!(umax <= 1e-12, "max |u| = {umax:e}");
-            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
-            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
-        });
-    }
-}
-
 /// The arrested Bingham deposit h = √(2k(x_f − x)) (k = 5 mm, yield 5 % above the
 /// profile's, as in `tests/fluid_bingham.rs`) stays exactly still for 2 s with the
 /// flux-corrected scheme: u ≡ 0 and H unchanged, nx = 100.
@@ -234,62 +174,11 @@ fn arrested_profile_fct() {
     arrested_profile(base, "fct");
 }
 
-/// The arrested Bingham deposit (nx = 100, h_min 0.1 mm) run for 2 s with `base`'s
-/// numerics: max |u| and max |ΔH| exactly 0.
-fn arrested_profile(base: FluidParams<f64>, label: &str) {
-    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
-    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
-    let g = rect(
-        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Alternating,
-        [0; 4],
-    );
-    let zb = vec![0.0; g.nodes()];
-    let params = FluidParams {
-        h_min: 1e-4,
-        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
-        ..base
-    };
-    with_fluid(&g, &zb, params, |fl| {
-        let (hh, _, _) = fl.state_mut();
-        for i in 0..hh.len() {
-            hh[i] = bingham_flat(g.x[i], xf, k);
-        }
-        let h0 = fl.depth().to_vec();
-        let mut umax = 0.0f64;
-        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
-            umax = umax.max(l.max_speed_ms);
-        })
-        .unwrap();
-        let dh = h0
-            .iter()
-            .zip(fl.depth())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        println!("arrested profile, {label}: max|u| {umax:.3e}, max|dH| {dh:.3e}");
-        assert_eq!(umax, 0.0);
-        assert_eq!(dh, 0.0);
-    });
-}
-
 /// Ritter (nx = 100) in f32 with the flux-corrected scheme: finite, H ≥ 0, volume to f32
 /// round-off (≤ 2e-6 relative) and the f64 accuracy (L1 within 5 %).
 #[test]
 fn ritter_f32_fct() {
-    let s = FluidScheme::Fct;
-    let r32 = ritter_run::<f32>(100, s, MomentumForm::Conservative, 0.5);
-    let r64 = ritter_run::<f64>(100, s, MomentumForm::Conservative, 0.5);
-    println!("ritter fct f32 {r32:?}, f64 {r64:?}");
-    assert!(r32.l1.is_finite() && r32.min_depth >= 0.0);
-    assert!(r32.mass.abs() <= 2e-6, "volume change {:e}", r32.mass);
-    assert!(
-        (r32.l1 / r64.l1 - 1.0).abs() <= 0.05,
-        "f32 {:e}, f64 {:e}",
-        r32.l1,
-        r64.l1
-    );
+    ritter_f32_as_f64(FluidScheme::Fct, "fct");
 }
 
 // ------------------------------------------------------------------ three stages

@@ -25,14 +25,13 @@
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
-use debrisflow_kernel::rheology::Rheology;
-use debrisflow_suite::exact::bingham_flat;
+use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing};
 use debrisflow_suite::exact::{ritter, stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 use debrisflow_suite::schemes::{
-    hump_run_with, lake_bed, line_error, ritter_run_with, stoker_run_with,
+    arrested_profile, hump_run_with, lake_at_rest_island, line_error, ritter_run_with,
+    stoker_run_with, Stepping,
 };
 
 const G: f64 = 9.81;
@@ -242,44 +241,7 @@ fn stoker_bounds_fct_momentum() {
 /// (dry) ≤ 1e-12.
 #[test]
 fn lake_at_rest_island_fct_momentum() {
-    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
-        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
-        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
-        let eta0 = 0.5;
-        let params = FluidParams {
-            momentum: form,
-            ..three_stages(true)
-        };
-        with_fluid(&g, &zb, params, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = (eta0 - zb[i]).max(0.0);
-            }
-            let h0: Vec<f64> = fl.depth().to_vec();
-            let dry = h0.iter().filter(|&&v| v <= 0.0).count();
-            assert!(dry > 20, "island must emerge ({dry} dry nodes)");
-            let (mut t, mut umax) = (0.0, 0.0f64);
-            for _ in 0..300 {
-                let dt = fl.stable_dt();
-                let l = fl.step(t, dt, &Forcing::default()).unwrap();
-                t += l.dt_s;
-                umax = umax.max(l.max_speed_ms);
-            }
-            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
-            for i in 0..h0.len() {
-                let hn = fl.depth()[i];
-                if h0[i] > 0.0 {
-                    deta = deta.max((zb[i] + hn - eta0).abs());
-                } else {
-                    ddry = ddry.max(hn.abs());
-                }
-            }
-            println!("lake fct momentum {form:?}: max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
-            assert!(umax <= 1e-12, "max |u| = {umax:e}");
-            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
-            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
-        });
-    }
+    lake_at_rest_island(three_stages(true), Stepping::StableDt, "fct momentum");
 }
 
 /// The arrested Bingham deposit h = √(2k(x_f − x)) (k = 5 mm, yield 5 % above the
@@ -287,39 +249,5 @@ fn lake_at_rest_island_fct_momentum() {
 /// 2 s, exactly.
 #[test]
 fn arrested_profile_fct_momentum() {
-    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
-    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
-    let g = rect(
-        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Alternating,
-        [0; 4],
-    );
-    let zb = vec![0.0; g.nodes()];
-    let params = FluidParams {
-        h_min: 1e-4,
-        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
-        ..three_stages(true)
-    };
-    with_fluid(&g, &zb, params, |fl| {
-        let (hh, _, _) = fl.state_mut();
-        for i in 0..hh.len() {
-            hh[i] = bingham_flat(g.x[i], xf, k);
-        }
-        let h0 = fl.depth().to_vec();
-        let mut umax = 0.0f64;
-        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
-            umax = umax.max(l.max_speed_ms);
-        })
-        .unwrap();
-        let dh = h0
-            .iter()
-            .zip(fl.depth())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        println!("arrested profile, fct momentum: max|u| {umax:.3e}, max|dH| {dh:.3e}");
-        assert_eq!(umax, 0.0);
-        assert_eq!(dh, 0.0);
-    });
+    arrested_profile(three_stages(true), "fct momentum");
 }

@@ -17,12 +17,13 @@
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
-use debrisflow_kernel::rheology::Rheology;
-use debrisflow_suite::exact::{bingham_flat, stoker_states, StokerSystem};
-use debrisflow_suite::grid::{rect, Diagonal};
-use debrisflow_suite::run::{orders, run_to, with_fluid};
-use debrisflow_suite::schemes::{hump_error, hump_run, lake_bed, ritter_run, stoker_run};
+use debrisflow_kernel::fluid::{FluidParams, FluidScheme, MomentumForm};
+use debrisflow_suite::exact::{stoker_states, StokerSystem};
+use debrisflow_suite::run::orders;
+use debrisflow_suite::schemes::{
+    arrested_profile, hump_error, hump_run, lake_at_rest_island, ritter_f32_as_f64, ritter_run,
+    stoker_run, Stepping,
+};
 
 const G: f64 = 9.81;
 
@@ -89,52 +90,17 @@ fn ritter_high_resolution() {
     assert!(os.iter().all(|&v| v >= 0.85), "smooth-part orders {os:?}");
 }
 
-/// Lake at rest over a submerged bump and an emerged island, high-resolution scheme, both
-/// q forms: 300 steps, |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at wet nodes, dry nodes stay
-/// dry (≤ 1e-12 m).
+/// Lake at rest over a submerged bump and an emerged island, high-resolution scheme
+/// (h_min 1 mm), both q forms: 300 steps, |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at wet
+/// nodes, dry nodes stay dry (≤ 1e-12 m).
 #[test]
 fn lake_at_rest_island_high_resolution() {
-    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
-        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
-        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
-        let eta0 = 0.5;
-        let params = FluidParams::<f64> {
-            h_min: 1e-3,
-            momentum: form,
-            scheme: FluidScheme::HighResolution,
-            ..FluidParams::default()
-        };
-        with_fluid(&g, &zb, params, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = (eta0 - zb[i]).max(0.0);
-            }
-            let h0: Vec<f64> = fl.depth().to_vec();
-            let dry = h0.iter().filter(|&&v| v <= 0.0).count();
-            assert!(dry > 20, "island must emerge ({dry} dry nodes)");
-            let f = Forcing::default();
-            let (mut t, mut umax) = (0.0, 0.0f64);
-            for _ in 0..300 {
-                let dt = fl.stable_dt();
-                let l = fl.step(t, dt, &f).unwrap();
-                t += l.dt_s;
-                umax = umax.max(l.max_speed_ms);
-            }
-            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
-            for i in 0..h0.len() {
-                let hn = fl.depth()[i];
-                if h0[i] > 0.0 {
-                    deta = deta.max((zb[i] + hn - eta0).abs());
-                } else {
-                    ddry = ddry.max(hn.abs());
-                }
-            }
-            println!("lake {form:?}: dry nodes {dry}, max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
-            assert!(umax <= 1e-12, "max |u| = {umax:e}");
-            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
-            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
-        });
-    }
+    let base = FluidParams::<f64> {
+        h_min: 1e-3,
+        scheme: FluidScheme::HighResolution,
+        ..FluidParams::default()
+    };
+    lake_at_rest_island(base, Stepping::StableDt, "high resolution");
 }
 
 /// The arrested Bingham deposit h = √(2k(x_f − x)) (k = 5 mm, x_f = 0.448 m, yield 5 %
@@ -142,60 +108,18 @@ fn lake_at_rest_island_high_resolution() {
 /// the high-resolution scheme: u ≡ 0 and H unchanged, nx = 100.
 #[test]
 fn arrested_profile_high_resolution() {
-    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
-    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
-    let g = rect(
-        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Alternating,
-        [0; 4],
-    );
-    let zb = vec![0.0; g.nodes()];
-    let params = FluidParams::<f64> {
-        h_min: 1e-4,
+    let base = FluidParams::<f64> {
         scheme: FluidScheme::HighResolution,
-        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
         ..FluidParams::default()
     };
-    with_fluid(&g, &zb, params, |fl| {
-        let (hh, _, _) = fl.state_mut();
-        for i in 0..hh.len() {
-            hh[i] = bingham_flat(g.x[i], xf, k);
-        }
-        let h0 = fl.depth().to_vec();
-        let mut umax = 0.0f64;
-        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
-            umax = umax.max(l.max_speed_ms);
-        })
-        .unwrap();
-        let dh = h0
-            .iter()
-            .zip(fl.depth())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        println!("arrested profile, high resolution: max|u| {umax:.3e}, max|dH| {dh:.3e}");
-        assert_eq!(umax, 0.0);
-        assert_eq!(dh, 0.0);
-    });
+    arrested_profile(base, "high resolution");
 }
 
 /// Ritter (nx = 100) in f32 with the high-resolution scheme: finite, H ≥ 0, volume to f32
 /// round-off (≤ 2e-6 relative) and the f64 accuracy (L1 within 5 %).
 #[test]
 fn ritter_f32_high_resolution() {
-    let s = FluidScheme::HighResolution;
-    let r32 = ritter_run::<f32>(100, s, MomentumForm::Conservative, 0.5);
-    let r64 = ritter_run::<f64>(100, s, MomentumForm::Conservative, 0.5);
-    println!("ritter high resolution f32 {r32:?}, f64 {r64:?}");
-    assert!(r32.l1.is_finite() && r32.min_depth >= 0.0);
-    assert!(r32.mass.abs() <= 2e-6, "volume change {:e}", r32.mass);
-    assert!(
-        (r32.l1 / r64.l1 - 1.0).abs() <= 0.05,
-        "f32 {:e}, f64 {:e}",
-        r32.l1,
-        r64.l1
-    );
+    ritter_f32_as_f64(FluidScheme::HighResolution, "high resolution");
 }
 
 /// Stoker: at the bore the indicator keeps the low-order diffusion. At nx = 200 / 400

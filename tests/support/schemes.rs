@@ -1,14 +1,17 @@
 //! Runs shared by the tests that compare a high-order scheme with the low-order one
-//! (`tests/fluid_high_order.rs`, `tests/fluid_fct.rs`): the Ritter dam break, the smooth
-//! wave and the Stoker bore on the same strips, with the scheme as a parameter.
+//! (`tests/fluid_high_order.rs`, `tests/fluid_fct.rs`, `tests/fluid_fct_momentum.rs`): the
+//! Ritter dam break, the smooth wave and the Stoker bore on the same strips, with the
+//! scheme as a parameter, and the two exactness checks every scheme must pass with its
+//! own numerics: the lake at rest with an emerged island and the arrested Bingham deposit.
 
 // Node arrays of the mesh and the fluid are indexed by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use crate::exact::{ritter, stoker, stoker_states, StokerSystem};
+use crate::exact::{bingham_flat, ritter, stoker, stoker_states, StokerSystem};
 use crate::grid::{rect, Diagonal};
 use crate::run::{rel_l1, run_to, with_fluid};
 use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
+use debrisflow_kernel::rheology::Rheology;
 use debrisflow_kernel::Real;
 
 const G: f64 = 9.81;
@@ -208,4 +211,119 @@ pub fn stoker_run_with(nx: usize, params: FluidParams<f64>) -> (f64, f64, f64) {
             .fold(0.0, f64::max);
         (l1, plateau, (hmax - plateau) / (plateau - 0.1))
     })
+}
+
+/// How [`lake_at_rest_island`] takes its 300 steps.
+#[derive(Clone, Copy)]
+pub enum Stepping {
+    /// `step` at `stable_dt`.
+    StableDt,
+    /// `advance` towards a target a second away (one step each, its Courant check).
+    Advance,
+}
+
+/// The lake at rest over the bump and the emerged island (η0 = 0.5 m, 30 × 30 cells) with
+/// `base` and each q form: after 300 steps |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at the wet
+/// nodes and H ≤ 1e-12 m at the dry ones.
+pub fn lake_at_rest_island(base: FluidParams<f64>, stepping: Stepping, label: &str) {
+    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
+        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
+        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
+        let eta0 = 0.5;
+        let params = FluidParams {
+            momentum: form,
+            ..base
+        };
+        with_fluid(&g, &zb, params, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = (eta0 - zb[i]).max(0.0);
+            }
+            let h0: Vec<f64> = fl.depth().to_vec();
+            let dry = h0.iter().filter(|&&v| v <= 0.0).count();
+            assert!(dry > 20, "island must emerge ({dry} dry nodes)");
+            let f = Forcing::default();
+            let (mut t, mut umax) = (0.0, 0.0f64);
+            for _ in 0..300 {
+                let l = match stepping {
+                    Stepping::StableDt => {
+                        let dt = fl.stable_dt();
+                        fl.step(t, dt, &f).unwrap()
+                    }
+                    Stepping::Advance => fl.advance(t, t + 1.0, &f).unwrap(),
+                };
+                t += l.dt_s;
+                umax = umax.max(l.max_speed_ms);
+            }
+            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
+            for i in 0..h0.len() {
+                let hn = fl.depth()[i];
+                if h0[i] > 0.0 {
+                    deta = deta.max((zb[i] + hn - eta0).abs());
+                } else {
+                    ddry = ddry.max(hn.abs());
+                }
+            }
+            println!("lake {label} {form:?}: dry nodes {dry}, max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
+            assert!(umax <= 1e-12, "max |u| = {umax:e}");
+            assert!(deta <= 1e-12, "max |eta - eta0| = {deta:e}");
+            assert!(ddry <= 1e-12, "dry node depth = {ddry:e}");
+        });
+    }
+}
+
+/// The arrested Bingham deposit (nx = 100, h_min 0.1 mm) run for 2 s with `base`'s
+/// numerics: max |u| and max |ΔH| exactly 0.
+pub fn arrested_profile(base: FluidParams<f64>, label: &str) {
+    let (rho, k, nu, nx) = (1410.0, 0.005, 0.01, 100usize);
+    let xf = (3.0 * 0.1 * 0.2 / (2.0 * (2.0f64 * k).sqrt())).powf(2.0 / 3.0);
+    let g = rect(
+        [0.0, 0.6, 0.0, 0.6 * 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Alternating,
+        [0; 4],
+    );
+    let zb = vec![0.0; g.nodes()];
+    let params = FluidParams {
+        h_min: 1e-4,
+        rheology: Some(Rheology::bingham(rho, nu * rho, 1.05 * k * rho * G, 0.0)),
+        ..base
+    };
+    with_fluid(&g, &zb, params, |fl| {
+        let (hh, _, _) = fl.state_mut();
+        for i in 0..hh.len() {
+            hh[i] = bingham_flat(g.x[i], xf, k);
+        }
+        let h0 = fl.depth().to_vec();
+        let mut umax = 0.0f64;
+        run_to(fl, 0.0, 2.0, &Forcing::default(), |_, l| {
+            umax = umax.max(l.max_speed_ms);
+        })
+        .unwrap();
+        let dh = h0
+            .iter()
+            .zip(fl.depth())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!("arrested profile, {label}: max|u| {umax:.3e}, max|dH| {dh:.3e}");
+        assert_eq!(umax, 0.0);
+        assert_eq!(dh, 0.0);
+    });
+}
+
+/// Ritter (nx = 100) in f32 with `scheme`: finite, H ≥ 0, volume to f32 round-off
+/// (≤ 2e-6 relative) and the f64 accuracy (L1 within 5 %).
+pub fn ritter_f32_as_f64(scheme: FluidScheme, label: &str) {
+    let r32 = ritter_run::<f32>(100, scheme, MomentumForm::Conservative, 0.5);
+    let r64 = ritter_run::<f64>(100, scheme, MomentumForm::Conservative, 0.5);
+    println!("ritter {label} f32 {r32:?}, f64 {r64:?}");
+    assert!(r32.l1.is_finite() && r32.min_depth >= 0.0);
+    assert!(r32.mass.abs() <= 2e-6, "volume change {:e}", r32.mass);
+    assert!(
+        (r32.l1 / r64.l1 - 1.0).abs() <= 0.05,
+        "f32 {:e}, f64 {:e}",
+        r32.l1,
+        r64.l1
+    );
 }
