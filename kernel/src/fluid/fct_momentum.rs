@@ -170,28 +170,27 @@ impl<R: Real> Fluid<'_, R> {
                 || exchanges_open_state(code)
                 || !(self.h0[i] > thin)
                 || !(hn > thin);
-            let (rxp, rxm) = if off {
-                (R::ZERO, R::ZERO)
-            } else {
-                let q = M::start_value(self.h0[i], self.ux0[i]) + self.dqx[i] / ml[i];
-                ratios(
-                    ml[i] * (self.fct_umax[i] * hn - q),
-                    ml[i] * (self.fct_umin[i] * hn - q),
-                    self.fct_max[i],
-                    self.fct_min[i],
-                )
+            // One component: the ratios of q = Hu from its start value, its gain `dq`, its
+            // velocity bounds `(hi, lo)` and its sums of positive and negative fluxes.
+            let component = |u0: R, dq: R, (hi, lo): (R, R), (pp, pm): (R, R)| {
+                if off {
+                    return (R::ZERO, R::ZERO);
+                }
+                let q = M::start_value(self.h0[i], u0) + dq / ml[i];
+                ratios(ml[i] * (hi * hn - q), ml[i] * (lo * hn - q), pp, pm)
             };
-            let (ryp, rym) = if off {
-                (R::ZERO, R::ZERO)
-            } else {
-                let q = M::start_value(self.h0[i], self.uy0[i]) + self.dqy[i] / ml[i];
-                ratios(
-                    ml[i] * (self.fct_vmax[i] * hn - q),
-                    ml[i] * (self.fct_vmin[i] * hn - q),
-                    self.fct_pp[i],
-                    self.fct_pm[i],
-                )
-            };
+            let (rxp, rxm) = component(
+                self.ux0[i],
+                self.dqx[i],
+                (self.fct_umax[i], self.fct_umin[i]),
+                (self.fct_max[i], self.fct_min[i]),
+            );
+            let (ryp, rym) = component(
+                self.uy0[i],
+                self.dqy[i],
+                (self.fct_vmax[i], self.fct_vmin[i]),
+                (self.fct_pp[i], self.fct_pm[i]),
+            );
             self.fct_max[i] = rxp;
             self.fct_min[i] = rxm;
             self.fct_pp[i] = ryp;
