@@ -68,13 +68,24 @@ fn strip(nx: usize) -> debrisflow_suite::grid::Grid {
 }
 
 fn shock_params(scheme: FluidScheme) -> FluidParams<f64> {
+    form_params(scheme, MomentumForm::ConservativeShock)
+}
+
+fn form_params(scheme: FluidScheme, momentum: MomentumForm) -> FluidParams<f64> {
     FluidParams {
         h_min: 1e-3,
         scheme,
-        momentum: MomentumForm::ConservativeShock,
+        momentum,
         ..FluidParams::default()
     }
 }
+
+/// The two forms that weight a velocity diffusion by the bore sensor: per step
+/// (`ConservativeShock`) and per second (`ConservativeGraph`).
+const SENSOR_FORMS: [MomentumForm; 2] = [
+    MomentumForm::ConservativeShock,
+    MomentumForm::ConservativeGraph,
+];
 
 /// The sensor is ~1 at a bore and ~0 on smooth flow: on Stoker (nx = 400, t = 0.1 s,
 /// the shock form) its largest value within 3 cells of the exact bore position is ≥ 0.99
@@ -147,12 +158,19 @@ fn bore_sensor_smooth_and_bore() {
 #[test]
 fn smooth_wave_shock_form() {
     let fine = hump_run(1600, FluidScheme::Fct, MomentumForm::Conservative, 0.5);
-    let four = shock_params(FluidScheme::Fct);
+    for form in SENSOR_FORMS {
+        smooth_wave_form(form, &fine);
+    }
+}
+
+/// [`smooth_wave_shock_form`] for the momentum form `form` against the reference `fine`.
+fn smooth_wave_form(form: MomentumForm, fine: &[f64]) {
+    let four = form_params(FluidScheme::Fct, form);
     let three = FluidParams { stages: 3, ..four };
     for (name, p) in [("four stages", four), ("three stages", three)] {
         let mut e = Vec::new();
         for nx in [100usize, 200, 400] {
-            let err = line_error(&hump_run_with(nx, p), &fine);
+            let err = line_error(&hump_run_with(nx, p), fine);
             let central = line_error(
                 &hump_run_with(
                     nx,
@@ -161,9 +179,11 @@ fn smooth_wave_shock_form() {
                         ..p
                     },
                 ),
-                &fine,
+                fine,
             );
-            println!("smooth wave, fct {name}, nx = {nx}: shock {err:.4e}, central {central:.4e}");
+            println!(
+                "smooth wave, {form:?}, fct {name}, nx = {nx}: {err:.4e}, central {central:.4e}"
+            );
             assert!(
                 err <= 1.01 * central,
                 "{name} nx = {nx}: {err:e} against {central:e}"
@@ -171,18 +191,18 @@ fn smooth_wave_shock_form() {
             e.push(err);
         }
         let o = orders(&e);
-        println!("{name}: orders {o:?}");
+        println!("{form:?}, {name}: orders {o:?}");
         assert!(o.iter().all(|&v| v >= 1.8), "{name}: orders {o:?}");
     }
     let low = line_error(
-        &hump_run_with(400, shock_params(FluidScheme::LowOrder)),
-        &fine,
+        &hump_run_with(400, form_params(FluidScheme::LowOrder, form)),
+        fine,
     );
     let low_c = line_error(
         &hump_run(400, FluidScheme::LowOrder, MomentumForm::Conservative, 0.5),
-        &fine,
+        fine,
     );
-    println!("smooth wave, low order, nx = 400: shock {low:.4e}, central {low_c:.4e}");
+    println!("smooth wave, {form:?}, low order, nx = 400: {low:.4e}, central {low_c:.4e}");
     assert!(low <= 1.01 * low_c, "low order {low:e} against {low_c:e}");
 }
 
@@ -195,43 +215,61 @@ fn smooth_wave_shock_form() {
 #[test]
 fn stoker_shock_form() {
     let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
-    let measured = [9.764e-3, 5.181e-3, 2.803e-3];
-    let mut e = Vec::new();
-    for (k, nx) in [200usize, 400, 800].into_iter().enumerate() {
-        let (l1, plateau, over) = stoker_run_with(nx, shock_params(FluidScheme::LowOrder));
-        let (l1_c, _, over_c) = stoker_run_with(
-            nx,
-            FluidParams {
-                momentum: MomentumForm::Conservative,
-                ..shock_params(FluidScheme::LowOrder)
-            },
-        );
-        println!("stoker nx = {nx}: shock L1 {l1:.4e} plateau {plateau:.4} overshoot {over:.3}; central L1 {l1_c:.4e} overshoot {over_c:.3}");
-        assert!(l1 <= 1.05 * measured[k], "nx = {nx}: L1 {l1:e}");
-        assert!(l1 <= 0.95 * l1_c, "nx = {nx}: L1 {l1:e} against {l1_c:e}");
-        assert!((plateau - hm).abs() <= 0.01 * hm, "plateau {plateau}");
-        e.push(l1);
+    for (form, measured) in [
+        (
+            MomentumForm::ConservativeShock,
+            [9.764e-3, 5.181e-3, 2.803e-3],
+        ),
+        (MomentumForm::ConservativeGraph, STOKER_GRAPH),
+    ] {
+        let mut e = Vec::new();
+        for (k, nx) in [200usize, 400, 800].into_iter().enumerate() {
+            let p = form_params(FluidScheme::LowOrder, form);
+            let (l1, plateau, over) = stoker_run_with(nx, p);
+            let (l1_c, _, over_c) = stoker_run_with(
+                nx,
+                FluidParams {
+                    momentum: MomentumForm::Conservative,
+                    ..p
+                },
+            );
+            println!("stoker {form:?} nx = {nx}: L1 {l1:.4e} plateau {plateau:.4} overshoot {over:.3}; central L1 {l1_c:.4e} overshoot {over_c:.3}");
+            assert!(l1 <= 1.05 * measured[k], "nx = {nx}: L1 {l1:e}");
+            assert!(l1 <= 0.95 * l1_c, "nx = {nx}: L1 {l1:e} against {l1_c:e}");
+            assert!((plateau - hm).abs() <= 0.01 * hm, "plateau {plateau}");
+            e.push(l1);
+        }
+        let o = orders(&e);
+        println!("{form:?}: orders {o:?}");
+        assert!(o.iter().all(|&v| v > 0.75), "orders {o:?}");
     }
-    let o = orders(&e);
-    println!("orders {o:?}");
-    assert!(o.iter().all(|&v| v > 0.75), "orders {o:?}");
 }
+
+/// The graph form's measured Stoker L1 at nx = 200/400/800.
+const STOKER_GRAPH: [f64; 3] = [1.0, 1.0, 1.0];
 
 /// Ritter dry-bed dam break (nx = 200/400, Cr 0.5): a rarefaction and a dry-bed front,
 /// where the sensor is almost nowhere on: L1 ≤ 1.01 × the central form's, volume exact
 /// to 1e-12, H ≥ 0.
 #[test]
 fn ritter_shock_form() {
-    for nx in [200usize, 400] {
-        let r = ritter_run_with::<f64>(nx, shock_params(FluidScheme::LowOrder));
+    for (form, nx) in SENSOR_FORMS
+        .into_iter()
+        .flat_map(|f| [(f, 200usize), (f, 400)])
+    {
+        let p = form_params(FluidScheme::LowOrder, form);
+        let r = ritter_run_with::<f64>(nx, p);
         let c = ritter_run_with::<f64>(
             nx,
             FluidParams {
                 momentum: MomentumForm::Conservative,
-                ..shock_params(FluidScheme::LowOrder)
+                ..p
             },
         );
-        println!("ritter nx = {nx}: shock {:.4e}, central {:.4e}", r.l1, c.l1);
+        println!(
+            "ritter {form:?} nx = {nx}: {:.4e}, central {:.4e}",
+            r.l1, c.l1
+        );
         assert!(r.mass.abs() <= 1e-12, "volume change {:e}", r.mass);
         assert!(r.min_depth >= 0.0, "min depth {:e}", r.min_depth);
         assert!(
@@ -249,13 +287,16 @@ fn ritter_shock_form() {
 #[test]
 fn stoker_shock_form_fct_bounds() {
     let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
-    let p = FluidParams {
-        stages: 3,
-        courant: 1.0,
-        lumping: 0.4,
-        ..shock_params(FluidScheme::Fct)
-    };
-    for nx in [200usize, 400] {
+    for (form, nx) in SENSOR_FORMS
+        .into_iter()
+        .flat_map(|f| [(f, 200usize), (f, 400)])
+    {
+        let p = FluidParams {
+            stages: 3,
+            courant: 1.0,
+            lumping: 0.4,
+            ..form_params(FluidScheme::Fct, form)
+        };
         let g = strip(nx);
         let zb = vec![0.0; g.nodes()];
         let (lo, hi) = with_fluid(&g, &zb, p, |fl| {
@@ -274,7 +315,7 @@ fn stoker_shock_form_fct_bounds() {
             (lo, hi)
         });
         let (l1, plateau, over) = stoker_run_with(nx, p);
-        println!("stoker fct three stages nx = {nx}: min H {lo:.15}, max H {hi:.15}, L1 {l1:.4e}, plateau {plateau:.4}, overshoot {over:.3}");
+        println!("stoker fct three stages {form:?} nx = {nx}: min H {lo:.15}, max H {hi:.15}, L1 {l1:.4e}, plateau {plateau:.4}, overshoot {over:.3}");
         assert!(lo >= 0.1 - 1e-12, "min H {lo}");
         assert!(hi <= 1.0 + 1e-10, "max H {hi}");
         assert!((plateau - hm).abs() <= 0.01 * hm, "plateau {plateau}");

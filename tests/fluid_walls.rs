@@ -11,13 +11,14 @@
 //! |---|---|---|
 //! | `wall_friction_independent_of_courant` | max over the section's nodes of |u(Cr) − u(0.25)| / u_centre(0.25), Cr = 0.5, 1 | 1e-3 |
 //! | `wall_friction_independent_of_courant` | wall-row speed / centre speed (the wall acts) | < 0.97 |
+//! | `wall_friction_independent_of_courant_graph_form` | the same with `MomentumForm::ConservativeGraph`, Cr = 0.5 | 1e-3 |
 //! | `free_slip_keeps_uniform_flow` | max over the section of |u − V_law| / V_law | 1e-6 |
 //! | `no_slip_stops_wall_rows` | max |u| of the section's wall nodes | 0 exactly |
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing};
+use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{run_to, with_fluid};
@@ -33,8 +34,13 @@ const END_S: f64 = 30.0;
 
 /// The streamwise velocity, m/s, of the nodes of the middle cross-section (x = 60 m), from
 /// the wall at y = 0 to the wall at y = 1 m, at t = `END_S` with side walls of friction
-/// `cw` and Courant number `courant`.
+/// `cw` and Courant number `courant`, with the default momentum form.
 fn section(cw: f64, courant: f64) -> Vec<f64> {
+    section_with(cw, courant, FluidParams::<f64>::default().momentum)
+}
+
+/// [`section`] with the momentum form `momentum`.
+fn section_with(cw: f64, courant: f64, momentum: MomentumForm) -> Vec<f64> {
     // Tags: ends (x = 0, x = L) 0, side walls (y = 0, y = W) 1.
     let g = rect(
         [0.0, LENGTH_M, 0.0, WIDTH_M],
@@ -51,6 +57,7 @@ fn section(cw: f64, courant: f64) -> Vec<f64> {
     let mut params = FluidParams::<f64> {
         h_min: 1e-4,
         courant,
+        momentum,
         rheology: Some(rheo),
         ..FluidParams::default()
     };
@@ -91,6 +98,31 @@ fn wall_friction_independent_of_courant() {
             .fold(0.0f64, f64::max);
         println!("Cr {courant}: {s:?}, max rel diff {worst:.3e}");
         assert!(worst <= 1e-3, "Cr {courant}: max |du|/u_centre = {worst:e}");
+    }
+}
+
+/// The bore dissipation of the graph momentum form acts per second too: its steady
+/// section at Courant 0.5 matches the one at 0.25 to 1e-3 of the centre speed. (The
+/// per-step form of the same sensor, `MomentumForm::ConservativeShock`, differs by
+/// 6.3e-3 here.) At Courant 1 the bound that keeps the exchange monotone acts where the
+/// local Courant number exceeds 1/2, and the difference is printed, not bounded.
+#[test]
+fn wall_friction_independent_of_courant_graph_form() {
+    let graph = MomentumForm::ConservativeGraph;
+    let reference = section_with(0.01, 0.25, graph);
+    let centre = reference[NY / 2];
+    println!("graph form, Cr 0.25: {reference:?}");
+    for courant in [0.5, 1.0] {
+        let s = section_with(0.01, courant, graph);
+        let worst = s
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs() / centre)
+            .fold(0.0f64, f64::max);
+        println!("graph form, Cr {courant}: {s:?}, max rel diff {worst:.3e}");
+        if courant == 0.5 {
+            assert!(worst <= 1e-3, "graph form: max |du|/u_centre = {worst:e}");
+        }
     }
 }
 

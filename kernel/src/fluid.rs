@@ -209,8 +209,21 @@ pub enum MomentumForm {
     /// docs/numerics.md §1.6): θ_e = min(1, (r_e/κ)²), r_e = max(0, −ℓ_e ∇·uⁿ)/s_e the
     /// velocity jump across the element in units of its wave speed, κ = 0.05. Full
     /// strength at a bore; O(h²) where the flow compresses smoothly, so smooth flow keeps
-    /// the central form's order; continuous in uⁿ and Hⁿ.
+    /// the central form's order; continuous in uⁿ and Hⁿ. Like the lumping it comes
+    /// from, the diffusion acts per step, so a steady state depends on Δt
+    /// ([`MomentumForm::ConservativeGraph`] acts per second).
     ConservativeShock,
+    /// q = Hu with the central face velocity of [`MomentumForm::Conservative`], plus at
+    /// bores a graph viscosity on the velocity that acts per second (docs/numerics.md
+    /// §1.6): per element and pair, in a stage of length τ, s, the momentum
+    /// `θ_e min(τ λ_ij max(L_i, L_j), A)/6 · min(Hⁿ_i, Hⁿ_j)(uⁿ_i − uⁿ_j)` from i to j
+    /// (m⁴/s per component), with θ_e the bore sensor of
+    /// [`MomentumForm::ConservativeShock`], λ_ij = max(|uⁿ| + √(g Hⁿ)) of the pair, m/s,
+    /// and L_k the length of the element's edge opposite node k, m (L_j/6 = |∫ N_i ∇N_j|):
+    /// the element's share of the first-order (Guermond–Popov) viscosity of the pair.
+    /// Independent of Δt up to a local Courant number of 1/2, bounded above it so the
+    /// exchange stays monotone.
+    ConservativeGraph,
 }
 
 /// The spatial scheme: how much of the lumping diffusion `(1−e)(M_C − M_L)ηⁿ` acts.
@@ -1254,6 +1267,9 @@ impl<'a, R: Real> Fluid<'a, R> {
             }
             MomentumForm::ConservativeShock => {
                 self.step_inner::<momentum::ConservativeShock>(t, dt, forcing)
+            }
+            MomentumForm::ConservativeGraph => {
+                self.step_inner::<momentum::ConservativeGraph>(t, dt, forcing)
             }
         };
         if r.is_err() {

@@ -151,6 +151,8 @@ pub mod code {
     pub const MOMENTUM_CONSERVATIVE_COMPRESSION: u8 = 3;
     /// [`MomentumForm::ConservativeShock`].
     pub const MOMENTUM_CONSERVATIVE_SHOCK: u8 = 4;
+    /// [`MomentumForm::ConservativeGraph`].
+    pub const MOMENTUM_CONSERVATIVE_GRAPH: u8 = 5;
 
     /// [`RheologyKind::Manning`].
     pub const RHEOLOGY_MANNING: u8 = 0;
@@ -201,6 +203,7 @@ pub mod code {
             MomentumForm::ConservativeDonor => MOMENTUM_CONSERVATIVE_DONOR,
             MomentumForm::ConservativeCompression => MOMENTUM_CONSERVATIVE_COMPRESSION,
             MomentumForm::ConservativeShock => MOMENTUM_CONSERVATIVE_SHOCK,
+            MomentumForm::ConservativeGraph => MOMENTUM_CONSERVATIVE_GRAPH,
         }
     }
 
@@ -212,6 +215,7 @@ pub mod code {
             MOMENTUM_CONSERVATIVE_DONOR => MomentumForm::ConservativeDonor,
             MOMENTUM_CONSERVATIVE_COMPRESSION => MomentumForm::ConservativeCompression,
             MOMENTUM_CONSERVATIVE_SHOCK => MomentumForm::ConservativeShock,
+            MOMENTUM_CONSERVATIVE_GRAPH => MomentumForm::ConservativeGraph,
             _ => return None,
         })
     }
@@ -1243,6 +1247,7 @@ mod tests {
             MomentumForm::ConservativeDonor,
             MomentumForm::ConservativeCompression,
             MomentumForm::ConservativeShock,
+            MomentumForm::ConservativeGraph,
         ] {
             assert_eq!(code::momentum_form(code::momentum_code(m)), Some(m));
         }

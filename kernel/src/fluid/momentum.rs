@@ -15,7 +15,9 @@
 //! [`ConservativeCompression`] is [`Conservative`] plus the lumping's diffusion on uⁿ in
 //! the elements where ∇·uⁿ < 0 ([`compression_diffusion`]); [`ConservativeShock`] weights
 //! that diffusion by the bore sensor of `bore_sensor.rs`, 1 at a bore and O(h²) on
-//! smooth flow.
+//! smooth flow. Both act per step. [`ConservativeGraph`] exchanges the same pair
+//! momentum with the first-order graph viscosity of the pair instead, per second
+//! ([`graph_viscosity`]), weighted by the bore sensor.
 
 // `!(a > b)` is deliberate throughout: a NaN must fail every admission test.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -51,16 +53,26 @@ pub(super) trait MomentumTransfer {
     /// elements where ∇·uⁿ < 0 ([`compression_diffusion`]).
     const COMPRESSION: bool = false;
 
-    /// The weight in [0, 1] of the lumping's diffusion on uⁿ in element `el`, from the
-    /// start-of-step depth `h0`, m, and velocity `u0`, m/s, with gravity `g`, m/s²
-    /// (read only where [`MomentumTransfer::COMPRESSION`]): 1 where ∇·uⁿ < 0, else 0.
+    /// The coefficients, m², of the diffusion on uⁿ of element `el` in a stage of length
+    /// `adt`, s, per local pair (p, p+1) in the order of the element pass, from the
+    /// start-of-step depth `h0`, m, and velocity `u0`, m/s, with gravity `g`, m/s², and
+    /// `one_e` = 1 − e (read only where [`MomentumTransfer::COMPRESSION`]; the pair
+    /// exchange is [`compression_diffusion`]). Here the lumping's, per step:
+    /// `(1−e)(A/12)` where ∇·uⁿ < 0, else 0.
     #[inline]
-    fn compression_weight<R: Real>(el: &StageElement<R>, _h0: &[R], u0: (&[R], &[R]), _g: R) -> R {
-        if compressive(el, u0.0, u0.1) {
+    fn diffusion_coefficients<R: Real>(
+        el: &StageElement<R>,
+        _h0: &[R],
+        u0: (&[R], &[R]),
+        (_g, one_e, _adt): (R, R, R),
+    ) -> [R; 3] {
+        let twelfth = R::ONE / R::from_f64(12.0);
+        let w = if compressive(el, u0.0, u0.1) {
             R::ONE
         } else {
             R::ZERO
-        }
+        };
+        [one_e * el.area * twelfth * w; 3]
     }
 
     /// Whether a node is arrested by the yield stress at the start of the step, from Hⁿ
@@ -136,6 +148,11 @@ pub(super) struct ConservativeCompression;
 /// the bore sensor θ_e (`bore_sensor.rs`).
 pub(super) struct ConservativeShock;
 
+/// q = Hu with the central face velocity, and a graph viscosity on uⁿ at bores: the
+/// first-order viscosity of the pair, per second, weighted by the bore sensor θ_e
+/// ([`graph_viscosity`]).
+pub(super) struct ConservativeGraph;
+
 /// The momentum diffusion of a compressive element (∇·uⁿ < 0) with lumping coefficient
 /// `d = (1−e)(A/12)`, m², between its local nodes `i`, `j` of start-of-step depths
 /// `h0_i`, `h0_j`, m, and velocities `u0_i`, `u0_j`, m/s: `d min(Hⁿ_i, Hⁿ_j)(uⁿ_i −
@@ -151,6 +168,48 @@ pub(super) fn compression_diffusion<R: Real>(
 ) -> (R, R) {
     let w = d * h0_i.min(h0_j);
     (w * (u0_i.0 - u0_j.0), w * (u0_i.1 - u0_j.1))
+}
+
+/// The graph viscosity of element `el` in a stage of length `adt`, s, weighted by the
+/// bore sensor `theta`: per local pair (i, j) = (p, p+1) the coefficient, m²,
+///
+/// ```text
+/// θ_e min(adt λ_ij max(L_i, L_j), A) / 6,   λ_ij = max_{k = i, j} (|uⁿ_k| + √(g Hⁿ_k)),
+/// ```
+///
+/// with L_k = √(b_k² + c_k²) the length of the edge opposite node k, so that
+/// `L_j / 6 = |∫_e N_i ∇N_j|`: `adt λ_ij max(|c_ij|, |c_ji|)`, the element's share of the
+/// first-order graph viscosity of the pair (docs/numerics.md §1.6). It grows with `adt`
+/// and so acts per second; the bound A/6 is reached only above a local Courant number
+/// `adt λ_ij / ℓ_ij` of 1/2 (ℓ_ij = 2A / max(L_i, L_j)), where it keeps the exchange of
+/// each node with its two partners in the element within the node's share A/3 of its
+/// lumped area (monotone).
+#[inline]
+pub(super) fn graph_viscosity<R: Real>(
+    el: &StageElement<R>,
+    h0: &[R],
+    (u0, v0): (&[R], &[R]),
+    g: R,
+    adt: R,
+    theta: R,
+) -> [R; 3] {
+    let n = el.nodes;
+    let mut speed = [R::ZERO; 3];
+    let mut len2 = [R::ZERO; 3];
+    for k in 0..3 {
+        let i = n[k];
+        speed[k] = (u0[i] * u0[i] + v0[i] * v0[i]).sqrt() + (g * h0[i].max(R::ZERO)).sqrt();
+        len2[k] = el.b[k] * el.b[k] + el.c[k] * el.c[k];
+    }
+    let sixth = R::ONE / R::from_f64(6.0);
+    let mut d = [R::ZERO; 3];
+    for p in 0..3 {
+        let q = (p + 1) % 3;
+        let lambda = speed[p].max(speed[q]);
+        let sweep = (adt * lambda * len2[p].max(len2[q]).sqrt()).min(el.area);
+        d[p] = theta * sweep * sixth;
+    }
+    d
 }
 
 /// Whether the start-of-step velocity `(u, v)` of element `el` converges: `∇·uⁿ < 0`
@@ -190,10 +249,52 @@ impl MomentumTransfer for ConservativeShock {
     const SWEEP: bool = false;
     const COMPRESSION: bool = true;
 
-    /// The bore sensor θ_e.
+    /// The lumping's, `(1−e)(A/12)` per step, times the bore sensor θ_e.
     #[inline]
-    fn compression_weight<R: Real>(el: &StageElement<R>, h0: &[R], u0: (&[R], &[R]), g: R) -> R {
-        bore_sensor(el, h0, u0, g)
+    fn diffusion_coefficients<R: Real>(
+        el: &StageElement<R>,
+        h0: &[R],
+        u0: (&[R], &[R]),
+        (g, one_e, _adt): (R, R, R),
+    ) -> [R; 3] {
+        let twelfth = R::ONE / R::from_f64(12.0);
+        let w = bore_sensor(el, h0, u0, g);
+        [one_e * el.area * twelfth * w; 3]
+    }
+
+    /// Central, as [`Conservative`].
+    #[inline]
+    fn carried<R: Real>(
+        tp: R,
+        ni: usize,
+        nj: usize,
+        u: (&[R], &[R]),
+        un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        Conservative::carried(tp, ni, nj, u, un)
+    }
+}
+
+impl MomentumTransfer for ConservativeGraph {
+    const VELOCITY: bool = false;
+    const SWEEP: bool = false;
+    const COMPRESSION: bool = true;
+
+    /// The graph viscosity of the pair times the bore sensor θ_e, per second
+    /// ([`graph_viscosity`]).
+    #[inline]
+    fn diffusion_coefficients<R: Real>(
+        el: &StageElement<R>,
+        h0: &[R],
+        u0: (&[R], &[R]),
+        (g, _one_e, adt): (R, R, R),
+    ) -> [R; 3] {
+        let theta = bore_sensor(el, h0, u0, g);
+        if theta > R::ZERO {
+            graph_viscosity(el, h0, u0, g, adt, theta)
+        } else {
+            [R::ZERO; 3]
+        }
     }
 
     /// Central, as [`Conservative`].

@@ -278,12 +278,11 @@ impl<R: Real> Fluid<'_, R> {
             } else {
                 R::ZERO
             };
-            // The lumping coefficient on uⁿ of the `COMPRESSION` forms, times their weight.
+            // The coefficients of the diffusion on uⁿ of the `COMPRESSION` forms, per pair.
             let dq = if M::COMPRESSION && !(has_yield && arrested::<M, R>(v, h0, ux0, uy0)) {
-                let w = M::compression_weight(&el, h0, (ux0, uy0), g);
-                one_e * el.area * twelfth * w
+                M::diffusion_coefficients(&el, h0, (ux0, uy0), (g, one_e, adt))
             } else {
-                R::ZERO
+                [R::ZERO; 3]
             };
             let nu = lapidus_viscosity(&el, lap_c, thin);
             let (b, c, hh, uu, vv, eta, gg) = (el.b, el.c, el.h, el.u, el.v, el.eta, el.g_flux);
@@ -307,9 +306,9 @@ impl<R: Real> Fluid<'_, R> {
                     dqy[ni] -= fy;
                     dqy[nj] += fy;
                 }
-                if M::COMPRESSION && dq > R::ZERO {
+                if M::COMPRESSION && dq[p] > R::ZERO {
                     let (lx, ly) = momentum::compression_diffusion(
-                        dq,
+                        dq[p],
                         (h0[ni], h0[nj]),
                         ((ux0[ni], uy0[ni]), (ux0[nj], uy0[nj])),
                     );

@@ -411,6 +411,8 @@ pub enum MomentumName {
     ConservativeCompression,
     #[serde(rename = "conservative-shock")]
     ConservativeShock,
+    #[serde(rename = "conservative-graph")]
+    ConservativeGraph,
 }
 
 impl MomentumName {
@@ -421,6 +423,7 @@ impl MomentumName {
             MomentumName::ConservativeDonor => MomentumForm::ConservativeDonor,
             MomentumName::ConservativeCompression => MomentumForm::ConservativeCompression,
             MomentumName::ConservativeShock => MomentumForm::ConservativeShock,
+            MomentumName::ConservativeGraph => MomentumForm::ConservativeGraph,
         }
     }
 }
