@@ -1,12 +1,15 @@
-//! Fluid verification of the shock momentum form (`MomentumForm::ConservativeShock`,
-//! docs/numerics.md §1.6): the lumping's diffusion on the velocity weighted by the bore
-//! sensor θ_e (`fluid/bore_sensor.rs`), against the central form it extends.
+//! Fluid verification of the two momentum forms that weight a velocity diffusion by the
+//! bore sensor θ_e (`fluid/bore_sensor.rs`, docs/numerics.md §1.6), against the central
+//! form they extend: the lumping's diffusion per step (`MomentumForm::ConservativeShock`)
+//! and the graph viscosity per second (`MomentumForm::ConservativeGraph`). Every test
+//! but the sensor's runs both.
 //!
 //! | test | norm | threshold |
 //! |---|---|---|
 //! | `bore_sensor_smooth_and_bore` | max θ_e near and away from the Stoker bore (nx = 400, t = 0.1 s); max θ_e on the smooth wave (nx = 100/200/400, t = 0.08 s) | ≥ 0.99 within 3 cells of the bore, ≤ 1e-12 beyond 10 cells ahead, ≤ 0.05 beyond 20 cells behind; smooth wave ≤ 1e-2 and falling ≥ 3× per halving of h |
-//! | `smooth_wave_shock_form` | mean \|H − H_ref\| along the strip, t = 0.08 s, nx = 100/200/400 against fct nx = 1600 | fct, four and three stages: order ≥ 1.8, ≤ 1.01 × the central form; low order ≤ 1.01 × the central form at nx = 400 |
+//! | `smooth_wave_shock_form` | mean \|H − H_ref\| along the strip, t = 0.08 s, nx = 100/200/400 against fct nx = 1600 | fct, four and three stages: order ≥ 1.8, ≤ 1.01 × (graph form 1.02 ×) the central form; low order ≤ 1.01 × (1.02 ×) the central form at nx = 400 |
 //! | `stoker_shock_form` | relative L1 of H, Stoker h_r/h_l = 0.1, nx = 200/400/800; plateau; volume | L1 ≤ measured × 1.05 and ≤ 0.95 × central, order > 0.75; plateau within 1 % of 0.3962 m; 1e-12 |
+//! | `stoker_shock_form`, graph form | the same; overshoot behind the bore / jump | as above with its own measured L1; ≤ 0.15 |
 //! | `ritter_shock_form` | relative L1 of H, Ritter, nx = 200/400; volume; min H | ≤ 1.01 × central; 1e-12; H ≥ 0 |
 //! | `stoker_shock_form_fct_bounds` | min and max H over all nodes and steps, fct three stages Cr 1, e = 0.4, nx = 200/400 | within [h_r, h_l] to 1e-12 / 1e-10 m; plateau within 1 % |
 //!
@@ -154,7 +157,8 @@ fn bore_sensor_smooth_and_bore() {
 /// The smooth wave: the shock form keeps the central form's error, so the flux-corrected
 /// scheme keeps its second order (threshold 1.8, four stages at Cr 0.5 and three stages
 /// at Cr 0.5, e = 0.8), within 1.01 × the central form's error at every nx, and the
-/// low-order scheme within 1.01 × at nx = 400.
+/// low-order scheme within 1.01 × at nx = 400; the graph form within 1.02 × (measured
+/// 1.015 / 1.009 / 1.005 at nx = 100/200/400, orders 2.00 / 1.92).
 #[test]
 fn smooth_wave_shock_form() {
     let fine = hump_run(1600, FluidScheme::Fct, MomentumForm::Conservative, 0.5);
@@ -165,6 +169,14 @@ fn smooth_wave_shock_form() {
 
 /// [`smooth_wave_shock_form`] for the momentum form `form` against the reference `fine`.
 fn smooth_wave_form(form: MomentumForm, fine: &[f64]) {
+    // The largest error against the central form's at nx = 100/200/400 (the graph form
+    // measured 1.015 / 1.009 / 1.005, falling as its O(h³) viscosity against the O(h²)
+    // error).
+    let ratio = if form == MomentumForm::ConservativeGraph {
+        1.02
+    } else {
+        1.01
+    };
     let four = form_params(FluidScheme::Fct, form);
     let three = FluidParams { stages: 3, ..four };
     for (name, p) in [("four stages", four), ("three stages", three)] {
@@ -185,7 +197,7 @@ fn smooth_wave_form(form: MomentumForm, fine: &[f64]) {
                 "smooth wave, {form:?}, fct {name}, nx = {nx}: {err:.4e}, central {central:.4e}"
             );
             assert!(
-                err <= 1.01 * central,
+                err <= ratio * central,
                 "{name} nx = {nx}: {err:e} against {central:e}"
             );
             e.push(err);
@@ -203,7 +215,7 @@ fn smooth_wave_form(form: MomentumForm, fine: &[f64]) {
         fine,
     );
     println!("smooth wave, {form:?}, low order, nx = 400: {low:.4e}, central {low_c:.4e}");
-    assert!(low <= 1.01 * low_c, "low order {low:e} against {low_c:e}");
+    assert!(low <= ratio * low_c, "low order {low:e} against {low_c:e}");
 }
 
 /// Stoker wet-bed dam break (h_r/h_l = 0.1, t = 0.1 s), low-order scheme: the shock
@@ -211,7 +223,9 @@ fn smooth_wave_form(form: MomentumForm, fine: &[f64]) {
 /// ≤ 0.95 × the central form's (measured 0.89 / 0.90 / 0.92 of 1.102e-2 / 5.735e-3 /
 /// 3.041e-3) at nx = 200/400/800, order > 0.75 (measured 0.91, 0.89), plateau within 1 %
 /// of 0.3962 m. The overshoot behind the bore falls from 0.59 / 0.56 / 0.49 of the jump
-/// to 0.44 / 0.42 / 0.36.
+/// to 0.44 / 0.42 / 0.36. The graph form: L1 within 1.05 × 9.608e-3 / 5.102e-3 /
+/// 2.797e-3 (0.87 / 0.89 / 0.92 of the central form's), the same bounds, and the
+/// overshoot ≤ 0.15 of the jump (measured 0.085 / 0.081 / 0.072).
 #[test]
 fn stoker_shock_form() {
     let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
@@ -237,6 +251,9 @@ fn stoker_shock_form() {
             assert!(l1 <= 1.05 * measured[k], "nx = {nx}: L1 {l1:e}");
             assert!(l1 <= 0.95 * l1_c, "nx = {nx}: L1 {l1:e} against {l1_c:e}");
             assert!((plateau - hm).abs() <= 0.01 * hm, "plateau {plateau}");
+            if form == MomentumForm::ConservativeGraph {
+                assert!(over <= 0.15, "nx = {nx}: overshoot {over}");
+            }
             e.push(l1);
         }
         let o = orders(&e);
@@ -246,7 +263,7 @@ fn stoker_shock_form() {
 }
 
 /// The graph form's measured Stoker L1 at nx = 200/400/800.
-const STOKER_GRAPH: [f64; 3] = [1.0, 1.0, 1.0];
+const STOKER_GRAPH: [f64; 3] = [9.608e-3, 5.102e-3, 2.797e-3];
 
 /// Ritter dry-bed dam break (nx = 200/400, Cr 0.5): a rarefaction and a dry-bed front,
 /// where the sensor is almost nowhere on: L1 ≤ 1.01 × the central form's, volume exact
