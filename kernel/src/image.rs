@@ -1308,7 +1308,7 @@ mod tests {
             assert!(!seen[c]);
             seen[c] = true;
         }
-        assert_eq!(code::momentum_form(5), None);
+        assert_eq!(code::momentum_form(6), None);
         assert_eq!(code::rheology_kind(6), None);
         assert_eq!(code::rheology_code(RheologyKind::Voellmy), None);
         assert_eq!(code::rheology_code(RheologyKind::HerschelBulkley), None);

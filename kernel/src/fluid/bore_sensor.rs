@@ -1,7 +1,9 @@
-//! The bore sensor of the shock momentum form
-//! ([`MomentumForm::ConservativeShock`](super::MomentumForm)): a per-element weight
-//! θ_e ∈ [0, 1] of the lumping's diffusion on the velocity, ~1 where a bore compresses
-//! the flow within a few elements and O(h²) where the flow compresses smoothly.
+//! The bore sensor of the shock and graph momentum forms
+//! ([`MomentumForm::ConservativeShock`](super::MomentumForm),
+//! [`MomentumForm::ConservativeGraph`](super::MomentumForm)): a per-element weight
+//! θ_e ∈ [0, 1] of their diffusion on the velocity (the lumping's per step, the graph
+//! viscosity per second), ~1 where a bore compresses the flow within a few elements and
+//! O(h²) where the flow compresses smoothly.
 //!
 //! # Indicator
 //! With the start-of-step velocity uⁿ linear on the element, `D = 2A ∇·uⁿ = Σ_k b_k u_k +
