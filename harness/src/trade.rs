@@ -10,6 +10,11 @@
 //! - **flux-corrected scheme** (`FluidScheme::Fct`), f64, the three meshes at Courant 0.5
 //!   and 1.0, and with three stages per step at Courant 1.0, e = 0.4 (sweep
 //!   `fct-3-stages`), also with the momentum correction (sweep `fct-momentum`);
+//! - **bore dissipation**: the momentum forms `conservative-shock` (per step) and
+//!   `conservative-graph` (per second), f64, the three meshes, with the low-order scheme
+//!   at Courant 0.5, e = 0.8 (sweeps `shock`, `graph`) and with three flux-corrected
+//!   stages at Courant 1.0, e = 0.4 (sweeps `fct-shock`, `fct-graph`); the other sweeps
+//!   run `conservative`;
 //! - **DEM sub-step factor** (Δt_DEM = factor × t_c) on the DEM cases and Exp 2.
 //!
 //! Cases and norms:
@@ -52,7 +57,7 @@ use crate::output::picture::{BLACK, PALETTE};
 use crate::run::{self, RunOptions, RunSummary};
 use crate::scene::{Precision, Scene};
 use debrisflow_kernel::dem::forces::contact_duration;
-use debrisflow_kernel::fluid::FluidScheme;
+use debrisflow_kernel::fluid::{FluidScheme, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -69,7 +74,9 @@ pub struct Point {
     /// `exp2`).
     pub case: &'static str,
     /// Which sweep it belongs to (`precision-mesh`, `courant`, `lumping`,
-    /// `high-resolution`, `fct`, `fct-3-stages`, `substep`, `combination`).
+    /// `high-resolution`, `fct`, `fct-3-stages`, `fct-momentum`, `shock`, `graph`, `fct-shock`, `fct-graph`,
+    /// `substep`,
+    /// `combination`).
     pub sweep: &'static str,
     /// Scalar backend.
     pub precision: Precision,
@@ -381,17 +388,19 @@ fn bingham(nx: usize) -> Result<FluidCase, String> {
 }
 
 /// Runs a fluid case with the spatial scheme `scheme` at Courant number `cr`, lumping
-/// `e`, `stages` stages per step and, with the flux-corrected scheme, the momentum
-/// correction or not; the error is the relative L1 of the final depth against the exact one at the time
+/// `e`, `stages` stages per step, the momentum form `form` and, with the flux-corrected
+/// scheme, the momentum correction or not; the error is the relative L1 of the final depth against the exact one at the time
 /// reached.
 fn fluid_point(
     case: &FluidCase,
     prec: Precision,
     (scheme, cr, e, stages, fct_momentum): (FluidScheme, f64, f64, usize, bool),
+    form: MomentumForm,
     dir: &Path,
 ) -> Outcome {
     let mut sc = case.scene.clone();
     sc.fluid.scheme = scheme;
+    sc.fluid.momentum = form;
     sc.fluid.stages = stages;
     sc.fluid.fct_momentum = fct_momentum;
     sc.fluid.courant = cr;
@@ -815,6 +824,8 @@ struct Job {
     stages: usize,
     /// The flux-corrected scheme's momentum correction (`fluid.fct_momentum`).
     fct_momentum: bool,
+    /// The momentum form (`fluid.momentum`).
+    momentum: MomentumForm,
 }
 
 /// The fluid jobs of one case: precision × mesh, then (f64, mesh `base`) the Courant
@@ -832,6 +843,7 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
         scheme: FluidScheme::LowOrder,
         stages: 4,
         fct_momentum: false,
+        momentum: MomentumForm::Conservative,
     };
     let mut v = Vec::new();
     for p in PRECISIONS {
@@ -866,6 +878,21 @@ fn fluid_jobs(case: Case, levels: [usize; 3], base: usize, courants: &[f64]) -> 
         fct_momentum: true,
         ..job("fct-momentum", Precision::F64, n, 1.0, 0.4)
     }));
+    for (momentum, low, fct) in [
+        (MomentumForm::ConservativeShock, "shock", "fct-shock"),
+        (MomentumForm::ConservativeGraph, "graph", "fct-graph"),
+    ] {
+        v.extend(levels.map(|n| Job {
+            momentum,
+            ..job(low, Precision::F64, n, 0.5, 0.8)
+        }));
+        v.extend(levels.map(|n| Job {
+            scheme: FluidScheme::Fct,
+            stages: 3,
+            momentum,
+            ..job(fct, Precision::F64, n, 1.0, 0.4)
+        }));
+    }
     v
 }
 
@@ -923,6 +950,7 @@ fn jobs(quick: bool) -> Vec<Job> {
                 scheme: FluidScheme::LowOrder,
                 stages: 4,
                 fct_momentum: false,
+                momentum: MomentumForm::Conservative,
             }));
         }
     }
@@ -939,6 +967,7 @@ fn run_job(j: &Job, dir: &Path) -> Point {
                     &c,
                     j.precision,
                     (j.scheme, j.courant, j.lumping, j.stages, j.fct_momentum),
+                    j.momentum,
                     dir,
                 ),
                 Err(m) => Outcome::failed(m),
