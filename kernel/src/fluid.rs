@@ -688,12 +688,14 @@ pub struct Fluid<'a, R: Real> {
     /// the step, m³.
     tr: &'a mut [R],
     lump: &'a mut [R],
-    /// Flux correction (`fluid/fct.rs`), per node and stage: the local bounds of η, m,
-    /// and the antidiffusive inflow and outflow sums, m³, then the limiter ratios.
+    /// Flux correction (`fluid/fct.rs`): the local bounds of η, m (per step), the
+    /// antidiffusive inflow and outflow sums, m³, then the limiter ratios (per stage), and
+    /// the low-order rise Δη of each node in the stage, m.
     fct_max: &'a mut [R],
     fct_min: &'a mut [R],
     fct_pp: &'a mut [R],
     fct_pm: &'a mut [R],
+    fct_deta: &'a mut [R],
     /// Momentum correction (`fluid/fct_momentum.rs`), per node and stage: the local
     /// bounds of uⁿ and vⁿ, m/s, then the limited corrections of q, m⁴/s.
     fct_umax: &'a mut [R],
@@ -734,9 +736,9 @@ impl<R: Real> crate::snapshot::Snapshot for Fluid<'_, R> {
 
 /// Number of real arrays per node in the fluid storage of every scheme.
 const NODE_REALS: usize = 16;
-/// Further real arrays per node that only the flux-corrected scheme uses (its bounds and
-/// the limiter's sums, [`FluidScheme::Fct`]).
-const FCT_NODE_REALS: usize = 4;
+/// Further real arrays per node that only the flux-corrected scheme uses (its bounds, the
+/// limiter's sums and the low-order rise of η, [`FluidScheme::Fct`]).
+const FCT_NODE_REALS: usize = 5;
 /// Further real arrays per node that only the momentum correction of the flux-corrected
 /// scheme uses (the velocity bounds, [`FluidParams::fct_momentum`]).
 const FCT_MOMENTUM_NODE_REALS: usize = 4;
@@ -760,7 +762,7 @@ fn desing<R: Real>(q: R, h: R, hmin: R) -> R {
 
 impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid of any scheme on a mesh of `nodes` nodes and `elems` elements:
-    /// 24 reals and 2 indices per node, 6 reals and 1 index per element (the most any
+    /// 25 reals and 2 indices per node, 6 reals and 1 index per element (the most any
     /// scheme needs; [`Fluid::storage_len_for`] sizes it for one scheme).
     pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         Self::storage_len_for(nodes, elems, FluidScheme::Fct, true)
@@ -768,7 +770,7 @@ impl<'a, R: Real> Fluid<'a, R> {
 
     /// Storage for a fluid of `scheme` (with or without the flux-corrected scheme's
     /// momentum correction, `fct_momentum`) on a mesh of `nodes` nodes and `elems`
-    /// elements: 16 reals and 2 indices per node (20 reals for [`FluidScheme::Fct`], 24
+    /// elements: 16 reals and 2 indices per node (21 reals for [`FluidScheme::Fct`], 25
     /// with its momentum correction), 6 reals and 1 index per element.
     pub const fn storage_len_for(
         nodes: usize,
@@ -830,6 +832,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let fct_min = cr.take(nf, "fluid flux-correction lower bounds")?;
         let fct_pp = cr.take(nf, "fluid flux-correction inflow sums")?;
         let fct_pm = cr.take(nf, "fluid flux-correction outflow sums")?;
+        let fct_deta = cr.take(nf, "fluid flux-correction low-order rise")?;
         let fct_umax = cr.take(nfm, "fluid flux-correction upper bounds of u")?;
         let fct_umin = cr.take(nfm, "fluid flux-correction lower bounds of u")?;
         let fct_vmax = cr.take(nfm, "fluid flux-correction upper bounds of v")?;
@@ -850,6 +853,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             &mut *fct_min,
             &mut *fct_pp,
             &mut *fct_pm,
+            &mut *fct_deta,
             &mut *fct_umax,
             &mut *fct_umin,
             &mut *fct_vmax,
@@ -891,6 +895,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             fct_min,
             fct_pp,
             fct_pm,
+            fct_deta,
             fct_umax,
             fct_umin,
             fct_vmax,

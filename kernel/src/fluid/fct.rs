@@ -75,9 +75,13 @@ impl<R: Real> Fluid<'_, R> {
     /// into `tr` (free after the scatter), limits them by (2)-(5) and adds the limited
     /// volumes and the momentum they carry to the gains. Over the first `na` active
     /// elements. Uses the four FCT node arrays as scratch.
+    ///
+    /// The bounds (2) depend on ηⁿ only: they are built in the `first` stage of the step
+    /// and kept for the others, unless the momentum correction uses their arrays as
+    /// scratch.
     #[inline]
-    pub(super) fn antidiffusion<M: MomentumTransfer>(&mut self, na: usize) {
-        self.fct_fluxes::<M>(na);
+    pub(super) fn antidiffusion<M: MomentumTransfer>(&mut self, na: usize, first: bool) {
+        self.fct_fluxes::<M>(na, first || self.p.fct_momentum);
         self.fct_ratios();
         self.fct_apply::<M>(na);
         if self.p.fct_momentum {
@@ -85,10 +89,11 @@ impl<R: Real> Fluid<'_, R> {
         }
     }
 
-    /// Bounds (2) per node from ηⁿ, and the antidiffusive fluxes (1) with their sums
-    /// P^± (3).
+    /// Bounds (2) per node from ηⁿ (where `bounds`; else those of an earlier stage are
+    /// kept), the low-order rise Δη_i of each node, and the antidiffusive fluxes (1) with
+    /// their sums P^± (3).
     #[inline]
-    fn fct_fluxes<M: MomentumTransfer>(&mut self, na: usize) {
+    fn fct_fluxes<M: MomentumTransfer>(&mut self, na: usize, bounds: bool) {
         let mesh = self.mesh;
         let (tri, x, y, zb, ml) = (
             mesh.triangles(),
@@ -106,19 +111,23 @@ impl<R: Real> Fluid<'_, R> {
             &*self.lump,
             &*self.active,
         );
-        let (emax, emin, pp, pm, trs) = (
+        let (emax, emin, pp, pm, deta, trs) = (
             &mut *self.fct_max,
             &mut *self.fct_min,
             &mut *self.fct_pp,
             &mut *self.fct_pm,
+            &mut *self.fct_deta,
             &mut *self.tr,
         );
         for i in 0..mesh.nodes() {
-            let en = zb[i] + h0[i];
-            emax[i] = en;
-            emin[i] = en;
+            if bounds {
+                let en = zb[i] + h0[i];
+                emax[i] = en;
+                emin[i] = en;
+            }
             pp[i] = R::ZERO;
             pm[i] = R::ZERO;
+            deta[i] = dm[i] / ml[i];
         }
         let twelfth = R::ONE / R::from_f64(12.0);
         for ai in 0..na {
@@ -134,24 +143,24 @@ impl<R: Real> Fluid<'_, R> {
                 trs[3 * e + 2] = R::ZERO;
                 continue;
             }
-            let d = [
-                dm[v[0]] / ml[v[0]],
-                dm[v[1]] / ml[v[1]],
-                dm[v[2]] / ml[v[2]],
-            ];
-            let en = [
-                zb[v[0]] + h0[v[0]],
-                zb[v[1]] + h0[v[1]],
-                zb[v[2]] + h0[v[2]],
-            ];
-            let (ehi, elo) = (en[0].max(en[1]).max(en[2]), en[0].min(en[1]).min(en[2]));
+            let d = [deta[v[0]], deta[v[1]], deta[v[2]]];
+            if bounds {
+                let en = [
+                    zb[v[0]] + h0[v[0]],
+                    zb[v[1]] + h0[v[1]],
+                    zb[v[2]] + h0[v[2]],
+                ];
+                let (ehi, elo) = (en[0].max(en[1]).max(en[2]), en[0].min(en[1]).min(en[2]));
+                for &n in &v {
+                    emax[n] = emax[n].max(ehi);
+                    emin[n] = emin[n].min(elo);
+                }
+            }
             let (b, c) = crate::mesh::p1_coefficients(v, x, y);
             let mij = crate::mesh::p1_area(b, c) * twelfth;
             for p in 0..3 {
                 let (i, j) = (p, (p + 1) % 3);
                 let (ni, nj) = (v[i], v[j]);
-                emax[ni] = emax[ni].max(ehi);
-                emin[ni] = emin[ni].min(elo);
                 // (1): into i from j.
                 let f = lump[3 * e + p] + mij * (d[i] - d[j]);
                 if f > R::ZERO {
@@ -173,7 +182,7 @@ impl<R: Real> Fluid<'_, R> {
         let mesh = self.mesh;
         let (zb, ml) = (mesh.zb(), mesh.lumped_area());
         let role = self.bnd.role;
-        let (h0, dm) = (&*self.h0, &*self.dm);
+        let (h0, deta) = (&*self.h0, &*self.fct_deta);
         let (emax, emin, pp, pm) = (
             &*self.fct_max,
             &*self.fct_min,
@@ -186,7 +195,7 @@ impl<R: Real> Fluid<'_, R> {
                 pm[i] = R::ZERO;
                 continue;
             }
-            let el = zb[i] + h0[i] + dm[i] / ml[i];
+            let el = zb[i] + h0[i] + deta[i];
             let qp = (ml[i] * (emax[i] - el)).max(R::ZERO);
             let qm = (ml[i] * (emin[i].max(zb[i]) - el)).min(R::ZERO);
             pp[i] = if pp[i] > qp { qp / pp[i] } else { R::ONE };
