@@ -330,6 +330,52 @@ impl<'a> PointLocator<'a> {
 /// Largest node or triangle count of a mesh: the kernel indexes them with 31 bits.
 pub const MAX_MESH_RECORDS: usize = (1 << 31) - 1;
 
+/// Fields a line keeps in place; a line with more spills them all to the heap.
+const INLINE_TOKENS: usize = 12;
+
+/// The whitespace-separated fields of one line, as a slice (`Deref`): the first
+/// [`INLINE_TOKENS`] in place, so that a record line (a node, an element) costs no
+/// allocation.
+pub(crate) struct Tokens<'a> {
+    inline: [&'a str; INLINE_TOKENS],
+    len: usize,
+    /// All the fields, where the line has more than [`INLINE_TOKENS`].
+    spill: Vec<&'a str>,
+}
+
+impl<'a> Tokens<'a> {
+    fn split(line: &'a str) -> Self {
+        let mut t = Tokens {
+            inline: [""; INLINE_TOKENS],
+            len: 0,
+            spill: Vec::new(),
+        };
+        for tok in line.split_whitespace() {
+            if t.len < INLINE_TOKENS {
+                t.inline[t.len] = tok;
+            } else {
+                if t.spill.is_empty() {
+                    t.spill.extend_from_slice(&t.inline);
+                }
+                t.spill.push(tok);
+            }
+            t.len += 1;
+        }
+        t
+    }
+}
+
+impl<'a> std::ops::Deref for Tokens<'a> {
+    type Target = [&'a str];
+    fn deref(&self) -> &[&'a str] {
+        if self.len > INLINE_TOKENS {
+            &self.spill
+        } else {
+            &self.inline[..self.len]
+        }
+    }
+}
+
 /// A cursor over the lines of a text file that keeps line numbers for errors and skips
 /// blank lines (and, when `comment` is set, everything after that character). It reads
 /// the text lazily, so it allocates nothing however many lines the file has.
@@ -402,9 +448,9 @@ impl<'a> Lines<'a> {
     }
 
     /// The next line split into whitespace tokens.
-    pub(crate) fn tokens(&mut self, what: &str) -> Result<(usize, Vec<&'a str>)> {
+    pub(crate) fn tokens(&mut self, what: &str) -> Result<(usize, Tokens<'a>)> {
         let (n, l) = self.next(what)?;
-        Ok((n, l.split_whitespace().collect()))
+        Ok((n, Tokens::split(l)))
     }
 
     pub(crate) fn err(&self, line: usize, msg: impl Into<String>) -> InputError {

@@ -35,13 +35,19 @@ pub enum Cell {
 }
 
 impl Cell {
-    fn render(&self) -> String {
-        match self {
-            Cell::F64(v) => fmt_f64(*v),
-            Cell::F32(v) => fmt_f32(*v),
-            Cell::Int(v) => v.to_string(),
-            Cell::Text(s) => s.clone(),
-        }
+    /// Appends the cell's text ([`fmt_f64`], [`fmt_f32`]) to `out`.
+    fn render_into(&self, out: &mut String) {
+        use std::fmt::Write;
+        // Writing to a String cannot fail.
+        let _ = match self {
+            Cell::F64(v) => write!(out, "{:?}", if *v == 0.0 { 0.0 } else { *v }),
+            Cell::F32(v) => write!(out, "{:?}", if *v == 0.0 { 0.0 } else { *v }),
+            Cell::Int(v) => write!(out, "{v}"),
+            Cell::Text(s) => {
+                out.push_str(s);
+                Ok(())
+            }
+        };
     }
 }
 
@@ -108,8 +114,15 @@ impl CsvTable {
             .from_writer(Vec::new());
         // Writing to a Vec cannot fail.
         let _ = w.write_record(&self.header);
+        // One cell buffer for the whole table.
+        let mut cell = String::new();
         for r in &self.rows {
-            let _ = w.write_record(r.iter().map(|c| c.render()));
+            for c in r {
+                cell.clear();
+                c.render_into(&mut cell);
+                let _ = w.write_field(cell.as_bytes());
+            }
+            let _ = w.write_record(None::<&[u8]>);
         }
         let bytes = w.into_inner().unwrap_or_default();
         String::from_utf8(bytes).unwrap_or_default()
