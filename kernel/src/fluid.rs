@@ -696,6 +696,10 @@ pub struct Fluid<'a, R: Real> {
     fct_pp: &'a mut [R],
     fct_pm: &'a mut [R],
     fct_deta: &'a mut [R],
+    /// Flux correction, per element, fixed at construction: ℓ_e, m (the Courant limit's
+    /// length, [`p1_element_length`]), and the mass entry m_ij = A/12, m² (`fluid/fct.rs`
+    /// (1)); the same bits as derived from the node coordinates where they are used.
+    fct_elem: &'a mut [R],
     /// Momentum correction (`fluid/fct_momentum.rs`), per node and stage: the local
     /// bounds of uⁿ and vⁿ, m/s, then the limited corrections of q, m⁴/s.
     fct_umax: &'a mut [R],
@@ -745,6 +749,8 @@ const FCT_MOMENTUM_NODE_REALS: usize = 4;
 /// Reals per element: the three pair transfers of a stage and the three lumping
 /// transfers of the step.
 const ELEM_REALS: usize = 6;
+/// Further reals per element that only the flux-corrected scheme keeps (ℓ_e and A/12).
+const FCT_ELEM_REALS: usize = 2;
 
 /// The factor `2H / (H² + max(H, h_min)²)` of [`desing`].
 #[inline]
@@ -762,7 +768,7 @@ fn desing<R: Real>(q: R, h: R, hmin: R) -> R {
 
 impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid of any scheme on a mesh of `nodes` nodes and `elems` elements:
-    /// 25 reals and 2 indices per node, 6 reals and 1 index per element (the most any
+    /// 25 reals and 2 indices per node, 8 reals and 1 index per element (the most any
     /// scheme needs; [`Fluid::storage_len_for`] sizes it for one scheme).
     pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         Self::storage_len_for(nodes, elems, FluidScheme::Fct, true)
@@ -771,7 +777,8 @@ impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid of `scheme` (with or without the flux-corrected scheme's
     /// momentum correction, `fct_momentum`) on a mesh of `nodes` nodes and `elems`
     /// elements: 16 reals and 2 indices per node (21 reals for [`FluidScheme::Fct`], 25
-    /// with its momentum correction), 6 reals and 1 index per element.
+    /// with its momentum correction), 6 reals and 1 index per element (8 reals for
+    /// [`FluidScheme::Fct`]).
     pub const fn storage_len_for(
         nodes: usize,
         elems: usize,
@@ -784,7 +791,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             } else {
                 0
             };
-            (FCT_NODE_REALS + momentum) * nodes
+            (FCT_NODE_REALS + momentum) * nodes + FCT_ELEM_REALS * elems
         } else {
             0
         };
@@ -833,6 +840,10 @@ impl<'a, R: Real> Fluid<'a, R> {
         let fct_pp = cr.take(nf, "fluid flux-correction inflow sums")?;
         let fct_pm = cr.take(nf, "fluid flux-correction outflow sums")?;
         let fct_deta = cr.take(nf, "fluid flux-correction low-order rise")?;
+        let fct_elem = cr.take(
+            if fct { FCT_ELEM_REALS * ne } else { 0 },
+            "fluid flux-correction element lengths and mass entries",
+        )?;
         let fct_umax = cr.take(nfm, "fluid flux-correction upper bounds of u")?;
         let fct_umin = cr.take(nfm, "fluid flux-correction lower bounds of u")?;
         let fct_vmax = cr.take(nfm, "fluid flux-correction upper bounds of v")?;
@@ -854,6 +865,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             &mut *fct_pp,
             &mut *fct_pm,
             &mut *fct_deta,
+            &mut *fct_elem,
             &mut *fct_umax,
             &mut *fct_umin,
             &mut *fct_vmax,
@@ -863,6 +875,20 @@ impl<'a, R: Real> Fluid<'a, R> {
         }
         mark.fill(0);
         active.fill(0);
+        if fct {
+            let (tri, x, y) = (mesh.triangles(), mesh.x(), mesh.y());
+            let twelfth = R::ONE / R::from_f64(12.0);
+            for e in 0..ne {
+                let v = [
+                    tri[3 * e] as usize,
+                    tri[3 * e + 1] as usize,
+                    tri[3 * e + 2] as usize,
+                ];
+                let (b, c) = crate::mesh::p1_coefficients(v, x, y);
+                fct_elem[2 * e] = p1_element_length(v, x, y);
+                fct_elem[2 * e + 1] = crate::mesh::p1_area(b, c) * twelfth;
+            }
+        }
         let bnd = NodeBoundary::build(mesh, &params.boundary, role, bhalf, bnx, bny);
         let rheo = params
             .rheology
@@ -896,6 +922,7 @@ impl<'a, R: Real> Fluid<'a, R> {
             fct_pp,
             fct_pm,
             fct_deta,
+            fct_elem,
             fct_umax,
             fct_umin,
             fct_vmax,
@@ -1064,6 +1091,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let (tri, x, y) = (self.mesh.triangles(), self.mesh.x(), self.mesh.y());
         let mut dt = self.p.dt_max;
         let mut worst = 0usize;
+        let kept = self.fct_elem.len() == FCT_ELEM_REALS * self.mesh.elems();
         for e in 0..self.mesh.elems() {
             let v = [
                 tri[3 * e] as usize,
@@ -1072,7 +1100,12 @@ impl<'a, R: Real> Fluid<'a, R> {
             ];
             let s = self.pout[v[0]].max(self.pout[v[1]]).max(self.pout[v[2]]);
             if s > R::ZERO {
-                let d = self.p.courant * p1_element_length(v, x, y) / s;
+                let ell = if kept {
+                    self.fct_elem[FCT_ELEM_REALS * e]
+                } else {
+                    p1_element_length(v, x, y)
+                };
+                let d = self.p.courant * ell / s;
                 if d < dt {
                     dt = d;
                     worst = e;

@@ -95,21 +95,16 @@ impl<R: Real> Fluid<'_, R> {
     #[inline]
     fn fct_fluxes<M: MomentumTransfer>(&mut self, na: usize, bounds: bool) {
         let mesh = self.mesh;
-        let (tri, x, y, zb, ml) = (
-            mesh.triangles(),
-            mesh.x(),
-            mesh.y(),
-            mesh.zb(),
-            mesh.lumped_area(),
-        );
+        let (tri, zb, ml) = (mesh.triangles(), mesh.zb(), mesh.lumped_area());
         let has_yield = self.has_yield;
-        let (h0, ux0, uy0, dm, lump, active) = (
+        let (h0, ux0, uy0, dm, lump, active, geom) = (
             &*self.h0,
             &*self.ux0,
             &*self.uy0,
             &*self.dm,
             &*self.lump,
             &*self.active,
+            &*self.fct_elem,
         );
         let (emax, emin, pp, pm, deta, trs) = (
             &mut *self.fct_max,
@@ -129,7 +124,6 @@ impl<R: Real> Fluid<'_, R> {
             pm[i] = R::ZERO;
             deta[i] = dm[i] / ml[i];
         }
-        let twelfth = R::ONE / R::from_f64(12.0);
         for ai in 0..na {
             let e = active[ai] as usize;
             let v = [
@@ -156,8 +150,8 @@ impl<R: Real> Fluid<'_, R> {
                     emin[n] = emin[n].min(elo);
                 }
             }
-            let (b, c) = crate::mesh::p1_coefficients(v, x, y);
-            let mij = crate::mesh::p1_area(b, c) * twelfth;
+            // A/12, kept from the construction.
+            let mij = geom[2 * e + 1];
             for p in 0..3 {
                 let (i, j) = (p, (p + 1) % 3);
                 let (ni, nj) = (v[i], v[j]);
