@@ -344,13 +344,24 @@ pub(crate) struct Tokens<'a> {
 }
 
 impl<'a> Tokens<'a> {
+    /// The fields of `line` as `str::split_whitespace` splits it; a line of ASCII text
+    /// without a vertical tab (the one ASCII character that is Unicode white space but
+    /// not ASCII white space) is split bytewise, the same fields.
     fn split(line: &'a str) -> Self {
+        if line.bytes().all(|b| b.is_ascii() && b != 0x0B) {
+            Self::collect(line.split_ascii_whitespace())
+        } else {
+            Self::collect(line.split_whitespace())
+        }
+    }
+
+    fn collect(fields: impl Iterator<Item = &'a str>) -> Self {
         let mut t = Tokens {
             inline: [""; INLINE_TOKENS],
             len: 0,
             spill: Vec::new(),
         };
-        for tok in line.split_whitespace() {
+        for tok in fields {
             if t.len < INLINE_TOKENS {
                 t.inline[t.len] = tok;
             } else {

@@ -89,12 +89,17 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
     let (mesh_source, mut mesh) = mesh::resolve_mesh(&cx, &raw.mesh)?;
     mesh::resolve_topography(&cx, raw.topography.as_ref(), &mesh_source, &mut mesh)?;
     let numbering = mesh::resolve_numbering(&raw.mesh, &mesh_source, &mesh);
-    let locator = PointLocator::new(&mesh);
+    // The point locator, built only for a scene that places points (particles, probes).
+    let locator =
+        (raw.particles.is_some() || !raw.probe.is_empty()).then(|| PointLocator::new(&mesh));
 
     let initial = initial::resolve_initial(&cx, raw.initial.as_ref(), &mesh_source, &mesh)?;
     let fluid = fluid::resolve_fluid(&cx, &raw.fluid, &initial)?;
     let boundaries = boundary::resolve_boundaries(&cx, &raw.boundary, &mesh, fluid.wall_friction)?;
-    let particles = particles::resolve_particles(&cx, raw.particles.as_ref(), &locator)?;
+    let particles = match &locator {
+        Some(loc) => particles::resolve_particles(&cx, raw.particles.as_ref(), loc)?,
+        None => Vec::new(),
+    };
     let dem = match (&raw.dem, particles.is_empty()) {
         (Some(d), false) => Some(particles::resolve_dem(&cx, d)?),
         (None, false) => {
@@ -108,7 +113,10 @@ pub fn resolve(path: &Path, raw: SceneKeys) -> Result<Scene> {
         }
         (None, true) => None,
     };
-    let probes = resolve_probes(&cx, &raw.probe, &locator)?;
+    let probes = match &locator {
+        Some(loc) => resolve_probes(&cx, &raw.probe, loc)?,
+        None => Vec::new(),
+    };
     let run = resolve_run(&cx, &raw.run)?;
     let output = resolve_output(&cx, raw.output.as_ref(), &mesh, &fluid, &initial)?;
     let structures = structures::resolve_structures(&cx, &raw.structures, &mesh, &boundaries)?;

@@ -19,6 +19,9 @@ pub(super) fn resolve_structures(
     mesh: &HostMesh,
     boundaries: &[Boundary],
 ) -> Result<Vec<StructureSpec>> {
+    if keys.is_empty() {
+        return Ok(Vec::new());
+    }
     let edges = boundary_edges(mesh);
     let mut out: Vec<StructureSpec> = Vec::new();
     for (k, s) in keys.iter().enumerate() {
