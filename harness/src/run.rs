@@ -389,6 +389,23 @@ impl HostState {
     }
 }
 
+/// Folds the fluid's state at the end of a step ending at time `t` (s) into the maxima
+/// and the hazard figures: one pass over the nodes in the kernel's order, each value
+/// widened to f64 exactly as [`HostState::load`] widens it (the output times load the
+/// host state themselves).
+fn fold_step<R: Real>(rec: &mut Records, fl: &Fluid<'_, R>, numbering: &Numbering, t: f64) {
+    let dt = rec.hazard.start_step(t);
+    let depth = fl.depth();
+    for k in 0..depth.len() {
+        let i = numbering.original_node(k as u32) as usize;
+        let h = depth[k].to_f64();
+        let (a, b) = fl.velocity(k);
+        let (u, v) = (a.to_f64(), b.to_f64());
+        rec.maxima.update_node(i, t, h, u, v);
+        rec.hazard.update_node(i, dt, h, u, v);
+    }
+}
+
 /// Host-side rows collected during the run.
 struct Records {
     ledger: CsvTable,
@@ -1173,10 +1190,7 @@ impl<R: Real> Observer<R> for Watch<'_> {
     }
 
     fn step_done(&mut self, now: &Progress<'_>, sim: &Coupled<'_, R>) -> Result<(), RunError> {
-        self.host.load(&sim.fluid, &self.scene.numbering);
-        let h = &self.host;
-        self.rec.maxima.update(now.t, &h.h, &h.u, &h.v);
-        self.rec.hazard.update(now.t, &h.h, &h.u, &h.v);
+        fold_step(&mut self.rec, &sim.fluid, &self.scene.numbering, now.t);
         track_boulders(&mut self.rec.boulders, sim, &self.ids, now.t);
         if let Some(st) = sim.structures {
             let (scene, ids, rows) = (self.scene, &self.ids, &mut self.rec.impacts);

@@ -66,28 +66,42 @@ impl HazardTracker {
 
     /// Folds in the state at the end of a step ending at time `t` (s).
     pub fn update(&mut self, t: f64, h: &[f64], u: &[f64], v: &[f64]) {
+        let dt = self.start_step(t);
+        for i in 0..self.duration.len() {
+            self.update_node(i, dt, h[i], u[i], v[i]);
+        }
+    }
+
+    /// Starts folding in a step ending at time `t` (s): returns its length, s, for
+    /// [`HazardTracker::update_node`] of every node.
+    pub fn start_step(&mut self, t: f64) -> f64 {
         let dt = t - self.last_t;
         self.last_t = t;
+        dt
+    }
+
+    /// Folds in node `i` at depth `h` (m) and velocity (`u`, `v`) (m/s) after a step of
+    /// `dt` (s).
+    #[inline]
+    pub fn update_node(&mut self, i: usize, dt: f64, h: f64, u: f64, v: f64) {
         let half_rho_g = 0.5 * self.density * self.gravity;
-        for i in 0..self.duration.len() {
-            let p = half_rho_g * h[i];
-            if p > self.hydrostatic_pressure[i] {
-                self.hydrostatic_pressure[i] = p;
+        let p = half_rho_g * h;
+        if p > self.hydrostatic_pressure[i] {
+            self.hydrostatic_pressure[i] = p;
+        }
+        if h > self.speed_depth {
+            let s = (u * u + v * v).sqrt();
+            let pd = self.density * (s * s);
+            if pd > self.dynamic_pressure[i] {
+                self.dynamic_pressure[i] = pd;
             }
-            if h[i] > self.speed_depth {
-                let s = (u[i] * u[i] + v[i] * v[i]).sqrt();
-                let pd = self.density * (s * s);
-                if pd > self.dynamic_pressure[i] {
-                    self.dynamic_pressure[i] = pd;
-                }
-                let hs = h[i] * s;
-                if hs > self.depth_speed[i] {
-                    self.depth_speed[i] = hs;
-                }
+            let hs = h * s;
+            if hs > self.depth_speed[i] {
+                self.depth_speed[i] = hs;
             }
-            if h[i] > self.duration_depth {
-                self.duration[i] += dt;
-            }
+        }
+        if h > self.duration_depth {
+            self.duration[i] += dt;
         }
     }
 

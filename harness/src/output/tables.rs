@@ -81,18 +81,24 @@ impl MaxTracker {
     /// time order; the arrival time is the first call's time at which h > threshold.
     pub fn update(&mut self, t: f64, h: &[f64], u: &[f64], v: &[f64]) {
         for i in 0..self.max_depth.len() {
-            if h[i] > self.max_depth[i] {
-                self.max_depth[i] = h[i];
+            self.update_node(i, t, h[i], u[i], v[i]);
+        }
+    }
+
+    /// Folds in node `i` at time `t` (s), depth `h` (m) and velocity (`u`, `v`) (m/s).
+    #[inline]
+    pub fn update_node(&mut self, i: usize, t: f64, h: f64, u: f64, v: f64) {
+        if h > self.max_depth[i] {
+            self.max_depth[i] = h;
+        }
+        if h > self.speed_threshold {
+            let s = (u * u + v * v).sqrt();
+            if s > self.max_speed[i] {
+                self.max_speed[i] = s;
             }
-            if h[i] > self.speed_threshold {
-                let s = (u[i] * u[i] + v[i] * v[i]).sqrt();
-                if s > self.max_speed[i] {
-                    self.max_speed[i] = s;
-                }
-            }
-            if h[i] > self.threshold && self.arrival[i].is_nan() {
-                self.arrival[i] = t;
-            }
+        }
+        if h > self.threshold && self.arrival[i].is_nan() {
+            self.arrival[i] = t;
         }
     }
 
