@@ -396,9 +396,9 @@ impl HostState {
 fn fold_step<R: Real>(rec: &mut Records, fl: &Fluid<'_, R>, numbering: &Numbering, t: f64) {
     let dt = rec.hazard.start_step(t);
     let depth = fl.depth();
-    for k in 0..depth.len() {
+    for (k, d) in depth.iter().enumerate() {
         let i = numbering.original_node(k as u32) as usize;
-        let h = depth[k].to_f64();
+        let h = d.to_f64();
         let (a, b) = fl.velocity(k);
         let (u, v) = (a.to_f64(), b.to_f64());
         rec.maxima.update_node(i, t, h, u, v);
