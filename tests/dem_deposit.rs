@@ -402,16 +402,21 @@ fn mixed_pile_implicit_matches_resolved() {
 /// Two mixed piles side by side and a light boulder between them: each 6 m boulder
 /// (mass ratio 216) in the hollow of four 1 m ones touching in a square, the two large
 /// ones 6.6 m apart, and a 1 m boulder wedged between them (touching both, above the
-/// bed), all on a flat dry bed, released at rest in contact, 6 s in fluid steps of
-/// 0.05 s. Eighteen loaded contacts (54 rows): more than one direct block. Returns the
+/// bed), all on a flat bed, released at rest in contact, `steps` fluid steps of `dt` (s)
+/// in `flow`. Eighteen loaded contacts (54 rows): more than one direct block. Returns the
 /// positions, the largest overlap over the run as a fraction of the smaller diameter in
 /// contact, and the enduring, resolved and overflowed cluster-steps.
-fn wedged_piles(impact_speed: f64) -> (Vec<[f64; 3]>, f64, u64, u64, u64) {
+fn wedged_piles(
+    impact_speed: f64,
+    (dt, steps): (f64, usize),
+    flow: &UniformFlow<f64>,
+) -> (Vec<[f64; 3]>, f64, u64, u64, u64) {
     let (rs, rl, half) = (0.5f64, 3.0f64, 3.3f64);
     let plane = FlatPlane::new(0.0, 50.0);
-    let dry = UniformFlow::dry();
     let mut p = field_params();
     p.impact_speed = impact_speed;
+    // The field's mud (caraballeda.toml).
+    p.fluid_density = 1531.0;
     if impact_speed == 0.0 {
         p.rest_speed = 0.0;
     }
@@ -431,10 +436,10 @@ fn wedged_piles(impact_speed: f64) -> (Vec<[f64; 3]>, f64, u64, u64, u64) {
     let zw = zc + ((rs + rl).powi(2) - half * half).sqrt();
     dem.insert(&plane, still_sphere([0.0, 0.0, zw], rs, RHO))
         .unwrap();
-    let (dt, mut t) = (0.05, 0.0);
+    let mut t = 0.0;
     let (mut worst, mut enduring, mut resolved, mut overflows) = (0.0f64, 0u64, 0u64, 0u64);
-    for _ in 0..120 {
-        let rep = dem.advance(&plane, &dry, t, dt).unwrap();
+    for _ in 0..steps {
+        let rep = dem.advance(&plane, flow, t, dt).unwrap();
         t += dt;
         worst = worst.max(rep.max_overlap_ratio);
         enduring += rep.enduring_clusters as u64;
@@ -469,8 +474,9 @@ fn wedged_mixed_piles_implicit_without_overflow() {
     );
     let k_bed = ml * pi2_ln2() / (T_C * T_C);
     let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
-    let (a, worst, ea, ra, oa) = wedged_piles(0.01);
-    let (b, worst_b, eb, rb, _) = wedged_piles(0.0);
+    let dry = UniformFlow::dry();
+    let (a, worst, ea, ra, oa) = wedged_piles(0.01, (0.05, 120), &dry);
+    let (b, worst_b, eb, rb, _) = wedged_piles(0.0, (0.05, 120), &dry);
     let mut balance = Vec::new();
     for (name, pos) in [("implicit", &a), ("resolved", &b)] {
         let carried: f64 = pos[..8].iter().map(|q| k_bed * (rs - q[2])).sum();
@@ -506,4 +512,63 @@ fn wedged_mixed_piles_implicit_without_overflow() {
         ea > 0 && 10 * ra < rb,
         "implicit: {ea} enduring, {ra} resolved"
     );
+}
+
+/// The wedged piles of [`wedged_mixed_piles_implicit_without_overflow`] (mass ratio 216,
+/// two direct blocks) in fluid steps of 0.5 s, those of the field fan near its flood peak:
+/// dry, then under 8 m of still mud and of mud flowing at 2 m/s (too slow to move the
+/// piles). Each enduring step is a tenth of a second, whose block Gauss–Seidel does not
+/// reach the force tolerance (10⁻⁶ of the largest) within its passes; it is kept when its
+/// last pass moved no contact by more than 10⁻⁴ of the smaller diameter (`deposit::DRIFT`)
+/// instead of being resolved at the floored contact duration (hundreds of sub-steps).
+/// Norms: at most one enduring overflow in each run (the first step after the release;
+/// with the force tolerance alone there were 4-7, each resolving the rest of a fluid step
+/// in up to 735 sub-steps); the largest overlap below 1.5 times the static pair overlap
+/// of a 6 m boulder carried alone, `2 g t_c²/(π² + ln²e)` over the 1 m diameter; the bed
+/// overlaps carry the whole buoyant weight, `Σ K_N (r_s − z_i) = (2 m_L + 9 m_s) g
+/// (1 − ρ_f/ρ_s)`, within 1 %; dry, every final centre within 1 mm of the run in fluid
+/// steps of 0.05 s.
+#[test]
+fn wedged_mixed_piles_settle_in_field_steps() {
+    let (rs, rl) = (0.5f64, 3.0f64);
+    let pi = std::f64::consts::PI;
+    let (ms, ml) = (
+        RHO * 4.0 / 3.0 * pi * rs.powi(3),
+        RHO * 4.0 / 3.0 * pi * rl.powi(3),
+    );
+    let k_bed = ml * pi2_ln2() / (T_C * T_C);
+    let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
+    let dry = UniformFlow::dry();
+    let (fine, ..) = wedged_piles(0.01, (0.05, 120), &dry);
+    for (name, flow, rho_f) in [
+        ("dry", dry, 0.0),
+        ("still mud", UniformFlow::new(8.0, 8.0, 0.0, 0.0), 1531.0),
+        ("mud at 2 m/s", UniformFlow::new(8.0, 8.0, 2.0, 0.0), 1531.0),
+    ] {
+        let (a, worst, ea, ra, oa) = wedged_piles(0.01, (0.5, 12), &flow);
+        let carried: f64 = a[..8].iter().map(|q| k_bed * (rs - q[2])).sum();
+        let weight = (2.0 * ml + 9.0 * ms) * G * (1.0 - rho_f / RHO);
+        let balance = carried / weight - 1.0;
+        let mut dmax = 0.0f64;
+        for (p, q) in a.iter().zip(fine.iter()) {
+            for k in 0..3 {
+                dmax = dmax.max((p[k] - q[k]).abs());
+            }
+        }
+        println!(
+            "{name}: largest overlap {worst:.3e} d (static pair {:.3e} d); enduring/resolved/\
+             overflowed cluster-steps {ea}/{ra}/{oa}; bed balance {balance:+.3e}; centres \
+             within {dmax:.3e} m of the 0.05 s run",
+            pair_exact / (2.0 * rs)
+        );
+        assert!(oa <= 1, "{name}: {oa} enduring overflows");
+        assert!(
+            worst < 1.5 * pair_exact / (2.0 * rs),
+            "{name}: largest overlap {worst} d"
+        );
+        assert!(balance.abs() < 0.01, "{name}: balance {balance}");
+        if name == "dry" {
+            assert!(dmax < 1e-3, "centres differ by {dmax} m");
+        }
+    }
 }

@@ -38,8 +38,16 @@
 //! of each contact, whose mobility is the smaller, so the block Gauss–Seidel does not
 //! slow down as the mass ratios grow. A solve takes at most [`PASSES`] passes, one of
 //! a mixed cluster (masses differing by more than [`MIXED`]) needing more than one
-//! block at most [`PASSES_BLOCKS`]; such a solve that has not settled then is resolved
-//! by sub-steps instead (counted as an overflow). Bodies of equal mass keep
+//! block at most [`PASSES_BLOCKS`]; such a solve that has not settled then is kept when
+//! its last pass moved no contact's end-of-step position by more than [`DRIFT`] of the
+//! smaller diameter in contact (`Δt (B_i + B_j) |ΔF|`: a force change `ΔF` changes the
+//! relative velocity at the step's end by `(B_i + B_j) ΔF` at most), and resolved by
+//! sub-steps instead otherwise (counted as an overflow). The block Gauss–Seidel
+//! converges geometrically, so its last change bounds what is left to a factor
+//! `ρ/(1 − ρ)` (2.3 at the 0.7 per pass of a wedged light boulder): a solve stopped there
+//! is within a few 10⁻⁴ of a diameter of the settled one, far below the static overlaps
+//! (4 × 10⁻³ of the smaller diameter for a pair), while the resolved sub-steps it replaces
+//! cost hundreds of sub-steps per fluid step. Bodies of equal mass keep
 //! the link order: members in index order, each member's bed and wall contacts in
 //! gathering order, then its pairs by increasing `j`. Each contact starts from its
 //! elastic force at the step's start (`K_N δ⁰`, `−K_T ξ⁰` capped). The
@@ -88,6 +96,11 @@ pub const MIXED: f64 = 8.0;
 /// Relative force change (of the largest contact force) below which a pass ends the
 /// solve.
 pub const SETTLED: f64 = 1e-6;
+/// A mixed multi-block solve that has not settled within [`PASSES_BLOCKS`] passes is
+/// kept when its last pass moved no contact by more than this fraction of the smaller
+/// diameter in contact: `Δt (B_i + B_j) |ΔF|` over the step, the position change that
+/// pass made at the step's end (module doc).
+pub const DRIFT: f64 = 1e-4;
 
 /// One enduring contact of the cluster step.
 #[derive(Copy, Clone)]
@@ -417,8 +430,9 @@ fn order<R: Real, const C: usize>(
 /// Gauss–Seidel sweep in the same order ([`sweep`]), which activates closing gaps,
 /// releases contacts pulled apart and caps the friction; the passes stop once a pass
 /// changed no contact force by more than [`SETTLED`] times the largest. `false` when the
-/// cluster is `mixed`, its loaded contacts took more than one block in the last pass and
-/// [`PASSES_BLOCKS`] passes did not settle: the step is then to be resolved.
+/// cluster is `mixed`, its loaded contacts took more than one block in the last pass,
+/// [`PASSES_BLOCKS`] passes did not settle and the last one moved some contact by more
+/// than [`DRIFT`] of its smaller diameter: the step is then to be resolved.
 fn solve<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
@@ -440,10 +454,11 @@ fn solve<R: Real, const C: usize>(
     };
     let mut tol = R::from_f64(SETTLED) * largest(links);
     let (mut blocks, mut pass, mut passes) = (0, 0, PASSES);
+    let mut drift = R::ZERO;
     while pass < passes {
         pass += 1;
         let mut start = 0;
-        let mut change = R::ZERO;
+        let mut change = (R::ZERO, R::ZERO);
         blocks = 0;
         while start < order.len() {
             let (next, rows) = direct(params, s, links, &order, (start, tol), dt, &mut change);
@@ -453,13 +468,24 @@ fn solve<R: Real, const C: usize>(
         if blocks > 1 && mixed {
             passes = PASSES_BLOCKS;
         }
-        change = change.max(sweep(params, s, links, &order, dt));
+        sweep(params, s, links, &order, dt, &mut change);
+        drift = change.1;
         tol = R::from_f64(SETTLED) * largest(links);
-        if change <= tol {
+        if change.0 <= tol {
             return true;
         }
     }
-    blocks <= 1 || !mixed
+    blocks <= 1 || !mixed || drift <= R::from_f64(DRIFT)
+}
+
+/// Notes a link's force change `df` (N) of a pass in `change`: the largest change, N,
+/// and the largest position change it makes at the step's end, `Δt w |ΔF|`, over the
+/// smaller diameter in contact.
+#[inline]
+fn note_change<R: Real>(change: &mut (R, R), l: &Link<R>, df: &Vector3<R>, dt: R) {
+    let d = forces::norm(df);
+    change.0 = change.0.max(d);
+    change.1 = change.1.max(dt * l.w * d / l.d_min);
 }
 
 /// The implicit gains of a link over a step `dt` (s): `k_n Δt + C_N` and
@@ -529,7 +555,7 @@ fn direct<R: Real, const C: usize>(
     order: &[(u8, u32)],
     (start, tol): (usize, R),
     dt: R,
-    change: &mut R,
+    change: &mut (R, R),
 ) -> (usize, usize) {
     let mut rows: heapless::Vec<(u16, u8), ROWS> = heapless::Vec::new();
     let need = |l: &Link<R>| {
@@ -637,7 +663,7 @@ fn direct<R: Real, const C: usize>(
             f = Vector3::zeros();
         }
         let df = f - l.force;
-        *change = change.max(forces::norm(&df));
+        note_change(change, l, &df, dt);
         add3(s.force, l.i as usize, &df);
         if l.j != NONE {
             add3(s.force, l.j as usize, &(-df));
@@ -692,16 +718,16 @@ fn cholesky_solve<R: Real>(a: &[R; PACKED], m: usize, x: &mut [R; ROWS]) {
     }
 }
 
-/// One projected Gauss–Seidel sweep over the links in the solve's `order` (module doc); returns
-/// the largest change of a contact force, N.
+/// One projected Gauss–Seidel sweep over the links in the solve's `order` (module doc); notes
+/// the changes of the contact forces in `change` ([`note_change`]).
 fn sweep<R: Real, const C: usize>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
     links: &mut [Link<R>],
     order: &[(u8, u32)],
     dt: R,
-) -> R {
-    let mut change = R::ZERO;
+    change: &mut (R, R),
+) {
     for &(k, _) in order {
         let l = &mut links[k as usize];
         let v_o = relative(s, l) - l.force * l.w;
@@ -721,7 +747,7 @@ fn sweep<R: Real, const C: usize>(
         }
         let f = n * f_n + f_t;
         let df = f - l.force;
-        change = change.max(forces::norm(&df));
+        note_change(change, l, &df, dt);
         add3(s.force, l.i as usize, &df);
         if l.j != NONE {
             add3(s.force, l.j as usize, &(-df));
@@ -729,7 +755,6 @@ fn sweep<R: Real, const C: usize>(
         l.f_n = f_n;
         l.force = f;
     }
-    change
 }
 
 /// After the solve: the members' contact histories (the loaded contacts, springs at the
