@@ -185,25 +185,12 @@ impl<'m, 'a, R: Real> MeshTerrain<'m, 'a, R> {
         }
     }
 
-    /// `f` of the elements whose bounding box, grown by the reach, contains `(x, y)`,
-    /// walked over edge neighbours from `elem` ([`MeshTerrain::walk`]), in increasing index
-    /// order: from a kept walk that still answers it exactly ([`Walk`]), else from a fresh
-    /// walk (kept when it fits a slot). The reach walked is `reach` rounded up to the
-    /// ladder of [`ladder_reach`], so that the steps of one particle, whose reach (radius
-    /// plus a speed-dependent margin) changes a little at every step, ask the same query
-    /// and find it kept. The answer is borrowed in place; a query from inside `f` (the
-    /// walks then busy) walks afresh.
-    ///
-    /// The larger reach only adds elements: one that passes with `reach` passes with the
-    /// larger one, and so do those between it and `elem`. The callers keep what lies
-    /// within `reach` itself of the sphere ([`crate::dem::geometry::bed_contact`], the
-    /// wall test), and every element holding such a point is reached from `elem` through
-    /// elements that pass with `reach` too (those the horizontal segment from `(x, y)` to
-    /// that point crosses, all nearer than it) where the domain is convex along that
-    /// segment: there the contacts found, and their order, are those of the walk with
-    /// `reach`.
+    /// `f` of the elements whose bounding box, grown by `reach`, contains `(x, y)`, walked
+    /// over edge neighbours from `elem` ([`MeshTerrain::walk`]), in increasing index
+    /// order: from a kept walk that still answers it exactly ([`Walk`]), else from a fresh walk (kept when it fits a slot).
+    /// The answer is borrowed in place; a query from inside `f` (the walks then busy)
+    /// walks afresh.
     fn with_near<T>(&self, elem: u32, x: R, y: R, reach: R, f: impl FnOnce(&[u32]) -> T) -> T {
-        let reach = ladder_reach(reach);
         let Ok(mut walks) = self.walks.try_borrow_mut() else {
             return self.wide_near(elem, x, y, reach, None, f);
         };
@@ -458,22 +445,6 @@ impl<R: Real> Terrain<R> for MeshTerrain<'_, '_, R> {
             }
         })
     }
-}
-
-/// `reach` (m) rounded up to the next value with at most two significant bits after the
-/// leading one, `(1, 1.25, 1.5, 1.75) × 2^k` (at most 25 % more); 0, negative and
-/// non-finite values unchanged. Exact in `f32` and `f64`, so the same in both.
-fn ladder_reach<R: Real>(reach: R) -> R {
-    let x = reach.to_f64();
-    if !(x > 0.0 && x.is_finite()) {
-        return reach;
-    }
-    // The 50 low bits of the 52-bit mantissa dropped, rounding up (the carry may step the
-    // exponent: 1.75 × 2^k + ε → 2^(k+1)).
-    const LOW: u64 = (1 << 50) - 1;
-    let b = x.to_bits();
-    let up = if b & LOW == 0 { b } else { (b | LOW) + 1 };
-    R::from_f64(f64::from_bits(up))
 }
 
 /// The open box `fail` narrowed so that the closed box `b`, which `(x, y)` lies outside,
