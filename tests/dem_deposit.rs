@@ -522,7 +522,7 @@ fn wedged_mixed_piles_implicit_without_overflow() {
 /// last pass moved no contact by more than 10⁻⁴ of the smaller diameter (`deposit::DRIFT`)
 /// instead of being resolved at the floored contact duration (hundreds of sub-steps).
 /// Norms: at most one enduring overflow in each run (the first step after the release;
-/// with the force tolerance alone there were 4-7, each resolving the rest of a fluid step
+/// with the force tolerance alone there were 4 dry, each resolving the rest of a fluid step
 /// in up to 735 sub-steps); the largest overlap below 1.5 times the static pair overlap
 /// of a 6 m boulder carried alone, `2 g t_c²/(π² + ln²e)` over the 1 m diameter; the bed
 /// overlaps carry the whole buoyant weight, `Σ K_N (r_s − z_i) = (2 m_L + 9 m_s) g
