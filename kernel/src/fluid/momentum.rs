@@ -98,14 +98,22 @@ pub(super) trait MomentumTransfer {
 
     /// Momentum carried by the limited transfer `tp`, m³ (from node `ni` to `nj` when
     /// positive), with the stage velocity `(u, v)` and the start-of-step `(un, vn)`;
-    /// `None` where the transfers carry no momentum.
+    /// `None` where the transfers carry no momentum. Provided: central, `T_ij (u_i +
+    /// u_j)/2` of the stage.
+    #[inline]
     fn carried<R: Real>(
         tp: R,
         ni: usize,
         nj: usize,
         u: (&[R], &[R]),
-        un: (&[R], &[R]),
-    ) -> Option<(R, R)>;
+        _un: (&[R], &[R]),
+    ) -> Option<(R, R)> {
+        let half = R::from_f64(0.5);
+        Some((
+            tp * half * (u.0[ni] + u.0[nj]),
+            tp * half * (u.1[ni] + u.1[nj]),
+        ))
+    }
 
     /// The start-of-step value of the advanced variable from Hⁿ and a component of uⁿ.
     #[inline]
@@ -230,18 +238,6 @@ impl MomentumTransfer for ConservativeCompression {
     const VELOCITY: bool = false;
     const SWEEP: bool = false;
     const COMPRESSION: bool = true;
-
-    /// Central, as [`Conservative`].
-    #[inline]
-    fn carried<R: Real>(
-        tp: R,
-        ni: usize,
-        nj: usize,
-        u: (&[R], &[R]),
-        un: (&[R], &[R]),
-    ) -> Option<(R, R)> {
-        Conservative::carried(tp, ni, nj, u, un)
-    }
 }
 
 impl MomentumTransfer for ConservativeShock {
@@ -260,18 +256,6 @@ impl MomentumTransfer for ConservativeShock {
         let twelfth = R::ONE / R::from_f64(12.0);
         let w = bore_sensor(el, h0, u0, g);
         [one_e * el.area * twelfth * w; 3]
-    }
-
-    /// Central, as [`Conservative`].
-    #[inline]
-    fn carried<R: Real>(
-        tp: R,
-        ni: usize,
-        nj: usize,
-        u: (&[R], &[R]),
-        un: (&[R], &[R]),
-    ) -> Option<(R, R)> {
-        Conservative::carried(tp, ni, nj, u, un)
     }
 }
 
@@ -295,18 +279,6 @@ impl MomentumTransfer for ConservativeGraph {
         } else {
             [R::ZERO; 3]
         }
-    }
-
-    /// Central, as [`Conservative`].
-    #[inline]
-    fn carried<R: Real>(
-        tp: R,
-        ni: usize,
-        nj: usize,
-        u: (&[R], &[R]),
-        un: (&[R], &[R]),
-    ) -> Option<(R, R)> {
-        Conservative::carried(tp, ni, nj, u, un)
     }
 }
 
@@ -370,25 +342,10 @@ fn q_velocity<R: Real>(
     (u, v)
 }
 
+/// Central transfers (the provided [`MomentumTransfer::carried`]).
 impl MomentumTransfer for Conservative {
     const VELOCITY: bool = false;
     const SWEEP: bool = false;
-
-    /// Central: `T_ij (u_i + u_j)/2` of the stage.
-    #[inline]
-    fn carried<R: Real>(
-        tp: R,
-        ni: usize,
-        nj: usize,
-        u: (&[R], &[R]),
-        _un: (&[R], &[R]),
-    ) -> Option<(R, R)> {
-        let half = R::from_f64(0.5);
-        Some((
-            tp * half * (u.0[ni] + u.0[nj]),
-            tp * half * (u.1[ni] + u.1[nj]),
-        ))
-    }
 }
 
 /// The wave sweep of a donor-form element of area `area`, m², and length `ell`, m, in a
