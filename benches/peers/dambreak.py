@@ -144,12 +144,10 @@ name = "peers_dambreak_{ntri}"
 [mesh]
 file = "{mesh}"
 
-# No frictionless rheology in scenes: a Manning n whose friction slope is ~1e-16 of
-# the surface slope.
+# Frictionless, as ANUGA's friction 0: no bed friction is evaluated.
 [fluid]
-rheology = "manning"
+rheology = "none"
 density = 1000.0
-manning_n = 1e-9
 h_min = {h_min}
 wall_slip = 1.0
 courant = {courant}

@@ -41,9 +41,8 @@ file = "{mesh}"
 renumber = "{renumber}"
 
 [fluid]
-rheology = "manning"
+rheology = "none"
 density = 1000.0
-manning_n = 1e-9
 h_min = 0.001
 wall_slip = 1.0
 courant = 0.5

@@ -713,7 +713,36 @@ impl<R: Real> Rheology<R> {
         if c_extra > R::ZERO {
             c2 += c_extra;
         }
-        let s = match self.kind {
+        let s = if !(c2 > R::ZERO) && self.frictionless() && (R::from_f64(2.0) * r).is_finite() {
+            // No sink at all: the root below is 2r/2 = r exactly, without its square root.
+            r
+        } else {
+            self.sink_root(h, r, dt, c2)
+        };
+        let f = s / s_star;
+        if f.is_finite() {
+            f.clamp_to(R::ZERO, R::ONE)
+        } else {
+            R::ZERO
+        }
+    }
+
+    /// Whether the law has no sink of its own: Manning or Chézy with neither coefficient,
+    /// no side walls (`rheology = "none"` in a scene).
+    #[inline]
+    fn frictionless(&self) -> bool {
+        matches!(self.kind, RheologyKind::Manning | RheologyKind::Chezy)
+            && !(self.manning_n > R::ZERO)
+            && !(self.chezy_c > R::ZERO)
+            && !(self.voellmy_xi > R::ZERO)
+            && !(self.side_wall_width > R::ZERO)
+    }
+
+    /// The unit discharge `s`, m²/s, left by the implicit friction update of a node of
+    /// depth `h` after the yield impulse, `r` the remaining discharge, with the quadratic
+    /// sinks `c2`, 1/m, in a stage `dt`, s.
+    fn sink_root(&self, h: R, r: R, dt: R, c2: R) -> R {
+        match self.kind {
             RheologyKind::Manning
             | RheologyKind::Chezy
             | RheologyKind::Voellmy
@@ -758,12 +787,6 @@ impl<R: Real> Rheology<R> {
                 let x0 = (self.hb_stress(h, r / h) - self.yield_stress).min(hi);
                 self.excess_root(h, r, dt, (c2, R::ZERO), (hi, x0), |d| self.hb_speed(h, d))
             }
-        };
-        let f = s / s_star;
-        if f.is_finite() {
-            f.clamp_to(R::ZERO, R::ONE)
-        } else {
-            R::ZERO
         }
     }
 
@@ -959,5 +982,38 @@ mod tests {
         assert!((0.0..=1.0).contains(&f));
         assert_eq!(r.friction_factor(0.0, 0.01, 1e-3), 0.0);
         assert_eq!(r.friction_factor(0.05, 0.0, 1e-3), 1.0);
+    }
+
+    /// Without a sink the factor skips the root, and must give the root's bits: the
+    /// general root over depths, discharges and steps from 1e-300 to f64::MAX, and a wall
+    /// sink switching the general path back on.
+    #[test]
+    fn frictionless_factor_is_the_general_root() {
+        let r = Rheology::<f64>::manning(1000.0, 0.0);
+        assert!(r.frictionless());
+        let scales = [1e-300, 1e-12, 1e-3, 0.5, 1.0, 7.3, 1e6, 1e300, f64::MAX];
+        for &h in &scales {
+            for &s in &scales {
+                for &dt in &scales {
+                    let fast = r.friction_factor_with(h, s, dt, 0.0);
+                    let mut general = r.sink_root(h, s, dt, 0.0) / s;
+                    general = if general.is_finite() {
+                        general.clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(
+                        fast.to_bits(),
+                        general.to_bits(),
+                        "h {h:e} s {s:e} dt {dt:e}"
+                    );
+                }
+            }
+            assert_eq!(r.friction_factor(h, 0.0, 0.1), 1.0);
+            let walled = r.friction_factor_with(h, 1.0, 0.1, 2.0);
+            assert!(walled < 1.0, "a wall sink acts: {walled}");
+        }
+        assert_eq!(r.friction_factor(0.0, 1.0, 0.1), 0.0);
+        assert!(!Rheology::<f64>::manning(1000.0, 0.01).frictionless());
     }
 }
