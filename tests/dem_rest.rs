@@ -475,3 +475,110 @@ fn held_in_moving_fluid_rests_and_drags_the_fluid() {
     println!("10 m/s: woken, slid {dx:.3} m in 1 s");
     assert!(dx > 0.01);
 }
+
+/// A pile held as a whole in moving water: a boulder of R = 0.5 m pressed by the flow
+/// against one of R = 1.5 m (both 2600 kg/m³, on a flat bed, 4 m of water). Closed forms
+/// (fully submerged, C_d = 0.44, μ = 0.5): drag ½ ρ C_d π R² u², buoyant weight
+/// W_b = (ρ_p − ρ) (4/3) π R³ g. At 5.2 m/s the small boulder's drag (4.67 kN) is beyond
+/// its own friction μ W_b = 4.11 kN (alone it slides away), while the pair's net drag
+/// (46.7 kN) is inside half the friction under the pair, ½ μ ΣW_b = 57.5 kN. Norms:
+/// - alone, the small boulder slides more than 0.5 m in 3 s and never rests;
+/// - against the large one both are resting after 3 s; while resting, each one's drag
+///   impulse over a 10 ms step equals its closed form × 10 ms to 1e-12 relative;
+/// - at 5.21 m/s (a force change of 18 N, below the wake threshold 2 % m g = 267 N) both
+///   stay resting: the small one is still held only by its group;
+/// - at 6.0 m/s from the start (net drag 62.2 kN > 57.5 kN: calm, but not held with the
+///   margin) neither rests within 3 s.
+#[test]
+fn pile_held_as_a_group_rests_in_moving_water() {
+    let (rs, rl, rho_p, rho, mu) = (0.5, 1.5, 2600.0, 1000.0, 0.5);
+    let drag = |r: f64, u: f64| 0.5 * rho * 0.44 * std::f64::consts::PI * r * r * u * u;
+    let wb = |r: f64| (rho_p - rho) * 4.0 / 3.0 * std::f64::consts::PI * r * r * r * G;
+    let u = 5.2;
+    assert!(drag(rs, u) > mu * wb(rs));
+    assert!(drag(rs, u) + drag(rl, u) <= 0.5 * mu * (wb(rs) + wb(rl)));
+    assert!(drag(rs, 6.0) + drag(rl, 6.0) > 0.5 * mu * (wb(rs) + wb(rl)));
+    // Alone: slides.
+    let alone = held_pair(u, false, u);
+    let dx = alone.x_end + rs + rl - 1e-3;
+    println!(
+        "alone at {u} m/s: slid {dx:.2} m, resting {:?}",
+        alone.rest_end
+    );
+    assert!(dx > 0.5 && !alone.rest_end[0]);
+    // Against the large one: held as a pair, and the drag still reaches the fluid.
+    let pair = held_pair(u, true, 5.21);
+    println!(
+        "pair at {u} m/s: resting {:?}; drag impulses {:.6e}, {:.6e} N s against {:.6e}, {:.6e}; at 5.21 m/s resting {:?}",
+        pair.rest_held, pair.jx[0], pair.jx[1], drag(rs, u) * 0.01, drag(rl, u) * 0.01, pair.rest_end
+    );
+    assert_eq!(pair.rest_held, [true, true]);
+    for (k, r) in [rs, rl].into_iter().enumerate() {
+        let f = drag(r, u) * 0.01;
+        assert!((pair.jx[k] - f).abs() <= 1e-12 * f, "{k}: {:?}", pair.jx);
+    }
+    assert_eq!(pair.rest_end, [true, true]);
+    // Calm but not held with the margin: stays awake.
+    let fast = held_pair(6.0, true, 6.0);
+    println!("pair at 6.0 m/s: resting {:?}", fast.rest_held);
+    assert_eq!(fast.rest_held, [false, false]);
+}
+
+/// What [`pile_held_as_a_group_rests_in_moving_water`] observes of a run: 3 s in a flow
+/// `u` (m/s), one more 10 ms step, then 1 s at `u_end`.
+struct HeldPair {
+    rest_held: [bool; 2],
+    jx: [f64; 2],
+    rest_end: [bool; 2],
+    x_end: f64,
+}
+
+fn held_pair(u: f64, pair: bool, u_end: f64) -> HeldPair {
+    let (rs, rl, rho_p) = (0.5, 1.5, 2600.0);
+    let plane = FlatPlane::<f64>::new(0.0, 50.0);
+    let mut p = DemParams::new(Stiffness::Constant { k_n: 1e8 }, 0.3);
+    p.ct_ratio = 1.0;
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 16));
+    let mut dem = buf.dem(p).unwrap();
+    dem.insert(
+        &plane,
+        still_sphere([-(rs + rl) + 1e-3, 0.0, rs], rs, rho_p),
+    )
+    .unwrap();
+    if pair {
+        dem.insert(&plane, still_sphere([0.0, 0.0, rl], rl, rho_p))
+            .unwrap();
+    }
+    let n = dem.len();
+    let resting = |dem: &Dem<'_, f64, 16>| {
+        let mut r = [false; 2];
+        for (k, x) in r.iter_mut().enumerate().take(n) {
+            *x = dem.is_resting(k).unwrap();
+        }
+        r
+    };
+    let (dt, mut t) = (0.01, 0.0);
+    let flow = UniformFlow::new(4.0, 4.0, u, 0.0);
+    for _ in 0..300 {
+        dem.advance(&plane, &flow, t, dt).unwrap();
+        t += dt;
+    }
+    let rest_held = resting(&dem);
+    dem.advance(&plane, &flow, t, dt).unwrap();
+    t += dt;
+    let mut jx = [0.0; 2];
+    for (k, j) in jx.iter_mut().enumerate().take(n) {
+        *j = dem.drag_impulse(k).unwrap().0[0];
+    }
+    let flow = UniformFlow::new(4.0, 4.0, u_end, 0.0);
+    for _ in 0..100 {
+        dem.advance(&plane, &flow, t, dt).unwrap();
+        t += dt;
+    }
+    HeldPair {
+        rest_held,
+        jx,
+        rest_end: resting(&dem),
+        x_end: dem.position(0).unwrap()[0],
+    }
+}

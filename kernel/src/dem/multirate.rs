@@ -351,7 +351,7 @@ fn wake_near<R: Real, const C: usize, S: PairSearch<R>>(
 
 /// The root (lowest index) of `i`'s cluster, halving the path on the way.
 #[inline]
-fn find(group: &mut [u32], i: usize) -> usize {
+pub(super) fn find(group: &mut [u32], i: usize) -> usize {
     let mut x = i;
     while group[x] as usize != x {
         let up = group[x] as usize;
@@ -363,7 +363,7 @@ fn find(group: &mut [u32], i: usize) -> usize {
 
 /// Joins the clusters of `a` and `b` under the lower root.
 #[inline]
-fn union(group: &mut [u32], a: usize, b: usize) {
+pub(super) fn union(group: &mut [u32], a: usize, b: usize) {
     let (ra, rb) = (find(group, a), find(group, b));
     if ra < rb {
         group[rb] = ra as u32;

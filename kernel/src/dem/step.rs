@@ -3,6 +3,7 @@
 
 use super::forces::{self, norm, NormalModel};
 use super::geometry;
+use super::multirate::{self, NONE};
 use super::{add3, set3, v3};
 use super::{
     Contact, DemParams, DemStepReport, Derived, FlowField, Locate, PairSearch, ParticleView,
@@ -21,6 +22,9 @@ pub(super) const FLAG_CAND: u32 = 2;
 const FLAG_WET: u32 = 4;
 /// Rest flag: an awake particle overlaps this resting one.
 pub(super) const FLAG_WAKE: u32 = 8;
+/// Rest flag: a calm (or resting) particle that the fluid does not leave held on its own,
+/// so that it rests only as part of a contact group held as a whole ([`group_held`]).
+const FLAG_GROUP: u32 = 16;
 
 /// A calm particle may vibrate up to this many times `rest_speed` (a deposit's undamped
 /// tangential springs ring at a few cm/s) as long as its net displacement over the calm
@@ -840,16 +844,100 @@ fn held_by_friction<R: Real, const C: usize>(
     // Supported by the bed, a wall or other particles (a resting group decides together,
     // so a particle's supports are held too); the weakest friction coefficient counts.
     let supported = !s.contacts[i].is_empty();
-    let mu = params.mu_bed.min(params.mu_particle).min(params.mu_wall);
-    let wb = -f.z;
-    let push2 = f.x * f.x + f.y * f.y;
-    let cap = R::from_f64(HOLD_MARGIN) * mu * wb;
-    supported && wb > R::ZERO && push2 <= cap * cap
+    supported && holds(params, f.x * f.x + f.y * f.y, -f.z)
 }
 
-/// Start of a fluid step: wakes every resting particle whose fluid is faster than
-/// `rest_speed` or whose fluid force moved by more than `rest_force_ratio × m g` since it
-/// was put to rest, then their resting partners. Returns the number woken.
+/// The hold inequality of [`held_by_friction`]: a horizontal push `√push2` (N) against
+/// the friction of a buoyant weight `wb` (N), `√push2 ≤ ½ μ W_b`, μ the smallest of the
+/// bed, particle and wall friction coefficients.
+#[inline]
+fn holds<R: Real>(params: &DemParams<R>, push2: R, wb: R) -> bool {
+    let mu = params.mu_bed.min(params.mu_particle).min(params.mu_wall);
+    let cap = R::from_f64(HOLD_MARGIN) * mu * wb;
+    wb > R::ZERO && push2 <= cap * cap
+}
+
+/// The contact groups of the particles with `s.mark[i] != 0`: the connected components
+/// of their particle–particle contacts in the histories (either side's list), each
+/// named by its lowest index in `s.group`, its members linked in index order from the
+/// root through `s.next` (the multirate stepping's cluster arrays, free between steps).
+fn contact_groups<R: Real, const C: usize>(s: &mut Store<'_, R, C>) {
+    let n = s.len;
+    for i in 0..n {
+        s.group[i] = i as u32;
+        s.next[i] = NONE;
+        s.tail[i] = i as u32;
+    }
+    for i in 0..n {
+        if s.mark[i] == 0 {
+            continue;
+        }
+        for k in 0..s.contacts[i].len() {
+            let key = s.contacts[i][k].key;
+            let j = (key as u32) as usize;
+            if key >> 32 == KIND_PARTICLE && j < n && s.mark[j] != 0 {
+                multirate::union(s.group, i, j);
+            }
+        }
+    }
+    for i in 0..n {
+        if s.mark[i] == 0 {
+            continue;
+        }
+        let r = multirate::find(s.group, i);
+        s.group[i] = r as u32;
+        if r != i {
+            let last = s.tail[r] as usize;
+            s.next[last] = i as u32;
+            s.tail[r] = i as u32;
+        }
+    }
+}
+
+/// Whether the contact group rooted at `r` ([`contact_groups`]) is held by friction as a
+/// whole: its net fluid force at zero velocity, summed over the members, passes
+/// [`holds`] against the members' summed buoyant weight, and some member touches
+/// something. The contact forces between members cancel in the group's momentum
+/// balance, so what holds the group is the friction under it; each member being calm
+/// (no relative motion for `rest_time`) shows that the contacts inside hold too.
+fn group_held<R: Real, const C: usize, F: FlowField<R>>(
+    params: &DemParams<R>,
+    s: &Store<'_, R, C>,
+    flow: &F,
+    r: usize,
+) -> bool {
+    let (mut fx, mut fy, mut wb) = (R::ZERO, R::ZERO, R::ZERO);
+    let mut supported = false;
+    let mut i = r as u32;
+    while i != NONE {
+        let p = i as usize;
+        let (f, _) = fluid_force_at_rest(params, s, p, flow);
+        fx += f.x;
+        fy += f.y;
+        wb -= f.z;
+        supported |= !s.contacts[p].is_empty();
+        i = s.next[p];
+    }
+    supported && holds(params, fx * fx + fy * fy, wb)
+}
+
+/// Whether some member of the group rooted at `r` carries [`FLAG_GROUP`].
+fn group_depends<R: Real, const C: usize>(s: &Store<'_, R, C>, r: usize) -> bool {
+    let mut i = r as u32;
+    while i != NONE {
+        if s.rest[i as usize] & FLAG_GROUP != 0 {
+            return true;
+        }
+        i = s.next[i as usize];
+    }
+    false
+}
+
+/// Start of a fluid step: wakes every resting particle whose fluid force moved by more
+/// than `rest_force_ratio × m g` since it was put to rest, or whose fluid is faster than
+/// `rest_speed` and holds it neither on its own ([`held_by_friction`]) nor as a member of
+/// its resting contact group held as a whole ([`group_held`]); then their resting
+/// partners. Returns the number woken.
 pub(super) fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
@@ -862,6 +950,7 @@ pub(super) fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
     s.wake_pending = false;
     let rs2 = params.rest_speed * params.rest_speed;
     let ratio = params.rest_force_ratio * params.gravity;
+    let mut grouped = false;
     for i in 0..s.len {
         if s.state[i] != STATE_RESTING {
             continue;
@@ -872,24 +961,63 @@ pub(super) fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
             let df = f - v3(s.fref, i);
             let lim = ratio * s.mass[i];
             // Negated comparisons: a non-finite sample wakes.
-            !(df.dot(&df) <= lim * lim) || !(u2 < rs2 || held_by_friction(params, s, i, &f))
+            !(df.dot(&df) <= lim * lim)
         };
-        if wakes {
+        if !wakes && !(u2 < rs2 || held_by_friction(params, s, i, &f)) {
+            // Its group decides, below.
+            s.rest[i] |= FLAG_GROUP;
+            grouped = true;
+        } else if wakes {
             wake(s, i);
             woke += 1;
             any = true;
         } else {
-            // Still held: its drag at zero velocity (the horizontal part of `f`) acts on
-            // the fluid over the whole step, as an awake particle's would (eq 4).
-            s.jdrag[3 * i] = f.x * dt_fluid;
-            s.jdrag[3 * i + 1] = f.y * dt_fluid;
-            s.jdrag[3 * i + 2] = R::ZERO;
+            hold_drag(s, i, &f, dt_fluid);
+        }
+    }
+    if grouped {
+        for i in 0..s.len {
+            s.mark[i] = (s.state[i] == STATE_RESTING) as u32;
+        }
+        contact_groups(s);
+        for r in 0..s.len {
+            if s.mark[r] == 0 || s.group[r] != r as u32 || !group_depends(s, r) {
+                continue;
+            }
+            let held = group_held(params, s, flow, r);
+            let mut k = r as u32;
+            while k != NONE {
+                let p = k as usize;
+                k = s.next[p];
+                if s.rest[p] & FLAG_GROUP == 0 {
+                    continue;
+                }
+                s.rest[p] &= !FLAG_GROUP;
+                if held {
+                    let (f, _) = fluid_force_at_rest(params, s, p, flow);
+                    hold_drag(s, p, &f, dt_fluid);
+                } else {
+                    wake(s, p);
+                    woke += 1;
+                    any = true;
+                }
+            }
         }
     }
     if any {
         woke += propagate_wake(s);
     }
     woke
+}
+
+/// A held resting particle `i`'s drag at zero velocity (the horizontal part of its fluid
+/// force `f`, N) acting on the fluid over the whole step `dt` (s), as an awake particle's
+/// would (eq 4).
+#[inline]
+fn hold_drag<R: Real, const C: usize>(s: &mut Store<'_, R, C>, i: usize, f: &Vector3<R>, dt: R) {
+    s.jdrag[3 * i] = f.x * dt;
+    s.jdrag[3 * i + 1] = f.y * dt;
+    s.jdrag[3 * i + 2] = R::ZERO;
 }
 
 /// Wakes every resting particle in contact (by the histories) with an awake one, to a
@@ -1081,7 +1209,12 @@ pub(super) fn calm_one<R: Real, const C: usize>(
 }
 
 /// End of a fluid step: puts to rest every particle calm for `rest_time` whose particle
-/// partners in contact are all resting or put to rest with it (fixed point).
+/// partners in contact are all resting or put to rest with it (fixed point), and that the
+/// fluid leaves held: on its own ([`held_by_friction`], or slower than `rest_speed`), or
+/// as a member of its contact group of resting and candidate particles held as a whole
+/// ([`group_held`]): a calm pile in moving mud whose upstream boulders the drag alone
+/// would push past their own friction, while the pile as a whole is held by the friction
+/// under it.
 pub(super) fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
     params: &DemParams<R>,
     s: &mut Store<'_, R, C>,
@@ -1093,10 +1226,12 @@ pub(super) fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
     for i in 0..n {
         if awake(s.state[i]) && s.calm_t[i] >= params.rest_time {
             let (f, u2) = fluid_force_at_rest(params, s, i, flow);
-            if u2 < rs2 || held_by_friction(params, s, i, &f) {
-                s.rest[i] |= FLAG_CAND;
-                any = true;
-            }
+            s.rest[i] |= if u2 < rs2 || held_by_friction(params, s, i, &f) {
+                FLAG_CAND
+            } else {
+                FLAG_CAND | FLAG_GROUP
+            };
+            any = true;
         }
     }
     if !any {
@@ -1104,19 +1239,52 @@ pub(super) fn put_to_rest<R: Real, const C: usize, F: FlowField<R>>(
     }
     let ok =
         |s: &Store<'_, R, C>, i: usize| s.state[i] == STATE_RESTING || s.rest[i] & FLAG_CAND != 0;
-    over_contacts_to_fixed_point(s, |s, i, j| {
-        let (oi, oj) = (ok(s, i), ok(s, j));
+    let drop = FLAG_CAND | FLAG_GROUP;
+    loop {
+        over_contacts_to_fixed_point(s, |s, i, j| {
+            let (oi, oj) = (ok(s, i), ok(s, j));
+            let mut changed = false;
+            if s.rest[i] & FLAG_CAND != 0 && !oj {
+                s.rest[i] &= !drop;
+                changed = true;
+            }
+            if s.rest[j] & FLAG_CAND != 0 && !oi {
+                s.rest[j] &= !drop;
+                changed = true;
+            }
+            changed
+        });
+        if !(0..n).any(|i| s.rest[i] & FLAG_GROUP != 0) {
+            break;
+        }
+        for i in 0..n {
+            s.mark[i] = ok(s, i) as u32;
+        }
+        contact_groups(s);
         let mut changed = false;
-        if s.rest[i] & FLAG_CAND != 0 && !oj {
-            s.rest[i] &= !FLAG_CAND;
-            changed = true;
+        for r in 0..n {
+            if s.mark[r] == 0 || s.group[r] != r as u32 || !group_depends(s, r) {
+                continue;
+            }
+            if group_held(params, s, flow, r) {
+                continue;
+            }
+            // Not held as a whole: the members that needed the group stay awake (their
+            // partners follow in the next fixed point).
+            let mut k = r as u32;
+            while k != NONE {
+                let p = k as usize;
+                if s.rest[p] & FLAG_GROUP != 0 {
+                    s.rest[p] &= !drop;
+                    changed = true;
+                }
+                k = s.next[p];
+            }
         }
-        if s.rest[j] & FLAG_CAND != 0 && !oi {
-            s.rest[j] &= !FLAG_CAND;
-            changed = true;
+        if !changed {
+            break;
         }
-        changed
-    });
+    }
     for i in 0..n {
         if s.rest[i] & FLAG_CAND == 0 {
             continue;
