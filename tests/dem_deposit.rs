@@ -572,3 +572,63 @@ fn wedged_mixed_piles_settle_in_field_steps() {
         }
     }
 }
+
+/// A row on a dry flat bed, all touching the next: a 3 m boulder H, a 2 m one M, a 1 m
+/// one L, and a second 1 m one L₂ arriving at 0.5 m/s against L (an impact, so the
+/// cluster of four is resolved by sub-steps). The shortest contact present is L's bed
+/// contact under the spring of M, its heaviest neighbour: `t_c √(m_L/m_M)` (the
+/// stiffness floor, multirate module doc); L₂ and L are nowhere near H. Norms: the first
+/// fluid step (0.05 s) takes `⌈Δt / (t_c √(m_L/m_M) / 10)⌉` = 29 sub-steps (the cluster's
+/// lightest and heaviest, `t_c √(m_L/m_H)`, would take 52); the run with `steps_per_contact`
+/// 40 (four times finer) ends within 1 mm of it, every boulder, after 1 s.
+#[test]
+fn resolved_step_follows_the_contacts_present() {
+    let (rh, rm, rl): (f64, f64, f64) = (1.5, 1.0, 0.5);
+    let row = |steps_per_contact: f64| {
+        let plane = FlatPlane::new(0.0, 50.0);
+        let dry = UniformFlow::dry();
+        let mut p = field_params();
+        p.steps_per_contact = steps_per_contact;
+        let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(4, 32));
+        let mut dem = buf.dem(p).unwrap();
+        let gap = 1e-3;
+        let xh = 0.0;
+        // Spheres on a flat bed touch at a horizontal distance 2 √(r_i r_j).
+        let xm = xh + 2.0 * (rh * rm).sqrt() + gap;
+        let xl = xm + 2.0 * (rm * rl).sqrt() + gap;
+        let xl2 = xl + 2.0 * rl + gap;
+        for (x, r) in [(xh, rh), (xm, rm), (xl, rl)] {
+            dem.insert(&plane, still_sphere([x, 0.0, r], r, RHO))
+                .unwrap();
+        }
+        let mut l2 = still_sphere([xl2, 0.0, rl], rl, RHO);
+        l2.velocity = [-0.5, 0.0, 0.0];
+        dem.insert(&plane, l2).unwrap();
+        let (dt, mut t) = (0.05, 0.0);
+        let first = dem.advance(&plane, &dry, t, dt).unwrap();
+        t += dt;
+        for _ in 1..20 {
+            dem.advance(&plane, &dry, t, dt).unwrap();
+            t += dt;
+        }
+        let x: Vec<[f64; 3]> = (0..4).map(|i| dem.position(i).unwrap()).collect();
+        (first.substeps, first.clusters, x)
+    };
+    let (n10, clusters, x10) = row(10.0);
+    let (n40, _, x40) = row(40.0);
+    let ratio = (rl / rm).powi(3);
+    let expect = (0.05 / (T_C * ratio.sqrt() / 10.0)).ceil() as u32;
+    let worst = x10
+        .iter()
+        .zip(&x40)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    println!(
+        "row: {n10} sub-steps in the first fluid step (expected {expect}, {clusters} cluster), {n40} at 40 per contact; \
+         largest position difference {worst:.2e} m; L2 at x = {:.4} / {:.4} m",
+        x10[3][0], x40[3][0]
+    );
+    assert_eq!(clusters, 1);
+    assert_eq!(n10, expect);
+    assert!(worst < 1e-3, "{worst}");
+}

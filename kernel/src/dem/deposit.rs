@@ -196,15 +196,15 @@ pub(super) fn step_cluster<
         }
         let t_k = t + R::from_f64(k as f64) * dt;
         let mut links: heapless::Vec<Link<R>, LINKS> = heapless::Vec::new();
-        if !gather(
-            params, derived, s, terrain, search, g, m_max, dt, &mut links,
-        )? || !solve(
-            params,
-            s,
-            &mut links,
-            dt,
-            m_max > R::from_f64(MIXED) * m_min,
-        ) {
+        if !gather(params, derived, s, terrain, search, g, dt, &mut links)?
+            || !solve(
+                params,
+                s,
+                &mut links,
+                dt,
+                m_max > R::from_f64(MIXED) * m_min,
+            )
+        {
             return Ok(Some((t_k, dt * R::from_f64((nsteps - k) as f64))));
         }
         most = most.max(links.len() as u32);
@@ -245,7 +245,6 @@ fn gather<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     terrain: &T,
     search: &S,
     g: u32,
-    m_max: R,
     dt: R,
     links: &mut heapless::Vec<Link<R>, LINKS>,
 ) -> Result<bool> {
@@ -329,7 +328,7 @@ fn gather<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
                 ),
                 None => (
                     NONE,
-                    multirate::fixed_model(params, derived, s.mass[p], m_max),
+                    multirate::fixed_model(params, derived, s.mass[p], multirate::load_mass(s, p)),
                     if c.key >> 32 == KIND_BED {
                         params.mu_bed
                     } else {

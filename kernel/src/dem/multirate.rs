@@ -56,9 +56,12 @@
 //! the actual reduced mass, `C_N = 2|ln e| √(m* K_N) / √(π² + ln²e)`. Equal particles
 //! are unchanged; a large boulder resting on a small one overlaps as little as on its
 //! equal (instead of `m_large/m_small` times more). Likewise a bed or wall contact of a
-//! cluster member has at least the spring of the cluster's heaviest member against the
-//! bed (`K_N = m_max (π² + ln²e)/t_c²`), since that one may rest on it. The floored
-//! contacts are shorter, and the cluster sub-step follows them (`t_c √(m_min/m_max)`).
+//! cluster member has at least the spring of its heaviest near partner against the bed
+//! (`K_N = m_load (π² + ln²e)/t_c²`, `m_load` the heaviest of the member and the
+//! particles near it at the start of the macro step), since that one may rest on it.
+//! The floored contacts are shorter, and the cluster sub-step follows the shortest
+//! present, `t_c √(min_i m_i/m_load,i)`: a light member far from the cluster's heaviest
+//! one does not take its spring, nor set the cluster's step.
 //!
 //! ## Enduring contacts
 //! A free particle's bed and wall contacts (gathered with the sphere grown by its margin,
@@ -451,7 +454,65 @@ fn form_clusters<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
             s.mark[r] |= MARK_RESOLVE;
         }
     }
+    heaviest_partners(params, s, search, dt, reach);
     Ok(())
+}
+
+/// The heaviest near partner of every particle of a cluster (itself when none is
+/// heavier; compared by mass only, so the choice does not depend on the order the pairs
+/// are found in), in `s.tail` once the member lists are built: the mass that may rest on
+/// it, whose spring its bed and wall contacts take ([`fixed_model`], [`load_mass`]).
+fn heaviest_partners<R: Real, const C: usize, S: PairSearch<R>>(
+    params: &DemParams<R>,
+    s: &mut Store<'_, R, C>,
+    search: &S,
+    dt: R,
+    reach: R,
+) {
+    let n = s.len;
+    for i in 0..n {
+        s.tail[i] = i as u32;
+    }
+    for i in 0..n {
+        if !awake(s.state[i]) || s.mark[s.group[i] as usize] & MARK_SUB == 0 {
+            continue;
+        }
+        let xi = v3(s.pos, i);
+        let vi = v3(s.vel, i);
+        let ri = s.radius[i];
+        let gi = s.group[i];
+        let (pos, vel, radius, mass, state, group, heavy) = (
+            &*s.pos,
+            &*s.vel,
+            &*s.radius,
+            &*s.mass,
+            &*s.state,
+            &*s.group,
+            &mut *s.tail,
+        );
+        search.candidates(i, |j| {
+            if j >= n || j <= i || !awake(state[j]) || group[j] != gi {
+                return;
+            }
+            let (xj, vj) = (v3(pos, j), v3(vel, j));
+            let m = pair_margin(params, ri, radius[j], &vi, &vj, dt, reach);
+            if within(&xi, ri, &xj, radius[j], m) {
+                if mass[j] > mass[heavy[i] as usize] {
+                    heavy[i] = j as u32;
+                }
+                if mass[i] > mass[heavy[j] as usize] {
+                    heavy[j] = i as u32;
+                }
+            }
+        });
+    }
+}
+
+/// The heaviest mass (kg) near clustered particle `i` at the start of the macro step,
+/// its own included ([`heaviest_partners`]).
+#[inline]
+pub(super) fn load_mass<R: Real, const C: usize>(s: &Store<'_, R, C>, i: usize) -> R {
+    s.mass[s.tail[i] as usize]
 }
 
 /// Whether two near particles (centre, radius, velocity; masses in kg) meet as an
@@ -868,18 +929,19 @@ pub(super) fn pair_model<R: Real>(
     }
 }
 
-/// The normal spring-dashpot of a bed or wall contact of a particle of mass `mi` (kg) in
-/// a cluster whose heaviest member weighs `m_max` (kg): with the stiffness floor, the
-/// spring of the heaviest member (it may rest on this one); else as the uniform scheme.
+/// The normal spring-dashpot of a bed or wall contact of a particle of mass `mi` (kg)
+/// that a particle of mass `m_load` (kg) may rest on (its heaviest near partner,
+/// [`load_mass`]): with the stiffness floor, the spring of that heavier one; else as the
+/// uniform scheme.
 pub(super) fn fixed_model<R: Real>(
     params: &DemParams<R>,
     derived: &Derived<R>,
     mi: R,
-    m_max: R,
+    m_load: R,
 ) -> NormalModel<R> {
     match params.stiffness {
-        Stiffness::ContactDuration { t_c } if params.stiffness_floor && m_max > mi => {
-            let k_n = m_max * derived.pi2_ln2 / (t_c * t_c);
+        Stiffness::ContactDuration { t_c } if params.stiffness_floor && m_load > mi => {
+            let k_n = m_load * derived.pi2_ln2 / (t_c * t_c);
             NormalModel {
                 k_n,
                 c_n: derived.c_factor * (mi * k_n).sqrt(),
@@ -889,13 +951,18 @@ pub(super) fn fixed_model<R: Real>(
     }
 }
 
-/// The sub-step of a cluster with lightest and heaviest members `m_min`, `m_max` (kg)
-/// and `count` members, s: `t_c/n` of its shortest possible contact.
+/// The sub-step of a cluster with lightest member `m_min` (kg), `count` members and
+/// `ratio` the smallest `m_i / m_load,i` of its members (own mass over the heaviest near
+/// it, [`load_mass`]), s: `t_c/n` of its shortest contact. With the stiffness floor that
+/// is the bed contact of the member with the smallest ratio under its heaviest
+/// partner's spring, `t_c √ratio` (a floored pair lasts `t_c √(2 m*/m_max)`, no shorter);
+/// a cluster whose light members have no heavy neighbour keeps the steps its contacts
+/// need, not those of its lightest and heaviest members wherever they are.
 fn cluster_dt<R: Real>(
     params: &DemParams<R>,
     derived: &Derived<R>,
     m_min: R,
-    m_max: R,
+    ratio: R,
     count: u32,
 ) -> R {
     let t_c = match params.stiffness {
@@ -903,9 +970,7 @@ fn cluster_dt<R: Real>(
             forces::contact_duration(k_n, m_min * R::from_f64(0.5), derived.ln_e)
         }
         Stiffness::ContactDuration { t_c } if count > 1 && params.stiffness_floor => {
-            // The lightest member on the bed under the heaviest one's spring:
-            // t_c √(m_min/m_max) (the floored pair lasts √2 longer at least).
-            t_c * (m_min / m_max).sqrt()
+            t_c * ratio.sqrt()
         }
         Stiffness::ContactDuration { t_c } => t_c,
     };
@@ -926,16 +991,16 @@ fn step_cluster<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: Pair
     dt_fluid: R,
     rep: &mut DemStepReport<R>,
 ) -> Result<()> {
-    let (mut m_min, mut m_max, mut count) = (R::MAX, R::ZERO, 0u32);
+    let (mut m_min, mut ratio, mut count) = (R::MAX, R::ONE, 0u32);
     let mut i = root as u32;
     while i != NONE {
         let m = s.mass[i as usize];
         m_min = m_min.min(m);
-        m_max = m_max.max(m);
+        ratio = ratio.min(m / load_mass(s, i as usize));
         count += 1;
         i = s.next[i as usize];
     }
-    let nsteps = steps_of(dt_fluid, cluster_dt(params, derived, m_min, m_max, count));
+    let nsteps = steps_of(dt_fluid, cluster_dt(params, derived, m_min, ratio, count));
     if nsteps > params.max_substeps as u64 {
         return Err(Error::Unstable {
             what: "DEM sub-steps exceed max_substeps",
@@ -963,7 +1028,6 @@ fn step_cluster<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: Pair
                 terrain,
                 search,
                 i as usize,
-                m_max,
                 (t_k, dt),
                 rep,
             )?;
@@ -1032,7 +1096,6 @@ fn cluster_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
     terrain: &T,
     search: &S,
     i: usize,
-    m_max: R,
     (t, dt): (R, R),
     rep: &mut DemStepReport<R>,
 ) -> Result<u32> {
@@ -1054,7 +1117,7 @@ fn cluster_contacts<R: Real, const C: usize, T: Terrain<R>, S: PairSearch<R>>(
         let partner = step::contact_partner(params, s, i, c);
         let model = match c.other {
             Some(j) => pair_model(params, derived, s.mass[i], s.mass[j]),
-            None => fixed_model(params, derived, s.mass[i], m_max),
+            None => fixed_model(params, derived, s.mass[i], load_mass(s, i)),
         };
         let f = step::resolved_force(params, &model, c, &partner, &mut h.xi, dt);
         add3(s.force, i, &f);
