@@ -60,9 +60,11 @@
 //!   [`DemParams::rest_time`]
 //!   is put to rest if it is dry, or the fluid at it is slower than `v_r`, or the fluid
 //!   force at zero velocity leaves it held by bed friction with a margin of 2
-//!   (`|F_xy| ≤ ½ μ_bed W_b`, on the bed), and provided each of its particle partners in
-//!   contact is resting or put to rest with it (a group decision, iterated to a fixed
-//!   point). It keeps its position
+//!   (`|F_xy| ≤ ½ μ_bed W_b`, on the bed) — on its own, or as a member of its contact
+//!   group of calm and resting particles held as a whole (`|Σ F_xy| ≤ ½ μ Σ W_b`: the
+//!   contact forces inside cancel, the friction under the group holds it) — and provided
+//!   each of its particle partners in contact is resting or put to rest with it (a group
+//!   decision, iterated to a fixed point). It keeps its position
 //!   and contact histories (overlaps and tangential springs frozen), its velocity is set
 //!   to 0, and the fluid force at zero velocity `F_ref = F_B e_z + D(|u|) u` is recorded;
 //! - **skipped**: a resting particle takes no part in body forces, contact forces or
@@ -72,7 +74,8 @@
 //!   search as an obstacle; the Verlet-list validity check skips it (it does not move);
 //! - **wake**: (a) at the start of every fluid step, when `|F − F_ref| >
 //!   `[`DemParams::rest_force_ratio`]` m g`, or the fluid at it is faster than `v_r` and
-//!   no longer holds it as above; (b) at the start of
+//!   no longer holds it as above (on its own, or as its resting contact group); (b) at
+//!   the start of
 //!   every sub-step, when an awake particle overlaps it; (c) by
 //!   [`Dem::set_velocity`]. A woken particle wakes the resting particles in contact with
 //!   it, transitively (its support may go; they may be supported by it);

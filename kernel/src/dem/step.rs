@@ -963,16 +963,16 @@ pub(super) fn wake_by_flow<R: Real, const C: usize, F: FlowField<R>>(
             // Negated comparisons: a non-finite sample wakes.
             !(df.dot(&df) <= lim * lim)
         };
-        if !wakes && !(u2 < rs2 || held_by_friction(params, s, i, &f)) {
-            // Its group decides, below.
-            s.rest[i] |= FLAG_GROUP;
-            grouped = true;
-        } else if wakes {
+        if wakes {
             wake(s, i);
             woke += 1;
             any = true;
-        } else {
+        } else if u2 < rs2 || held_by_friction(params, s, i, &f) {
             hold_drag(s, i, &f, dt_fluid);
+        } else {
+            // Its group decides, below.
+            s.rest[i] |= FLAG_GROUP;
+            grouped = true;
         }
     }
     if grouped {
