@@ -582,3 +582,44 @@ fn held_pair(u: f64, pair: bool, u_end: f64) -> HeldPair {
         x_end: dem.position(0).unwrap()[0],
     }
 }
+
+/// A held boulder woken at the start of a fluid step (its resting partner launched by
+/// [`Dem::set_velocity`], the wake propagated through their contact) hands the fluid only
+/// the drag it was integrated with over the step, not also the drag at rest it was given
+/// when found held (eq 4: counted once). The 3 m boulder of
+/// [`pile_held_as_a_group_rests_in_moving_water`], pressed at 5.2 m/s and barely moving in
+/// its 10 ms step: its drag impulse must be the drag at rest × Δt within 5 % (twice that
+/// when counted twice).
+#[test]
+fn woken_held_boulder_counts_its_drag_once() {
+    let (rs, rl, rho_p, rho, u) = (0.5, 1.5, 2600.0, 1000.0, 5.2);
+    let plane = FlatPlane::<f64>::new(0.0, 50.0);
+    let mut p = DemParams::new(Stiffness::Constant { k_n: 1e8 }, 0.3);
+    p.ct_ratio = 1.0;
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 16));
+    let mut dem = buf.dem(p).unwrap();
+    dem.insert(
+        &plane,
+        still_sphere([-(rs + rl) + 1e-3, 0.0, rs], rs, rho_p),
+    )
+    .unwrap();
+    dem.insert(&plane, still_sphere([0.0, 0.0, rl], rl, rho_p))
+        .unwrap();
+    let (dt, mut t) = (0.01, 0.0);
+    let flow = UniformFlow::new(4.0, 4.0, u, 0.0);
+    for _ in 0..300 {
+        dem.advance(&plane, &flow, t, dt).unwrap();
+        t += dt;
+    }
+    assert!(dem.is_resting(0).unwrap() && dem.is_resting(1).unwrap());
+    dem.set_velocity(0, [0.0, 0.0, 0.0]).unwrap();
+    dem.advance(&plane, &flow, t, dt).unwrap();
+    assert!(!dem.is_resting(1).unwrap(), "the partner's wake reaches it");
+    let at_rest = 0.5 * rho * 0.44 * std::f64::consts::PI * rl * rl * u * u * dt;
+    let jx = dem.drag_impulse(1).unwrap().0[0];
+    println!("woken 3 m boulder: drag impulse {jx:.6e} N s, drag at rest x dt {at_rest:.6e}");
+    assert!(
+        (jx - at_rest).abs() <= 0.05 * at_rest,
+        "{jx:e} against {at_rest:e}"
+    );
+}

@@ -693,6 +693,10 @@ struct Store<'a, R, const C: usize> {
     rest: &'a mut [u32],
     /// A particle was woken outside [`Dem::advance`]: propagate to its resting partners.
     wake_pending: bool,
+    /// The share of a held particle's drag impulse (set for the whole fluid step when it
+    /// is found held) that it keeps if it wakes now: the fraction of the fluid step it
+    /// has rested through (0 at the step's start, 1 outside [`Dem::advance`]).
+    wake_keeps: R,
     elem: &'a mut [u32],
     delem: &'a mut [u32],
     /// Multirate: the lowest particle index of each particle's contact cluster.
@@ -902,6 +906,7 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
                 state,
                 rest,
                 wake_pending: false,
+                wake_keeps: R::ONE,
                 elem,
                 delem,
                 group,
@@ -1148,7 +1153,7 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             Stepping::Uniform => step::<R, C, T, F, NeighbourList<'a, R>>,
             Stepping::Multirate => multirate::step::<R, C, T, F, NeighbourList<'a, R>>,
         };
-        stepper(
+        let report = stepper(
             &self.params,
             &self.derived,
             &mut self.store,
@@ -1157,7 +1162,9 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             t,
             dt_fluid,
             &mut self.grid,
-        )
+        );
+        self.store.wake_keeps = R::ONE;
+        report
     }
 
     /// As [`Dem::advance`], with a caller-provided pair search (e.g. a test oracle).
@@ -1173,7 +1180,7 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             Stepping::Uniform => step::<R, C, T, F, S>,
             Stepping::Multirate => multirate::step::<R, C, T, F, S>,
         };
-        stepper(
+        let report = stepper(
             &self.params,
             &self.derived,
             &mut self.store,
@@ -1182,7 +1189,9 @@ impl<'a, R: Real, const C: usize> Dem<'a, R, C> {
             t,
             dt_fluid,
             search,
-        )
+        );
+        self.store.wake_keeps = R::ONE;
+        report
     }
 
     /// Number of neighbour-list rebuilds so far (diagnostics).

@@ -176,6 +176,7 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
             reach,
         )?;
         if rest_on {
+            s.wake_keeps = R::from_f64(k as f64) / R::from_f64(n_macro as f64);
             rep.woken += wake_near(s, search, dt_fluid, reach);
         }
         form_clusters(params, derived, s, terrain, search, dt_fluid, reach)?;

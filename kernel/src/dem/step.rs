@@ -126,6 +126,11 @@ pub(super) fn step<R: Real, const C: usize, T: Terrain<R>, F: FlowField<R>, S: P
             len: n,
         })?;
         if rest_on {
+            s.wake_keeps = if dt_fluid > R::ZERO {
+                elapsed / dt_fluid
+            } else {
+                R::ONE
+            };
             rep.woken += wake_by_contact(s, search);
         }
         // 1. Body forces (eqs 13-15) and the drag relaxation limit.
@@ -203,6 +208,7 @@ pub(super) fn begin_step<R: Real, const C: usize>(
     }
     let n = s.len;
     // Start of the fluid step: reset the coupling accumulators.
+    s.wake_keeps = R::ZERO;
     for i in 0..n {
         for k in 0..3 {
             s.jdrag[3 * i + k] = R::ZERO;
@@ -758,6 +764,13 @@ fn integrate<R: Real, const C: usize, T: Terrain<R>>(
 /// Wakes particle `i` (velocity already 0: it was frozen).
 #[inline]
 pub(super) fn wake<R: Real, const C: usize>(s: &mut Store<'_, R, C>, i: usize) {
+    if s.state[i] == STATE_RESTING {
+        // Its drag at rest acted on the fluid only while it rested; from now on the
+        // integration accumulates its drag (eq 4).
+        for k in 0..3 {
+            s.jdrag[3 * i + k] *= s.wake_keeps;
+        }
+    }
     s.state[i] = STATE_MOVING;
     s.calm_t[i] = R::ZERO;
     s.rest[i] = 0;
