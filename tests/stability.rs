@@ -12,7 +12,7 @@
 use debrisflow_kernel::coupling::{CouplingMode, MeshTerrain};
 use debrisflow_kernel::dem::{DemLayout, DemParams, DragLaw, NewParticle, Stiffness};
 use debrisflow_kernel::fluid::{
-    BoundaryKind, Fluid, FluidParams, Forcing, Hydrograph, Ledger, MomentumForm,
+    BoundaryKind, Fluid, FluidParams, FluidScheme, Forcing, Hydrograph, Ledger, MomentumForm,
 };
 use debrisflow_kernel::mesh::Mesh;
 use debrisflow_kernel::rheology::Rheology;
@@ -24,6 +24,30 @@ use debrisflow_suite::run::with_fluid;
 use std::f64::consts::PI;
 
 const G: f64 = 9.81;
+
+/// The low-order numerics of the rows measured before the flux-corrected scheme existed:
+/// four stages, Cr 0.5, e = 0.8.
+fn low_order<R: Real>() -> FluidParams<R> {
+    FluidParams {
+        scheme: FluidScheme::LowOrder,
+        stages: 4,
+        courant: R::from_f64(0.5),
+        lumping: R::from_f64(0.8),
+        ..FluidParams::default()
+    }
+}
+
+/// The flux-corrected setting measured cheapest at equal error on the dam break
+/// (docs/performance.md): three stages, Cr 1.0, e = 0.4.
+fn fct_three_stages<R: Real>() -> FluidParams<R> {
+    FluidParams {
+        scheme: FluidScheme::Fct,
+        stages: 3,
+        courant: R::from_f64(1.0),
+        lumping: R::from_f64(0.4),
+        ..FluidParams::default()
+    }
+}
 
 /// Checks of every step: finite state, H ≥ 0.
 fn check<R: Real>(fl: &Fluid<'_, R>, what: &str) {
@@ -126,13 +150,15 @@ fn centroid_x<R: Real>(fl: &Fluid<'_, R>) -> f64 {
 /// A film of `film` m on the upper half of a dry 10 % slope (2 m × 0.2 m, walls), run 5 s.
 /// Returns (relative volume change, max speed, centroid shift downhill m, steps).
 fn thin_film<R: Real>(film: f64, h_min: f64) -> (f64, f64, f64, usize) {
-    thin_film_with::<R>(film, h_min, MomentumForm::Conservative)
+    thin_film_with::<R>(film, h_min, MomentumForm::Conservative, low_order())
 }
 
+/// [`thin_film`] with the momentum form `momentum` and the numerics of `base`.
 fn thin_film_with<R: Real>(
     film: f64,
     h_min: f64,
     momentum: MomentumForm,
+    base: FluidParams<R>,
 ) -> (f64, f64, f64, usize) {
     let g = rect([0.0, 2.0, 0.0, 0.2], 40, 4, Diagonal::Alternating, [0; 4]);
     let zb: Vec<f64> = (0..g.nodes()).map(|i| 0.1 * (2.0 - g.x[i])).collect();
@@ -141,7 +167,7 @@ fn thin_film_with<R: Real>(
         rheology: Some(Rheology::manning(R::from_f64(1000.0), R::from_f64(0.03))),
         dt_max: R::from_f64(0.05),
         momentum,
-        ..FluidParams::default()
+        ..base
     };
     with_fluid(&g, &zb, p, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -159,7 +185,9 @@ fn thin_film_with<R: Real>(
 /// run with the default h_min = 1e-3 m (the film is far below it) and with h_min = film/10.
 /// Criteria: finite, H ≥ 0 every step; volume change ≤ 1e-12 (f64) / 1e-6 (f32)
 /// relative; the film never moves uphill (centroid shift ≥ −1e-9 m) and no speed exceeds
-/// the free-fall bound √(2 g Δz) = 1.98 m/s over the 0.2 m drop.
+/// the free-fall bound √(2 g Δz) = 1.98 m/s over the 0.2 m drop. Low-order numerics
+/// (four stages, Cr 0.5, e = 0.8); the flux-corrected setting is
+/// [`thin_films_on_dry_slope_fct`].
 #[test]
 fn thin_films_on_dry_slope() {
     let vmax = (2.0 * G * 0.2f64).sqrt();
@@ -188,8 +216,8 @@ fn thin_films_on_dry_slope_donor() {
     let vmax = (2.0 * G * 0.2f64).sqrt();
     for film in [1e-6, 1e-9] {
         let h_min = film / 10.0;
-        let r64 = thin_film_with::<f64>(film, h_min, MomentumForm::ConservativeDonor);
-        let r32 = thin_film_with::<f32>(film, h_min, MomentumForm::ConservativeDonor);
+        let r64 = thin_film_with::<f64>(film, h_min, MomentumForm::ConservativeDonor, low_order());
+        let r32 = thin_film_with::<f32>(film, h_min, MomentumForm::ConservativeDonor, low_order());
         for (name, (dv, umax, dx, n), tol) in [("f64", r64, 1e-12), ("f32", r32, 1e-6)] {
             let travel = (umax + (G * film).sqrt()) * 5.0;
             println!(
@@ -199,6 +227,32 @@ fn thin_films_on_dry_slope_donor() {
             assert!(umax <= vmax, "speed {umax}");
             assert!(dx >= -1e-9, "moved uphill {dx}");
             assert!(dx <= travel, "film travelled {dx} m > {travel} m");
+        }
+    }
+}
+
+/// The thin-film rows with the flux-corrected scheme at three stages, Cr 1.0, e = 0.4,
+/// both q forms, films of 1e-6 m and 1e-9 m with h_min = film / 10: the same criteria
+/// and thresholds (volume ≤ 1e-12 relative in f64, 1e-6 in f32; no uphill motion;
+/// speed ≤ 1.98 m/s). Seen failing (f64 volume +2.6e-12 central, +2.1e-12 donor; +1.7e-9
+/// and +3.5e-9 on the 1e-9 m film) while the limiter's lower bound z_b was taken as a
+/// difference of η, z_b − (z_b + H^L), instead of the low-order volume M_L H^L itself.
+#[test]
+fn thin_films_on_dry_slope_fct() {
+    let vmax = (2.0 * G * 0.2f64).sqrt();
+    for momentum in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
+        for film in [1e-6, 1e-9] {
+            let h_min = film / 10.0;
+            let r64 = thin_film_with::<f64>(film, h_min, momentum, fct_three_stages());
+            let r32 = thin_film_with::<f32>(film, h_min, momentum, fct_three_stages());
+            for (name, (dv, umax, dx, n), tol) in [("f64", r64, 1e-12), ("f32", r32, 1e-6)] {
+                println!(
+                    "fct three stages, {momentum:?}: film {film:e} m, h_min {h_min:e}, {name}: {n} steps, dV/V {dv:+.2e}, max|u| {umax:.3e} m/s, centroid {dx:+.3e} m"
+                );
+                assert!(dv.abs() <= tol, "volume {dv:e}");
+                assert!(umax <= vmax, "speed {umax}");
+                assert!(dx >= -1e-9, "moved uphill {dx}");
+            }
         }
     }
 }
@@ -362,6 +416,33 @@ fn slopes(strict: bool, momentum: MomentumForm) {
 /// is not a bound, the release adds the surface slope of the collapsing block.)
 #[test]
 fn manning_up_to_0_3() {
+    manning_slopes(low_order());
+}
+
+/// The Manning row with the flux-corrected scheme at three stages, Cr 1.0, e = 0.4 and
+/// the central momentum form: the same criteria and thresholds. Fails the
+/// characteristic bound (n 0.01: max |u| 5.06 m/s against 4.91 m/s): the corrected
+/// volumes carry the central stage velocity, which bounds no velocity
+/// (docs/numerics.md §1.11); [`manning_up_to_0_3_fct_donor`] passes.
+#[test]
+#[ignore = "known failure of the flux-corrected scheme with the central momentum form: 5.06 m/s above the characteristic bound 4.91 m/s at n 0.01; the donor form passes (manning_up_to_0_3_fct_donor), docs/numerics.md §1.11"]
+fn manning_up_to_0_3_fct() {
+    manning_slopes(fct_three_stages());
+}
+
+/// The Manning row with the flux-corrected scheme at three stages, Cr 1.0, e = 0.4 and
+/// the donor momentum form, whose corrected volumes carry the donor's low-order stage
+/// velocity: the same criteria and thresholds.
+#[test]
+fn manning_up_to_0_3_fct_donor() {
+    manning_slopes(FluidParams {
+        momentum: MomentumForm::ConservativeDonor,
+        ..fct_three_stages()
+    });
+}
+
+/// The Manning row of [`manning_up_to_0_3`] with the numerics of `base`.
+fn manning_slopes(base: FluidParams<f64>) {
     let s = 0.1;
     let (sin, cos) = (s / (1.0 + s * s).sqrt(), 1.0 / (1.0 + s * s).sqrt());
     let front_bound = 1.0 + 2.0 * (G * 0.1 * cos).sqrt() + 0.5 * G * sin;
@@ -374,7 +455,7 @@ fn manning_up_to_0_3() {
         let p = FluidParams::<f64> {
             h_min: 1e-4,
             rheology: Some(rh),
-            ..FluidParams::default()
+            ..base
         };
         with_fluid(&g, &zb, p, |fl| {
             let (h, _, _) = fl.state_mut();
@@ -412,12 +493,14 @@ fn manning_up_to_0_3() {
 /// has dropped at the end (the bore dissipates); `strict`: energy never grows by more
 /// than 1e-9 E0 from one step to the next and no speed exceeds 30 m/s × 1.05.
 fn fast_layer(strict: bool, momentum: MomentumForm) {
+    fast_layer_with(strict, momentum, low_order());
+}
+
+/// [`fast_layer`] with the numerics of `base`.
+fn fast_layer_with(strict: bool, momentum: MomentumForm, base: FluidParams<f64>) {
     let g = rect([0.0, 20.0, 0.0, 1.0], 80, 4, Diagonal::Alternating, [0; 4]);
     let zb = vec![0.0; g.nodes()];
-    let p = FluidParams::<f64> {
-        momentum,
-        ..FluidParams::default()
-    };
+    let p = FluidParams::<f64> { momentum, ..base };
     with_fluid(&g, &zb, p, |fl| {
         let (h, qx, _) = fl.state_mut();
         for i in 0..h.len() {
@@ -445,7 +528,7 @@ fn fast_layer(strict: bool, momentum: MomentumForm) {
             e_prev = e;
         }
         let dv = (fl.volume() - v0) / v0;
-        println!("30 m/s: {n} steps, max|u| {umax:.2} m/s, over H > 0.1 m {uwet:.2} m/s, dV/V {dv:+.1e}, E1/E0 {:.4}, worst step energy growth {worst:+.2e}", e_prev / e0);
+        println!("30 m/s, {:?} {} stages: {n} steps, max|u| {umax:.2} m/s, over H > 0.1 m {uwet:.2} m/s, dV/V {dv:+.1e}, E1/E0 {:.4}, worst step energy growth {worst:+.2e}", p.scheme, p.stages, e_prev / e0);
         assert!(dv.abs() <= 1e-12);
         assert!(e_prev < e0);
         if strict {
@@ -472,10 +555,22 @@ fn speeds_up_to_30_m_s_speed_bound() {
 }
 
 /// The 30 m/s row with `MomentumForm::ConservativeDonor`: max |u| ≤ 31.5 m/s and no step
-/// grows the energy by more than 1e-9 E0.
+/// grows the energy by more than 1e-9 E0. Low-order numerics (four stages, Cr 0.5,
+/// e = 0.8).
 #[test]
 fn speeds_up_to_30_m_s_speed_bound_donor() {
     fast_layer(true, MomentumForm::ConservativeDonor);
+}
+
+/// The donor 30 m/s row with the flux-corrected scheme at three stages, Cr 1.0, e = 0.4:
+/// the same thresholds, max |u| ≤ 31.5 m/s and no step growing the energy by more than
+/// 1e-9 E0. Seen failing before the corrected volumes of
+/// the donor form carried the donor's low-order stage velocity (`fluid/fct.rs` (8)):
+/// 160 m/s at a node of 4 cm depth in the receding tail, one step growing the energy by
+/// 4.3e-3 E0.
+#[test]
+fn speeds_up_to_30_m_s_speed_bound_donor_fct() {
+    fast_layer_with(true, MomentumForm::ConservativeDonor, fct_three_stages());
 }
 
 // ------------------------------------------------------------------ Courant
@@ -496,9 +591,11 @@ fn courant_at_and_past_the_limit() {
     let g = rect([-1.0, 1.0, -1.0, 1.0], 50, 50, Diagonal::Slash, [0; 4]);
     let zb = vec![0.0; g.nodes()];
     for cr in [1.0, 2.0, 2.5, 2.85, 3.0, 5.0, 10.0, 50.0] {
+        // Four stages, low order (three stages have their own limit, 1.73:
+        // `three_stages_at_their_limit`).
         let p = FluidParams::<f64> {
             courant: cr,
-            ..FluidParams::default()
+            ..low_order()
         };
         if cr > COURANT_MAX {
             let e = p.validate().expect_err("past the limit");
@@ -930,11 +1027,27 @@ fn thousand_particles_into_one_element() {
 /// decreasing overall.
 #[test]
 fn million_steps_closed_basin() {
+    closed_basin(low_order());
+}
+
+/// The closed-basin row with the flux-corrected scheme at three stages, Cr 1.0, e = 0.4:
+/// fails the per-step energy criterion (measured: +2.65e-6 E0 at step 14 of the
+/// sloshing, 18 steps above 1e-14 E0 in the first 2e5; the four-stage scheme at Cr 0.5,
+/// e = 0.8 grows it by up to 2.5e-5 E0). The Zalesak limiter bounds η and u, not the
+/// energy: the limited antidiffusion steepens η within its bounds, docs/numerics.md §1.11.
+#[test]
+#[ignore = "known failure of the flux-corrected scheme: the limited antidiffusion is not energy stable (a step grows the energy by up to 2.7e-6 E0 while the basin sloshes); the low-order scheme passes (million_steps_closed_basin), docs/numerics.md §1.11"]
+fn million_steps_closed_basin_fct() {
+    closed_basin(fct_three_stages());
+}
+
+/// The closed basin of [`million_steps_closed_basin`] with the numerics of `base`.
+fn closed_basin(base: FluidParams<f64>) {
     let g = rect([0.0, 1.0, 0.0, 1.0], 3, 3, Diagonal::Alternating, [0; 4]);
     let zb = vec![0.0; g.nodes()];
     let p = FluidParams::<f64> {
         rheology: Some(Rheology::manning(1000.0, 0.02)),
-        ..FluidParams::default()
+        ..base
     };
     with_fluid(&g, &zb, p, |fl| {
         let (h, _, _) = fl.state_mut();

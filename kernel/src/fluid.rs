@@ -709,6 +709,10 @@ pub struct Fluid<'a, R: Real> {
     fct_pp: &'a mut [R],
     fct_pm: &'a mut [R],
     fct_deta: &'a mut [R],
+    /// Flux correction, per node and stage: the low-order stage velocity (u^L, v^L) that
+    /// a corrected volume carries out of the node, m/s (`fluid/fct.rs`).
+    fct_ul: &'a mut [R],
+    fct_vl: &'a mut [R],
     /// Flux correction, per element, fixed at construction: ℓ_e, m (the Courant limit's
     /// length, [`p1_element_length`]), and the mass entry m_ij = A/12, m² (`fluid/fct.rs`
     /// (1)); the same bits as derived from the node coordinates where they are used.
@@ -754,8 +758,9 @@ impl<R: Real> crate::snapshot::Snapshot for Fluid<'_, R> {
 /// Number of real arrays per node in the fluid storage of every scheme.
 const NODE_REALS: usize = 16;
 /// Further real arrays per node that only the flux-corrected scheme uses (its bounds, the
-/// limiter's sums and the low-order rise of η, [`FluidScheme::Fct`]).
-const FCT_NODE_REALS: usize = 5;
+/// limiter's sums, the low-order rise of η and the low-order stage velocity,
+/// [`FluidScheme::Fct`]).
+const FCT_NODE_REALS: usize = 7;
 /// Further real arrays per node that only the momentum correction of the flux-corrected
 /// scheme uses (the velocity bounds, [`FluidParams::fct_momentum`]).
 const FCT_MOMENTUM_NODE_REALS: usize = 4;
@@ -781,7 +786,7 @@ fn desing<R: Real>(q: R, h: R, hmin: R) -> R {
 
 impl<'a, R: Real> Fluid<'a, R> {
     /// Storage for a fluid of any scheme on a mesh of `nodes` nodes and `elems` elements:
-    /// 25 reals and 2 indices per node, 8 reals and 1 index per element (the most any
+    /// 27 reals and 2 indices per node, 8 reals and 1 index per element (the most any
     /// scheme needs; [`Fluid::storage_len_for`] sizes it for one scheme).
     pub const fn storage_len(nodes: usize, elems: usize) -> StorageLen {
         Self::storage_len_for(nodes, elems, FluidScheme::Fct, true)
@@ -789,7 +794,7 @@ impl<'a, R: Real> Fluid<'a, R> {
 
     /// Storage for a fluid of `scheme` (with or without the flux-corrected scheme's
     /// momentum correction, `fct_momentum`) on a mesh of `nodes` nodes and `elems`
-    /// elements: 16 reals and 2 indices per node (21 reals for [`FluidScheme::Fct`], 25
+    /// elements: 16 reals and 2 indices per node (23 reals for [`FluidScheme::Fct`], 27
     /// with its momentum correction), 6 reals and 1 index per element (8 reals for
     /// [`FluidScheme::Fct`]).
     pub const fn storage_len_for(
@@ -843,7 +848,7 @@ impl<'a, R: Real> Fluid<'a, R> {
         let bhalf = take("fluid boundary half lengths")?;
         let bnx = take("fluid boundary normal x")?;
         let bny = take("fluid boundary normal y")?;
-        // Only the flux-corrected scheme reads its four node arrays, and its momentum
+        // Only the flux-corrected scheme reads its seven node arrays, and its momentum
         // correction four more; the others get none.
         let fct = matches!(params.scheme, FluidScheme::Fct);
         let nf = if fct { nn } else { 0 };
@@ -853,6 +858,8 @@ impl<'a, R: Real> Fluid<'a, R> {
         let fct_pp = cr.take(nf, "fluid flux-correction inflow sums")?;
         let fct_pm = cr.take(nf, "fluid flux-correction outflow sums")?;
         let fct_deta = cr.take(nf, "fluid flux-correction low-order rise")?;
+        let fct_ul = cr.take(nf, "fluid flux-correction low-order velocity u")?;
+        let fct_vl = cr.take(nf, "fluid flux-correction low-order velocity v")?;
         let fct_elem = cr.take(
             if fct { FCT_ELEM_REALS * ne } else { 0 },
             "fluid flux-correction element lengths and mass entries",
@@ -878,6 +885,8 @@ impl<'a, R: Real> Fluid<'a, R> {
             &mut *fct_pp,
             &mut *fct_pm,
             &mut *fct_deta,
+            &mut *fct_ul,
+            &mut *fct_vl,
             &mut *fct_elem,
             &mut *fct_umax,
             &mut *fct_umin,
@@ -935,6 +944,8 @@ impl<'a, R: Real> Fluid<'a, R> {
             fct_pp,
             fct_pm,
             fct_deta,
+            fct_ul,
+            fct_vl,
             fct_elem,
             fct_umax,
             fct_umin,

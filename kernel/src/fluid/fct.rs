@@ -49,18 +49,75 @@
 //!   R^± = 0 there, so their volume is the low-order one and the outflow limiter of the
 //!   stage still bounds what leaves.
 //!
+//! The lower bound z_b,i enters (3) as the low-order volume itself,
+//! `Q^−_i = max(M_L,i (min_j ηⁿ_j − η^L_i), −M_L,i H^L_i)`: written as
+//! `M_L,i (z_b,i − η^L_i)` it is a difference of two nearly equal numbers on a thin film
+//! (z_b ~ 0.1 m, H ~ 1e-6 m), whose round-off let the limited outflow exceed the volume
+//! and the clip of H at 0 create volume (2.6e-12 of a 1e-6 m film in 100 steps).
+//!
 //! # Momentum
 //! The corrected volume is a transfer like the others and carries momentum by the form's
-//! [`MomentumTransfer::carried`] rule (central stage velocity, or the donor's uⁿ), so
-//! the correction takes back exactly the momentum the lumping transfer diffused.
+//! [`MomentumTransfer::carried`] rule in the central form (the mean stage velocity of
+//! the pair), which takes back exactly the momentum the lumping transfer diffused. In the
+//! donor form it carries the low-order stage velocity of its donor,
+//!
+//! ```text
+//! u^L_d = q^L_d / H^L_d  (desingularised),   H^L = Hⁿ + Δη,  q^L = qⁿ + (momentum gains)/M_L   (8)
+//! ```
+//!
+//! where the donor d (the node the corrected volume leaves) is deeper than
+//! `THIN_FACTOR · h_min` in the low-order stage, else the donor's uⁿ. A donor then keeps
+//! its low-order velocity exactly whatever volume leaves it, and a receiver's velocity is
+//! a convex combination of its own and its donors' low-order velocities: the correction
+//! adds no velocity extremum. With the donor's uⁿ instead (the donor form's rule for
+//! its own transfers), a node the correction nearly emptied kept the momentum of the
+//! low-order stage on a small depth: 160 m/s behind a receding 30 m/s layer at 4 cm
+//! depth. (In the central form the same rule raised the dam-break L1 by 20 %, on the
+//! smooth part of the fan by 25 %, 81,920 triangles, so the central form keeps its own.)
 
 // Structure-of-arrays loops index several arrays by the same node or element number.
 #![allow(clippy::needless_range_loop)]
 
 use super::boundary::{exchanges_open_state, kind, ROLE_INFLOW, ROLE_OUTFLOW};
 use super::momentum::MomentumTransfer;
-use super::Fluid;
+use super::{desing, Fluid, MomentumForm, THIN_FACTOR};
 use crate::real::Real;
+
+/// What the momentum of a corrected volume is built from, (8): the low-order stage's
+/// depth H^L = Hⁿ + Δη and velocity (u^L, v^L) per node, the thin depth, and the stage
+/// and start velocities of the form's own rule.
+#[derive(Copy, Clone)]
+pub(super) struct Carrier<'s, R> {
+    pub h0: &'s [R],
+    pub deta: &'s [R],
+    pub low: (&'s [R], &'s [R]),
+    pub thin: R,
+    pub donor_form: bool,
+    pub u: (&'s [R], &'s [R]),
+    pub un: (&'s [R], &'s [R]),
+}
+
+/// The momentum a corrected volume `tp` from `ni` to `nj` (< 0: from `nj` to `ni`)
+/// carries, (8): in the donor form `tp` times the low-order stage velocity of its donor
+/// where the donor is deeper than the thin depth in the low-order stage, else the
+/// form's rule ([`MomentumTransfer::carried`]); `None` in the velocity form.
+#[inline(always)]
+pub(super) fn corrected_momentum<M: MomentumTransfer, R: Real>(
+    tp: R,
+    ni: usize,
+    nj: usize,
+    c: &Carrier<'_, R>,
+) -> Option<(R, R)> {
+    if M::VELOCITY {
+        return None;
+    }
+    let d = if tp > R::ZERO { ni } else { nj };
+    if c.donor_form && c.h0[d] + c.deta[d] > c.thin {
+        Some((tp * c.low.0[d], tp * c.low.1[d]))
+    } else {
+        M::carried(tp, ni, nj, c.u, c.un)
+    }
+}
 
 /// Whether a node of role `role` exchanges volume through the boundary (no antidiffusion).
 #[inline]
@@ -70,6 +127,20 @@ fn boundary_exchange(role: u32) -> bool {
 }
 
 impl<R: Real> Fluid<'_, R> {
+    /// The inputs of [`corrected_momentum`] in the current stage.
+    #[inline(always)]
+    pub(super) fn carrier(&self) -> Carrier<'_, R> {
+        Carrier {
+            h0: &*self.h0,
+            deta: &*self.fct_deta,
+            low: (&*self.fct_ul, &*self.fct_vl),
+            thin: R::from_f64(THIN_FACTOR) * self.p.h_min,
+            donor_form: self.p.momentum == MomentumForm::ConservativeDonor,
+            u: (&*self.ux, &*self.uy),
+            un: (&*self.ux0, &*self.uy0),
+        }
+    }
+
     /// Flux correction of a stage, between the scatter of the low-order transfers (the
     /// gains in `dm`, `dqx`, `dqy`) and the node pass: builds the antidiffusive fluxes (1)
     /// into `tr` (free after the scatter), limits them by (2)-(5) and adds the limited
@@ -114,6 +185,8 @@ impl<R: Real> Fluid<'_, R> {
             &mut *self.fct_deta,
             &mut *self.tr,
         );
+        let (dqx, dqy, hmin) = (&*self.dqx, &*self.dqy, self.p.h_min);
+        let (ul, vl) = (&mut *self.fct_ul, &mut *self.fct_vl);
         for i in 0..mesh.nodes() {
             if bounds {
                 let en = zb[i] + h0[i];
@@ -123,6 +196,12 @@ impl<R: Real> Fluid<'_, R> {
             pp[i] = R::ZERO;
             pm[i] = R::ZERO;
             deta[i] = dm[i] / ml[i];
+            if !M::VELOCITY {
+                // (8): the low-order stage velocity, desingularised as the node pass does.
+                let hl = h0[i] + deta[i];
+                ul[i] = desing(M::start_value(h0[i], ux0[i]) + dqx[i] / ml[i], hl, hmin);
+                vl[i] = desing(M::start_value(h0[i], uy0[i]) + dqy[i] / ml[i], hl, hmin);
+            }
         }
         for ai in 0..na {
             let e = active[ai] as usize;
@@ -176,7 +255,7 @@ impl<R: Real> Fluid<'_, R> {
         let mesh = self.mesh;
         let (zb, ml) = (mesh.zb(), mesh.lumped_area());
         let role = self.bnd.role;
-        let (h0, deta) = (&*self.h0, &*self.fct_deta);
+        let (h0, deta, dm) = (&*self.h0, &*self.fct_deta, &*self.dm);
         let (emax, emin, pp, pm) = (
             &*self.fct_max,
             &*self.fct_min,
@@ -191,7 +270,12 @@ impl<R: Real> Fluid<'_, R> {
             }
             let el = zb[i] + h0[i] + deta[i];
             let qp = (ml[i] * (emax[i] - el)).max(R::ZERO);
-            let qm = (ml[i] * (emin[i].max(zb[i]) - el)).min(R::ZERO);
+            // The lower bound z_b,i of (2) as the low-order volume M_L,i H^L_i itself: as
+            // z_b,i − η^L_i it is a difference of two nearly equal numbers on a thin film,
+            // whose round-off drove H below 0 (and the clip to 0 made volume).
+            let qm = (ml[i] * (emin[i] - el))
+                .max(-(ml[i] * h0[i] + dm[i]))
+                .min(R::ZERO);
             pp[i] = if pp[i] > qp { qp / pp[i] } else { R::ONE };
             pm[i] = if pm[i] < qm { qm / pm[i] } else { R::ONE };
         }
@@ -201,8 +285,16 @@ impl<R: Real> Fluid<'_, R> {
     #[inline]
     fn fct_apply<M: MomentumTransfer>(&mut self, na: usize) {
         let tri = self.mesh.triangles();
-        let (ux, uy, ux0, uy0) = (&*self.ux, &*self.uy, &*self.ux0, &*self.uy0);
         let (rp, rm, trs, active) = (&*self.fct_pp, &*self.fct_pm, &*self.tr, &*self.active);
+        let carrier = Carrier {
+            h0: &*self.h0,
+            deta: &*self.fct_deta,
+            low: (&*self.fct_ul, &*self.fct_vl),
+            thin: R::from_f64(THIN_FACTOR) * self.p.h_min,
+            donor_form: self.p.momentum == MomentumForm::ConservativeDonor,
+            u: (&*self.ux, &*self.uy),
+            un: (&*self.ux0, &*self.uy0),
+        };
         let (dm, dqx, dqy) = (&mut *self.dm, &mut *self.dqx, &mut *self.dqy);
         for ai in 0..na {
             let e = active[ai] as usize;
@@ -226,7 +318,7 @@ impl<R: Real> Fluid<'_, R> {
                 }
                 dm[ni] -= tp;
                 dm[nj] += tp;
-                if let Some((fx, fy)) = M::carried(tp, ni, nj, (ux, uy), (ux0, uy0)) {
+                if let Some((fx, fy)) = corrected_momentum::<M, R>(tp, ni, nj, &carrier) {
                     dqx[ni] -= fx;
                     dqx[nj] += fx;
                     dqy[ni] -= fy;

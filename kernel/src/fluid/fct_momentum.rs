@@ -52,6 +52,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::boundary::{exchanges_open_state, kind, ROLE_INFLOW, ROLE_OUTFLOW};
+use super::fct::{corrected_momentum, Carrier};
 use super::momentum::MomentumTransfer;
 use super::{Fluid, THIN_FACTOR};
 use crate::real::Real;
@@ -66,12 +67,11 @@ fn pair_flux<M: MomentumTransfer, R: Real>(
     dh: [R; 2],
     dqx: [R; 2],
     dqy: [R; 2],
-    u: (&[R], &[R]),
-    un: (&[R], &[R]),
+    carrier: &Carrier<'_, R>,
 ) -> (R, R) {
     let vol = mij * (dh[0] - dh[1]);
     // A volume `vol` into i is the transfer −vol from i to j.
-    let (cx, cy) = M::carried(-vol, ni, nj, u, un).unwrap_or((R::ZERO, R::ZERO));
+    let (cx, cy) = corrected_momentum::<M, R>(-vol, ni, nj, carrier).unwrap_or((R::ZERO, R::ZERO));
     (mij * (dqx[0] - dqx[1]) + cx, mij * (dqy[0] - dqy[1]) + cy)
 }
 
@@ -147,8 +147,7 @@ impl<R: Real> Fluid<'_, R> {
                     [self.dm[ni] / ml[ni], self.dm[nj] / ml[nj]],
                     [self.dqx[ni] / ml[ni], self.dqx[nj] / ml[nj]],
                     [self.dqy[ni] / ml[ni], self.dqy[nj] / ml[nj]],
-                    (&*self.ux, &*self.uy),
-                    (&*self.ux0, &*self.uy0),
+                    &self.carrier(),
                 );
                 sum_pair(gx, ni, nj, &mut *self.fct_max, &mut *self.fct_min);
                 sum_pair(gy, ni, nj, &mut *self.fct_pp, &mut *self.fct_pm);
@@ -221,8 +220,7 @@ impl<R: Real> Fluid<'_, R> {
                     [self.dm[ni] / ml[ni], self.dm[nj] / ml[nj]],
                     [self.dqx[ni] / ml[ni], self.dqx[nj] / ml[nj]],
                     [self.dqy[ni] / ml[ni], self.dqy[nj] / ml[nj]],
-                    (&*self.ux, &*self.uy),
-                    (&*self.ux0, &*self.uy0),
+                    &self.carrier(),
                 );
                 let ax = pair_factor(gx, (ni, nj), &*self.fct_max, &*self.fct_min);
                 let ay = pair_factor(gy, (ni, nj), &*self.fct_pp, &*self.fct_pm);
