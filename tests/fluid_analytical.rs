@@ -4,12 +4,14 @@
 //! Norm everywhere: relative L1 of the depth, Σ M_L |H − H_ex| / Σ M_L H_ex. Thresholds
 //! are the errors that independent 2D (triangles) and 1D implementations of the same
 //! scheme measured, summarised in docs/numerics.md (match or beat, see each test);
-//! settings e = 0.8, Cr = 0.5, conservative momentum unless a test says otherwise.
+//! settings: the low-order scheme at four stages, e = 0.8, Cr = 0.5, conservative
+//! momentum ([`low_order`], the scheme those implementations have), unless a test says
+//! otherwise, whatever the kernel's defaults.
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{FluidParams, Forcing, MomentumForm};
+use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
 use debrisflow_suite::exact::{
     ritter, stoker, stoker_states, thacker, thacker_bed, thacker_omega, StokerSystem,
 };
@@ -17,6 +19,18 @@ use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
 
 const G: f64 = 9.81;
+
+/// The numerics the thresholds of this file were measured with: low order, four stages,
+/// Cr 0.5, e = 0.8.
+fn low_order() -> FluidParams<f64> {
+    FluidParams {
+        scheme: FluidScheme::LowOrder,
+        stages: 4,
+        courant: 0.5,
+        lumping: 0.8,
+        ..FluidParams::default()
+    }
+}
 
 /// Ritter dry-bed dam break on a strip [0, 1] × [0, 4/nx] (4 cells across), h_l = 1 m,
 /// x0 = 0.5, t = 0.05 s, h_min = 1e-3, momentum form `form`: (L1, error of the 1 cm front
@@ -33,7 +47,7 @@ fn ritter_run(nx: usize, form: MomentumForm) -> (f64, f64, f64, usize) {
     let params = FluidParams::<f64> {
         h_min: 1e-3,
         momentum: form,
-        ..FluidParams::default()
+        ..low_order()
     };
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -112,7 +126,7 @@ fn stoker_run_with(nx: usize, form: MomentumForm, e: f64, lapidus: f64) -> (f64,
         momentum: form,
         lumping: e,
         lapidus,
-        ..FluidParams::default()
+        ..low_order()
     };
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -187,18 +201,45 @@ fn stoker_velocity_form_wrong_plateau() {
 /// 2D implementation (0.110 / 0.055 / 0.0274 ×1.02), order > 0.85, volume exact to 1e-12.
 #[test]
 fn thacker_planar() {
+    let limits = [0.110 * 1.02, 0.055 * 1.02, 0.0274 * 1.02];
+    let errs = thacker_runs(low_order(), &[50, 100, 200], &limits);
+    let o = orders(&errs);
+    println!("thacker orders {o:?}");
+    assert!(o.iter().all(|&v| v > 0.85), "orders {o:?}");
+}
+
+/// Thacker's planar oscillation with the flux-corrected scheme at three stages, Cr 1.0,
+/// e = 0.4, N = 50: L1 after one period at most the low-order threshold of
+/// [`thacker_planar`] (0.110 × 1.02). Fails: measured 0.207 (low order 0.11): the
+/// moving shoreline is where the corrected scheme loses, docs/numerics.md §1.11.
+#[test]
+#[ignore = "known failure of the flux-corrected scheme at its three-stage setting: Thacker L1 0.207 at N = 50 against the low-order 0.112 (the wet/dry shoreline), docs/numerics.md §1.11"]
+fn thacker_planar_fct_three_stages() {
+    let fct3 = FluidParams {
+        scheme: FluidScheme::Fct,
+        stages: 3,
+        courant: 1.0,
+        lumping: 0.4,
+        ..low_order()
+    };
+    thacker_runs(fct3, &[50], &[0.110 * 1.02]);
+}
+
+/// Thacker runs (a = 1, h0 = 0.1, σ = 0.5, [−2, 2]², h_min = 1e-4) with the numerics of
+/// `base` at the cells per side `ns`: asserts L1 after one period ≤ `limits` and the
+/// volume to 1e-12; returns the L1s.
+fn thacker_runs(base: FluidParams<f64>, ns: &[usize], limits: &[f64]) -> Vec<f64> {
     let (a, h0, sigma) = (1.0, 0.1, 0.5);
     let period = 2.0 * std::f64::consts::PI / thacker_omega(a, h0, G);
-    let limits = [0.110 * 1.02, 0.055 * 1.02, 0.0274 * 1.02];
     let mut errs = Vec::new();
-    for (k, n) in [50usize, 100, 200].into_iter().enumerate() {
+    for (k, &n) in ns.iter().enumerate() {
         let g = rect([-2.0, 2.0, -2.0, 2.0], n, n, Diagonal::Slash, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes())
             .map(|i| thacker_bed(g.x[i], g.y[i], a, h0))
             .collect();
         let params = FluidParams::<f64> {
             h_min: 1e-4,
-            ..FluidParams::default()
+            ..base
         };
         let (l4, l1, mass, steps) = with_fluid(&g, &zb, params, |fl| {
             let (h, qx, qy) = fl.state_mut();
@@ -221,9 +262,7 @@ fn thacker_planar() {
         assert!(mass.abs() <= 1e-12);
         errs.push(l1);
     }
-    let o = orders(&errs);
-    println!("thacker orders {o:?}");
-    assert!(o.iter().all(|&v| v > 0.85), "orders {o:?}");
+    errs
 }
 
 /// Lapidus viscosity (c = 1, off in thin elements) with e = 0.9 cuts the overshoot behind

@@ -12,7 +12,10 @@
 //! | `arrested_profile_fct` | max \|u\|, max \|ΔH\| over 2 s | exactly 0 |
 //! | `ritter_f32_fct` | finite; relative volume change; L1 against f64 | ≤ 2e-6; within 5 % |
 //!
-//! Relative L1: Σ M_L |H − H_ex| / Σ M_L H_ex.
+//! Relative L1: Σ M_L |H − H_ex| / Σ M_L H_ex. Numerics: the tests above the
+//! three-stage section run four stages at Cr 0.5, e = 0.8 ([`four_stages`]) against the
+//! low-order scheme at the same setting ([`low_order`]), whatever the defaults; the
+//! three-stage section runs the recommended setting ([`three_stages`]).
 //!
 //! Seen failing with the code broken: with the limiter off (R^± = 1) the bore test's
 //! min H falls to 0.026 m and Ritter gains 3.4e-4 of its volume (negative depths
@@ -28,28 +31,45 @@ use debrisflow_suite::exact::{stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 use debrisflow_suite::schemes::{
-    arrested_profile, hump_error, hump_run, hump_run_with, lake_at_rest_island, line_error,
-    ritter_f32_as_f64, ritter_run, ritter_run_with, stoker_run, stoker_run_with, Stepping,
+    arrested_profile, hump_run_with, lake_at_rest_island, line_error, ritter_f32_as_f64,
+    ritter_run_with, stoker_run_with, Stepping,
 };
 
 const G: f64 = 9.81;
 
-/// Stoker on the Ritter strip with the flux-corrected scheme: the smallest and largest
-/// nodal depth over every step, m.
-fn stoker_extremes(nx: usize) -> (f64, f64) {
-    stoker_extremes_with(nx, FluidScheme::Fct, 0.8)
-}
-
-fn stoker_extremes_with(nx: usize, scheme: FluidScheme, e: f64) -> (f64, f64) {
-    let params = FluidParams::<f64> {
+/// The low-order scheme at four stages, Cr 0.5, e = 0.8, h_min 1e-3 m, central momentum.
+fn low_order() -> FluidParams<f64> {
+    FluidParams {
         h_min: 1e-3,
-        scheme,
-        lumping: e,
+        scheme: FluidScheme::LowOrder,
+        momentum: MomentumForm::Conservative,
+        stages: 4,
+        courant: 0.5,
+        lumping: 0.8,
         ..FluidParams::default()
-    };
-    stoker_extremes_params(nx, params)
+    }
 }
 
+/// The flux-corrected scheme at the setting of [`low_order`].
+fn four_stages() -> FluidParams<f64> {
+    FluidParams {
+        scheme: FluidScheme::Fct,
+        ..low_order()
+    }
+}
+
+/// The smooth-wave error of `params` at `nx` against the reference line `fine`.
+fn hump_error_with(nx: usize, params: FluidParams<f64>, fine: &[f64]) -> f64 {
+    line_error(&hump_run_with(nx, params), fine)
+}
+
+/// The smooth-wave reference: the four-stage flux-corrected scheme at nx = 1600.
+fn hump_reference() -> Vec<f64> {
+    hump_run_with(1600, four_stages())
+}
+
+/// Stoker on the Ritter strip with `params`: the smallest and largest nodal depth over
+/// every step, m.
 fn stoker_extremes_params(nx: usize, params: FluidParams<f64>) -> (f64, f64) {
     let g = rect(
         [0.0, 1.0, 0.0, 4.0 / nx as f64],
@@ -82,14 +102,14 @@ fn stoker_extremes_params(nx: usize, params: FluidParams<f64>) -> (f64, f64) {
 /// 0.35 × the low-order one.
 #[test]
 fn smooth_wave_second_order_fct() {
-    let fine = hump_run(1600, FluidScheme::Fct, MomentumForm::Conservative, 0.5);
+    let fine = hump_reference();
     let mut e = Vec::new();
     for nx in [100usize, 200, 400] {
-        let err = hump_error(nx, FluidScheme::Fct, &fine);
+        let err = hump_error_with(nx, four_stages(), &fine);
         println!("smooth wave, fct, nx = {nx}: error {err:.3e}");
         e.push(err);
     }
-    let low = hump_error(400, FluidScheme::LowOrder, &fine);
+    let low = hump_error_with(400, low_order(), &fine);
     let o = orders(&e);
     println!("orders {o:?}; low order at nx = 400: {low:.3e}");
     assert!(o.iter().all(|&v| v >= 1.8), "orders {o:?}");
@@ -107,9 +127,9 @@ fn smooth_wave_second_order_fct() {
 fn stoker_maximum_principle_fct() {
     let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
     for nx in [200usize, 400] {
-        let (lo, hi) = stoker_extremes(nx);
-        let fct = stoker_run(nx, FluidScheme::Fct);
-        let low = stoker_run(nx, FluidScheme::LowOrder);
+        let (lo, hi) = stoker_extremes_params(nx, four_stages());
+        let fct = stoker_run_with(nx, four_stages());
+        let low = stoker_run_with(nx, low_order());
         println!("stoker fct nx = {nx}: min H {lo:.15}, max H {hi:.15}; fct {fct:?}, low {low:?}");
         assert!(lo >= 0.1 - 1e-12, "min H {lo}");
         assert!(hi <= 1.0 + 1e-12, "max H {hi}");
@@ -131,14 +151,14 @@ fn stoker_maximum_principle_fct() {
 fn ritter_fct() {
     let (mut e, mut es) = (Vec::new(), Vec::new());
     for nx in [100usize, 200, 400] {
-        let r = ritter_run::<f64>(nx, FluidScheme::Fct, MomentumForm::Conservative, 0.5);
+        let r = ritter_run_with::<f64>(nx, four_stages());
         println!("ritter fct nx = {nx}: {r:?}");
         assert!(r.mass.abs() <= 1e-12, "volume change {:e}", r.mass);
         assert!(r.min_depth >= 0.0, "min depth {:e}", r.min_depth);
         e.push(r.l1);
         es.push(r.l1_smooth);
     }
-    let low = ritter_run::<f64>(400, FluidScheme::LowOrder, MomentumForm::Conservative, 0.5);
+    let low = ritter_run_with::<f64>(400, low_order());
     let (o, os) = (orders(&e), orders(&es));
     println!("orders {o:?}, smooth part {os:?}; low order nx = 400: {low:?}");
     assert!(
@@ -154,12 +174,7 @@ fn ritter_fct() {
 /// |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at wet nodes, dry nodes stay dry (≤ 1e-12 m).
 #[test]
 fn lake_at_rest_island_fct() {
-    let base = FluidParams::<f64> {
-        h_min: 1e-3,
-        scheme: FluidScheme::Fct,
-        ..FluidParams::default()
-    };
-    lake_at_rest_island(base, Stepping::StableDt, "fct");
+    lake_at_rest_island(four_stages(), Stepping::StableDt, "fct");
 }
 
 /// The arrested Bingham deposit h = √(2k(x_f − x)) (k = 5 mm, yield 5 % above the
@@ -167,11 +182,7 @@ fn lake_at_rest_island_fct() {
 /// flux-corrected scheme: u ≡ 0 and H unchanged, nx = 100.
 #[test]
 fn arrested_profile_fct() {
-    let base = FluidParams::<f64> {
-        scheme: FluidScheme::Fct,
-        ..FluidParams::default()
-    };
-    arrested_profile(base, "fct");
+    arrested_profile(four_stages(), "fct");
 }
 
 /// Ritter (nx = 100) in f32 with the flux-corrected scheme: finite, H ≥ 0, volume to f32
@@ -205,7 +216,7 @@ fn three_stages() -> FluidParams<f64> {
 /// target is near its own stability limit, and the limiter clips its short waves).
 #[test]
 fn smooth_wave_three_stages_fct() {
-    let fine = hump_run(1600, FluidScheme::Fct, MomentumForm::Conservative, 0.5);
+    let fine = hump_reference();
     let half = FluidParams {
         courant: 0.5,
         lumping: 0.8,
@@ -217,7 +228,7 @@ fn smooth_wave_three_stages_fct() {
         println!("smooth wave, fct three stages Cr 0.5, nx = {nx}: error {err:.3e}");
         e.push(err);
     }
-    let four = hump_error(400, FluidScheme::Fct, &fine);
+    let four = hump_error_with(400, four_stages(), &fine);
     let rec = line_error(&hump_run_with(400, three_stages()), &fine);
     let four_cr1 = line_error(
         &hump_run_with(
@@ -285,7 +296,7 @@ fn ritter_three_stages_fct() {
             ..three_stages()
         },
     );
-    let low = ritter_run::<f64>(400, FluidScheme::LowOrder, MomentumForm::Conservative, 0.5);
+    let low = ritter_run_with::<f64>(400, low_order());
     let o = orders(&e);
     println!("orders {o:?}; four stages Cr 1 e 0.5: {four:?}; low order: {low:?}");
     assert!(o.iter().all(|&v| v >= 0.9), "orders {o:?}");

@@ -1031,12 +1031,12 @@ fn million_steps_closed_basin() {
 }
 
 /// The closed-basin row with the flux-corrected scheme at three stages, Cr 1.0, e = 0.4:
-/// fails the per-step energy criterion (measured: +2.65e-6 E0 at step 14 of the
-/// sloshing, 18 steps above 1e-14 E0 in the first 2e5; the four-stage scheme at Cr 0.5,
+/// fails the per-step energy criterion (measured: +2.05e-6 E0 at step 24 of the
+/// sloshing, 33 steps above 1e-14 E0 in the first 2e5; the four-stage scheme at Cr 0.5,
 /// e = 0.8 grows it by up to 2.5e-5 E0). The Zalesak limiter bounds η and u, not the
 /// energy: the limited antidiffusion steepens η within its bounds, docs/numerics.md §1.11.
 #[test]
-#[ignore = "known failure of the flux-corrected scheme: the limited antidiffusion is not energy stable (a step grows the energy by up to 2.7e-6 E0 while the basin sloshes); the low-order scheme passes (million_steps_closed_basin), docs/numerics.md §1.11"]
+#[ignore = "known failure of the flux-corrected scheme: the limited antidiffusion is not energy stable (a step grows the energy by up to 2.05e-6 E0 while the basin sloshes); the low-order scheme passes (million_steps_closed_basin), docs/numerics.md §1.11"]
 fn million_steps_closed_basin_fct() {
     closed_basin(fct_three_stages());
 }
