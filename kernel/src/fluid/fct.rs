@@ -186,6 +186,8 @@ impl<R: Real> Fluid<'_, R> {
             &mut *self.tr,
         );
         let (dqx, dqy, hmin) = (&*self.dqx, &*self.dqy, self.p.h_min);
+        // Only the donor form's corrected volumes carry u^L (8).
+        let donor = !M::VELOCITY && self.p.momentum == MomentumForm::ConservativeDonor;
         let (ul, vl) = (&mut *self.fct_ul, &mut *self.fct_vl);
         for i in 0..mesh.nodes() {
             if bounds {
@@ -196,7 +198,7 @@ impl<R: Real> Fluid<'_, R> {
             pp[i] = R::ZERO;
             pm[i] = R::ZERO;
             deta[i] = dm[i] / ml[i];
-            if !M::VELOCITY {
+            if donor {
                 // (8): the low-order stage velocity, desingularised as the node pass does.
                 let hl = h0[i] + deta[i];
                 ul[i] = desing(M::start_value(h0[i], ux0[i]) + dqx[i] / ml[i], hl, hmin);
