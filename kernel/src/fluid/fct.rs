@@ -145,7 +145,7 @@ impl<R: Real> Fluid<'_, R> {
     /// gains in `dm`, `dqx`, `dqy`) and the node pass: builds the antidiffusive fluxes (1)
     /// into `tr` (free after the scatter), limits them by (2)-(5) and adds the limited
     /// volumes and the momentum they carry to the gains. Over the first `na` active
-    /// elements. Uses the four FCT node arrays as scratch.
+    /// elements. Uses the seven FCT node arrays as scratch.
     ///
     /// The bounds (2) depend on ηⁿ only: they are built in the `first` stage of the step
     /// and kept for the others, unless the momentum correction uses their arrays as
