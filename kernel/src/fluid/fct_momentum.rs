@@ -78,7 +78,7 @@ fn pair_flux<M: MomentumTransfer, R: Real>(
 impl<R: Real> Fluid<'_, R> {
     /// Momentum correction of a stage (module doc), after the volume correction: the
     /// fluxes (6), their limiting by (7) and (4)-(5) per component, added to `dqx`, `dqy`.
-    /// Over the first `na` active elements; uses the eleven FCT node arrays as scratch.
+    /// Over the first `na` active elements; uses the bound and sum arrays of the FCT as scratch.
     #[inline]
     pub(super) fn momentum_antidiffusion<M: MomentumTransfer>(&mut self, na: usize) {
         if M::VELOCITY {
