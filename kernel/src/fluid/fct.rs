@@ -42,18 +42,18 @@
 //! the lower bound z_b,i in (2) keeps H ≥ 0 where the bed rises above the neighbours' η.
 //! Mass is exact: each corrected volume leaves one node and enters the other.
 //!
+//! The lower bound z_b,i enters (3) as the low-order volume itself,
+//! `Q^−_i = max(M_L,i (min_j ηⁿ_j − η^L_i), −M_L,i H^L_i)`: written as
+//! `M_L,i (z_b,i − η^L_i)` it is a difference of two nearly equal numbers on a thin film
+//! (z_b ~ 0.1 m, H ~ 1e-6 m), whose round-off let the limited outflow exceed the volume
+//! and the clip of H at 0 create volume (2.6e-12 of a 1e-6 m film in 100 steps).
+//!
 //! # What is switched off
 //! - elements whose three nodes the yield stress arrested (no antidiffusion across an
 //!   arrested element: the exact Bingham arrest of the low-order scheme is kept);
 //! - nodes with a boundary exchange (inflow, outflow, stage, critical and rated outflow):
 //!   R^± = 0 there, so their volume is the low-order one and the outflow limiter of the
 //!   stage still bounds what leaves.
-//!
-//! The lower bound z_b,i enters (3) as the low-order volume itself,
-//! `Q^−_i = max(M_L,i (min_j ηⁿ_j − η^L_i), −M_L,i H^L_i)`: written as
-//! `M_L,i (z_b,i − η^L_i)` it is a difference of two nearly equal numbers on a thin film
-//! (z_b ~ 0.1 m, H ~ 1e-6 m), whose round-off let the limited outflow exceed the volume
-//! and the clip of H at 0 create volume (2.6e-12 of a 1e-6 m film in 100 steps).
 //!
 //! # Momentum
 //! The corrected volume is a transfer like the others and carries momentum by the form's
@@ -68,8 +68,8 @@
 //! where the donor d (the node the corrected volume leaves) is deeper than
 //! `THIN_FACTOR · h_min` in the low-order stage, else the donor's uⁿ. A donor then keeps
 //! its low-order velocity exactly whatever volume leaves it, and a receiver's velocity is
-//! a convex combination of its own and its donors' low-order velocities: the correction
-//! adds no velocity extremum. With the donor's uⁿ instead (the donor form's rule for
+//! a convex combination of its own and its (not thin) donors' low-order velocities: the
+//! correction adds no velocity extremum. With the donor's uⁿ instead (the donor form's rule for
 //! its own transfers), a node the correction nearly emptied kept the momentum of the
 //! low-order stage on a small depth: 160 m/s behind a receding 30 m/s layer at 4 cm
 //! depth. (In the central form the same rule raised the dam-break L1 by 20 %, on the
