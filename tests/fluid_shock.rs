@@ -11,6 +11,8 @@
 //! | `stoker_shock_form` | relative L1 of H, Stoker h_r/h_l = 0.1, nx = 200/400/800; plateau; volume | L1 ≤ measured × 1.05 and ≤ 0.95 × central, order > 0.75; plateau within 1 % of 0.3962 m; 1e-12 |
 //! | `stoker_shock_form`, graph form | the same; overshoot behind the bore / jump | as above with its own measured L1; ≤ 0.15 |
 //! | `ritter_shock_form` | relative L1 of H, Ritter, nx = 200/400; volume; min H | ≤ 1.01 × central; 1e-12; H ≥ 0 |
+//! | `max_wave_speed_bounds_the_exact_riemann_solution` | the graph form's wave speed (`max_wave_speed`) against the exact Riemann solution: 3,000 random pairs, named rarefaction, dry-middle, shock and dry-bed pairs | ≥ exact × (1 − 1e-12) everywhere; ≤ 1.01 × exact with a shock (≤ 1.001 on the named pairs); exact to 1e-12 (relative) without; dry bed exact, and the near-dry limit within 1e-5 m/s |
+//! | `graph_form_lake_at_rest_and_arrest` | lake at rest with an island, 300 steps; arrested Bingham deposit, 2 s; low order and fct three stages Cr 1 | \|u\|, \|η − η0\|, dry H ≤ 1e-12; max \|u\|, max \|ΔH\| exactly 0 |
 //! | `stoker_shock_form_fct_bounds` | min and max H over all nodes and steps, fct three stages Cr 1, e = 0.4, nx = 200/400 | within [h_r, h_l] to 1e-12 / 1e-10 m; plateau within 1 % |
 //!
 //! Relative L1: Σ M_L |H − H_ex| / Σ M_L H_ex.
@@ -25,14 +27,15 @@
 #![allow(clippy::needless_range_loop)]
 
 use debrisflow_kernel::fluid::{
-    element_bore_sensor, Fluid, FluidParams, FluidScheme, Forcing, MomentumForm,
+    element_bore_sensor, max_wave_speed, Fluid, FluidParams, FluidScheme, Forcing, MomentumForm,
 };
 use debrisflow_kernel::mesh::p1_coefficients;
 use debrisflow_suite::exact::{stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 use debrisflow_suite::schemes::{
-    hump_run, hump_run_with, line_error, ritter_run_with, stoker_run_with,
+    arrested_profile, hump_run, hump_run_with, lake_bed, line_error, ritter_run_with,
+    stoker_run_with,
 };
 
 const G: f64 = 9.81;
@@ -223,9 +226,9 @@ fn smooth_wave_form(form: MomentumForm, fine: &[f64]) {
 /// ≤ 0.95 × the central form's (measured 0.89 / 0.90 / 0.92 of 1.102e-2 / 5.735e-3 /
 /// 3.041e-3) at nx = 200/400/800, order > 0.75 (measured 0.91, 0.89), plateau within 1 %
 /// of 0.3962 m. The overshoot behind the bore falls from 0.59 / 0.56 / 0.49 of the jump
-/// to 0.44 / 0.42 / 0.36. The graph form: L1 within 1.05 × 9.608e-3 / 5.102e-3 /
-/// 2.797e-3 (0.87 / 0.89 / 0.92 of the central form's), the same bounds, and the
-/// overshoot ≤ 0.15 of the jump (measured 0.085 / 0.081 / 0.072).
+/// to 0.44 / 0.42 / 0.36. The graph form: L1 within 1.05 × 9.294e-3 / 4.981e-3 /
+/// 2.792e-3 (0.84 / 0.87 / 0.92 of the central form's), the same bounds, and the
+/// overshoot ≤ 0.15 of the jump (measured 0.084 / 0.092 / 0.100).
 #[test]
 fn stoker_shock_form() {
     let (hm, _, _, _) = stoker_states(1.0, 0.1, G, StokerSystem::ShallowWater);
@@ -263,7 +266,7 @@ fn stoker_shock_form() {
 }
 
 /// The graph form's measured Stoker L1 at nx = 200/400/800.
-const STOKER_GRAPH: [f64; 3] = [9.608e-3, 5.102e-3, 2.797e-3];
+const STOKER_GRAPH: [f64; 3] = [9.294e-3, 4.981e-3, 2.792e-3];
 
 /// Ritter dry-bed dam break (nx = 200/400, Cr 0.5): a rarefaction and a dry-bed front,
 /// where the sensor is almost nowhere on: L1 ≤ 1.01 × the central form's, volume exact
@@ -336,5 +339,186 @@ fn stoker_shock_form_fct_bounds() {
         assert!(lo >= 0.1 - 1e-12, "min H {lo}");
         assert!(hi <= 1.0 + 1e-10, "max H {hi}");
         assert!((plateau - hm).abs() <= 0.01 * hm, "plateau {plateau}");
+    }
+}
+
+/// The exact maximum wave speed of the shallow-water Riemann problem with wet left and
+/// right states `(h, u)`, m and m/s, with the middle depth h* by bisection of
+/// φ(h) = f(h, h_L) + f(h, h_R) + u_R − u_L to the last bit (a dry middle when φ(0) ≥ 0),
+/// and the middle depth.
+fn exact_max_wave_speed((h_l, u_l): (f64, f64), (h_r, u_r): (f64, f64)) -> (f64, f64) {
+    let f = |h: f64, hz: f64| {
+        if h <= hz {
+            2.0 * ((G * h).sqrt() - (G * hz).sqrt())
+        } else {
+            (h - hz) * (0.5 * G * (h + hz) / (h * hz)).sqrt()
+        }
+    };
+    let phi = |h: f64| f(h, h_l) + f(h, h_r) + u_r - u_l;
+    let h_star = if phi(0.0) >= 0.0 {
+        0.0
+    } else {
+        let (mut lo, mut hi) = (0.0, h_l.max(h_r));
+        while phi(hi) < 0.0 {
+            hi *= 2.0;
+        }
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if phi(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    };
+    // Outer edge of the wave against side (h, c): a rarefaction's head or the shock.
+    let edge = |h: f64| {
+        if h_star > h {
+            (0.5 * G * h_star * (h_star + h) / h).sqrt()
+        } else {
+            (G * h).sqrt()
+        }
+    };
+    let l1 = u_l - edge(h_l);
+    let l2 = u_r + edge(h_r);
+    ((-l1).max(l2).max(0.0), h_star)
+}
+
+/// The wave speed of the graph viscosity (`max_wave_speed`, docs/numerics.md §1.6)
+/// against the exact shallow-water Riemann solution: an upper bound on every state of a
+/// sweep (3,000 pairs of depths 1e-3–2 m and velocities ±5 m/s), ≥ the exact speed × (1 −
+/// 1e-12); exact to 1e-12 (relative) where both waves are rarefactions and where the
+/// middle runs dry; where a shock forms at most 1.01 × the exact speed over the sweep
+/// (measured 1.0070; the two-rarefaction h* alone: 8.96) and 1.001 × on the named
+/// colliding-stream, bore and Stoker pairs (measured ≤ 1.00001; with h_RR alone 1.10 /
+/// 1.09 / 1.07). Dry side (h = 0): the dry-bed rarefaction's
+/// speeds [u − 2c, u + c] exactly, whatever velocity the dry node holds, and the limit of
+/// the exact solution of a 1e-12 m left state on the right state's Riemann invariant
+/// (to 1e-5 m/s).
+#[test]
+fn max_wave_speed_bounds_the_exact_riemann_solution() {
+    // Rarefaction–rarefaction: diverging flow.
+    for (l, r) in [((1.0, -0.5), (0.5, 1.5)), ((0.2, 0.0), (0.2, 1.0))] {
+        let (ex, hs) = exact_max_wave_speed(l, r);
+        let est = max_wave_speed(G, l, r);
+        println!("rarefactions {l:?} {r:?}: h* {hs:.5}, exact {ex:.12}, bound {est:.12}");
+        assert!(hs < l.0.min(r.0), "not two rarefactions: h* {hs}");
+        assert!((est - ex).abs() <= 1e-12 * ex, "{est} against {ex}");
+    }
+    // Dry middle: the flow separates.
+    let (l, r) = ((0.1, -3.0), (0.1, 3.0));
+    let (ex, hs) = exact_max_wave_speed(l, r);
+    let est = max_wave_speed(G, l, r);
+    println!("dry middle: h* {hs}, exact {ex:.12}, bound {est:.12}");
+    assert!(
+        hs == 0.0 && (est - ex).abs() <= 1e-12 * ex,
+        "{est} against {ex}"
+    );
+    // Shock–shock (colliding streams) and Stoker (rarefaction–shock).
+    for (l, r, tol) in [
+        ((0.3, 2.0), (0.3, -2.0), 1.001),
+        ((0.5, 1.0), (0.1, -0.5), 1.001),
+        ((1.0, 0.0), (0.1, 0.0), 1.001),
+    ] {
+        let (ex, hs) = exact_max_wave_speed(l, r);
+        let est = max_wave_speed(G, l, r);
+        println!(
+            "shock {l:?} {r:?}: h* {hs:.5}, exact {ex:.6}, bound {est:.6}, ratio {:.4}",
+            est / ex
+        );
+        assert!(
+            est >= ex * (1.0 - 1e-12) && est <= tol * ex,
+            "{est} against {ex}"
+        );
+    }
+    // The sweep (a fixed linear congruential sequence).
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut worst_shock, mut worst_rare) = (1.0f64, 0.0f64);
+    for _ in 0..3000 {
+        let l = (1e-3 + 2.0 * next(), 10.0 * next() - 5.0);
+        let r = (1e-3 + 2.0 * next(), 10.0 * next() - 5.0);
+        let (ex, hs) = exact_max_wave_speed(l, r);
+        let est = max_wave_speed(G, l, r);
+        assert!(est >= ex * (1.0 - 1e-12), "{l:?} {r:?}: {est} below {ex}");
+        if hs > l.0.min(r.0) {
+            worst_shock = worst_shock.max(est / ex);
+        } else {
+            worst_rare = worst_rare.max((est - ex).abs() / ex);
+        }
+    }
+    println!("sweep: max bound/exact with a shock {worst_shock:.4}, max relative error without {worst_rare:.2e}");
+    assert!(worst_shock <= 1.01, "bound/exact {worst_shock}");
+    assert!(worst_rare <= 1e-12, "relative error {worst_rare:e}");
+    // Dry side: the dry-bed rarefaction, whatever the dry node's velocity.
+    for (h, u) in [(0.4, 0.0), (0.4, 3.0), (0.4, -3.0)] {
+        let c = (G * h).sqrt();
+        let dry_left = (2.0 * c - u).max(u + c).max(0.0);
+        let dry_right = (c - u).max(u + 2.0 * c).max(0.0);
+        for u_dry in [0.0, 7.0, -7.0] {
+            assert_eq!(max_wave_speed(G, (0.0, u_dry), (h, u)), dry_left);
+            assert_eq!(max_wave_speed(G, (h, u), (0.0, u_dry)), dry_right);
+        }
+        let eps = 1e-12;
+        let (ex, _) = exact_max_wave_speed((eps, u - 2.0 * c + 2.0 * (G * eps).sqrt()), (h, u));
+        println!("dry left of ({h}, {u}): {dry_left:.9}, exact limit {ex:.9}");
+        assert!((ex - dry_left).abs() <= 1e-5, "{dry_left} against {ex}");
+    }
+    assert_eq!(max_wave_speed(G, (0.0, 1.0), (0.0, -1.0)), 0.0);
+}
+
+/// The graph form keeps the lake at rest with an emerged island (η0 = 0.5 m over the bump,
+/// 30 × 30 cells, 300 steps: |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m wet, H ≤ 1e-12 m dry) and
+/// the arrested Bingham deposit (max |u| and max |ΔH| exactly 0 over 2 s), with the
+/// low-order scheme and the corrected one (three stages, Cr 1, e = 0.4).
+#[test]
+fn graph_form_lake_at_rest_and_arrest() {
+    let low = form_params(FluidScheme::LowOrder, MomentumForm::ConservativeGraph);
+    let fct3 = FluidParams {
+        stages: 3,
+        courant: 1.0,
+        lumping: 0.4,
+        ..form_params(FluidScheme::Fct, MomentumForm::ConservativeGraph)
+    };
+    for (label, p) in [("low order", low), ("fct three stages", fct3)] {
+        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
+        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
+        let eta0 = 0.5;
+        with_fluid(&g, &zb, p, |fl| {
+            let (h, _, _) = fl.state_mut();
+            for i in 0..h.len() {
+                h[i] = (eta0 - zb[i]).max(0.0);
+            }
+            let h0 = fl.depth().to_vec();
+            assert!(h0.iter().filter(|&&v| v <= 0.0).count() > 20, "no island");
+            let (mut t, mut umax) = (0.0, 0.0f64);
+            for _ in 0..300 {
+                let dt = fl.stable_dt();
+                let l = fl.step(t, dt, &Forcing::default()).unwrap();
+                t += l.dt_s;
+                umax = umax.max(l.max_speed_ms);
+            }
+            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
+            for i in 0..h0.len() {
+                let hn = fl.depth()[i];
+                if h0[i] > 0.0 {
+                    deta = deta.max((zb[i] + hn - eta0).abs());
+                } else {
+                    ddry = ddry.max(hn.abs());
+                }
+            }
+            println!("lake, graph form, {label}: max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
+            assert!(umax <= 1e-12 && deta <= 1e-12 && ddry <= 1e-12, "{label}");
+        });
+        arrested_profile(p, &format!("graph form, {label}"));
     }
 }

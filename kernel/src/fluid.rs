@@ -145,6 +145,8 @@ mod fct;
 mod fct_momentum;
 mod flux_correction;
 mod momentum;
+mod riemann_wave_speed;
+pub use riemann_wave_speed::max_wave_speed;
 mod step;
 mod transfers;
 

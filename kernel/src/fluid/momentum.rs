@@ -24,6 +24,7 @@
 
 use super::bore_sensor::bore_sensor;
 use super::desing_factor;
+use super::riemann_wave_speed::max_wave_speed_c;
 use super::transfers::StageElement;
 use crate::real::Real;
 use crate::rheology::Rheology;
@@ -182,16 +183,18 @@ pub(super) fn compression_diffusion<R: Real>(
 /// bore sensor `theta`: per local pair (i, j) = (p, p+1) the coefficient, m²,
 ///
 /// ```text
-/// θ_e min(adt λ_ij max(L_i, L_j), A) / 6,   λ_ij = max_{k = i, j} (|uⁿ_k| + √(g Hⁿ_k)),
+/// θ_e min(adt max(λ_ij L_j, λ_ji L_i), A) / 6,   λ_ij = λ_max(n_ij; Hⁿ_i, uⁿ_i·n_ij; Hⁿ_j, uⁿ_j·n_ij),
 /// ```
 ///
-/// with L_k = √(b_k² + c_k²) the length of the edge opposite node k, so that
-/// `L_j / 6 = |∫_e N_i ∇N_j|`: `adt λ_ij max(|c_ij|, |c_ji|)`, the element's share of the
-/// first-order graph viscosity of the pair (docs/numerics.md §1.6). It grows with `adt`
-/// and so acts per second; the bound A/6 is reached only above a local Courant number
-/// `adt λ_ij / ℓ_ij` of 1/2 (ℓ_ij = 2A / max(L_i, L_j)), where it keeps the exchange of
-/// each node with its two partners in the element within the node's share A/3 of its
-/// lumped area (monotone).
+/// with L_k = √(b_k² + c_k²) the length of the edge opposite node k and n_ij = (b_j, c_j)/L_j
+/// the direction of `∫_e N_i ∇N_j = (b_j, c_j)/6` (from the edge opposite j towards j), so
+/// that `adt λ_ij L_j / 6 = adt λ_ij |∫_e N_i ∇N_j|`: the element's share of
+/// Guermond–Popov's first-order graph viscosity of the pair, with λ_ij the upper bound of
+/// the maximum wave speed of the pair's one-dimensional Riemann problem along n_ij
+/// ([`max_wave_speed_c`], docs/numerics.md §1.6). It grows with `adt` and so acts per
+/// second; the bound A/6 is reached only above a local Courant number
+/// `adt λ / ℓ_ij` of 1/2 (ℓ_ij = 2A / L), where it keeps the exchange of each node with its
+/// two partners in the element within the node's share A/3 of its lumped area (monotone).
 #[inline]
 pub(super) fn graph_viscosity<R: Real>(
     el: &StageElement<R>,
@@ -202,19 +205,32 @@ pub(super) fn graph_viscosity<R: Real>(
     theta: R,
 ) -> [R; 3] {
     let n = el.nodes;
-    let mut speed = [R::ZERO; 3];
-    let mut len2 = [R::ZERO; 3];
+    let mut depth = [R::ZERO; 3];
+    let mut celerity = [R::ZERO; 3];
+    let mut len = [R::ZERO; 3];
+    let mut inv_len = [R::ZERO; 3];
     for k in 0..3 {
-        let i = n[k];
-        speed[k] = (u0[i] * u0[i] + v0[i] * v0[i]).sqrt() + (g * h0[i].max(R::ZERO)).sqrt();
-        len2[k] = el.b[k] * el.b[k] + el.c[k] * el.c[k];
+        depth[k] = h0[n[k]].max(R::ZERO);
+        celerity[k] = (g * depth[k]).sqrt();
+        len[k] = (el.b[k] * el.b[k] + el.c[k] * el.c[k]).sqrt();
+        inv_len[k] = R::ONE / len[k];
     }
+    // λ along the direction n_k = (b_k, c_k)/L_k of the Riemann problem from local node
+    // `l` (left) to local node `r` (right), times L_k.
+    let reach = |l: usize, r: usize, k: usize| {
+        let (bk, ck) = (el.b[k], el.c[k]);
+        let inv = inv_len[k];
+        let un_l = (u0[n[l]] * bk + v0[n[l]] * ck) * inv;
+        let un_r = (u0[n[r]] * bk + v0[n[r]] * ck) * inv;
+        let left = (depth[l], un_l, celerity[l]);
+        let right = (depth[r], un_r, celerity[r]);
+        max_wave_speed_c(g, left, right) * len[k]
+    };
     let sixth = R::ONE / R::from_f64(6.0);
     let mut d = [R::ZERO; 3];
     for p in 0..3 {
         let q = (p + 1) % 3;
-        let lambda = speed[p].max(speed[q]);
-        let sweep = (adt * lambda * len2[p].max(len2[q]).sqrt()).min(el.area);
+        let sweep = (adt * reach(p, q, q).max(reach(q, p, p))).min(el.area);
         d[p] = theta * sweep * sixth;
     }
     d
