@@ -398,7 +398,9 @@ fn exact_max_wave_speed((h_l, u_l): (f64, f64), (h_r, u_r): (f64, f64)) -> (f64,
 /// 1.09 / 1.07). Dry side (h = 0): the dry-bed rarefaction's
 /// speeds [u − 2c, u + c] exactly, whatever velocity the dry node holds, and the limit of
 /// the exact solution of a 1e-12 m left state on the right state's Riemann invariant
-/// (to 1e-5 m/s).
+/// (to 1e-5 m/s); a bore into a still layer of 1e-4 to 1e-60 m, where the Newton step
+/// and the chord lose h* to rounding (f32 from 1e-12 m), above the exact speed in f64
+/// and f32; a side of 1e-300 m (f64) or 1e-38 m (f32) at least the dry-bed speed.
 #[test]
 fn max_wave_speed_bounds_the_exact_riemann_solution() {
     // Rarefaction–rarefaction: diverging flow.
@@ -474,6 +476,30 @@ fn max_wave_speed_bounds_the_exact_riemann_solution() {
         assert!((ex - dry_left).abs() <= 1e-5, "{dry_left} against {ex}");
     }
     assert_eq!(max_wave_speed(G, (0.0, 1.0), (0.0, -1.0)), 0.0);
+    // A side of a few ulps of depth, where φ overflows: still at least the dry-bed speed
+    // (the true one grows without bound as that depth goes to zero), in f64 and f32.
+    // A 1 m column at rest against a still layer of 1e-4 to 1e-60 m: the bore into the
+    // layer, whose speed tends to the dry front's 2c as the layer vanishes; the bound in
+    // f64 and f32 (to f32 rounding, 1e-5).
+    for e in [
+        1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14, 1e-16, 1e-20, 1e-30, 1e-60,
+    ] {
+        let (ex, _) = exact_max_wave_speed((e, 0.0), (1.0, 0.0));
+        let est = max_wave_speed(G, (e, 0.0), (1.0, 0.0));
+        let est32 = max_wave_speed(G as f32, (e as f32, 0.0), (1.0, 0.0));
+        println!(
+            "bore into a {e:e} m layer: exact {ex:.6}, bound {est:.6e} (f64), {est32:.6e} (f32)"
+        );
+        assert!(est >= ex * (1.0 - 1e-12), "{e:e} m: {est} below {ex}");
+        assert!(
+            f64::from(est32) >= ex * (1.0 - 1e-5),
+            "{e:e} m: {est32} below {ex}"
+        );
+    }
+    let tiny64 = max_wave_speed(G, (1e-300, 0.0), (1.0, 0.0));
+    let tiny32 = max_wave_speed(G as f32, (1e-38f32, 0.0), (1.0, 0.0));
+    println!("near-dry left side: {tiny64:e} (f64), {tiny32:e} (f32)");
+    assert!(tiny64 >= 2.0 * G.sqrt() && tiny32 >= 2.0 * (G as f32).sqrt());
 }
 
 /// The graph form keeps the lake at rest with an emerged island (η0 = 0.5 m over the bump,

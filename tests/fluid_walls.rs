@@ -102,9 +102,9 @@ fn wall_friction_independent_of_courant() {
 }
 
 /// The bore dissipation of the graph momentum form acts per second too: its steady
-/// section at Courant 0.5 matches the one at 0.25 to 1e-3 of the centre speed. (The
-/// per-step form of the same sensor, `MomentumForm::ConservativeShock`, differs by
-/// 6.3e-3 here.) At Courant 1 the bound that keeps the exchange monotone acts where the
+/// section at Courant 0.5 matches the one at 0.25 to 1e-3 of the centre speed (measured
+/// 3.8e-7). (The per-step form of the same sensor, `MomentumForm::ConservativeShock`,
+/// differs by 6.3e-3 here.) At Courant 1 (measured 3.1e-3) the bound that keeps the exchange monotone acts where the
 /// local Courant number exceeds 1/2, and the difference is printed, not bounded.
 #[test]
 fn wall_friction_independent_of_courant_graph_form() {

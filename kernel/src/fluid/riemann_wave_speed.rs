@@ -94,7 +94,8 @@ pub(super) fn max_wave_speed_c<R: Real>(
 /// The tightened upper bound of h* (module doc) from the two-rarefaction bound `h_rr` >
 /// min(h_L, h_R), m, the sides `(h, c)` and `du` = u_R − u_L, m/s: φ is concave and
 /// increasing, so the Newton step from h_RR lands at or below h*, and the chord of φ
-/// from there to h_RR crosses zero at or above h*; that crossing, within [0, h_RR].
+/// from there to h_RR crosses zero at or above h*; that crossing r, where φ(r) ≥ 0 as
+/// computed, else h_RR.
 #[inline]
 fn middle_depth_bound<R: Real>(g: R, h_rr: R, left: (R, R), right: (R, R), du: R) -> R {
     let phi = |h: R| wave_curve(g, h, left) + wave_curve(g, h, right) + du;
@@ -106,7 +107,15 @@ fn middle_depth_bound<R: Real>(g: R, h_rr: R, left: (R, R), right: (R, R), du: R
     if !(rise > R::ZERO) || !(phi_b > R::ZERO) {
         return h_rr;
     }
-    (h_rr - phi_b * (h_rr - a) / rise).max(a).min(h_rr)
+    let r = (h_rr - phi_b * (h_rr - a) / rise).max(a);
+    // The crossing is accepted only as far as the arithmetic confirms it, φ(r) ≥ 0: where
+    // h* is below the rounding of h_RR (a side of 1e-12 of the other's depth in f32) the
+    // Newton step and the chord lose it, and h_RR stays.
+    if r <= h_rr && phi(r) >= R::ZERO {
+        r
+    } else {
+        h_rr
+    }
 }
 
 /// f(h, h_Z) of the module doc, m/s, at depth `h` ≥ 0, m, for the side `(h_Z, c_Z)`:
