@@ -35,6 +35,13 @@
 //! exact when both waves are rarefactions (h_RR ≤ min(h_L, h_R), then h_RR = h*) and when
 //! the flow separates into a dry middle (h_RR = h* = 0).
 //!
+//! # Tightened where a shock forms
+//! Where h_RR > min(h_L, h_R), h_RR can be far above h* (a strong bore into a thin layer:
+//! λ_max(h_RR) up to 9 × the true speed). φ is concave (both branches are, and they join
+//! with equal slope), so the Newton step from h_RR lands at a ≤ h* and the chord of φ
+//! from a to h_RR crosses zero at r ≥ h*: λ_max(r), within 1 % of the true speed, is used
+//! where φ(r) ≥ 0 confirms it in the arithmetic, λ_max(h_RR) elsewhere.
+//!
 //! # Dry states
 //! A dry side (h = 0) carries no velocity: the solution is one rarefaction from the wet
 //! side onto the dry bed, its front moving at u − 2c away from the water and its head at
