@@ -533,22 +533,31 @@ struct HeldPair {
     x_end: f64,
 }
 
-fn held_pair(u: f64, pair: bool, u_end: f64) -> HeldPair {
-    let (rs, rl, rho_p) = (0.5, 1.5, 2600.0);
-    let plane = FlatPlane::<f64>::new(0.0, 50.0);
+/// The parameters of the held-pair runs: constant stiffness 1e8 N/m, μ 0.3, a tangential
+/// dashpot.
+fn held_pair_params() -> DemParams<f64> {
     let mut p = DemParams::new(Stiffness::Constant { k_n: 1e8 }, 0.3);
     p.ct_ratio = 1.0;
-    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 16));
-    let mut dem = buf.dem(p).unwrap();
-    dem.insert(
-        &plane,
-        still_sphere([-(rs + rl) + 1e-3, 0.0, rs], rs, rho_p),
-    )
-    .unwrap();
+    p
+}
+
+/// Inserts the 1 m boulder on the bed of `plane`, 1 mm into the 3 m one at the origin,
+/// and that one when `pair`.
+fn insert_held_pair(dem: &mut Dem<'_, f64, 16>, plane: &FlatPlane<f64>, pair: bool) {
+    let (rs, rl, rho_p) = (0.5, 1.5, 2600.0);
+    dem.insert(plane, still_sphere([-(rs + rl) + 1e-3, 0.0, rs], rs, rho_p))
+        .unwrap();
     if pair {
-        dem.insert(&plane, still_sphere([0.0, 0.0, rl], rl, rho_p))
+        dem.insert(plane, still_sphere([0.0, 0.0, rl], rl, rho_p))
             .unwrap();
     }
+}
+
+fn held_pair(u: f64, pair: bool, u_end: f64) -> HeldPair {
+    let plane = FlatPlane::<f64>::new(0.0, 50.0);
+    let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 16));
+    let mut dem = buf.dem(held_pair_params()).unwrap();
+    insert_held_pair(&mut dem, &plane, pair);
     let n = dem.len();
     let resting = |dem: &Dem<'_, f64, 16>| {
         let mut r = [false; 2];
@@ -592,19 +601,11 @@ fn held_pair(u: f64, pair: bool, u_end: f64) -> HeldPair {
 /// when counted twice).
 #[test]
 fn woken_held_boulder_counts_its_drag_once() {
-    let (rs, rl, rho_p, rho, u) = (0.5, 1.5, 2600.0, 1000.0, 5.2);
+    let (rl, rho, u) = (1.5, 1000.0, 5.2);
     let plane = FlatPlane::<f64>::new(0.0, 50.0);
-    let mut p = DemParams::new(Stiffness::Constant { k_n: 1e8 }, 0.3);
-    p.ct_ratio = 1.0;
     let mut buf = DemBuffers::<f64, 16>::new(DemLayout::new(2, 16));
-    let mut dem = buf.dem(p).unwrap();
-    dem.insert(
-        &plane,
-        still_sphere([-(rs + rl) + 1e-3, 0.0, rs], rs, rho_p),
-    )
-    .unwrap();
-    dem.insert(&plane, still_sphere([0.0, 0.0, rl], rl, rho_p))
-        .unwrap();
+    let mut dem = buf.dem(held_pair_params()).unwrap();
+    insert_held_pair(&mut dem, &plane, true);
     let (dt, mut t) = (0.01, 0.0);
     let flow = UniformFlow::new(4.0, 4.0, u, 0.0);
     for _ in 0..300 {

@@ -34,8 +34,8 @@ use debrisflow_suite::exact::{stoker_states, StokerSystem};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 use debrisflow_suite::schemes::{
-    arrested_profile, hump_run, hump_run_with, lake_bed, line_error, ritter_run_with,
-    stoker_run_with,
+    arrested_profile, hump_run, hump_run_with, lake_at_rest_island_with, line_error,
+    ritter_run_with, stoker_run_with, Stepping,
 };
 
 const G: f64 = 9.81;
@@ -516,35 +516,13 @@ fn graph_form_lake_at_rest_and_arrest() {
         ..form_params(FluidScheme::Fct, MomentumForm::ConservativeGraph)
     };
     for (label, p) in [("low order", low), ("fct three stages", fct3)] {
-        let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
-        let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
-        let eta0 = 0.5;
-        with_fluid(&g, &zb, p, |fl| {
-            let (h, _, _) = fl.state_mut();
-            for i in 0..h.len() {
-                h[i] = (eta0 - zb[i]).max(0.0);
-            }
-            let h0 = fl.depth().to_vec();
-            assert!(h0.iter().filter(|&&v| v <= 0.0).count() > 20, "no island");
-            let (mut t, mut umax) = (0.0, 0.0f64);
-            for _ in 0..300 {
-                let dt = fl.stable_dt();
-                let l = fl.step(t, dt, &Forcing::default()).unwrap();
-                t += l.dt_s;
-                umax = umax.max(l.max_speed_ms);
-            }
-            let (mut deta, mut ddry) = (0.0f64, 0.0f64);
-            for i in 0..h0.len() {
-                let hn = fl.depth()[i];
-                if h0[i] > 0.0 {
-                    deta = deta.max((zb[i] + hn - eta0).abs());
-                } else {
-                    ddry = ddry.max(hn.abs());
-                }
-            }
-            println!("lake, graph form, {label}: max|u| {umax:.3e}, max|deta| {deta:.3e}, max dry H {ddry:.3e}");
-            assert!(umax <= 1e-12 && deta <= 1e-12 && ddry <= 1e-12, "{label}");
-        });
+        let forms = [MomentumForm::ConservativeGraph];
+        lake_at_rest_island_with(
+            p,
+            Stepping::StableDt,
+            &format!("graph form, {label}"),
+            &forms,
+        );
         arrested_profile(p, &format!("graph form, {label}"));
     }
 }

@@ -226,7 +226,18 @@ pub enum Stepping {
 /// `base` and each q form: after 300 steps |u| ≤ 1e-12 m/s, |η − η0| ≤ 1e-12 m at the wet
 /// nodes and H ≤ 1e-12 m at the dry ones.
 pub fn lake_at_rest_island(base: FluidParams<f64>, stepping: Stepping, label: &str) {
-    for form in [MomentumForm::Conservative, MomentumForm::ConservativeDonor] {
+    let forms = [MomentumForm::Conservative, MomentumForm::ConservativeDonor];
+    lake_at_rest_island_with(base, stepping, label, &forms);
+}
+
+/// [`lake_at_rest_island`] with the momentum forms `forms`.
+pub fn lake_at_rest_island_with(
+    base: FluidParams<f64>,
+    stepping: Stepping,
+    label: &str,
+    forms: &[MomentumForm],
+) {
+    for &form in forms {
         let g = rect([0.0, 1.0, 0.0, 1.0], 30, 30, Diagonal::Slash, [0; 4]);
         let zb: Vec<f64> = (0..g.nodes()).map(|i| lake_bed(g.x[i], g.y[i])).collect();
         let eta0 = 0.5;
