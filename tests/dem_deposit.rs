@@ -341,6 +341,30 @@ fn mixed_pile(impact_speed: f64) -> (Vec<[f64; 3]>, f64, u64, u64) {
     (pos, worst, enduring, resolved)
 }
 
+/// The scales of the 6 m / 1 m piles: the small radius, m; the small and large masses,
+/// kg; the bed stiffness floored by the large mass, `m_L (π² + ln²e)/t_c²`, N/m; and the
+/// static pair overlap of a 6 m boulder carried alone, `2 g t_c²/(π² + ln²e)`, m.
+struct WedgedScales {
+    rs: f64,
+    ms: f64,
+    ml: f64,
+    k_bed: f64,
+    pair_exact: f64,
+}
+
+fn wedged_scales() -> WedgedScales {
+    let (rs, rl) = (0.5f64, 3.0f64);
+    let pi = std::f64::consts::PI;
+    let ml = RHO * 4.0 / 3.0 * pi * rl.powi(3);
+    WedgedScales {
+        rs,
+        ms: RHO * 4.0 / 3.0 * pi * rs.powi(3),
+        ml,
+        k_bed: ml * pi2_ln2() / (T_C * T_C),
+        pair_exact: 2.0 * G * T_C * T_C / pi2_ln2(),
+    }
+}
+
 /// The mixed-size pile settled, implicit (direct solve, mass ratio 216) against resolved
 /// (`impact_speed = 0`, sub-steps of the floored contact duration). Norms: the bed
 /// overlaps of the implicit run carry the pile's weight, `Σ K_N (r_s − z_i) =
@@ -353,14 +377,13 @@ fn mixed_pile(impact_speed: f64) -> (Vec<[f64; 3]>, f64, u64, u64) {
 /// release).
 #[test]
 fn mixed_pile_implicit_matches_resolved() {
-    let (rs, rl) = (0.5f64, 3.0f64);
-    let pi = std::f64::consts::PI;
-    let (ms, ml) = (
-        RHO * 4.0 / 3.0 * pi * rs.powi(3),
-        RHO * 4.0 / 3.0 * pi * rl.powi(3),
-    );
-    let k_bed = ml * pi2_ln2() / (T_C * T_C);
-    let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
+    let WedgedScales {
+        rs,
+        ms,
+        ml,
+        k_bed,
+        pair_exact,
+    } = wedged_scales();
     let (a, worst, ea, ra) = mixed_pile(0.01);
     let (b, worst_b, eb, rb) = mixed_pile(0.0);
     let mut balance = Vec::new();
@@ -466,14 +489,13 @@ fn wedged_piles(
 /// resolves fewer than a tenth of the resolved run's cluster-steps.
 #[test]
 fn wedged_mixed_piles_implicit_without_overflow() {
-    let (rs, rl) = (0.5f64, 3.0f64);
-    let pi = std::f64::consts::PI;
-    let (ms, ml) = (
-        RHO * 4.0 / 3.0 * pi * rs.powi(3),
-        RHO * 4.0 / 3.0 * pi * rl.powi(3),
-    );
-    let k_bed = ml * pi2_ln2() / (T_C * T_C);
-    let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
+    let WedgedScales {
+        rs,
+        ms,
+        ml,
+        k_bed,
+        pair_exact,
+    } = wedged_scales();
     let dry = UniformFlow::dry();
     let (a, worst, ea, ra, oa) = wedged_piles(0.01, (0.05, 120), &dry);
     let (b, worst_b, eb, rb, _) = wedged_piles(0.0, (0.05, 120), &dry);
@@ -530,14 +552,13 @@ fn wedged_mixed_piles_implicit_without_overflow() {
 /// steps of 0.05 s.
 #[test]
 fn wedged_mixed_piles_settle_in_field_steps() {
-    let (rs, rl) = (0.5f64, 3.0f64);
-    let pi = std::f64::consts::PI;
-    let (ms, ml) = (
-        RHO * 4.0 / 3.0 * pi * rs.powi(3),
-        RHO * 4.0 / 3.0 * pi * rl.powi(3),
-    );
-    let k_bed = ml * pi2_ln2() / (T_C * T_C);
-    let pair_exact = 2.0 * G * T_C * T_C / pi2_ln2();
+    let WedgedScales {
+        rs,
+        ms,
+        ml,
+        k_bed,
+        pair_exact,
+    } = wedged_scales();
     let dry = UniformFlow::dry();
     let (fine, ..) = wedged_piles(0.01, (0.05, 120), &dry);
     for (name, flow, rho_f) in [
