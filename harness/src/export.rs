@@ -110,24 +110,14 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
             ),
         ));
     }
-    if scene.fluid.scheme != debrisflow_kernel::fluid::FluidScheme::LowOrder {
-        // The image's fluid section has no field for the scheme: a device would run the
-        // kernel's default one.
-        return Err(InputError::key(
-            &scene.file,
-            "fluid.scheme",
-            "the image format carries no fluid scheme; export scenes with scheme = \"low-order\"",
-        ));
-    }
-    if scene.fluid.stages != debrisflow_kernel::fluid::ALPHAS.len() {
-        // Nor for the stage count: a device would run four stages.
+    let tags = TagMap::new(scene)?;
+    let Some(numerics) = image::Numerics::of(&fluid_params::<f64>(scene, &tags)).word() else {
         return Err(InputError::key(
             &scene.file,
             "fluid.stages",
-            "the image format carries no stage count; export scenes with stages = 4",
+            "a scene image holds at most 7 stages per step",
         ));
-    }
-    let tags = TagMap::new(scene)?;
+    };
     let kind = scene.fluid.rheology.kind;
     if code::rheology_code(kind).is_none() {
         return Err(InputError::key(
@@ -189,7 +179,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         flags |= image::FLAG_UNIFORM_DEM;
     }
     out.u8(flags);
-    out.u16(0);
+    out.u16(numerics);
     let np = if dem.is_some() {
         sz.particle_capacity
     } else {
@@ -256,7 +246,6 @@ fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
     ] {
         f.param(v, || format!("fluid parameter {name}"));
     }
-    f.u8(code::momentum_code(fp.momentum));
     match fp.rheology {
         Some(r) => {
             f.u8(1);
@@ -517,15 +506,4 @@ pub fn state_ram(h: &image::Header) -> usize {
     } else {
         s.bytes::<f64, DEFAULT_CONTACTS>()
     }
-}
-
-/// Static state bytes for a mesh of `nodes`/`triangles`, `edges` boundary edges and
-/// `particles` boulders in precision `R`.
-pub fn state_ram_for<R: Real>(
-    nodes: usize,
-    triangles: usize,
-    edges: usize,
-    particles: usize,
-) -> usize {
-    image::storage(nodes, triangles, edges, particles).bytes::<R, DEFAULT_CONTACTS>()
 }

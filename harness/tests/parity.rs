@@ -7,6 +7,7 @@ mod provision;
 use debrisflow::export;
 use debrisflow::run::{self, RunOptions};
 use debrisflow::scene::{Precision, Scene};
+use debrisflow_kernel::fluid::{FluidScheme, MomentumForm};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -70,6 +71,72 @@ fn the_coupled_fixture_runs_identically_through_the_image() {
         let (d, steps) = harness_digest(&scene, p, "coupled");
         assert_eq!((r.digest, r.steps as usize), (d, steps), "{}", p.name());
         assert_eq!(r.particles, 6);
+    }
+}
+
+/// The coupled fixture with the flux-corrected scheme at three stages, Cr 1.1, e = 0.4
+/// and `momentum` with the momentum correction `fct_momentum` / `synchronized`.
+fn fct_scene(momentum: MomentumForm, fct_momentum: bool, synchronized: bool) -> Scene {
+    let mut s = fixture("coupled.toml");
+    s.fluid.scheme = FluidScheme::Fct;
+    s.fluid.stages = 3;
+    s.fluid.courant = 1.1;
+    s.fluid.lumping = 0.4;
+    s.fluid.momentum = momentum;
+    s.fluid.fct_momentum = fct_momentum;
+    s.fluid.fct_momentum_synchronized = synchronized;
+    s
+}
+
+/// Norm: exact (digest and step count). The fluid numerics the image header carries —
+/// the scheme, the stage count, the momentum form and the flux-corrected scheme's
+/// momentum corrections, which also size the fluid's storage — run through the image as
+/// through the harness, in f64 and f32, and each of them changes the run (so the image
+/// does not silently fall back to the default numerics).
+#[test]
+fn every_fluid_numerics_runs_identically_through_the_image() {
+    let mut high_resolution = fixture("coupled.toml");
+    high_resolution.fluid.scheme = FluidScheme::HighResolution;
+    let mut three_stages = fixture("coupled.toml");
+    three_stages.fluid.stages = 3;
+    let variants = [
+        ("high-resolution", high_resolution),
+        ("three stages", three_stages),
+        ("fct", fct_scene(MomentumForm::Conservative, false, false)),
+        (
+            "fct momentum",
+            fct_scene(MomentumForm::Conservative, true, false),
+        ),
+        (
+            "fct synchronized",
+            fct_scene(MomentumForm::Conservative, false, true),
+        ),
+        (
+            "fct donor momentum",
+            fct_scene(MomentumForm::ConservativeDonor, true, false),
+        ),
+    ];
+    for p in [Precision::F64, Precision::F32] {
+        let (default, _) = harness_digest(&fixture("coupled.toml"), p, "numerics-default");
+        let mut seen = vec![default];
+        for (name, scene) in &variants {
+            let img = export::image_bytes(scene, p).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let r = export::run_image_any(&img).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let tag = format!("numerics-{}", name.replace(' ', "-"));
+            let (d, steps) = harness_digest(scene, p, &tag);
+            assert_eq!(
+                (r.digest, r.steps as usize),
+                (d, steps),
+                "{name} {}",
+                p.name()
+            );
+            assert!(
+                !seen.contains(&d),
+                "{name} {}: the same run as another",
+                p.name()
+            );
+            seen.push(d);
+        }
     }
 }
 
@@ -142,12 +209,15 @@ fn corrupt_images_are_errors_not_panics() {
         }
     }
     assert!(ran > 0);
-    // Header fields, resealed: bad magic, version, precision, flags, counts, times.
+    // Header fields, resealed: bad magic, version, precision, flags, numerics word
+    // (scheme code 3, unused bits), counts, times.
     for (at, v) in [
         (0usize, b'X'),
         (8, 99),
         (12, 3),
         (13, 0x80),
+        (14, 0x03),
+        (15, 0xfc),
         (16, 0xff),
         (20, 0x01),
         (24, 0x00),
@@ -241,26 +311,40 @@ fn field<'a>(text: &'a str, key: &str) -> &'a str {
 }
 
 /// The same digest on an emulated Cortex-M4F (f32 in hardware, f64 in software) as on the
-/// host, for f32 and f64. Installs the thumbv7em target and qemu-system-arm when they are
-/// missing (`support/provision.rs`); fails, never skips, when they cannot be installed.
+/// host, for f32 and f64, with the default numerics and with the flux-corrected scheme
+/// in the donor form with its momentum correction (the numerics with the most storage).
+/// Installs the thumbv7em target and qemu-system-arm when they are missing
+/// (`support/provision.rs`); fails, never skips, when they cannot be installed.
 #[test]
 fn cortex_m4_digest_matches_the_host() {
     provision::cortex_m4_tools(
         &root().join("kernel/firmware"),
         &root().join("target/provision"),
     );
-    let scene = fixture("coupled.toml");
     let dir = root().join("target/firmware-images");
     std::fs::create_dir_all(&dir).unwrap();
-    for p in [Precision::F32, Precision::F64] {
-        let img = export::image_bytes(&scene, p).unwrap();
-        let path = dir.join(format!("coupled-{}.img", p.name()));
+    let scenes = [
+        ("coupled", fixture("coupled.toml")),
+        (
+            "coupled-fct-donor-momentum",
+            fct_scene(MomentumForm::ConservativeDonor, true, false),
+        ),
+    ];
+    for ((name, scene), p) in scenes
+        .iter()
+        .flat_map(|s| [(s, Precision::F32), (s, Precision::F64)])
+    {
+        let img = export::image_bytes(scene, p).unwrap();
+        let path = dir.join(format!("{name}-{}.img", p.name()));
         std::fs::write(&path, &img).unwrap();
         let host = export::run_image_any(&img).unwrap();
-        let (harness, _) = harness_digest(&scene, p, "m4");
+        let (harness, _) = harness_digest(scene, p, &format!("m4-{name}"));
         assert_eq!(host.digest, harness);
         let out = run_on_cortex_m4(&path);
-        eprintln!("--- {} on Cortex-M4F (qemu mps2-an386):\n{out}", p.name());
+        eprintln!(
+            "--- {name} {} on Cortex-M4F (qemu mps2-an386):\n{out}",
+            p.name()
+        );
         assert_eq!(field(&out, "precision"), p.name());
         assert_eq!(
             field(&out, "digest"),

@@ -24,7 +24,8 @@ fn main() {
         img.len() >= 68 && &img[..8] == b"DFLWIMG\0",
         "{path}: not a debrisflow scene image"
     );
-    // Header: magic 8, version 4, precision 1, flags 1, reserved 2, then the counts.
+    // Header: magic 8, version 4, precision 1, flags 1, fluid numerics word 2, then the
+    // counts.
     // f32 takes its square roots from the FPU (`src/fpu.rs`) unless DEBRISFLOW_LIBM_SQRT
     // is set (then `libm::sqrtf`, the kernel's own: the same bits, for comparison).
     println!("cargo:rerun-if-env-changed=DEBRISFLOW_LIBM_SQRT");
@@ -39,11 +40,13 @@ fn main() {
         "/// Scalar type the image was exported for.\npub type R = {real};\n\
          /// Where its square roots come from.\npub const SQRT: &str = \"{sqrt}\";\n\
          /// Header counts.\npub const NODES: usize = {};\npub const TRIANGLES: usize = {};\n\
-         pub const EDGES: usize = {};\npub const PARTICLES: usize = {};\n",
+         pub const EDGES: usize = {};\npub const PARTICLES: usize = {};\n\
+         /// The header's fluid numerics word.\npub const NUMERICS: u16 = {};\n",
         u32_at(&img, 16),
         u32_at(&img, 20),
         u32_at(&img, 24),
         u32_at(&img, 28),
+        u16::from_le_bytes([img[14], img[15]]),
     );
     fs::write(out.join("sizes.rs"), sizes).unwrap();
     fs::write(out.join("scene.img"), &img).unwrap();

@@ -5,10 +5,12 @@
 //! digest by construction (the [determinism contract](crate)): both are the kernel's one
 //! time loop, [`drive::run`].
 //!
-//! ## Layout (version 4: the DEM sub-step stored as sub-steps per contact duration,
-//! [`DemParams::steps_per_contact`], where version 3 stored its inverse; version 3 added
-//! the release mode of each particle record to version 2, which added the DEM resting
-//! criterion)
+//! ## Layout (version 6: the header's numerics word, [`Numerics`], holds the fluid's
+//! scheme, stage count, momentum form and momentum correction, which size its storage,
+//! and the fluid section no longer holds the momentum form; version 4 stored the DEM
+//! sub-step as sub-steps per contact duration, [`DemParams::steps_per_contact`], where
+//! version 3 stored its inverse; version 3 added the release mode of each particle record
+//! to version 2, which added the DEM resting criterion)
 //! A fixed [`HEADER_LEN`]-byte header, then the payload, a sequence of sections
 //! `(id: u32, len: u32, bytes)` in the order mesh, fluid, forcing, initial state and (only
 //! when the header says so) DEM. All integers are little-endian `u32` unless noted,
@@ -20,7 +22,7 @@
 //! | version [`VERSION`] | u32 |
 //! | precision: bytes per *state* real (4 = f32, 8 = f64) | u8 |
 //! | flags: bit 0 DEM present, bit 1 two-way coupling | u8 |
-//! | reserved (0) | u16 |
+//! | fluid numerics word ([`Numerics::word`]) | u16 |
 //! | nodes, triangles, boundary edges, particles, forcing entries, hydrograph points | 6 × u32 |
 //! | end time, output interval, s | 2 × f64 |
 //! | payload length, bytes | u32 |
@@ -51,8 +53,8 @@ use crate::dem::{
 use crate::digest::Digest;
 use crate::drive::{self, DriveError, Release, ReleaseCursor, Schedule};
 use crate::error::{Error, Result};
-use crate::fluid::{self, Fluid, FluidParams, FluidScheme, Forcing};
-use crate::mesh::{Mesh, MAX_TAGS};
+use crate::fluid::{self, Fluid, FluidParams, FluidScheme, Forcing, MomentumForm};
+use crate::mesh::{Mesh, StorageLen, MAX_TAGS};
 use crate::real::Real;
 use crate::rheology::Rheology;
 use crate::sim::Coupled;
@@ -61,7 +63,7 @@ use crate::storage::Carve;
 /// The first 8 bytes of every image.
 pub const MAGIC: [u8; 8] = *b"DFLWIMG\0";
 /// The format version this kernel reads and the harness writes.
-pub const VERSION: u32 = 5;
+pub const VERSION: u32 = 6;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 8 + 4 + 4 + 6 * 4 + 2 * 8 + 4 + 8;
 
@@ -88,7 +90,7 @@ pub const FLAG_TWO_WAY: u8 = 2;
 pub const FLAG_UNIFORM_DEM: u8 = 4;
 
 /// Bytes of the fluid section (fixed).
-pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 1 + 10 * 8 + MAX_TAGS * (1 + 8);
+pub const FLUID_LEN: usize = 7 * 8 + 1 + 1 + 10 * 8 + MAX_TAGS * (1 + 8);
 /// Bytes of one forcing entry without its points.
 pub const FORCING_ENTRY_LEN: usize = 4 + 8 + 4;
 /// Bytes of one hydrograph point (t, Q, Cv).
@@ -137,9 +139,35 @@ pub fn release_with_flow(mode: f64) -> Option<bool> {
 /// drag law's viscosity and yield stress, the stiffness).
 pub mod code {
     use crate::dem::{DragLaw, Stiffness};
-    use crate::fluid::{BoundaryKind, MomentumForm};
+    use crate::fluid::{BoundaryKind, FluidScheme, MomentumForm};
     use crate::real::Real;
     use crate::rheology::RheologyKind;
+
+    /// [`FluidScheme::LowOrder`].
+    pub const SCHEME_LOW_ORDER: u8 = 0;
+    /// [`FluidScheme::HighResolution`].
+    pub const SCHEME_HIGH_RESOLUTION: u8 = 1;
+    /// [`FluidScheme::Fct`].
+    pub const SCHEME_FCT: u8 = 2;
+
+    /// The code of a fluid scheme.
+    pub const fn scheme_code(s: FluidScheme) -> u8 {
+        match s {
+            FluidScheme::LowOrder => SCHEME_LOW_ORDER,
+            FluidScheme::HighResolution => SCHEME_HIGH_RESOLUTION,
+            FluidScheme::Fct => SCHEME_FCT,
+        }
+    }
+
+    /// The fluid scheme of a code.
+    pub const fn fluid_scheme(c: u8) -> Option<FluidScheme> {
+        Some(match c {
+            SCHEME_LOW_ORDER => FluidScheme::LowOrder,
+            SCHEME_HIGH_RESOLUTION => FluidScheme::HighResolution,
+            SCHEME_FCT => FluidScheme::Fct,
+            _ => return None,
+        })
+    }
 
     /// [`MomentumForm::Conservative`].
     pub const MOMENTUM_CONSERVATIVE: u8 = 0;
@@ -196,7 +224,7 @@ pub mod code {
     pub const STIFFNESS_CONTACT_DURATION: u8 = 1;
 
     /// The code of a momentum form.
-    pub fn momentum_code(m: MomentumForm) -> u8 {
+    pub const fn momentum_code(m: MomentumForm) -> u8 {
         match m {
             MomentumForm::Conservative => MOMENTUM_CONSERVATIVE,
             MomentumForm::Velocity => MOMENTUM_VELOCITY,
@@ -208,7 +236,7 @@ pub mod code {
     }
 
     /// The momentum form of a code.
-    pub fn momentum_form(c: u8) -> Option<MomentumForm> {
+    pub const fn momentum_form(c: u8) -> Option<MomentumForm> {
         Some(match c {
             MOMENTUM_CONSERVATIVE => MomentumForm::Conservative,
             MOMENTUM_VELOCITY => MomentumForm::Velocity,
@@ -329,6 +357,102 @@ pub mod code {
     }
 }
 
+/// The fluid numerics of an image, in the header's numerics word: the choices that size
+/// the fluid's storage (the scheme, its momentum correction, the donor form's advective
+/// differences) and the rest of how the fluid is stepped, so that a device sizes its
+/// statics from the header alone ([`storage`]) and runs what the host runs.
+///
+/// | bits | field |
+/// | --- | --- |
+/// | 0-1 | scheme ([`code::scheme_code`]) |
+/// | 2-4 | stages per step |
+/// | 5 | [`FluidParams::fct_momentum`] |
+/// | 6 | [`FluidParams::fct_momentum_synchronized`] |
+/// | 7-9 | momentum form ([`code::momentum_code`]) |
+/// | 10-15 | 0 |
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Numerics {
+    /// The spatial scheme.
+    pub scheme: FluidScheme,
+    /// Stages per time step.
+    pub stages: usize,
+    /// The momentum form.
+    pub momentum: MomentumForm,
+    /// [`FluidParams::fct_momentum`].
+    pub fct_momentum: bool,
+    /// [`FluidParams::fct_momentum_synchronized`].
+    pub fct_momentum_synchronized: bool,
+}
+
+impl Numerics {
+    /// The kernel's default numerics ([`FluidParams::default`]).
+    pub const DEFAULT: Numerics = Numerics {
+        scheme: FluidScheme::LowOrder,
+        stages: fluid::ALPHAS.len(),
+        momentum: MomentumForm::Conservative,
+        fct_momentum: false,
+        fct_momentum_synchronized: false,
+    };
+
+    /// The numerics of `p`.
+    pub fn of<R: Real>(p: &FluidParams<R>) -> Numerics {
+        Numerics {
+            scheme: p.scheme,
+            stages: p.stages,
+            momentum: p.momentum,
+            fct_momentum: p.fct_momentum,
+            fct_momentum_synchronized: p.fct_momentum_synchronized,
+        }
+    }
+
+    /// The header word; `None` when a field does not fit it (more than 7 stages).
+    pub const fn word(&self) -> Option<u16> {
+        if self.stages > 7 {
+            return None;
+        }
+        Some(
+            code::scheme_code(self.scheme) as u16
+                | (self.stages as u16) << 2
+                | (self.fct_momentum as u16) << 5
+                | (self.fct_momentum_synchronized as u16) << 6
+                | (code::momentum_code(self.momentum) as u16) << 7,
+        )
+    }
+
+    /// The numerics of a header word; `None` for an unknown code or a set unused bit.
+    /// (The stage count is checked with the other parameters, by
+    /// [`FluidParams::validate`].)
+    pub const fn from_word(w: u16) -> Option<Numerics> {
+        if w >> 10 != 0 {
+            return None;
+        }
+        let Some(scheme) = code::fluid_scheme((w & 3) as u8) else {
+            return None;
+        };
+        let Some(momentum) = code::momentum_form(((w >> 7) & 7) as u8) else {
+            return None;
+        };
+        Some(Numerics {
+            scheme,
+            stages: ((w >> 2) & 7) as usize,
+            momentum,
+            fct_momentum: w & (1 << 5) != 0,
+            fct_momentum_synchronized: w & (1 << 6) != 0,
+        })
+    }
+
+    /// Storage of the fluid with these numerics on `nodes` nodes and `elems` elements.
+    pub const fn fluid_storage(&self, nodes: usize, elems: usize) -> StorageLen {
+        Fluid::<'static, f32>::storage_len_for(
+            nodes,
+            elems,
+            self.scheme,
+            self.fct_momentum || self.fct_momentum_synchronized,
+            matches!(self.momentum, MomentumForm::ConservativeDonor),
+        )
+    }
+}
+
 /// The header of an image.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct Header {
@@ -338,6 +462,8 @@ pub struct Header {
     pub precision: u8,
     /// [`FLAG_DEM`], [`FLAG_TWO_WAY`], [`FLAG_UNIFORM_DEM`].
     pub flags: u8,
+    /// The fluid numerics (the header's numerics word).
+    pub numerics: Numerics,
     /// Mesh nodes.
     pub nodes: usize,
     /// Triangles.
@@ -390,25 +516,25 @@ const fn max(a: usize, b: usize) -> usize {
 }
 
 /// Buffer lengths for a run over a mesh of `nodes`/`triangles` with `edges` tagged
-/// boundary edges and `particles` particles (0: fluid only). A `const fn`, so a device
-/// can size its statics at compile time.
+/// boundary edges and `particles` particles (0: fluid only), with the fluid numerics
+/// `numerics`. A `const fn`, so a device can size its statics at compile time.
 ///
 /// The mesh is built in place ([`Mesh::new_in_place`]): the staged node arrays and
 /// triangles become its own, and what it needs only while it is built — the tagged
 /// edges, the node → element lists and the boundary normals ([`Mesh::scratch_len`]) —
 /// lies in the storage that later holds the fluid and the particles, so each buffer is
 /// the larger of the two, not their sum.
-pub const fn storage(nodes: usize, triangles: usize, edges: usize, particles: usize) -> RunStorage {
+pub const fn storage(
+    nodes: usize,
+    triangles: usize,
+    edges: usize,
+    particles: usize,
+    numerics: Numerics,
+) -> RunStorage {
     // The lengths do not depend on the scalar type; f32 only names one.
     let mesh = Mesh::<'static, f32>::in_place_len(nodes, triangles);
     let scratch = Mesh::<'static, f32>::scratch_len(nodes, triangles);
-    let fluid = Fluid::<'static, f32>::storage_len_for(
-        nodes,
-        triangles,
-        FluidScheme::LowOrder,
-        false,
-        false,
-    );
+    let fluid = numerics.fluid_storage(nodes, triangles);
     let (dr, dw, dc) = if particles > 0 {
         let l = drive::dem_layout(particles);
         (l.reals(), l.words(), l.contact_lists())
@@ -444,9 +570,9 @@ impl Header {
         if flags & !(FLAG_DEM | FLAG_TWO_WAY | FLAG_UNIFORM_DEM) != 0 {
             return bad("unknown header flags", 13);
         }
-        if r.u16()? != 0 {
-            return bad("reserved header bytes must be 0", 14);
-        }
+        let Some(numerics) = Numerics::from_word(r.u16()?) else {
+            return bad("unknown fluid numerics word", 14);
+        };
         let nodes = r.count()?;
         let triangles = r.count()?;
         let edges = r.count()?;
@@ -491,6 +617,7 @@ impl Header {
             version,
             precision,
             flags,
+            numerics,
             nodes,
             triangles,
             edges,
@@ -506,7 +633,13 @@ impl Header {
 
     /// Buffer lengths [`run`] needs for this image.
     pub fn storage(&self) -> RunStorage {
-        storage(self.nodes, self.triangles, self.edges, self.particles)
+        storage(
+            self.nodes,
+            self.triangles,
+            self.edges,
+            self.particles,
+            self.numerics,
+        )
     }
 
     /// Whether the image has particles.
@@ -786,11 +919,12 @@ impl<'a> Image<'a> {
         ] {
             *v = f(r.f64()?);
         }
-        let at = r.pos;
-        p.momentum = match code::momentum_form(r.u8()?) {
-            Some(m) => m,
-            None => return bad("unknown momentum form", at),
-        };
+        let n = self.header.numerics;
+        p.scheme = n.scheme;
+        p.stages = n.stages;
+        p.momentum = n.momentum;
+        p.fct_momentum = n.fct_momentum;
+        p.fct_momentum_synchronized = n.fct_momentum_synchronized;
         let at = r.pos;
         let has_rheo = r.u8()?;
         let at_kind = r.pos;
@@ -1126,13 +1260,10 @@ impl<'a> Image<'a> {
         cr: &mut Carve<'b, R>,
         cw: &mut Carve<'b, u32>,
     ) -> Result<Fluid<'m, R>> {
-        let fl = Fluid::<R>::storage_len_for(
-            self.header.nodes,
-            self.header.triangles,
-            FluidScheme::LowOrder,
-            false,
-            false,
-        );
+        let fl = self
+            .header
+            .numerics
+            .fluid_storage(self.header.nodes, self.header.triangles);
         let fr = cr.take(fl.reals, "fluid reals")?;
         let fu = cw.take(fl.indices, "fluid indices")?;
         let mut fluid = Fluid::new(mesh, self.fluid_params::<R>()?, fr, fu)?;
@@ -1225,11 +1356,24 @@ mod tests {
     /// the larger of its construction scratch and the fluid's and particles' indices.
     #[test]
     fn storage_adds_up() {
-        for (nn, ne, nb, np) in [(0, 0, 0, 0), (217, 360, 72, 6), (1000, 1900, 98, 0)] {
-            let s = storage(nn, ne, nb, np);
+        let donor_fct = Numerics {
+            scheme: FluidScheme::Fct,
+            stages: 3,
+            momentum: MomentumForm::ConservativeDonor,
+            fct_momentum: true,
+            fct_momentum_synchronized: false,
+        };
+        for (nn, ne, nb, np, n) in [
+            (0, 0, 0, 0, Numerics::DEFAULT),
+            (217, 360, 72, 6, Numerics::DEFAULT),
+            (1000, 1900, 98, 0, Numerics::DEFAULT),
+            (217, 360, 72, 6, donor_fct),
+        ] {
+            let s = storage(nn, ne, nb, np, n);
             let m = Mesh::<f32>::in_place_len(nn, ne);
             let sc = Mesh::<f32>::scratch_len(nn, ne);
-            let f = Fluid::<f32>::storage_len_for(nn, ne, FluidScheme::LowOrder, false, false);
+            let donor = n.momentum == MomentumForm::ConservativeDonor;
+            let f = Fluid::<f32>::storage_len_for(nn, ne, n.scheme, n.fct_momentum, donor);
             let l = drive::dem_layout(np);
             let (dr, dw, dc) = if np > 0 {
                 (l.reals(), l.words(), l.contact_lists())
@@ -1241,6 +1385,51 @@ mod tests {
             assert_eq!(s.words, 3 * ne + m.indices + later);
             assert_eq!(s.contact_lists, dc);
         }
+    }
+
+    /// Norm: exact. Every numerics word decodes to the numerics it encodes, the default
+    /// numerics are the kernel's default parameters', and a word with an unknown scheme
+    /// or momentum code or a set unused bit decodes to nothing.
+    #[test]
+    fn numerics_round_trip() {
+        assert_eq!(
+            Numerics::of(&FluidParams::<f64>::default()),
+            Numerics::DEFAULT
+        );
+        for scheme in [
+            FluidScheme::LowOrder,
+            FluidScheme::HighResolution,
+            FluidScheme::Fct,
+        ] {
+            for c in 0..6 {
+                for stages in [3, 4] {
+                    for (fct_momentum, fct_momentum_synchronized) in
+                        [(false, false), (true, false), (false, true)]
+                    {
+                        let n = Numerics {
+                            scheme,
+                            stages,
+                            momentum: code::momentum_form(c).unwrap(),
+                            fct_momentum,
+                            fct_momentum_synchronized,
+                        };
+                        assert_eq!(Numerics::from_word(n.word().unwrap()), Some(n));
+                    }
+                }
+            }
+        }
+        assert_eq!(
+            Numerics {
+                stages: 8,
+                ..Numerics::DEFAULT
+            }
+            .word(),
+            None
+        );
+        let w = Numerics::DEFAULT.word().unwrap();
+        assert_eq!(Numerics::from_word(w | 3), None, "scheme code 3");
+        assert_eq!(Numerics::from_word(w | 6 << 7), None, "momentum code 6");
+        assert_eq!(Numerics::from_word(w | 1 << 10), None, "bit 10");
     }
 
     /// Norm: exact. Every enum code decodes to the variant it encodes, the codes of one

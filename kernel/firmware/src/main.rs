@@ -13,7 +13,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use debrisflow_kernel::dem::{ContactList, DEFAULT_CONTACTS};
-use debrisflow_kernel::image::{self, Image, RunStorage};
+use debrisflow_kernel::image::{self, Image, Numerics, RunStorage};
 use debrisflow_kernel::real::Real;
 
 // Unused for f64 images and with DEBRISFLOW_LIBM_SQRT.
@@ -27,12 +27,19 @@ use sizes::R;
 /// The scene image, in flash.
 static IMAGE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/scene.img"));
 
+/// The image's fluid numerics (an unknown word stops the build).
+const NUMERICS: Numerics = match Numerics::from_word(sizes::NUMERICS) {
+    Some(n) => n,
+    None => panic!("the image's fluid numerics word is unknown to this kernel"),
+};
+
 /// Buffer lengths, from the kernel's own const sizing function.
 const S: RunStorage = image::storage(
     sizes::NODES,
     sizes::TRIANGLES,
     sizes::EDGES,
     sizes::PARTICLES,
+    NUMERICS,
 );
 
 // All kernel state lives in these statics (.bss), sized at compile time.
