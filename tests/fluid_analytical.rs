@@ -326,10 +326,10 @@ fn compression_form_on_ritter_and_stoker() {
 }
 
 /// Thacker's planar oscillation in the donor form with the momentum correction (which
-/// there adds back the central advection, `fluid/fct_momentum.rs` (12)), three stages,
-/// Cr 1.0, e = 0.4, N = 50 / 100: L1 after one period at most the measured 2.316e-2 /
-/// 1.269e-2 × 1.02 (the donor form without the correction 2.476e-2 / 1.356e-2, the central
-/// form 0.207 at N = 50), volume exact to 1e-12.
+/// there adds back the central advection away from bores, `fluid/fct_momentum.rs` (12)),
+/// three stages, Cr 1.0, e = 0.4, N = 50 / 100: L1 after one period at most the measured
+/// 2.3445e-2 / 1.2889e-2 × 1.02 (the donor form without the correction 2.476e-2 /
+/// 1.356e-2, the central form 0.207 at N = 50), volume exact to 1e-12.
 #[test]
 fn thacker_planar_fct_three_stages_donor_momentum() {
     let p = FluidParams {
@@ -337,5 +337,5 @@ fn thacker_planar_fct_three_stages_donor_momentum() {
         fct_momentum: true,
         ..fct_three_stages()
     };
-    thacker_runs(p, &[50, 100], &[2.316e-2 * 1.02, 1.269e-2 * 1.02]);
+    thacker_runs(p, &[50, 100], &[2.3445e-2 * 1.02, 1.2889e-2 * 1.02]);
 }

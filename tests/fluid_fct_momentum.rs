@@ -225,7 +225,7 @@ fn ritter_fct_donor_momentum() {
 /// Stoker (h_r/h_l = 0.1) in the donor form with the correction, nx = 200/400: H within
 /// [h_r, h_l] to 1e-4 m over every node and step, the velocity of the nodes deeper than
 /// 1 cm ≥ −5e-4 m/s and at most 1.25 × the exact plateau velocity u_m (the exact
-/// maximum; measured 1.20 × at nx = 200, the donor form without the correction 1.12 ×)
+/// maximum; measured 1.15 × at nx = 200, the donor form without the correction 1.12 ×)
 /// and below the central form's with the correction (1.55 ×), the plateau within 1 % of
 /// 0.3962 m.
 #[test]

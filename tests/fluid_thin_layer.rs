@@ -213,15 +213,15 @@ fn side_slope_thin_films_central_against_donor() {
 }
 
 /// The same bore in the donor form with the momentum correction (the central advection
-/// added back through the velocity limiter, `fluid/fct_momentum.rs` (12)): L1 within 2 %
-/// of the measured 1.545e-2 / 8.317e-3 / 3.958e-3 (the donor form without the correction
+/// added back through the velocity limiter away from bores, `fluid/fct_momentum.rs` (12)):
+/// L1 within 2 % of the measured 1.483e-2 / 7.679e-3 / 3.843e-3 (the donor form without the correction
 /// 1.760e-2 / 9.626e-3 / 5.462e-3, the low order 1.164e-2 at nx = 200), the bore within
 /// one cell, order > 0.7.
 #[test]
 fn stoker_bore_into_thin_layer_fct_three_stages_donor_momentum() {
     let cases = [(
         MomentumForm::ConservativeDonor,
-        [1.5446e-2, 8.3173e-3, 3.9584e-3],
+        [1.4831e-2, 7.6785e-3, 3.8434e-3],
     )];
     let base = FluidParams {
         fct_momentum: true,

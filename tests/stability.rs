@@ -1303,13 +1303,12 @@ fn thin_films_on_dry_slope_fct_donor_momentum() {
     }
 }
 
-/// The donor 30 m/s row with [`fct_three_stages_donor_momentum`]. Fails the energy
-/// criterion: speeds stay below 31.5 m/s (30.03), but one step of the receding tail grows
-/// the energy by 2.5e-4 E0 (bound 1e-9 E0). The velocity bounds of the correction do not
-/// bound the energy; without the advective difference the row passes (docs/numerics.md
-/// §1.11).
+/// The donor 30 m/s row with [`fct_three_stages_donor_momentum`]: max |u| ≤ 31.5 m/s and
+/// no step growing the energy by more than 1e-9 E0 (measured: 30.03 m/s, worst step +0).
+/// Seen failing while the correction added the central advection back at bores too: one
+/// step grew the energy by 2.5e-4 E0, where the water piled against the far wall runs back
+/// into the oncoming 25 m/s film (docs/numerics.md §1.11).
 #[test]
-#[ignore = "known failure of the donor form's momentum correction: one step of the receding 30 m/s tail grows the energy by 2.5e-4 E0 (bound 1e-9 E0); without the correction it passes (speeds_up_to_30_m_s_speed_bound_donor_fct), docs/numerics.md §1.11"]
 fn speeds_up_to_30_m_s_speed_bound_donor_fct_momentum() {
     fast_layer_with(
         true,

@@ -38,10 +38,15 @@
 //! ```
 //!
 //! with T_ij the limited low-order transfer and V_ij the corrected volume of the stage
-//! from i to j, and d the source of each: g_ij of (6) becomes g_ij − a_ij. Being limited
-//! by (7), the central advection comes back where it keeps each velocity within the
-//! bounds of uⁿ around it, and the donor's upwinding stays where it would not (fronts,
-//! receding films, the shoreline). The other forms carry ū already: a = 0.
+//! from i to j, and d the source of each: g_ij of (6) becomes g_ij − (1 − θ_e) a_ij, with
+//! θ_e ∈ [0, 1] the bore sensor of the element (`bore_sensor.rs`, from uⁿ and Hⁿ: 1 where
+//! the velocity jumps by a few per cent of the wave speed across the element, O(h²) on
+//! smooth flow). Being limited by (7), the central advection comes back where it keeps
+//! each velocity within the bounds of uⁿ around it, and the donor's upwinding stays where
+//! it would not (fronts, receding films, the shoreline). At a bore it stays whatever the
+//! bounds: the velocity bounds do not bound the energy, and the central advection of a
+//! bore, within them, grew the energy of a fast layer reflected from a wall by 2.5e-4 of
+//! its total in one step (docs/numerics.md §1.11). The other forms carry ū already: a = 0.
 //!
 //! # Limiter
 //! With `H̃_i = Hⁿ_i + ΔH_i` (the corrected depth) and `q̃_i = qⁿ_i + Δq_i` per component,
@@ -108,16 +113,39 @@ impl<R: Real> Fluid<'_, R> {
     }
 
     /// The advective difference (12) of pair `p` of element `e`, into its first node from
-    /// its second, per component: zero except in the donor form.
+    /// its second, per component, weighted by `1 − θ_e` (`keep`): zero except in the
+    /// donor form.
     #[inline(always)]
-    fn advective_flux(&self, e: usize, p: usize) -> (R, R) {
+    fn advective_flux(&self, e: usize, p: usize, keep: R) -> (R, R) {
         if self.fct_adv.is_empty() {
             return (R::ZERO, R::ZERO);
         }
         (
-            -self.fct_adv[6 * e + 2 * p],
-            -self.fct_adv[6 * e + 2 * p + 1],
+            -keep * self.fct_adv[6 * e + 2 * p],
+            -keep * self.fct_adv[6 * e + 2 * p + 1],
         )
+    }
+
+    /// `1 − θ_e`, the share of the advective difference (12) element `e` of nodes `v` and
+    /// P1 coefficients `(b, c)` adds back: θ_e the bore sensor of uⁿ, Hⁿ
+    /// (`bore_sensor.rs`), so that a bore keeps the donor's upwinding. 1 outside the
+    /// donor form.
+    #[inline(always)]
+    fn advective_share(&self, v: [usize; 3], (b, c): ([R; 3], [R; 3])) -> R {
+        if self.fct_adv.is_empty() {
+            return R::ONE;
+        }
+        let (h0, u0, w0) = (&*self.h0, &*self.ux0, &*self.uy0);
+        R::ONE
+            - super::bore_sensor::element_bore_sensor(
+                (b, c),
+                [h0[v[0]], h0[v[1]], h0[v[2]]],
+                (
+                    [u0[v[0]], u0[v[1]], u0[v[2]]],
+                    [w0[v[0]], w0[v[1]], w0[v[2]]],
+                ),
+                self.p.gravity,
+            )
     }
 
     /// The elements that take part: not all three nodes arrested by the yield stress.
@@ -166,6 +194,7 @@ impl<R: Real> Fluid<'_, R> {
             let vmn = uy0[v[0]].min(uy0[v[1]]).min(uy0[v[2]]);
             let (b, c) = crate::mesh::p1_coefficients(v, x, y);
             let mij = crate::mesh::p1_area(b, c) * twelfth;
+            let keep = self.advective_share(v, (b, c));
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
                 self.fct_umax[ni] = self.fct_umax[ni].max(umx);
@@ -180,7 +209,7 @@ impl<R: Real> Fluid<'_, R> {
                     [self.dqy[ni] / ml[ni], self.dqy[nj] / ml[nj]],
                     &self.carrier(),
                 );
-                let (ax, ay) = self.advective_flux(e, p);
+                let (ax, ay) = self.advective_flux(e, p, keep);
                 let (gx, gy) = (gx + ax, gy + ay);
                 sum_pair(gx, ni, nj, &mut *self.fct_max, &mut *self.fct_min);
                 sum_pair(gy, ni, nj, &mut *self.fct_pp, &mut *self.fct_pm);
@@ -245,6 +274,7 @@ impl<R: Real> Fluid<'_, R> {
             };
             let (b, c) = crate::mesh::p1_coefficients(v, x, y);
             let mij = crate::mesh::p1_area(b, c) * twelfth;
+            let keep = self.advective_share(v, (b, c));
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
                 let (gx, gy) = pair_flux::<M, R>(
@@ -255,7 +285,7 @@ impl<R: Real> Fluid<'_, R> {
                     [self.dqy[ni] / ml[ni], self.dqy[nj] / ml[nj]],
                     &self.carrier(),
                 );
-                let (ax, ay) = self.advective_flux(e, p);
+                let (ax, ay) = self.advective_flux(e, p, keep);
                 let (gx, gy) = (gx + ax, gy + ay);
                 let ax = pair_factor(gx, (ni, nj), &*self.fct_max, &*self.fct_min);
                 let ay = pair_factor(gy, (ni, nj), &*self.fct_pp, &*self.fct_pm);
