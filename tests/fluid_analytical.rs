@@ -15,7 +15,7 @@ use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
 use debrisflow_suite::exact::{
     ritter, stoker, stoker_states, thacker, thacker_bed, thacker_omega, StokerSystem,
 };
-use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::grid::{rect, strip, Diagonal};
 use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
 
 const G: f64 = 9.81;
@@ -36,13 +36,7 @@ fn low_order() -> FluidParams<f64> {
 /// x0 = 0.5, t = 0.05 s, h_min = 1e-3, momentum form `form`: (L1, error of the 1 cm front
 /// m, relative volume change, steps).
 fn ritter_run(nx: usize, form: MomentumForm) -> (f64, f64, f64, usize) {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     let params = FluidParams::<f64> {
         h_min: 1e-3,
@@ -113,13 +107,7 @@ fn stoker_run(nx: usize, form: MomentumForm) -> (f64, f64, f64) {
 /// Stoker strip run: (L1 vs SWE, L1 vs the (h,u) system, plateau median, overshoot behind
 /// the shock as a fraction of the jump).
 fn stoker_run_with(nx: usize, form: MomentumForm, e: f64, lapidus: f64) -> (f64, f64, f64, f64) {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     let params = FluidParams::<f64> {
         h_min: 1e-3,

@@ -17,20 +17,14 @@
 
 use debrisflow_kernel::fluid::{FluidParams, Forcing};
 use debrisflow_suite::exact::ritter;
-use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::grid::strip;
 use debrisflow_suite::run::{rel_l1, run_to, with_fluid};
 
 const G: f64 = 9.81;
 
 fn ritter_l1(h_min: f64) -> (f64, f64) {
     let nx = 200;
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     let params = FluidParams::<f64> {
         h_min,

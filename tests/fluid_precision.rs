@@ -10,18 +10,12 @@ use debrisflow_kernel::fluid::{FluidParams, Forcing};
 use debrisflow_kernel::real::Fast32;
 use debrisflow_kernel::Real;
 use debrisflow_suite::exact::ritter;
-use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::grid::strip;
 use debrisflow_suite::run::{rel_l1, run_to, with_fluid};
 
 fn ritter_in<R: Real>() -> (bool, f64, f64) {
     let nx = 100;
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     let params = FluidParams::<R> {
         h_min: R::from_f64(1e-3),

@@ -31,7 +31,7 @@ use debrisflow_kernel::fluid::{
 };
 use debrisflow_kernel::mesh::p1_coefficients;
 use debrisflow_suite::exact::{stoker_states, StokerSystem};
-use debrisflow_suite::grid::{rect, Diagonal};
+use debrisflow_suite::grid::strip;
 use debrisflow_suite::run::{orders, run_to, with_fluid};
 use debrisflow_suite::schemes::{
     arrested_profile, hump_run, hump_run_with, lake_at_rest_island_with, line_error,
@@ -61,16 +61,6 @@ fn sensor_field(fl: &Fluid<'_, f64>) -> Vec<(f64, f64)> {
             (xc, element_bore_sensor(bc, h, (u, v), G))
         })
         .collect()
-}
-
-fn strip(nx: usize) -> debrisflow_suite::grid::Grid {
-    rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    )
 }
 
 fn shock_params(scheme: FluidScheme) -> FluidParams<f64> {

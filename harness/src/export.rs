@@ -111,7 +111,8 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
         ));
     }
     let tags = TagMap::new(scene)?;
-    let Some(numerics) = image::Numerics::of(&fluid_params::<f64>(scene, &tags)).word() else {
+    let fp = fluid_params::<f64>(scene, &tags);
+    let Some(numerics) = image::Numerics::of(&fp).word() else {
         return Err(InputError::key(
             &scene.file,
             "fluid.stages",
@@ -143,11 +144,7 @@ pub fn image_bytes(scene: &Scene, precision: Precision) -> Result<Vec<u8>, Input
     let forcing = forcing_section(scene, &tags, pb);
     let mut payload = W::new(pb);
     section(&mut payload, section::MESH, mesh_section(scene, &tags, pb));
-    section(
-        &mut payload,
-        section::FLUID,
-        fluid_section(scene, &tags, pb),
-    );
+    section(&mut payload, section::FLUID, fluid_section(&fp, pb));
     section(&mut payload, section::FORCING, forcing.bytes);
     section(&mut payload, section::INITIAL, initial_section(scene, pb));
     if let Some(d) = dem {
@@ -231,9 +228,8 @@ fn mesh_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
     m
 }
 
-/// Fluid parameters, exactly as `run` builds them (in f64).
-fn fluid_section(scene: &Scene, tags: &TagMap, pb: u8) -> W {
-    let fp = fluid_params::<f64>(scene, tags);
+/// Fluid parameters `fp`, exactly as `run` builds them (in f64).
+fn fluid_section(fp: &k::fluid::FluidParams<f64>, pb: u8) -> W {
     let mut f = W::new(pb);
     for (name, v) in [
         ("gravity", fp.gravity),

@@ -48,6 +48,18 @@ impl Grid {
     }
 }
 
+/// The 1D strip of the Ritter and Stoker tests: [0, 1] × [0, 4/nx] m, nx × 4 cells, `/`
+/// diagonals, every side tag 0 (walls).
+pub fn strip(nx: usize) -> Grid {
+    rect(
+        [0.0, 1.0, 0.0, 4.0 / nx as f64],
+        nx,
+        4,
+        Diagonal::Slash,
+        [0; 4],
+    )
+}
+
 /// Rectangle mesh of `[x0, x1, y0, y1]`; boundary tags `[left (x = x0), right (x = x1), bottom (y = y0), top
 /// (y = y1)]`.
 pub fn rect(

@@ -8,7 +8,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::exact::{bingham_flat, ritter, stoker, stoker_states, StokerSystem};
-use crate::grid::{rect, Diagonal};
+use crate::grid::{rect, strip, Diagonal};
 use crate::run::{rel_l1, run_to, with_fluid};
 use debrisflow_kernel::fluid::{FluidParams, FluidScheme, Forcing, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
@@ -51,13 +51,7 @@ pub fn ritter_run<R: Real>(
 
 /// [`ritter_run`] with the fluid parameters `params` (h_min 1e-3 m expected).
 pub fn ritter_run_with<R: Real>(nx: usize, params: FluidParams<R>) -> RitterRun {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -121,13 +115,7 @@ pub fn hump_run(nx: usize, scheme: FluidScheme, form: MomentumForm, cr: f64) -> 
 
 /// [`hump_run`] with the fluid parameters `params`.
 pub fn hump_run_with(nx: usize, params: FluidParams<f64>) -> Vec<f64> {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -181,13 +169,7 @@ pub fn stoker_run(nx: usize, scheme: FluidScheme) -> (f64, f64, f64) {
 
 /// [`stoker_run`] with the fluid parameters `params`.
 pub fn stoker_run_with(nx: usize, params: FluidParams<f64>) -> (f64, f64, f64) {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -342,13 +324,7 @@ pub fn ritter_f32_as_f64(scheme: FluidScheme, label: &str) {
 /// Stoker (h_r/h_l = 0.1) on the Ritter strip to 0.1 s with `params`: (min H, max H,
 /// min u, max u) over every node (u over the nodes deeper than 1 cm) and step.
 pub fn stoker_extremes(nx: usize, params: FluidParams<f64>) -> (f64, f64, f64, f64) {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     with_fluid(&g, &zb, params, |fl| {
         let (h, _, _) = fl.state_mut();
@@ -375,13 +351,7 @@ pub fn stoker_extremes(nx: usize, params: FluidParams<f64>) -> (f64, f64, f64, f
 /// Ritter on the strip started from the exact solution at `t0` (no discontinuity but the
 /// dry front, and the kink at the head) to t = 0.05 s: (L1, L1 smooth part).
 pub fn ritter_from(nx: usize, t0: f64, params: FluidParams<f64>) -> (f64, f64) {
-    let g = rect(
-        [0.0, 1.0, 0.0, 4.0 / nx as f64],
-        nx,
-        4,
-        Diagonal::Slash,
-        [0; 4],
-    );
+    let g = strip(nx);
     let zb = vec![0.0; g.nodes()];
     with_fluid(&g, &zb, params, |fl| {
         let (h, qx, _) = fl.state_mut();

@@ -113,30 +113,30 @@ impl<R: Real> Fluid<'_, R> {
     }
 
     /// The advective difference (12) of pair `p` of element `e`, into its first node from
-    /// its second, per component, weighted by `1 − θ_e` (`keep`): zero except in the
-    /// donor form.
+    /// its second, per component, as `weigh_advective` left it: zero except in
+    /// the donor form.
     #[inline(always)]
-    fn advective_flux(&self, e: usize, p: usize, keep: R) -> (R, R) {
+    fn advective_flux(&self, e: usize, p: usize) -> (R, R) {
         if self.fct_adv.is_empty() {
             return (R::ZERO, R::ZERO);
         }
         (
-            -keep * self.fct_adv[6 * e + 2 * p],
-            -keep * self.fct_adv[6 * e + 2 * p + 1],
+            -self.fct_adv[6 * e + 2 * p],
+            -self.fct_adv[6 * e + 2 * p + 1],
         )
     }
 
-    /// `1 − θ_e`, the share of the advective difference (12) element `e` of nodes `v` and
-    /// P1 coefficients `(b, c)` adds back: θ_e the bore sensor of uⁿ, Hⁿ
-    /// (`bore_sensor.rs`), so that a bore keeps the donor's upwinding. 1 outside the
-    /// donor form.
+    /// Weighs the advective differences (12) of element `e` (nodes `v`, P1 coefficients
+    /// `(b, c)`) in place by `1 − θ_e`, θ_e the bore sensor of uⁿ, Hⁿ (`bore_sensor.rs`),
+    /// so that a bore keeps the donor's upwinding; once per stage, before both passes
+    /// read them. Nothing outside the donor form.
     #[inline(always)]
-    fn advective_share(&self, v: [usize; 3], (b, c): ([R; 3], [R; 3])) -> R {
+    fn weigh_advective(&mut self, e: usize, v: [usize; 3], (b, c): ([R; 3], [R; 3])) {
         if self.fct_adv.is_empty() {
-            return R::ONE;
+            return;
         }
         let (h0, u0, w0) = (&*self.h0, &*self.ux0, &*self.uy0);
-        R::ONE
+        let keep = R::ONE
             - super::bore_sensor::element_bore_sensor(
                 (b, c),
                 [h0[v[0]], h0[v[1]], h0[v[2]]],
@@ -145,7 +145,10 @@ impl<R: Real> Fluid<'_, R> {
                     [w0[v[0]], w0[v[1]], w0[v[2]]],
                 ),
                 self.p.gravity,
-            )
+            );
+        for a in &mut self.fct_adv[6 * e..6 * e + 6] {
+            *a = keep * *a;
+        }
     }
 
     /// The elements that take part: not all three nodes arrested by the yield stress.
@@ -194,7 +197,7 @@ impl<R: Real> Fluid<'_, R> {
             let vmn = uy0[v[0]].min(uy0[v[1]]).min(uy0[v[2]]);
             let (b, c) = crate::mesh::p1_coefficients(v, x, y);
             let mij = crate::mesh::p1_area(b, c) * twelfth;
-            let keep = self.advective_share(v, (b, c));
+            self.weigh_advective(e, v, (b, c));
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
                 self.fct_umax[ni] = self.fct_umax[ni].max(umx);
@@ -209,7 +212,7 @@ impl<R: Real> Fluid<'_, R> {
                     [self.dqy[ni] / ml[ni], self.dqy[nj] / ml[nj]],
                     &self.carrier(),
                 );
-                let (ax, ay) = self.advective_flux(e, p, keep);
+                let (ax, ay) = self.advective_flux(e, p);
                 let (gx, gy) = (gx + ax, gy + ay);
                 sum_pair(gx, ni, nj, &mut *self.fct_max, &mut *self.fct_min);
                 sum_pair(gy, ni, nj, &mut *self.fct_pp, &mut *self.fct_pm);
@@ -274,7 +277,6 @@ impl<R: Real> Fluid<'_, R> {
             };
             let (b, c) = crate::mesh::p1_coefficients(v, x, y);
             let mij = crate::mesh::p1_area(b, c) * twelfth;
-            let keep = self.advective_share(v, (b, c));
             for p in 0..3 {
                 let (ni, nj) = (v[p], v[(p + 1) % 3]);
                 let (gx, gy) = pair_flux::<M, R>(
@@ -285,7 +287,7 @@ impl<R: Real> Fluid<'_, R> {
                     [self.dqy[ni] / ml[ni], self.dqy[nj] / ml[nj]],
                     &self.carrier(),
                 );
-                let (ax, ay) = self.advective_flux(e, p, keep);
+                let (ax, ay) = self.advective_flux(e, p);
                 let (gx, gy) = (gx + ax, gy + ay);
                 let ax = pair_factor(gx, (ni, nj), &*self.fct_max, &*self.fct_min);
                 let ay = pair_factor(gy, (ni, nj), &*self.fct_pp, &*self.fct_pm);
