@@ -211,16 +211,31 @@ fn bad_scene_exits_2_without_complete_marker() {
 }
 
 /// Ctrl-C (SIGINT) stops a run cleanly: exit 130, the outputs so far written, the
-/// directory marked `INCOMPLETE` and never `COMPLETE`, `summary.csv` saying so.
+/// directory marked `INCOMPLETE` and never `COMPLETE`, `summary.csv` saying so. The
+/// signal goes as soon as the run has created its output directory (its handlers are
+/// installed before), not after a fixed delay that a fast machine can outrun: the
+/// default scene's 30 s took 1.5 s in a debug build.
 #[test]
 fn interrupt_writes_partial_outputs_marked_incomplete() {
     let dir = std::env::temp_dir().join(format!("df-int-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     let mut child = bin()
         .args(["run", "--until", "30", "--quiet", "--out"])
         .arg(&dir)
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let t0 = std::time::Instant::now();
+    while !dir.is_dir() {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(60),
+            "the run made no output directory in 60 s"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it wrote anything"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
     let st = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
