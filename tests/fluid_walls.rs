@@ -11,14 +11,14 @@
 //! |---|---|---|
 //! | `wall_friction_independent_of_courant` | max over the section's nodes of |u(Cr) − u(0.25)| / u_centre(0.25), Cr = 0.5, 1 | 1e-3 |
 //! | `wall_friction_independent_of_courant` | wall-row speed / centre speed (the wall acts) | < 0.97 |
-//! | `wall_friction_independent_of_courant_graph_form` | the same with `MomentumForm::ConservativeGraph`, Cr = 0.5 | 1e-3 |
+//! | `wall_friction_independent_of_courant_graph_form` | the same with `MomentumForm::ConservativeGraph`, Cr = 0.5, 1, low-order and flux-corrected (three stages) | 1e-3 |
 //! | `free_slip_keeps_uniform_flow` | max over the section of |u − V_law| / V_law | 1e-6 |
 //! | `no_slip_stops_wall_rows` | max |u| of the section's wall nodes | 0 exactly |
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing, MomentumForm};
+use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, FluidScheme, Forcing, MomentumForm};
 use debrisflow_kernel::rheology::Rheology;
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{run_to, with_fluid};
@@ -41,6 +41,12 @@ fn section(cw: f64, courant: f64) -> Vec<f64> {
 
 /// [`section`] with the momentum form `momentum`.
 fn section_with(cw: f64, courant: f64, momentum: MomentumForm) -> Vec<f64> {
+    section_numerics(cw, courant, momentum, false)
+}
+
+/// [`section_with`], with the flux-corrected scheme, three stages and e = 0.4 where `fct3`,
+/// else the default scheme.
+fn section_numerics(cw: f64, courant: f64, momentum: MomentumForm, fct3: bool) -> Vec<f64> {
     // Tags: ends (x = 0, x = L) 0, side walls (y = 0, y = W) 1.
     let g = rect(
         [0.0, LENGTH_M, 0.0, WIDTH_M],
@@ -61,6 +67,11 @@ fn section_with(cw: f64, courant: f64, momentum: MomentumForm) -> Vec<f64> {
         rheology: Some(rheo),
         ..FluidParams::default()
     };
+    if fct3 {
+        params.scheme = FluidScheme::Fct;
+        params.stages = 3;
+        params.lumping = 0.4;
+    }
     params.boundary[0] = BoundaryKind::Wall { friction: 0.0 };
     params.boundary[1] = BoundaryKind::Wall { friction: cw };
     with_fluid(&g, &zb, params, |fl| {
@@ -102,26 +113,31 @@ fn wall_friction_independent_of_courant() {
 }
 
 /// The bore dissipation of the graph momentum form acts per second too: its steady
-/// section at Courant 0.5 matches the one at 0.25 to 1e-3 of the centre speed (measured
-/// 3.8e-7). (The per-step form of the same sensor, `MomentumForm::ConservativeShock`,
-/// differs by 6.3e-3 here.) At Courant 1 (measured 3.1e-3) the bound that keeps the exchange monotone acts where the
-/// local Courant number exceeds 1/2, and the difference is printed, not bounded.
+/// sections at Courant 0.5 and 1 match the one at 0.25 to 1e-3 of the centre speed, with
+/// the low-order scheme (measured 3.8e-7 / 9.4e-7) and with the flux-corrected one, three
+/// stages, e = 0.4 (measured 2.7e-7 / 8.3e-7). (The per-step form of the same sensor,
+/// `MomentumForm::ConservativeShock`, differs by 6.3e-3 at Courant 0.5; with the bound
+/// that keeps the exchange monotone on the unweighted coefficient, the graph form
+/// differed by 3.1e-3 at Courant 1.)
 #[test]
 fn wall_friction_independent_of_courant_graph_form() {
     let graph = MomentumForm::ConservativeGraph;
-    let reference = section_with(0.01, 0.25, graph);
-    let centre = reference[NY / 2];
-    println!("graph form, Cr 0.25: {reference:?}");
-    for courant in [0.5, 1.0] {
-        let s = section_with(0.01, courant, graph);
-        let worst = s
-            .iter()
-            .zip(&reference)
-            .map(|(a, b)| (a - b).abs() / centre)
-            .fold(0.0f64, f64::max);
-        println!("graph form, Cr {courant}: {s:?}, max rel diff {worst:.3e}");
-        if courant == 0.5 {
-            assert!(worst <= 1e-3, "graph form: max |du|/u_centre = {worst:e}");
+    for fct3 in [false, true] {
+        let reference = section_numerics(0.01, 0.25, graph, fct3);
+        let centre = reference[NY / 2];
+        println!("graph form, fct3 {fct3}, Cr 0.25: {reference:?}");
+        for courant in [0.5, 1.0] {
+            let s = section_numerics(0.01, courant, graph, fct3);
+            let worst = s
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs() / centre)
+                .fold(0.0f64, f64::max);
+            println!("graph form, fct3 {fct3}, Cr {courant}: {s:?}, max rel diff {worst:.3e}");
+            assert!(
+                worst <= 1e-3,
+                "graph form, fct3 {fct3}, Cr {courant}: max |du|/u_centre = {worst:e}"
+            );
         }
     }
 }

@@ -6,6 +6,7 @@
 //! | `rcm_narrows_the_bandwidth_of_a_shuffled_mesh` | bandwidth (largest node-index difference in a triangle) after RCM ≤ before, on a shuffled mesh, and at most 3× the structured mesh's (exact integers) |
 //! | `numbering_is_deterministic` | two numberings of the same mesh are equal (exact) |
 //! | `outputs_are_in_the_file_numbering` | a run of a shuffled Gmsh mesh with `renumber = "rcm"`, `"hilbert"` and of the committed `strip_file.toml` writes `nodes.csv`, `probes.csv`, `max.csv`, `ledger.csv`, `particles.csv` that match the `renumber = "none"` run value by value within 1e-8 relative + 1e-9 absolute (only the summation order changes, by a few 1e-15 per sum; the DEM's discrete choices — sub-step counts, clusters, impacts — and the wet/dry tests grow that to at most 1.2e-10 relative in the flow, and the particle overlap ratio, a difference of nearly equal lengths, to 1.8e-10 absolute), and the node and coordinate columns exactly |
+//! | `flux_corrected_outputs_are_in_the_file_numbering` | the same for the shuffled mesh with `scheme = "fct"`, three stages, Cr 1, e = 0.4, `momentum = "conservative-graph"` (same tolerances; the active-element count of the ledger exactly) |
 //! | `renumbered_runs_repeat_bit_for_bit` | two runs of the same renumbered scene write byte-identical `nodes.csv` and the same digest |
 //! | `images_carry_the_kernel_numbering` | the scene image of a renumbered scene runs to the harness's digest and step count (exact) |
 
@@ -151,13 +152,19 @@ fn numbering_is_deterministic() {
 /// A dam break on the shuffled strip (Gmsh 4.1 file): an outflow on the right, a probe,
 /// two boulders.
 fn shuffled_scene(dir: &Path, renumber: &str) -> PathBuf {
+    shuffled_scene_with(dir, renumber, "", "")
+}
+
+/// [`shuffled_scene`] with the extra `[fluid]` lines `numerics`, written as
+/// `shuffled_{renumber}{suffix}.toml`.
+fn shuffled_scene_with(dir: &Path, renumber: &str, numerics: &str, suffix: &str) -> PathBuf {
     let msh = dir.join("shuffled.msh");
     if !msh.exists() {
         std::fs::write(&msh, write_msh41(&shuffled(&strip(24, 6), 5))).unwrap();
     }
     let toml = format!(
         "[mesh]\nfile = \"shuffled.msh\"\nrenumber = \"{renumber}\"\n\n\
-         [fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.02\nh_min = 1e-4\n\n\
+         [fluid]\nrheology = \"manning\"\ndensity = 1000.0\nmanning_n = 0.02\nh_min = 1e-4\n{numerics}\n\
          [[initial.region]]\npolygon = [[-1.0, -1.0], [1.5, -1.0], [1.5, 2.0], [-1.0, 2.0]]\ndepth = 0.3\n\n\
          [[boundary]]\ntag = \"right\"\nkind = \"outflow\"\n\n\
          [[probe]]\nname = \"p\"\nx = 2.1\ny = 0.45\n\n\
@@ -166,7 +173,7 @@ fn shuffled_scene(dir: &Path, renumber: &str) -> PathBuf {
          [run]\nend_time = 0.6\noutput_interval = 0.2\n\n\
          [output]\npng = false\nasc = false\n"
     );
-    let p = dir.join(format!("shuffled_{renumber}.toml"));
+    let p = dir.join(format!("shuffled_{renumber}{suffix}.toml"));
     std::fs::write(&p, toml).unwrap();
     p
 }
@@ -210,6 +217,24 @@ fn assert_same_outputs(a: &Path, b: &Path, what: &str) {
                 "{what}: {f}: {d:?}"
             );
         }
+    }
+}
+
+/// The same with the flux-corrected scheme (three stages, Cr 1, e = 0.4, the graph
+/// momentum form), whose corrections leave round-off depths ahead of a front that depend
+/// on the summation order: they must change neither the outputs nor the active set.
+#[test]
+fn flux_corrected_outputs_are_in_the_file_numbering() {
+    let dir = tmp("outputs_fct");
+    let numerics = "scheme = \"fct\"\nstages = 3\ncourant = 1.0\nlumping = 0.4\n\
+                    momentum = \"conservative-graph\"\n";
+    let none = Scene::load(&shuffled_scene_with(&dir, "none", numerics, "_fct")).unwrap();
+    run_to(&none, &dir.join("out_none"));
+    for how in ["rcm", "hilbert"] {
+        let s = Scene::load(&shuffled_scene_with(&dir, how, numerics, "_fct")).unwrap();
+        assert!(!s.numbering.is_identity());
+        run_to(&s, &dir.join(format!("out_{how}")));
+        assert_same_outputs(&dir.join("out_none"), &dir.join(format!("out_{how}")), how);
     }
 }
 

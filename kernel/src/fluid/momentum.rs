@@ -183,7 +183,7 @@ pub(super) fn compression_diffusion<R: Real>(
 /// bore sensor `theta`: per local pair (i, j) = (p, p+1) the coefficient, m²,
 ///
 /// ```text
-/// θ_e min(adt max(λ_ij L_j, λ_ji L_i), A) / 6,   λ_ij = λ_max(n_ij; Hⁿ_i, uⁿ_i·n_ij; Hⁿ_j, uⁿ_j·n_ij),
+/// min(θ_e adt max(λ_ij L_j, λ_ji L_i), A) / 6,   λ_ij = λ_max(n_ij; Hⁿ_i, uⁿ_i·n_ij; Hⁿ_j, uⁿ_j·n_ij),
 /// ```
 ///
 /// with L_k = √(b_k² + c_k²) the length of the edge opposite node k and n_ij = (b_j, c_j)/L_j
@@ -192,9 +192,15 @@ pub(super) fn compression_diffusion<R: Real>(
 /// Guermond–Popov's first-order graph viscosity of the pair, with λ_ij the upper bound of
 /// the maximum wave speed of the pair's one-dimensional Riemann problem along n_ij
 /// ([`max_wave_speed_c`], docs/numerics.md §1.6). It grows with `adt` and so acts per
-/// second; the bound A/6 is reached only above a local Courant number
-/// `adt λ / ℓ_ij` of 1/2 (ℓ_ij = 2A / L), where it keeps the exchange of each node with its
-/// two partners in the element within the node's share A/3 of its lumped area (monotone).
+/// second; the bound A/6 keeps the exchange of each node with its two partners in the
+/// element within the node's share A/3 of its lumped area (monotone). It bounds the
+/// weighted coefficient, the one the update uses, so it is reached only where θ_e times
+/// the local Courant number `adt λ / ℓ_ij` (ℓ_ij = 2A / L) exceeds 1/2: at a bore
+/// (θ_e = 1) above a local Courant number of 1/2, where the sensor is small only at
+/// local Courant numbers of 1/(2θ_e). (Bounding the unweighted coefficient instead made
+/// the viscosity per step wherever the sensor was on at all above a local Courant number
+/// of 1/2: the steady section of `tests/fluid_walls.rs` at Courant 1 then differed from
+/// the one at 0.25 by 3.1e-3 of the centre speed, 9.4e-7 with this bound.)
 #[inline]
 pub(super) fn graph_viscosity<R: Real>(
     el: &StageElement<R>,
@@ -230,8 +236,8 @@ pub(super) fn graph_viscosity<R: Real>(
     let mut d = [R::ZERO; 3];
     for p in 0..3 {
         let q = (p + 1) % 3;
-        let sweep = (adt * reach(p, q, q).max(reach(q, p, p))).min(el.area);
-        d[p] = theta * sweep * sixth;
+        let sweep = (theta * adt * reach(p, q, q).max(reach(q, p, p))).min(el.area);
+        d[p] = sweep * sixth;
     }
     d
 }

@@ -109,6 +109,17 @@ impl<R: Real> Fluid<'_, R> {
                 mark[i] |= 1;
             }
         }
+        // Water touches a node deeper than the scheme's round-off floor: 0 where a dry node
+        // stays exactly 0 until water reaches it; h_min ε with flux correction, whose
+        // corrections into a node ahead of a front cancel to a round-off that depends on
+        // the summation order (depths of 1e-26 m and below, decaying node by node), so
+        // that such a node neither activates its elements nor makes the active set
+        // depend on the mesh numbering.
+        let floor = if self.p.scheme == FluidScheme::Fct {
+            hmin * R::EPSILON
+        } else {
+            R::ZERO
+        };
         let ne = mesh.elems();
         for e in 0..ne {
             let (a, b, c) = (
@@ -116,7 +127,7 @@ impl<R: Real> Fluid<'_, R> {
                 tri[3 * e + 1] as usize,
                 tri[3 * e + 2] as usize,
             );
-            if h0[a] > R::ZERO || h0[b] > R::ZERO || h0[c] > R::ZERO {
+            if h0[a] > floor || h0[b] > floor || h0[c] > floor {
                 mark[a] |= 2;
                 mark[b] |= 2;
                 mark[c] |= 2;
