@@ -169,8 +169,7 @@ rheology = "none"
 density = 1000.0
 h_min = {h_min}
 wall_slip = 1.0
-courant = {courant}
-gravity = {g}
+{courant}gravity = {g}
 {fluid_extra}
 
 {initial}
@@ -408,7 +407,8 @@ def main():
     ap.add_argument("--large", action="store_true", help="add level 4 (327,680 triangles)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per point (median CPU)")
     ap.add_argument("--codes", default="debrisflow,DE0,DE1")
-    ap.add_argument("--courant", type=float, default=0.5, help="debrisflow Courant number")
+    ap.add_argument("--courant", type=float, default=None,
+                    help="debrisflow Courant number (default: the scene's default numerics)")
     ap.add_argument("--h-min", type=float, default=1e-3, help="debrisflow h_min, m")
     ap.add_argument("--precision", default="f64")
     ap.add_argument(
@@ -481,7 +481,8 @@ def main():
                     with open(scene, "w") as f:
                         f.write(
                             SCENE.format(
-                                ntri=ntri, mesh=mesh, h_min=a.h_min, courant=a.courant,
+                                ntri=ntri, mesh=mesh, h_min=a.h_min,
+                                courant="" if a.courant is None else f"courant = {a.courant}\n",
                                 end=END_S - a.start, precision=a.precision, g=G,
                                 initial=initial, fluid_extra="\n".join(a.fluid),
                             )
@@ -531,7 +532,7 @@ def main():
             w.writerow({k: r.get(k, "") for k in keys})
     note = (
         f"{os.cpu_count()} logical CPUs, load average {os.getloadavg()[0]:.1f} at the end; "
-        f"debrisflow {a.precision}, Courant {a.courant}, h_min {a.h_min} m, dam-line nodes "
+        f"debrisflow {a.precision}, Courant {a.courant or 'default'}, h_min {a.h_min} m, dam-line nodes "
         + (f"unused (both codes started from Ritter's exact state at t = {a.start} s)"
            if a.start > 0.0 else f"{a.dam_line_depth} m")
         + f"; CPU = median of {a.repeats} run(s)."

@@ -115,6 +115,10 @@ fn every_fluid_numerics_runs_identically_through_the_image() {
             "fct donor momentum",
             fct_scene(MomentumForm::ConservativeDonor, true, false),
         ),
+        (
+            "fct graph",
+            fct_scene(MomentumForm::ConservativeGraph, false, false),
+        ),
     ];
     for p in [Precision::F64, Precision::F32] {
         let (default, _) = harness_digest(&fixture("coupled.toml"), p, "numerics-default");
