@@ -313,6 +313,23 @@ fn compression_form_on_ritter_and_stoker() {
     }
 }
 
+/// Thacker's planar oscillation with the graph momentum form, three stages, Cr 1.0,
+/// e = 0.4, N = 50 / 100: L1 after one period at most the low-order thresholds of
+/// [`thacker_planar`] (0.110 / 0.055 × 1.02). Fails: measured 0.156 / 0.078, the central
+/// face velocity at the moving shoreline, as with the plain corrected scheme
+/// ([`thacker_planar_fct_three_stages`]); the reason this setting, the best of the dam
+/// break and the building case together, is not the default (docs/performance.md,
+/// "Two candidate defaults through the whole suite").
+#[test]
+#[ignore = "known failure of the flux-corrected scheme with the graph momentum form: Thacker L1 0.156 / 0.078 at N = 50 / 100 against the low-order thresholds 0.112 / 0.056, docs/performance.md"]
+fn thacker_planar_fct_three_stages_graph() {
+    let p = FluidParams {
+        momentum: MomentumForm::ConservativeGraph,
+        ..fct_three_stages()
+    };
+    thacker_runs(p, &[50, 100], &[0.110 * 1.02, 0.055 * 1.02]);
+}
+
 /// Thacker's planar oscillation in the donor form with the momentum correction (which
 /// there adds back the central advection away from bores, `fluid/fct_momentum.rs` (12)),
 /// three stages, Cr 1.0, e = 0.4, N = 50 / 100: L1 after one period at most the measured
