@@ -85,6 +85,16 @@ fn section_numerics(cw: f64, courant: f64, momentum: MomentumForm, fct3: bool) -
     })
 }
 
+/// The largest difference between the sections `s` and `reference`, in units of the
+/// reference's centre speed.
+fn max_rel_diff(s: &[f64], reference: &[f64]) -> f64 {
+    let centre = reference[NY / 2];
+    s.iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).abs() / centre)
+        .fold(0.0f64, f64::max)
+}
+
 /// The wall stress is integrated implicitly with the bed friction in one solve per stage,
 /// so the steady section does not depend on the step: the profiles at Courant 0.5 and 1
 /// match the one at 0.25 to 1e-3 of the centre speed, while the wall rows run measurably
@@ -102,11 +112,7 @@ fn wall_friction_independent_of_courant() {
     );
     for courant in [0.5, 1.0] {
         let s = section(cw, courant);
-        let worst = s
-            .iter()
-            .zip(&reference)
-            .map(|(a, b)| (a - b).abs() / centre)
-            .fold(0.0f64, f64::max);
+        let worst = max_rel_diff(&s, &reference);
         println!("Cr {courant}: {s:?}, max rel diff {worst:.3e}");
         assert!(worst <= 1e-3, "Cr {courant}: max |du|/u_centre = {worst:e}");
     }
@@ -124,15 +130,10 @@ fn wall_friction_independent_of_courant_graph_form() {
     let graph = MomentumForm::ConservativeGraph;
     for fct3 in [false, true] {
         let reference = section_numerics(0.01, 0.25, graph, fct3);
-        let centre = reference[NY / 2];
         println!("graph form, fct3 {fct3}, Cr 0.25: {reference:?}");
         for courant in [0.5, 1.0] {
             let s = section_numerics(0.01, courant, graph, fct3);
-            let worst = s
-                .iter()
-                .zip(&reference)
-                .map(|(a, b)| (a - b).abs() / centre)
-                .fold(0.0f64, f64::max);
+            let worst = max_rel_diff(&s, &reference);
             println!("graph form, fct3 {fct3}, Cr {courant}: {s:?}, max rel diff {worst:.3e}");
             assert!(
                 worst <= 1e-3,

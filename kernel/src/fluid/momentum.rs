@@ -196,8 +196,8 @@ pub(super) fn compression_diffusion<R: Real>(
 /// element within the node's share A/3 of its lumped area (monotone). It bounds the
 /// weighted coefficient, the one the update uses, so it is reached only where θ_e times
 /// the local Courant number `adt λ / ℓ_ij` (ℓ_ij = 2A / L) exceeds 1/2: at a bore
-/// (θ_e = 1) above a local Courant number of 1/2, where the sensor is small only at
-/// local Courant numbers of 1/(2θ_e). (Bounding the unweighted coefficient instead made
+/// (θ_e = 1) above a local Courant number of 1/2, where the sensor is small only above
+/// a local Courant number of 1/(2θ_e). (Bounding the unweighted coefficient instead made
 /// the viscosity per step wherever the sensor was on at all above a local Courant number
 /// of 1/2: the steady section of `tests/fluid_walls.rs` at Courant 1 then differed from
 /// the one at 0.25 by 3.1e-3 of the centre speed, 9.4e-7 with this bound.)
