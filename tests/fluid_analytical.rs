@@ -209,31 +209,36 @@ fn fct_three_stages() -> FluidParams<f64> {
 }
 
 /// Thacker's planar oscillation with the flux-corrected scheme at three stages, Cr 1.0,
-/// e = 0.4, central momentum, N = 50: L1 after one period at most the low-order
-/// threshold of [`thacker_planar`] (0.110 × 1.02). Fails: measured 0.207. Not the
-/// shoreline alone: the low-order scheme at the same three stages, Cr 1.0, e = 0.4 has
-/// 0.151 (the lumping diffusion of e = 0.4, most of it in the wet interior), and the
-/// central form's correction does not take it back, while the donor form's does
-/// ([`thacker_planar_fct_three_stages_donor`]), docs/numerics.md §1.11.
+/// e = 0.4, central momentum, N = 50 / 100: L1 after one period at most a quarter of the
+/// low-order thresholds of [`thacker_planar`] (0.110 / 0.055 × 1.02 / 4; measured
+/// 2.360e-2 / 6.771e-3). Without the wetting rule of the correction (`fluid/fct.rs` (9))
+/// it failed even the low-order thresholds: 0.207 at N = 50, in 895 steps against 135,
+/// films stranded on the dry slope reaching 8 m/s.
 #[test]
-#[ignore = "known failure of the flux-corrected scheme at its three-stage setting with the central momentum form: Thacker L1 0.207 at N = 50 against the low-order 0.112; the donor form passes (thacker_planar_fct_three_stages_donor), docs/numerics.md §1.11"]
 fn thacker_planar_fct_three_stages() {
-    thacker_runs(fct_three_stages(), &[50], &[0.110 * 1.02]);
+    thacker_runs(
+        fct_three_stages(),
+        &[50, 100],
+        &[0.110 * 1.02 / 4.0, 0.055 * 1.02 / 4.0],
+    );
 }
 
 /// Thacker's planar oscillation with the flux-corrected scheme at three stages, Cr 1.0,
 /// e = 0.4 and the donor momentum form (whose corrected volumes carry the donor's
 /// low-order stage velocity), N = 50 / 100: L1 after one period at most the measured
-/// 2.476e-2 / 1.356e-2 × 1.02 (the low-order threshold of [`thacker_planar`] is 0.110 /
-/// 0.055), volume exact to 1e-12. (The central form at N = 50 takes 895 steps against
-/// the donor form's 135: its shoreline nodes reach spurious speeds that cut Δt.)
+/// 2.6046e-2 / 1.1932e-2 × 1.02 (the low-order threshold of [`thacker_planar`] is 0.110 /
+/// 0.055), volume exact to 1e-12.
 #[test]
 fn thacker_planar_fct_three_stages_donor() {
     let fct3_donor = FluidParams {
         momentum: MomentumForm::ConservativeDonor,
         ..fct_three_stages()
     };
-    thacker_runs(fct3_donor, &[50, 100], &[2.476e-2 * 1.02, 1.356e-2 * 1.02]);
+    thacker_runs(
+        fct3_donor,
+        &[50, 100],
+        &[2.6046e-2 * 1.02, 1.1932e-2 * 1.02],
+    );
 }
 
 /// Thacker runs (a = 1, h0 = 0.1, σ = 0.5, [−2, 2]², h_min = 1e-4) with the numerics of
@@ -314,27 +319,24 @@ fn compression_form_on_ritter_and_stoker() {
 }
 
 /// Thacker's planar oscillation with the graph momentum form, three stages, Cr 1.0,
-/// e = 0.4, N = 50 / 100: L1 after one period at most the low-order thresholds of
-/// [`thacker_planar`] (0.110 / 0.055 × 1.02). Fails: measured 0.156 / 0.078, the central
-/// face velocity at the moving shoreline, as with the plain corrected scheme
-/// ([`thacker_planar_fct_three_stages`]); the reason this setting, the best of the dam
-/// break and the building case together, is not the default (docs/performance.md,
-/// "Two candidate defaults through the whole suite").
+/// e = 0.4, N = 50 / 100: L1 after one period at most a quarter of the low-order
+/// thresholds of [`thacker_planar`] (0.110 / 0.055 × 1.02 / 4; measured 2.041e-2 /
+/// 6.120e-3, order 1.7). Without the wetting rule of the correction (`fluid/fct.rs` (9))
+/// it was 0.156 / 0.078.
 #[test]
-#[ignore = "known failure of the flux-corrected scheme with the graph momentum form: Thacker L1 0.156 / 0.078 at N = 50 / 100 against the low-order thresholds 0.112 / 0.056, docs/performance.md"]
 fn thacker_planar_fct_three_stages_graph() {
     let p = FluidParams {
         momentum: MomentumForm::ConservativeGraph,
         ..fct_three_stages()
     };
-    thacker_runs(p, &[50, 100], &[0.110 * 1.02, 0.055 * 1.02]);
+    thacker_runs(p, &[50, 100], &[0.110 * 1.02 / 4.0, 0.055 * 1.02 / 4.0]);
 }
 
 /// Thacker's planar oscillation in the donor form with the momentum correction (which
 /// there adds back the central advection away from bores, `fluid/fct_momentum.rs` (12)),
 /// three stages, Cr 1.0, e = 0.4, N = 50 / 100: L1 after one period at most the measured
-/// 2.3445e-2 / 1.2889e-2 × 1.02 (the donor form without the correction 2.476e-2 /
-/// 1.356e-2, the central form 0.207 at N = 50), volume exact to 1e-12.
+/// 2.4878e-2 / 1.1419e-2 × 1.02 (the donor form without the correction 2.6046e-2 /
+/// 1.1932e-2), volume exact to 1e-12.
 #[test]
 fn thacker_planar_fct_three_stages_donor_momentum() {
     let p = FluidParams {
@@ -342,5 +344,5 @@ fn thacker_planar_fct_three_stages_donor_momentum() {
         fct_momentum: true,
         ..fct_three_stages()
     };
-    thacker_runs(p, &[50, 100], &[2.3445e-2 * 1.02, 1.2889e-2 * 1.02]);
+    thacker_runs(p, &[50, 100], &[2.4878e-2 * 1.02, 1.1419e-2 * 1.02]);
 }

@@ -48,6 +48,26 @@
 //! (z_b ~ 0.1 m, H ~ 1e-6 m), whose round-off let the limited outflow exceed the volume
 //! and the clip of H at 0 create volume (2.6e-12 of a 1e-6 m film in 100 steps).
 //!
+//! # Wetting
+//! Only the low-order stage wets a node: an antidiffusive flux that adds volume to node i
+//! is scaled by a weight of the node's low-order depth H^L_i = Hⁿ_i + Δη_i before the
+//! limiter, 0 where the low-order stage leaves the node dry and 1 from the thin depth
+//! `THIN_FACTOR · h_min` on (below which (8) does not trust a velocity either),
+//!
+//! ```text
+//! f_ij ← w_i f_ij  where f_ij > 0,   w_i = clamp((H^L_i − h_min) / (THIN_FACTOR h_min − h_min), 0, 1)   (9)
+//! ```
+//!
+//! Without it, a film stranded on a dry slope is not drained. The Galerkin transfers of
+//! an isolated wet node cancel, because ∫∇N_i = 0 over its support. So the lumping
+//! transfer is what moves the film downhill, and (1) takes that transfer back, while
+//! gravity keeps accelerating the film's momentum. On Thacker's planar oscillation (N = 50,
+//! three stages, Cr 1, e = 0.4) such films reached 8 m/s against the exact 0.7 m/s, the
+//! step fell to a third and the L1 after one period was 0.156 (graph form) and 0.207
+//! (central form). With (9) they are 2.0e-2 and 2.4e-2, against 0.11 for the low-order
+//! scheme. The weight is continuous in H^L: a switch at a threshold turned round-off
+//! into different active sets under renumbering (docs/numerics.md §1.11, "Wetting").
+//!
 //! # What is switched off
 //! - elements whose three nodes the yield stress arrested (no antidiffusion across an
 //!   arrested element: the exact Bingham arrest of the low-order scheme is kept);
@@ -117,6 +137,21 @@ pub(super) fn corrected_momentum<M: MomentumTransfer, R: Real>(
         Some((tp * c.low.0[d], tp * c.low.1[d]))
     } else {
         M::carried(tp, ni, nj, c.u, c.un)
+    }
+}
+
+/// The antidiffusive flux `f` (1) into a node of low-order depth `hl_i`, m, from one of
+/// `hl_j`, scaled by the wetting weight (9) of the node it would add volume to: 0 up to
+/// `h_min`, 1 from `thin` (`THIN_FACTOR · h_min`) on, linear between.
+#[inline(always)]
+fn wetting_weighted<R: Real>(f: R, hl_i: R, hl_j: R, h_min: R, thin: R) -> R {
+    let receiver = if f > R::ZERO { hl_i } else { hl_j };
+    if receiver >= thin {
+        f
+    } else if receiver > h_min {
+        f * ((receiver - h_min) / (thin - h_min))
+    } else {
+        R::ZERO
     }
 }
 
@@ -205,6 +240,7 @@ impl<R: Real> Fluid<'_, R> {
             &mut *self.tr,
         );
         let (dqx, dqy, hmin) = (&*self.dqx, &*self.dqy, self.p.h_min);
+        let thin = R::from_f64(THIN_FACTOR) * hmin;
         // Only the donor form's corrected volumes carry u^L (8).
         let donor = !M::VELOCITY && self.p.momentum == MomentumForm::ConservativeDonor;
         let (ul, vl) = (&mut *self.fct_ul, &mut *self.fct_vl);
@@ -256,7 +292,13 @@ impl<R: Real> Fluid<'_, R> {
                 let (i, j) = (p, (p + 1) % 3);
                 let (ni, nj) = (v[i], v[j]);
                 // (1): into i from j.
-                let f = lump[3 * e + p] + mij * (d[i] - d[j]);
+                let f = wetting_weighted(
+                    lump[3 * e + p] + mij * (d[i] - d[j]),
+                    h0[ni] + d[i],
+                    h0[nj] + d[j],
+                    hmin,
+                    thin,
+                );
                 if f > R::ZERO {
                     pp[ni] += f;
                     pm[nj] -= f;
