@@ -27,12 +27,14 @@
 //! e(n)/e(4n) ≤ 0.5 at the least, and the absolute L1 at the finest mesh.
 //!
 //! `bump_benchmarks` runs 50/100/200 cells (CI); `bump_benchmarks_400` (ignored, run with
-//! `--ignored`) runs 100/200/400 with the thresholds of the resolutions.
+//! `--ignored`) runs 100/200/400 with thresholds of their own.
 
 // Tests index node arrays of the mesh and the fluid by the same node number.
 #![allow(clippy::needless_range_loop)]
 
-use debrisflow_kernel::fluid::{BoundaryKind, FluidParams, Forcing, RatingCurve};
+use debrisflow_kernel::fluid::{
+    BoundaryKind, FluidParams, FluidScheme, Forcing, MomentumForm, RatingCurve,
+};
 use debrisflow_suite::bump::{bump_bed, BumpCase};
 use debrisflow_suite::grid::{rect, Diagonal};
 use debrisflow_suite::run::{orders, rel_l1, run_to, with_fluid};
@@ -60,8 +62,31 @@ fn t_end(_case: BumpCase) -> f64 {
     200.0
 }
 
-/// One steady bump run at `nx` cells.
-fn bump_run(case: BumpCase, nx: usize) -> BumpErrors {
+/// The numerics of the runs: the low-order scheme's (see the module doc).
+fn low_order() -> FluidParams<f64> {
+    FluidParams {
+        courant: COURANT,
+        lapidus: LAPIDUS,
+        ..FluidParams::default()
+    }
+}
+
+/// The flux-corrected scheme at three stages, Cr 1, e = 0.4, with the graph momentum
+/// form, whose viscosity on the velocity at bores stands in for Lapidus (0 here).
+fn fct_graph() -> FluidParams<f64> {
+    FluidParams {
+        scheme: FluidScheme::Fct,
+        stages: 3,
+        courant: 1.0,
+        lumping: 0.4,
+        momentum: MomentumForm::ConservativeGraph,
+        ..FluidParams::default()
+    }
+}
+
+/// One steady bump run at `nx` cells with the numerics (scheme, stages, Courant number,
+/// lumping, Lapidus, momentum form) of `numerics`.
+fn bump_run_with(case: BumpCase, nx: usize, numerics: FluidParams<f64>) -> BumpErrors {
     let dy = 25.0 / nx as f64;
     let g = rect(
         [0.0, 25.0, 0.0, dy],
@@ -74,10 +99,8 @@ fn bump_run(case: BumpCase, nx: usize) -> BumpErrors {
     let mut params = FluidParams::<f64> {
         gravity: G,
         h_min: 1e-4,
-        courant: COURANT,
-        lapidus: LAPIDUS,
         rheology: None,
-        ..FluidParams::default()
+        ..numerics
     };
     params.boundary[0] = BoundaryKind::Wall { friction: 0.0 };
     params.boundary[1] = BoundaryKind::Inflow {
@@ -121,7 +144,21 @@ fn bump_run(case: BumpCase, nx: usize) -> BumpErrors {
 /// and q between the coarsest and the finest mesh, and the finest L1 of H and q below
 /// `limits`.
 fn check(case: BumpCase, cells: [usize; 3], max_residual: f64, limits: [f64; 2]) {
-    let runs: Vec<BumpErrors> = cells.iter().map(|&nx| bump_run(case, nx)).collect();
+    check_with(case, cells, max_residual, limits, low_order());
+}
+
+/// [`check`] with the numerics of `numerics`.
+fn check_with(
+    case: BumpCase,
+    cells: [usize; 3],
+    max_residual: f64,
+    limits: [f64; 2],
+    numerics: FluidParams<f64>,
+) {
+    let runs: Vec<BumpErrors> = cells
+        .iter()
+        .map(|&nx| bump_run_with(case, nx, numerics))
+        .collect();
     for (nx, e) in cells.iter().zip(&runs) {
         println!(
             "{case:?} nx {nx}: L1(H) {:.3e} L1(q) {:.3e} residual {:.2e} 1/s",
@@ -177,13 +214,38 @@ fn bump_benchmarks() {
     check(BumpCase::Jump, [50, 100, 200], RES_CI, JUMP_CI);
 }
 
-/// The resolutions 100/200/400 (about a minute in the test profile).
+/// The three benchmarks with the flux-corrected scheme of [`fct_graph`] (three stages,
+/// Cr 1, e = 0.4, graph momentum form, no Lapidus) at 50/100/200 cells, against the same
+/// thresholds as the low-order scheme. Measured L1(H), L1(q) at 200 cells: 4.05e-5,
+/// 1.21e-4 subcritical (order of both 2.2); 5.96e-4, 3.63e-3 transcritical; 2.16e-3,
+/// 6.15e-3 jump. With Lapidus c = 0.5 on top, as the low-order runs have it, the
+/// subcritical L1(q) is 1.87e-4, above its threshold.
+#[test]
+fn bump_benchmarks_fct_graph() {
+    for (case, limits) in [
+        (BumpCase::Subcritical, SUB_CI),
+        (BumpCase::Transcritical, TRANS_CI),
+        (BumpCase::Jump, JUMP_CI),
+    ] {
+        check_with(case, [50, 100, 200], RES_CI, limits, fct_graph());
+    }
+}
+
+/// The finer resolutions 100/200/400 (about a minute in the test profile), with the
+/// low-order numerics and with those of [`fct_graph`].
 #[test]
 #[ignore]
 fn bump_benchmarks_400() {
     check(BumpCase::Subcritical, [100, 200, 400], RES_400, SUB_400);
     check(BumpCase::Transcritical, [100, 200, 400], RES_400, TRANS_400);
     check(BumpCase::Jump, [100, 200, 400], RES_400, JUMP_400);
+    for (case, limits) in [
+        (BumpCase::Subcritical, SUB_400),
+        (BumpCase::Transcritical, TRANS_400),
+        (BumpCase::Jump, JUMP_400),
+    ] {
+        check_with(case, [100, 200, 400], RES_400, limits, fct_graph());
+    }
 }
 
 // Thresholds: the measured values ×1.3, rounded up, when they were set; measured again
